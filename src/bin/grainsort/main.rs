@@ -1,0 +1,165 @@
+//! The `grainsort` command line.
+
+mod progress;
+
+use clap::{Args, Parser, Subcommand};
+use grainsort::output::{write_run, write_steady};
+use grainsort::{simulate_with, steady_state, Error, Scene, Solution, StopReason};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// Vertical sorting of two-grain mixtures in steep collisional flows.
+#[derive(Parser)]
+#[command(version = concat!(env!("CARGO_PKG_VERSION"), " (SUNDIALS ", env!("GRAINSORT_SUNDIALS"), ")"), about)]
+struct Cli {
+    /// No progress indicator.
+    #[arg(long, short, global = true)]
+    quiet: bool,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Integrate a scene in time and write profiles, centroids and a summary.
+    Run(SceneArgs),
+    /// Write the closed-form steady state only, with no time integration.
+    Steady(SceneArgs),
+}
+
+#[derive(Args)]
+struct SceneArgs {
+    /// Scene file (TOML); the embedded default scene when absent.
+    scene: Option<PathBuf>,
+    /// Output directory.
+    #[arg(long, default_value = "out")]
+    out: PathBuf,
+    /// Override a scene key, e.g. `--set slope_deg=15 --set grid.cells=800`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+}
+
+/// Exit code for bad input; 1 is a solver failure.
+const BAD_INPUT: u8 = 2;
+
+fn load(args: &SceneArgs) -> Result<Scene, String> {
+    let text = match &args.scene {
+        Some(path) => std::fs::read_to_string(path).map_err(|e| format!("cannot read scene {}: {e}", path.display()))?,
+        None => grainsort::scene::DEFAULT_SCENE.to_string(),
+    };
+    let scene = Scene::from_toml(&text, &args.set).map_err(|e| e.to_string())?;
+    Ok(scene)
+}
+
+fn main() -> ExitCode {
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
+    let cli = Cli::parse();
+    let (args, steady) = match &cli.command {
+        Command::Run(a) => (a, false),
+        Command::Steady(a) => (a, true),
+    };
+    let scene = match load(args) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(BAD_INPUT);
+        }
+    };
+    if steady {
+        return match steady_state(&scene) {
+            Ok(s) => {
+                let [zb, zt] = s.scene.domain();
+                println!("closed-form steady state X∞ = ½ tanh(C + (K/2) ln(1 − z)), K = {:.6}, C = {:.7}", s.coefficients.k, s.constant);
+                match s.interface {
+                    Some(z) => println!("interface z* = {z:.6} in [{zb}, {zt}]"),
+                    None => println!("no interface inside [{zb}, {zt}]"),
+                }
+                println!("centroids z_A = {:.6}, z_B = {:.6}", s.centroids.z_a, s.centroids.z_b);
+                s.warnings.iter().for_each(|w| println!("warning: {w}"));
+                report_written(write_steady(&args.out, &s), &args.out)
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::from(BAD_INPUT)
+            }
+        };
+    }
+    let mut bar = progress::Bar::new(&scene, cli.quiet);
+    let result = simulate_with(&scene, &mut bar);
+    bar.finish();
+    match result {
+        Ok((solution, reason)) => {
+            print_summary(&solution, Ok(reason));
+            report_written(write_run(&args.out, &solution, Ok(reason)), &args.out)
+        }
+        Err(Error::Solver { failure, partial }) => {
+            print_summary(&partial, Err(&failure.to_string()));
+            let code = report_written(write_run(&args.out, &partial, Err(&failure)), &args.out);
+            eprintln!("error: solver failed: {failure}; outputs up to τ = {:.6e} were written", failure.tau);
+            if code == ExitCode::SUCCESS {
+                ExitCode::FAILURE
+            } else {
+                code
+            }
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(BAD_INPUT)
+        }
+    }
+}
+
+fn report_written(result: std::io::Result<Vec<PathBuf>>, dir: &Path) -> ExitCode {
+    match result {
+        Ok(paths) => {
+            let names: Vec<String> = paths.iter().map(|p| p.display().to_string()).collect();
+            println!("wrote {}", names.join(", "));
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: cannot write to {}: {e}", dir.display());
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn print_summary(s: &Solution, outcome: Result<StopReason, &str>) {
+    let sc = &s.scene;
+    let co = &s.coefficients;
+    println!(
+        "{} model, φ = {}°, r_A/r_B = {}, m_A/m_B = {}, e = {}, N = {}, {} (rtol {:e})",
+        match sc.model {
+            grainsort::model::Model::Dry => "dry",
+            grainsort::model::Model::Wet => "wet",
+        },
+        sc.slope_deg,
+        sc.size_ratio,
+        sc.mass_ratio,
+        sc.restitution,
+        sc.grid.cells,
+        sc.solver.method,
+        sc.solver.rtol
+    );
+    println!("K = {:.6}, P = {:.6e}, c = {:.4}", co.k, co.p, co.c);
+    match outcome {
+        Ok(reason) => println!("{reason} at τ = {:.6e}", s.tau_end),
+        Err(e) => println!("stopped by a solver failure: {e}"),
+    }
+    if !s.t_progress.is_empty() {
+        let t: Vec<String> = s.t_progress.iter().map(|(k, v)| format!("t_{k} = {v:.4e}")).collect();
+        println!("{}", t.join(", "));
+    }
+    if let Some(c) = s.centroids.last() {
+        println!("centroids z_A = {:.5}, z_B = {:.5}", c.z_a, c.z_b);
+    }
+    let st = &s.stats;
+    println!(
+        "{} steps, {} rhs evaluations, {} Jacobians, {} LU factorisations, {:.3} s",
+        st.steps, st.rhs_evals, st.jacobian_evals, st.linear_setups, s.wall_seconds
+    );
+    println!(
+        "conservation error {:.1e}, X in [{:.6}, {:.6}], max |X − X∞| = {:.2e}",
+        s.conservation_error, s.x_min, s.x_max, s.steady_state_error
+    );
+    s.warnings.iter().for_each(|w| println!("warning: {w}"));
+}

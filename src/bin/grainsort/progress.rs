@@ -1,0 +1,43 @@
+//! A progress bar on stderr by log τ, shown only for runs longer than about a second,
+//! and never when stderr is not a terminal or with `--quiet`.
+
+use grainsort::solver::{Observer, Stats};
+use grainsort::Scene;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use std::time::{Duration, Instant};
+
+const STEPS: u64 = 1000;
+
+pub struct Bar {
+    bar: ProgressBar,
+    start: Instant,
+    shown: bool,
+    quiet: bool,
+    log_end: f64,
+}
+
+impl Bar {
+    pub fn new(scene: &Scene, quiet: bool) -> Self {
+        let bar = ProgressBar::with_draw_target(Some(STEPS), ProgressDrawTarget::hidden());
+        bar.set_style(
+            ProgressStyle::with_template("{bar:40} τ = {msg} [{elapsed}]").expect("a valid template"),
+        );
+        Bar { bar, start: Instant::now(), shown: false, quiet, log_end: (1.0 + scene.time.end).ln() }
+    }
+
+    pub fn finish(&self) {
+        self.bar.finish_and_clear();
+    }
+}
+
+impl Observer for Bar {
+    fn advanced(&mut self, t: f64, stats: &Stats) {
+        log::debug!("τ = {t:.6e}: {} steps, last step {:.3e}, order {}", stats.steps, stats.last_step, stats.last_order);
+        if !self.shown && !self.quiet && self.start.elapsed() > Duration::from_secs(1) {
+            self.bar.set_draw_target(ProgressDrawTarget::stderr());
+            self.shown = true;
+        }
+        self.bar.set_position(((1.0 + t).ln() / self.log_end * STEPS as f64) as u64);
+        self.bar.set_message(format!("{t:.3e}, {} steps", stats.steps));
+    }
+}

@@ -1,0 +1,294 @@
+//! Conservative finite volumes with the exponentially fitted flux of MODEL.md §8.
+//!
+//! The state is X at the cell centres. With ζ = 2X, Φ(z) = −(K/2) ln(1 − z) and
+//! Δ = Φ_{i+1} − Φ_i, the upward flux through the face between cells i and i+1 is
+//!
+//! F = −A [(ζ_{i+1} − ζ_i) + tanh Δ (1 − ζ_i ζ_{i+1})],  A = (2 w D / (z_{i+1} − z_i))_face · Δ / tanh Δ,
+//!
+//! and W_i dX_i/dτ = F_{i−½} − F_{i+½} with W_i = ∫_cell w dz. A and tanh Δ depend only on
+//! the grid, so they are computed once. The flux vanishes on ½ tanh(C − Φ_i) exactly
+//! (well-balanced), is monotone (so [−½, ½] is invariant) and bilinear in its two
+//! neighbours (so the tridiagonal Jacobian is exact).
+
+mod grid;
+
+pub use grid::Grid;
+
+use crate::model::{Coefficients, Physics};
+use crate::solver::{BandSink, Problem, RhsError};
+
+/// The semi-discrete sorting equation on a grid.
+#[derive(Debug, Clone)]
+pub struct FiniteVolume {
+    grid: Grid,
+    /// W_i = ∫_cell w dz.
+    weights: Vec<f64>,
+    /// 1/W_i.
+    inv_weights: Vec<f64>,
+    /// Per interior face: 2A and A·tanh Δ, so that F = −2A(X_R − X_L) − A tanh Δ (1 − 4 X_L X_R).
+    face_a: Vec<f64>,
+    face_t: Vec<f64>,
+    mean_x: f64,
+}
+
+impl FiniteVolume {
+    /// Builds the operator for the given physics on a grid.
+    pub fn new(physics: &Physics, coefficients: &Coefficients, grid: Grid) -> Self {
+        let (k, p) = (coefficients.k, coefficients.p);
+        let phi = |z: f64| -0.5 * k * (1.0 - z).ln();
+        let weights: Vec<f64> = (0..grid.len())
+            .map(|i| grid.widths()[i] * physics.model.weight(grid.centres()[i]))
+            .collect();
+        let n_faces = grid.len() - 1;
+        let (mut face_a, mut face_t) = (Vec::with_capacity(n_faces), Vec::with_capacity(n_faces));
+        for f in 0..n_faces {
+            let (zl, zr) = (grid.centres()[f], grid.centres()[f + 1]);
+            let zf = grid.faces()[f + 1];
+            let wd = physics.model.weight(zf) * p * (1.0 - zf).sqrt();
+            let delta = phi(zr) - phi(zl);
+            let t = delta.tanh();
+            // Δ/tanh Δ → 1 + Δ²/3 as Δ → 0, where the quotient loses its digits.
+            let fit = if delta.abs() < 1e-5 { 1.0 + delta * delta / 3.0 } else { delta / t };
+            let a = 2.0 * wd / (zr - zl) * fit;
+            face_a.push(2.0 * a);
+            face_t.push(t * a);
+        }
+        FiniteVolume {
+            inv_weights: weights.iter().map(|w| w.recip()).collect(),
+            weights,
+            grid,
+            face_a,
+            face_t,
+            mean_x: physics.mean_x,
+        }
+    }
+
+    /// The grid.
+    pub fn grid(&self) -> &Grid {
+        &self.grid
+    }
+
+    /// Cell weights W_i = ∫_cell w dz of the conserved sum Σ W_i X_i.
+    pub fn weights(&self) -> &[f64] {
+        &self.weights
+    }
+
+    /// Mean of X weighted by w: Σ W_i X_i / Σ W_i, the quantity conservation keeps fixed.
+    pub fn weighted_mean(&self, x: &[f64]) -> f64 {
+        x.iter().zip(&self.weights).map(|(x, w)| x * w).sum::<f64>() / self.weights.iter().sum::<f64>()
+    }
+
+    /// Returns X to [−½, ½] without changing Σ W_i X_i: values past a bound are set to it,
+    /// and the mass so removed or added is shared among the other cells in proportion to
+    /// their room before the opposite bound, so none of them is pushed past it. The
+    /// correction is of the size of the integrator's local error.
+    pub fn project_bounds(&self, x: &mut [f64]) -> bool {
+        if x.iter().all(|v| v.abs() <= 0.5) {
+            return false;
+        }
+        let mut excess = 0.0; // Σ W (X − clip X)
+        for (v, w) in x.iter_mut().zip(&self.weights) {
+            let c = v.clamp(-0.5, 0.5);
+            excess += w * (*v - c);
+            *v = c;
+        }
+        let room = |v: f64| if excess > 0.0 { 0.5 - v } else { v + 0.5 };
+        let capacity: f64 = x.iter().zip(&self.weights).map(|(&v, w)| w * room(v)).sum();
+        if capacity > 0.0 {
+            let scale = excess / capacity;
+            for v in x.iter_mut() {
+                *v += scale * room(*v);
+            }
+        }
+        true
+    }
+
+    /// Upward flux through interior face f (between cells f and f+1).
+    #[inline(always)]
+    fn flux(&self, f: usize, xl: f64, xr: f64) -> f64 {
+        -self.face_a[f] * (xr - xl) - self.face_t[f] * (1.0 - 4.0 * xl * xr)
+    }
+}
+
+impl Problem for FiniteVolume {
+    fn len(&self) -> usize {
+        self.grid.len()
+    }
+
+    fn initial_state(&self) -> Vec<f64> {
+        vec![self.mean_x; self.grid.len()]
+    }
+
+    fn bandwidths(&self) -> (usize, usize) {
+        (1, 1)
+    }
+
+    fn rhs(&self, _t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), RhsError> {
+        let n = x.len();
+        let mut below = 0.0; // zero flux through the bed face
+        let mut check = 0.0;
+        for i in 0..n - 1 {
+            let above = self.flux(i, x[i], x[i + 1]);
+            dx[i] = (below - above) * self.inv_weights[i];
+            check += dx[i];
+            below = above;
+        }
+        dx[n - 1] = below * self.inv_weights[n - 1];
+        // One sum tells whether any input was NaN or infinite; CVODE then retries a smaller step.
+        if (check + dx[n - 1]).is_finite() {
+            Ok(())
+        } else {
+            Err(RhsError::NonFinite)
+        }
+    }
+
+    fn jacobian<S: BandSink>(&self, _t: f64, x: &[f64], jac: &mut S) {
+        let n = x.len();
+        for i in 0..n {
+            let mut diag = 0.0;
+            if i > 0 {
+                // Face below, f = i−1: ∂F/∂X_R = −2A + 4A tanh Δ X_L.
+                let f = i - 1;
+                let d_right = -self.face_a[f] + 4.0 * self.face_t[f] * x[i - 1];
+                let d_left = self.face_a[f] + 4.0 * self.face_t[f] * x[i];
+                diag += d_right;
+                jac.set(i, i - 1, d_left * self.inv_weights[i]);
+            }
+            if i + 1 < n {
+                let f = i;
+                let d_left = self.face_a[f] + 4.0 * self.face_t[f] * x[i + 1];
+                let d_right = -self.face_a[f] + 4.0 * self.face_t[f] * x[i];
+                diag -= d_left;
+                jac.set(i, i + 1, -d_right * self.inv_weights[i]);
+            }
+            jac.set(i, i, diag * self.inv_weights[i]);
+        }
+    }
+
+    fn has_projection(&self) -> bool {
+        true
+    }
+
+    fn project(&self, x: &mut [f64]) -> bool {
+        self.project_bounds(x)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{discrete_constant, steady_profile, Model};
+
+    fn operator(physics: Physics, n: usize) -> FiniteVolume {
+        let grid = Grid::uniform(physics.domain, n);
+        FiniteVolume::new(&physics, &physics.coefficients(), grid)
+    }
+
+    struct Dense(Vec<Vec<f64>>);
+    impl BandSink for Dense {
+        fn set(&mut self, i: usize, j: usize, v: f64) {
+            self.0[i][j] = v;
+        }
+    }
+
+    fn pseudo_random_state(n: usize) -> Vec<f64> {
+        (0..n).map(|i| 0.49 * ((i as f64 * 1.7).sin() * (i as f64 * 0.31).cos())).collect()
+    }
+
+    #[test]
+    fn jacobian_matches_finite_differences() {
+        for physics in [
+            Physics::default(),
+            Physics { model: Model::Wet, domain: Model::Wet.default_domain(), slope_deg: 18.0, ..Physics::default() },
+            Physics { mass_ratio: 5.0, size_ratio: 1.0, slope_deg: 30.0, ..Physics::default() },
+        ] {
+            let n = 40;
+            let op = operator(physics, n);
+            let x = pseudo_random_state(n);
+            let mut jac = Dense(vec![vec![0.0; n]; n]);
+            op.jacobian(0.0, &x, &mut jac);
+            let mut f0 = vec![0.0; n];
+            op.rhs(0.0, &x, &mut f0).unwrap();
+            let scale = jac.0.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+            for j in 0..n {
+                let h = 1e-7;
+                let (mut xp, mut xm) = (x.clone(), x.clone());
+                xp[j] += h;
+                xm[j] -= h;
+                let (mut fp, mut fm) = (vec![0.0; n], vec![0.0; n]);
+                op.rhs(0.0, &xp, &mut fp).unwrap();
+                op.rhs(0.0, &xm, &mut fm).unwrap();
+                for i in 0..n {
+                    let fd = (fp[i] - fm[i]) / (2.0 * h);
+                    let err = (fd - jac.0[i][j]).abs() / (jac.0[i][j].abs() + 1e-3 * scale);
+                    assert!(err < 1e-6, "J[{i}][{j}] = {} vs {fd}: rel err {err}", jac.0[i][j]);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn rhs_conserves_and_vanishes_on_the_discrete_steady_state() {
+        for physics in [Physics::default(), Physics { model: Model::Wet, domain: [0.1, 0.9], mean_x: 0.1, ..Physics::default() }]
+        {
+            let op = operator(physics, 100);
+            let x = pseudo_random_state(100);
+            let mut dx = vec![0.0; 100];
+            op.rhs(0.0, &x, &mut dx).unwrap();
+            let typical = dx.iter().fold(0.0f64, |m, d| m.max(d.abs()));
+            let drift: f64 = dx.iter().zip(op.weights()).map(|(d, w)| d * w).sum();
+            let scale: f64 = dx.iter().zip(op.weights()).map(|(d, w)| (d * w).abs()).sum();
+            assert!(drift.abs() <= 1e-14 * scale, "Σ W f = {drift} of {scale}");
+
+            let k = physics.coefficients().k;
+            let c = discrete_constant(k, physics.mean_x, op.grid().centres(), op.weights());
+            let xs = steady_profile(c, k, op.grid().centres());
+            op.rhs(0.0, &xs, &mut dx).unwrap();
+            let rate = dx.iter().fold(0.0f64, |m, d| m.max(d.abs()));
+            assert!(rate < 1e-13 * typical, "max |f(X∞)| = {rate} against {typical}");
+        }
+    }
+
+    #[test]
+    fn jacobian_is_an_m_matrix_with_zero_weighted_column_sums() {
+        let n = 30;
+        let op = operator(Physics { slope_deg: 15.0, ..Physics::default() }, n);
+        let x = pseudo_random_state(n);
+        let mut jac = Dense(vec![vec![0.0; n]; n]);
+        op.jacobian(0.0, &x, &mut jac);
+        for j in 0..n {
+            let col: f64 = (0..n).map(|i| op.weights()[i] * jac.0[i][j]).sum();
+            let size: f64 = (0..n).map(|i| (op.weights()[i] * jac.0[i][j]).abs()).sum();
+            assert!(col.abs() <= 1e-13 * size, "column {j}: {col}");
+            for i in 0..n {
+                if i != j {
+                    assert!(jac.0[i][j] >= 0.0, "J[{i}][{j}] = {}", jac.0[i][j]);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn projection_restores_bounds_and_conserves() {
+        let physics = Physics { model: Model::Wet, domain: [0.1, 0.9], ..Physics::default() };
+        let op = operator(physics, 50);
+        let mut x = pseudo_random_state(50);
+        x[0] = -0.5 - 3e-9;
+        x[49] = 0.5 + 1e-9;
+        x[20] = 0.5 + 4e-9;
+        let before = op.weighted_mean(&x);
+        assert!(op.project_bounds(&mut x));
+        assert!(x.iter().all(|v| v.abs() <= 0.5));
+        assert!((op.weighted_mean(&x) - before).abs() < 1e-17);
+        assert!(!op.project_bounds(&mut x), "an admissible state is left alone");
+    }
+
+    #[test]
+    fn non_finite_state_is_recoverable() {
+        let op = operator(Physics::default(), 10);
+        let mut x = vec![0.0; 10];
+        x[3] = f64::NAN;
+        let mut dx = vec![0.0; 10];
+        assert_eq!(op.rhs(0.0, &x, &mut dx), Err(RhsError::NonFinite));
+    }
+}

@@ -1,0 +1,52 @@
+//! # grainsort
+//!
+//! Vertical sorting (segregation) of two-grain mixtures in steep collisional flows, from
+//! the Larcher–Jenkins kinetic theory in its dry form and in its water-carried form with a
+//! linear concentration profile. The sorting equation is discretised by conservative,
+//! well-balanced finite volumes and integrated by SUNDIALS' CVODE (adaptive BDF with a
+//! banded Jacobian), which keeps slow slopes (10°–20°) and long horizons practical.
+//!
+//! ```
+//! use grainsort::{simulate, steady_state, Scene, StopReason};
+//!
+//! // The MODEL.md defaults at 20°, on 100 cells, stopped at 95 % sorting progress.
+//! let mut scene = Scene { slope_deg: 20.0, ..Scene::default() };
+//! scene.grid.cells = 100;
+//! scene.time.end = 1e5;
+//! scene.time.stop_at_progress = Some(0.95);
+//!
+//! let (solution, stop) = simulate(&scene)?;
+//! assert_eq!(stop, StopReason::Progress { level: 0.95 });
+//! assert!(solution.conservation_error < 1e-12);
+//! let t95 = solution.t_progress["0.95"];
+//! let last = solution.centroids.last().unwrap();
+//! assert!(last.z_a > last.z_b, "the larger grains A rise");
+//!
+//! // The final sorted state needs no time integration at all.
+//! let steady = steady_state(&scene)?;
+//! println!("t_0.95 = {t95:.0}, interface at z* = {:?}", steady.interface);
+//! # Ok::<(), grainsort::Error>(())
+//! ```
+//!
+//! Modules: [`model`] (coefficients, steady state), [`discretise`] (finite volumes and the
+//! band Jacobian), [`solver`] (the [`solver::Problem`] trait, CVODE and the executor),
+//! [`scene`] (validated configuration) and [`output`] (files).
+
+#![warn(missing_docs)]
+
+pub mod discretise;
+mod error;
+pub mod model;
+pub mod output;
+pub mod scene;
+mod simulate;
+pub mod solver;
+
+pub use error::Error;
+pub use scene::{Scene, SceneError};
+pub use simulate::{simulate, simulate_with, steady_state, CentroidRow, Solution, SteadyState, StopReason, PROGRESS_LEVELS};
+
+/// Version of the SUNDIALS that grainsort was built against, e.g. "6.4.1".
+pub fn sundials_version() -> &'static str {
+    solver::cvode::sundials_version()
+}

@@ -1,0 +1,284 @@
+//! The Larcher–Jenkins sorting model (MODEL.md §2–5): coefficients, the dry and wet
+//! forms of the equation, the observables and the closed-form steady state.
+
+mod observables;
+mod steady;
+
+pub use observables::{centroids, concentrations, Centroids};
+pub use steady::{continuous_constant, discrete_constant, steady_profile};
+
+use serde::{Deserialize, Serialize};
+
+/// Which form of the sorting equation to solve (MODEL.md §3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Model {
+    /// Dry flow: uniform concentration, weight w = 1.
+    #[default]
+    Dry,
+    /// Water-carried bed load: linear concentration c(z) = c_b (1 − z), weight w ∝ 1 − z.
+    Wet,
+}
+
+impl Model {
+    /// Weight w(z) of the conserved quantity ∫ w X dz (proportional to the grain number density).
+    pub fn weight(self, z: f64) -> f64 {
+        match self {
+            Model::Dry => 1.0,
+            Model::Wet => 1.0 - z,
+        }
+    }
+
+    /// Default computational domain [z_b, z_t] (MODEL.md §1).
+    pub fn default_domain(self) -> [f64; 2] {
+        match self {
+            Model::Dry => [0.0, 1.0],
+            Model::Wet => [0.1, 0.9],
+        }
+    }
+}
+
+/// Which closure for Γ1, R1, Γ2, R2 (MODEL.md §2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum CoefficientSet {
+    /// The source's default: Γ1 = 6.17 G, R1 = −4.35 G, Γ2 = 2, R2 = −3.
+    #[default]
+    Simplified,
+    /// The full kinetic-theory expressions.
+    Full,
+}
+
+/// Physical parameters of a two-grain mixture and its flow (MODEL.md §1).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Physics {
+    /// Dry or wet form.
+    pub model: Model,
+    /// Slope φ of the bed, degrees.
+    pub slope_deg: f64,
+    /// Coefficient of restitution e.
+    pub restitution: f64,
+    /// Maximum concentration c_M.
+    pub max_concentration: f64,
+    /// Correlation-length coefficient α.
+    pub alpha: f64,
+    /// Size ratio r_A/r_B.
+    pub size_ratio: f64,
+    /// Mass ratio m_A/m_B.
+    pub mass_ratio: f64,
+    /// Layer depth over r_AB = r_A + r_B.
+    pub depth_ratio: f64,
+    /// Initial uniform X̄.
+    pub mean_x: f64,
+    /// Coefficient closure.
+    pub coefficients: CoefficientSet,
+    /// Domain [z_b, z_t], used for the wet model's depth-averaged concentration.
+    pub domain: [f64; 2],
+}
+
+impl Default for Physics {
+    fn default() -> Self {
+        Physics {
+            model: Model::Dry,
+            slope_deg: 25.0,
+            restitution: 0.65,
+            max_concentration: 0.586,
+            alpha: 1.0,
+            size_ratio: 1.1,
+            mass_ratio: 1.0,
+            depth_ratio: 10.0,
+            mean_x: 0.0,
+            coefficients: CoefficientSet::Simplified,
+            domain: Model::Dry.default_domain(),
+        }
+    }
+}
+
+/// Lower limit of validity of the dense radial distribution function G(c).
+pub const C_VALID_MIN: f64 = 0.49;
+
+/// Restitution below which heavier grains rise (simplified coefficients): 4(1+e) = 6.17.
+pub const E_MASS_SIGN_CHANGE: f64 = 6.17 / 4.0 - 1.0;
+
+/// Derived coefficients of a scene (MODEL.md §2), serialised into `summary.json`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Coefficients {
+    /// Shear-stress coefficient J.
+    #[serde(rename = "J")]
+    pub j: f64,
+    /// Concentration function G (from the slope).
+    #[serde(rename = "G")]
+    pub g: f64,
+    /// Concentration c from inverting G(c); in the wet model this is c_b at the bed.
+    pub c: f64,
+    /// H = dG/dc at the concentration the coefficients are evaluated at.
+    #[serde(rename = "H")]
+    pub h: f64,
+    /// Drift strength K.
+    #[serde(rename = "K")]
+    pub k: f64,
+    /// Rate P.
+    #[serde(rename = "P")]
+    pub p: f64,
+}
+
+impl Physics {
+    /// δr = r_A/r_B − 1.
+    pub fn delta_r(&self) -> f64 {
+        self.size_ratio - 1.0
+    }
+
+    /// δm = (m_A − m_B)/(m_A + m_B), from the mass ratio.
+    pub fn delta_m(&self) -> f64 {
+        (self.mass_ratio - 1.0) / (self.mass_ratio + 1.0)
+    }
+
+    /// Volume concentration c(z) of the mixture, given c from [`Coefficients::c`].
+    pub fn concentration(&self, c: f64, z: f64) -> f64 {
+        match self.model {
+            Model::Dry => c,
+            Model::Wet => c * (1.0 - z),
+        }
+    }
+
+    /// All the coefficients of MODEL.md §2.
+    pub fn coefficients(&self) -> Coefficients {
+        let e = self.restitution;
+        let cm = self.max_concentration;
+        let (dr, dm) = (self.delta_r(), self.delta_m());
+        let j = (1.0 + e) / 2.0
+            + std::f64::consts::FRAC_PI_4 * (3.0 * e - 1.0) * (1.0 + e).powi(2)
+                / (24.0 - (1.0 - e) * (11.0 - e));
+        let phi = self.slope_deg.to_radians();
+        let base = 4.0 * j / (5.0 * std::f64::consts::PI.sqrt()) / (1.0 + e)
+            * (15.0 / j * (1.0 - e * e) / self.alpha).cbrt()
+            / phi.tan();
+        let g = base.powi(9) * (1.0 + 3.0 * self.mean_x * (dr + dm));
+        let c = cm * g / (g + 5.69 * (cm - C_VALID_MIN));
+        // The full closure is evaluated at the concentration the model uses on average.
+        let c_eval = match self.model {
+            Model::Dry => c,
+            Model::Wet => c * (1.0 - 0.5 * (self.domain[0] + self.domain[1])),
+        };
+        let h = 5.69 * (cm - C_VALID_MIN) * cm / (cm - c_eval).powi(2);
+        let (gamma1, r1, gamma2, r2) = match self.coefficients {
+            CoefficientSet::Simplified => (6.17 * g, -4.35 * g, 2.0, -3.0),
+            CoefficientSet::Full => {
+                let q = c_eval * (3.0 - c_eval) / (2.0 - c_eval);
+                let denom = 1.0 + 4.0 * g + 4.0 * c_eval * h;
+                (
+                    179.0 / 29.0 * g + 105.0 / 116.0,
+                    5.0 / 58.0 * (2.0 + q - 12.0 / 5.0 * g) + 2.0 * g * (3.0 + q)
+                        - 12.0 * c_eval * h * (1.0 + 4.0 * g) / denom,
+                    2.0,
+                    -12.0 * c_eval * h / denom,
+                )
+            }
+        };
+        let k = (2.0 * (1.0 + e) * g * gamma2 - gamma1) * dm + (2.0 * (1.0 + e) * g * r2 - r1) * dr;
+        let p = self.depth_ratio.recip().powf(1.5)
+            * (std::f64::consts::PI * phi.cos()).sqrt()
+            * (2.0 / (1.0 + e)).sqrt()
+            / (128.0 * g.powf(1.5));
+        Coefficients { j, g, c, h, k, p }
+    }
+
+    /// Warnings for physics outside the range where the closures hold; the scene still runs.
+    pub fn warnings(&self, co: &Coefficients) -> Vec<String> {
+        let mut w = Vec::new();
+        let c_eval = match self.model {
+            Model::Dry => co.c,
+            Model::Wet => co.c * (1.0 - 0.5 * (self.domain[0] + self.domain[1])),
+        };
+        if co.c < C_VALID_MIN {
+            w.push(format!(
+                "c = {:.4} < {C_VALID_MIN}: the dense radial distribution function G(c) used to find c \
+                 holds only for {C_VALID_MIN} ≤ c < c_M (slope {}° is steep for these grains)",
+                co.c, self.slope_deg
+            ));
+        } else if self.coefficients == CoefficientSet::Full && c_eval < C_VALID_MIN {
+            w.push(format!(
+                "the full coefficients are evaluated at the depth-averaged c = {c_eval:.4} < {C_VALID_MIN}, \
+                 outside the range of G(c)"
+            ));
+        }
+        if self.delta_m() != 0.0 && (self.restitution - E_MASS_SIGN_CHANGE).abs() < 0.02 {
+            w.push(format!(
+                "restitution {} is within 0.02 of e = {E_MASS_SIGN_CHANGE:.4}, where mass sorting changes \
+                 sign: its direction is sensitive to e here",
+                self.restitution
+            ));
+        }
+        if self.size_ratio.max(1.0 / self.size_ratio) > 1.4 {
+            w.push(format!(
+                "size ratio {} is beyond 1.4, the largest the source's model was tested at",
+                self.size_ratio
+            ));
+        }
+        if co.k == 0.0 {
+            w.push("K = 0: the grains are kinetically identical and do not sort".into());
+        }
+        w
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn assert_sig(actual: f64, expected: f64, digits: i32) {
+        let tol = 0.5 * 10f64.powi(1 - digits) * expected.abs();
+        assert!(
+            (actual - expected).abs() <= tol,
+            "{actual} differs from {expected} beyond {digits} significant digits"
+        );
+    }
+
+    /// The reference table of MODEL.md §2, to 6 significant digits.
+    #[test]
+    fn reference_table() {
+        let rows = [
+            (15.0, 489.442, 0.585347, -271.640, -278.399, 4.37581e-8),
+            (20.0, 31.0871, 0.575881, -17.2533, -17.4180, 2.69625e-6),
+            (25.0, 3.34287, 0.503694, -1.85530, -1.65228, 7.50924e-5),
+            (30.0, 0.488898, 0.276769, -0.271339, -0.122991, 1.31243e-3),
+        ];
+        for (phi, g, c, k_simple, k_full, p) in rows {
+            let simple = Physics { slope_deg: phi, ..Physics::default() };
+            let full = Physics { coefficients: CoefficientSet::Full, ..simple };
+            let cs = simple.coefficients();
+            let cf = full.coefficients();
+            assert_sig(cs.j, 0.924685, 6);
+            assert_sig(cs.g, g, 6);
+            assert_sig(cs.c, c, 6);
+            assert_sig(cs.k, k_simple, 6);
+            assert_sig(cf.k, k_full, 6);
+            assert_sig(cs.p, p, 6);
+            assert_eq!(cs.p, cf.p, "P does not depend on the closure");
+        }
+    }
+
+    #[test]
+    fn mass_only_sign_change() {
+        let heavy = |e| Physics { size_ratio: 1.0, mass_ratio: 2.0, restitution: e, ..Physics::default() };
+        assert_sig(heavy(0.65).coefficients().k, 0.479145, 6);
+        assert_sig(heavy(0.5).coefficients().k, -0.401515, 6);
+        assert_sig(E_MASS_SIGN_CHANGE, 0.5425, 4);
+    }
+
+    #[test]
+    fn identical_grains_have_no_drift() {
+        let p = Physics { size_ratio: 1.0, mass_ratio: 1.0, ..Physics::default() };
+        assert_eq!(p.coefficients().k, 0.0);
+        assert!(p.warnings(&p.coefficients()).iter().any(|w| w.contains("K = 0")));
+    }
+
+    #[test]
+    fn steep_slope_warns_about_concentration() {
+        let p = Physics { slope_deg: 30.0, ..Physics::default() };
+        let w = p.warnings(&p.coefficients());
+        assert!(w.iter().any(|w| w.contains("c = 0.2768")), "{w:?}");
+        let p = Physics { slope_deg: 20.0, ..Physics::default() };
+        assert!(p.warnings(&p.coefficients()).is_empty());
+    }
+}

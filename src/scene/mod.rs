@@ -1,0 +1,366 @@
+//! Scenes: the TOML description of one run, its defaults, `--set` overrides and validation.
+//!
+//! Every default is given where its field is defined. A scene is validated as a whole
+//! before anything runs; nothing is clamped silently.
+
+mod validate;
+
+pub use validate::SceneError;
+
+use crate::discretise::Grid;
+use crate::model::{CoefficientSet, Model, Physics};
+use crate::solver::{Method, Options};
+use serde::{Deserialize, Serialize};
+
+/// The embedded default scene (`scenes/default.toml`): MODEL.md §1 with 200 cells.
+pub const DEFAULT_SCENE: &str = include_str!("../../scenes/default.toml");
+
+/// One run: physics, grid, times, solver and outputs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Scene {
+    /// "dry" (uniform concentration) or "wet" (linear concentration). Default "dry".
+    pub model: Model,
+    /// Slope φ of the bed in degrees, in (0, 90). Default 25.
+    pub slope_deg: f64,
+    /// Coefficient of restitution e, in (0, 1). Default 0.65.
+    pub restitution: f64,
+    /// Maximum concentration c_M, in (0.49, 0.7405). Default 0.586.
+    pub max_concentration: f64,
+    /// Correlation-length coefficient α > 0. Default 1 (an assumption, MODEL.md §1).
+    pub alpha: f64,
+    /// Size ratio r_A/r_B > 0. Default 1.1.
+    pub size_ratio: f64,
+    /// Mass ratio m_A/m_B > 0. Default 1.
+    pub mass_ratio: f64,
+    /// Layer depth h/r_AB > 0. Default 10 (an assumption; it only rescales time).
+    pub depth_ratio: f64,
+    /// Initial uniform X̄, in (−½, ½). Default 0.
+    pub mean_x: f64,
+    /// "simplified" or "full" coefficients. Default "simplified".
+    pub coefficients: CoefficientSet,
+    /// [z_b, z_t] within [0, 1]. Default [0, 1] dry, [0.1, 0.9] wet.
+    pub domain: Option<[f64; 2]>,
+    /// `[grid]`.
+    pub grid: GridSpec,
+    /// `[time]`.
+    pub time: TimeSpec,
+    /// `[solver]`.
+    pub solver: SolverSpec,
+    /// `[output]`.
+    pub output: OutputSpec,
+}
+
+/// `[grid]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GridSpec {
+    /// Number of cells, at least 2. Default 200.
+    pub cells: usize,
+}
+
+/// How `output_count` output times are spaced.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Spacing {
+    /// end·k/n for k = 1 … n.
+    #[default]
+    Linear,
+    /// Geometric from end·10⁻⁴ to end, for runs spanning decades of τ.
+    Log,
+}
+
+/// `[time]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TimeSpec {
+    /// Final time τ_end > 0. Default 6000, the source's "final" time at 20–30°.
+    pub end: f64,
+    /// Explicit output times in (0, end], increasing. Exclusive with `output_count`.
+    pub outputs: Option<Vec<f64>>,
+    /// Number of output times after τ = 0, spaced by `spacing`. Default 60 when
+    /// `outputs` is not given.
+    pub output_count: Option<usize>,
+    /// Spacing of the `output_count` times. Default "linear".
+    pub spacing: Spacing,
+    /// Stop when the sorting progress reaches this value, in (0, 1). Default: no stop.
+    pub stop_at_progress: Option<f64>,
+    /// Stop at the steady state: when max |X − X∞| falls to this tolerance, in (0, 0.5).
+    /// Default: no stop.
+    pub stop_at_steady: Option<f64>,
+}
+
+/// `[solver]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SolverSpec {
+    /// Method: "bdf-band" (default), "bdf-band-dq", "bdf-dense" or "adams".
+    pub method: Method,
+    /// Relative tolerance in (0, 1). Default 1e-6.
+    pub rtol: f64,
+    /// Absolute tolerance in (0, 1). Default 1e-9.
+    pub atol: f64,
+    /// Maximum order, 1–5 for BDF and 1–12 for Adams. Default: the method's maximum.
+    pub max_order: Option<u32>,
+    /// Step budget for the whole run, at least 1. Default 1 000 000.
+    pub max_steps: u64,
+    /// First step size > 0. Default: CVODE's estimate.
+    pub initial_step: Option<f64>,
+    /// BDF stability-limit detection. Default false.
+    pub stability_limit_detection: bool,
+}
+
+/// Which profiles to keep and write.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum ProfileOutput {
+    /// At every output time.
+    #[default]
+    All,
+    /// At the final time only.
+    Final,
+    /// None.
+    None,
+}
+
+/// `[output]`: what the run computes and writes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputSpec {
+    /// Profiles X, c_A, c_B: "all" output times (default), "final" or "none".
+    pub profiles: ProfileOutput,
+    /// Centroids and progress at every output time. Default true.
+    pub centroids: bool,
+}
+
+impl Default for Scene {
+    fn default() -> Self {
+        let p = Physics::default();
+        Scene {
+            model: p.model,
+            slope_deg: p.slope_deg,
+            restitution: p.restitution,
+            max_concentration: p.max_concentration,
+            alpha: p.alpha,
+            size_ratio: p.size_ratio,
+            mass_ratio: p.mass_ratio,
+            depth_ratio: p.depth_ratio,
+            mean_x: p.mean_x,
+            coefficients: p.coefficients,
+            domain: None,
+            grid: GridSpec::default(),
+            time: TimeSpec::default(),
+            solver: SolverSpec::default(),
+            output: OutputSpec::default(),
+        }
+    }
+}
+
+impl Default for GridSpec {
+    fn default() -> Self {
+        GridSpec { cells: 200 }
+    }
+}
+
+impl Default for TimeSpec {
+    fn default() -> Self {
+        TimeSpec { end: 6000.0, outputs: None, output_count: None, spacing: Spacing::Linear, stop_at_progress: None, stop_at_steady: None }
+    }
+}
+
+impl Default for SolverSpec {
+    fn default() -> Self {
+        let o = Options::default();
+        SolverSpec {
+            method: o.method,
+            rtol: o.rtol,
+            atol: o.atol,
+            max_order: o.max_order,
+            max_steps: o.max_steps,
+            initial_step: o.initial_step,
+            stability_limit_detection: o.stability_limit_detection,
+        }
+    }
+}
+
+impl Default for OutputSpec {
+    fn default() -> Self {
+        OutputSpec { profiles: ProfileOutput::All, centroids: true }
+    }
+}
+
+/// Default number of output times.
+const DEFAULT_OUTPUT_COUNT: usize = 60;
+
+impl Scene {
+    /// Parses and validates a scene from TOML text, applying `key=value` overrides first.
+    pub fn from_toml(text: &str, overrides: &[String]) -> Result<Scene, SceneError> {
+        let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| SceneError::Syntax(one_line(&e)))?;
+        for o in overrides {
+            apply_override(&mut table, o)?;
+        }
+        Self::from_table(table)
+    }
+
+    /// Deserialises and validates a scene from a TOML table.
+    pub fn from_table(table: toml::Table) -> Result<Scene, SceneError> {
+        let scene: Scene = serde_path_to_error::deserialize(table).map_err(|e| SceneError::Field {
+            field: e.path().to_string(),
+            message: one_line(e.inner()),
+        })?;
+        scene.validate()?;
+        Ok(scene)
+    }
+
+    /// The embedded default scene.
+    pub fn embedded_default() -> Scene {
+        Scene::from_toml(DEFAULT_SCENE, &[]).expect("the embedded default scene is valid")
+    }
+
+    /// The domain, with the model's default filled in.
+    pub fn domain(&self) -> [f64; 2] {
+        self.domain.unwrap_or(self.model.default_domain())
+    }
+
+    /// The scene with every default that depends on other fields filled in.
+    pub fn resolved(&self) -> Scene {
+        let mut s = self.clone();
+        s.domain = Some(self.domain());
+        if s.time.outputs.is_none() && s.time.output_count.is_none() {
+            s.time.output_count = Some(DEFAULT_OUTPUT_COUNT);
+        }
+        s.solver.max_order = Some(self.solver.max_order.unwrap_or(self.solver.method.max_order_limit()));
+        s
+    }
+
+    /// The physical parameters.
+    pub fn physics(&self) -> Physics {
+        Physics {
+            model: self.model,
+            slope_deg: self.slope_deg,
+            restitution: self.restitution,
+            max_concentration: self.max_concentration,
+            alpha: self.alpha,
+            size_ratio: self.size_ratio,
+            mass_ratio: self.mass_ratio,
+            depth_ratio: self.depth_ratio,
+            mean_x: self.mean_x,
+            coefficients: self.coefficients,
+            domain: self.domain(),
+        }
+    }
+
+    /// The finite-volume grid.
+    pub fn grid(&self) -> Grid {
+        Grid::uniform(self.domain(), self.grid.cells)
+    }
+
+    /// Integrator options.
+    pub fn options(&self) -> Options {
+        let s = &self.solver;
+        Options {
+            method: s.method,
+            rtol: s.rtol,
+            atol: s.atol,
+            max_order: s.max_order,
+            max_steps: s.max_steps,
+            initial_step: s.initial_step,
+            stability_limit_detection: s.stability_limit_detection,
+        }
+    }
+
+    /// Output times, starting with τ = 0 and ending with τ_end.
+    pub fn output_times(&self) -> Vec<f64> {
+        let end = self.time.end;
+        let mut times = vec![0.0];
+        match (&self.time.outputs, self.time.output_count) {
+            (Some(list), _) => times.extend(list.iter().copied().filter(|&t| t > 0.0)),
+            (None, count) => {
+                let n = count.unwrap_or(DEFAULT_OUTPUT_COUNT);
+                times.extend((1..=n).map(|k| match self.time.spacing {
+                    Spacing::Linear => end * k as f64 / n as f64,
+                    Spacing::Log if n == 1 => end,
+                    Spacing::Log => end * 10f64.powf(-4.0 * (n - k) as f64 / (n - 1) as f64),
+                }));
+            }
+        }
+        if *times.last().unwrap() < end {
+            times.push(end);
+        }
+        // The last time is τ_end exactly, whatever rounding gave.
+        *times.last_mut().unwrap() = end;
+        times
+    }
+}
+
+/// Condenses a multi-line parser message to one line.
+fn one_line(e: &dyn std::fmt::Display) -> String {
+    e.to_string().split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+/// Applies `key=value` (dotted keys for tables, e.g. `grid.cells=800`). The value is read
+/// as TOML, and as a plain string when it is not valid TOML (`model=wet`).
+fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<(), SceneError> {
+    let bad = |why: &str| SceneError::Override { assignment: assignment.to_string(), why: why.to_string() };
+    let (key, raw) = assignment.split_once('=').ok_or_else(|| bad("expected key=value"))?;
+    let (key, raw) = (key.trim(), raw.trim());
+    let value = match format!("v = {raw}").parse::<toml::Table>() {
+        Ok(mut t) => t.remove("v").expect("just parsed"),
+        Err(_) => toml::Value::String(raw.to_string()),
+    };
+    let mut parts: Vec<&str> = key.split('.').collect();
+    let last = parts.pop().filter(|k| !k.is_empty()).ok_or_else(|| bad("empty key"))?;
+    let mut node = table;
+    for part in parts {
+        node = node
+            .entry(part)
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+            .as_table_mut()
+            .ok_or_else(|| bad(&format!("`{part}` is not a table")))?;
+    }
+    node.insert(last.to_string(), value);
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn embedded_default_is_the_documented_default() {
+        let s = Scene::embedded_default();
+        assert_eq!(s.resolved(), Scene::default().resolved());
+        assert_eq!(s.grid.cells, 200);
+        assert_eq!(s.physics(), Physics::default());
+    }
+
+    #[test]
+    fn overrides_reach_nested_keys() {
+        let s = Scene::from_toml(
+            DEFAULT_SCENE,
+            &["slope_deg=15".into(), "grid.cells=800".into(), "model=wet".into(), "domain=[0.2, 0.8]".into()],
+        )
+        .unwrap();
+        assert_eq!((s.slope_deg, s.grid.cells, s.model, s.domain()), (15.0, 800, Model::Wet, [0.2, 0.8]));
+    }
+
+    #[test]
+    fn wet_default_domain_follows_the_model() {
+        let s = Scene::from_toml("model = \"wet\"", &[]).unwrap();
+        assert_eq!(s.domain(), [0.1, 0.9]);
+    }
+
+    #[test]
+    fn output_times_start_at_zero_and_end_at_end() {
+        let mut s = Scene::default();
+        s.time.output_count = Some(4);
+        assert_eq!(s.output_times(), vec![0.0, 1500.0, 3000.0, 4500.0, 6000.0]);
+        s.time.spacing = Spacing::Log;
+        let t = s.output_times();
+        assert_eq!(t.len(), 5);
+        assert!((t[1] - 0.6).abs() < 1e-12 && t[4] == 6000.0);
+        s.time.outputs = Some(vec![10.0, 20.0]);
+        s.time.output_count = None;
+        assert_eq!(s.output_times(), vec![0.0, 10.0, 20.0, 6000.0]);
+    }
+}

@@ -1,0 +1,73 @@
+//! The one place that names SUNDIALS return flags.
+
+use sundials_sys as sys;
+
+/// Name of a CVODE (`CV_*`) return flag.
+pub fn cv_name(code: i32) -> &'static str {
+    match code {
+        sys::CV_SUCCESS => "CV_SUCCESS",
+        sys::CV_TSTOP_RETURN => "CV_TSTOP_RETURN",
+        sys::CV_ROOT_RETURN => "CV_ROOT_RETURN",
+        sys::CV_WARNING => "CV_WARNING",
+        sys::CV_TOO_MUCH_WORK => "CV_TOO_MUCH_WORK",
+        sys::CV_TOO_MUCH_ACC => "CV_TOO_MUCH_ACC",
+        sys::CV_ERR_FAILURE => "CV_ERR_FAILURE",
+        sys::CV_CONV_FAILURE => "CV_CONV_FAILURE",
+        sys::CV_LINIT_FAIL => "CV_LINIT_FAIL",
+        sys::CV_LSETUP_FAIL => "CV_LSETUP_FAIL",
+        sys::CV_LSOLVE_FAIL => "CV_LSOLVE_FAIL",
+        sys::CV_RHSFUNC_FAIL => "CV_RHSFUNC_FAIL",
+        sys::CV_FIRST_RHSFUNC_ERR => "CV_FIRST_RHSFUNC_ERR",
+        sys::CV_REPTD_RHSFUNC_ERR => "CV_REPTD_RHSFUNC_ERR",
+        sys::CV_UNREC_RHSFUNC_ERR => "CV_UNREC_RHSFUNC_ERR",
+        sys::CV_RTFUNC_FAIL => "CV_RTFUNC_FAIL",
+        sys::CV_NLS_INIT_FAIL => "CV_NLS_INIT_FAIL",
+        sys::CV_NLS_SETUP_FAIL => "CV_NLS_SETUP_FAIL",
+        sys::CV_CONSTR_FAIL => "CV_CONSTR_FAIL",
+        sys::CV_NLS_FAIL => "CV_NLS_FAIL",
+        sys::CV_MEM_FAIL => "CV_MEM_FAIL",
+        sys::CV_MEM_NULL => "CV_MEM_NULL",
+        sys::CV_ILL_INPUT => "CV_ILL_INPUT",
+        sys::CV_NO_MALLOC => "CV_NO_MALLOC",
+        sys::CV_BAD_K => "CV_BAD_K",
+        sys::CV_BAD_T => "CV_BAD_T",
+        sys::CV_BAD_DKY => "CV_BAD_DKY",
+        sys::CV_TOO_CLOSE => "CV_TOO_CLOSE",
+        sys::CV_VECTOROP_ERR => "CV_VECTOROP_ERR",
+        sys::CV_PROJ_MEM_NULL => "CV_PROJ_MEM_NULL",
+        sys::CV_PROJFUNC_FAIL => "CV_PROJFUNC_FAIL",
+        sys::CV_REPTD_PROJFUNC_ERR => "CV_REPTD_PROJFUNC_ERR",
+        sys::CV_CONTEXT_ERR => "CV_CONTEXT_ERR",
+        _ => "CV_UNRECOGNIZED_ERR",
+    }
+}
+
+/// Name of a CVODE linear-solver interface (`CVLS_*`) return flag.
+pub fn cvls_name(code: i32) -> &'static str {
+    match code {
+        0 => "CVLS_SUCCESS",
+        sys::CVLS_MEM_NULL => "CVLS_MEM_NULL",
+        sys::CVLS_LMEM_NULL => "CVLS_LMEM_NULL",
+        sys::CVLS_ILL_INPUT => "CVLS_ILL_INPUT",
+        sys::CVLS_MEM_FAIL => "CVLS_MEM_FAIL",
+        sys::CVLS_PMEM_NULL => "CVLS_PMEM_NULL",
+        sys::CVLS_JACFUNC_UNRECVR => "CVLS_JACFUNC_UNRECVR",
+        sys::CVLS_JACFUNC_RECVR => "CVLS_JACFUNC_RECVR",
+        sys::CVLS_SUNMAT_FAIL => "CVLS_SUNMAT_FAIL",
+        sys::CVLS_SUNLS_FAIL => "CVLS_SUNLS_FAIL",
+        _ => "CVLS_UNRECOGNIZED_ERR",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_match_codes() {
+        assert_eq!(cv_name(-1), "CV_TOO_MUCH_WORK");
+        assert_eq!(cv_name(-8), "CV_RHSFUNC_FAIL");
+        assert_eq!(cvls_name(-3), "CVLS_ILL_INPUT");
+        assert_eq!(cv_name(-1234), "CV_UNRECOGNIZED_ERR");
+    }
+}

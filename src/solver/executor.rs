@@ -1,0 +1,66 @@
+//! Drives an [`Integrator`] through output times and events to a stop.
+
+use super::{Advance, Failure, Integrator, Stats};
+
+/// Why [`integrate`] stopped, at [`Integrator::time`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stop {
+    /// The last output time was reached.
+    End,
+    /// A stopping event (its index) crossed zero.
+    Event(usize),
+}
+
+/// Watches a run. Each method has a default that does nothing.
+pub trait Observer {
+    /// The state at a requested output time, and at the stop if that is not an output time.
+    fn output(&mut self, _t: f64, _y: &[f64]) {}
+    /// Event `index` crossed zero at `t`.
+    fn event(&mut self, _t: f64, _index: usize) {}
+    /// The integrator has advanced to `t`; called at every output and at `ticks`.
+    fn advanced(&mut self, _t: f64, _stats: &Stats) {}
+}
+
+impl Observer for () {}
+
+/// Advances `integ` through the sorted `outputs`, reporting to `observer`, until the last
+/// output or until one of the events listed in `stops` fires. `ticks` are extra times at
+/// which only [`Observer::advanced`] is called, e.g. to move a progress bar; the
+/// integrator interpolates there, so they do not change its steps.
+pub fn integrate(
+    integ: &mut dyn Integrator,
+    outputs: &[f64],
+    ticks: &[f64],
+    stops: &[usize],
+    observer: &mut dyn Observer,
+) -> Result<Stop, Failure> {
+    let mut ticks = ticks.iter().copied().peekable();
+    for &tout in outputs {
+        if tout <= integ.time() {
+            if tout == integ.time() {
+                observer.output(tout, integ.state());
+            }
+            continue;
+        }
+        loop {
+            while ticks.next_if(|&t| t <= integ.time()).is_some() {}
+            let tick = ticks.next_if(|&t| t < tout);
+            match integ.advance(tick.unwrap_or(tout))? {
+                Advance::Reached if tick.is_some() => observer.advanced(integ.time(), &integ.stats()),
+                Advance::Reached => break,
+                Advance::Event(fired) => {
+                    let t = integ.time();
+                    fired.iter().for_each(|&k| observer.event(t, k));
+                    if let Some(&k) = fired.iter().find(|k| stops.contains(k)) {
+                        observer.output(t, integ.state());
+                        observer.advanced(t, &integ.stats());
+                        return Ok(Stop::Event(k));
+                    }
+                }
+            }
+        }
+        observer.output(tout, integ.state());
+        observer.advanced(tout, &integ.stats());
+    }
+    Ok(Stop::End)
+}

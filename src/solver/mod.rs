@@ -1,0 +1,231 @@
+//! Time integration: the [`Problem`] every integrator solves, the methods, their options
+//! and statistics, and the executor that drives an integrator through output times and
+//! events (roots) to a [`StopReason`].
+
+pub(crate) mod cvode;
+mod executor;
+
+pub use executor::{integrate, Observer, Stop};
+
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// A right-hand-side failure that the integrator may recover from with a smaller step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RhsError {
+    /// The state held a NaN or an infinity.
+    NonFinite,
+}
+
+/// Receives the entries of a banded Jacobian, row `i`, column `j`.
+pub trait BandSink {
+    /// Sets J[i][j]; only entries within the problem's bandwidths are set.
+    fn set(&mut self, i: usize, j: usize, value: f64);
+}
+
+/// A stiff ODE system dy/dt = f(t, y) with a banded Jacobian.
+pub trait Problem {
+    /// Number of unknowns.
+    fn len(&self) -> usize;
+    /// Whether the system has no unknowns.
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// y(0).
+    fn initial_state(&self) -> Vec<f64>;
+    /// Lower and upper bandwidths of ∂f/∂y.
+    fn bandwidths(&self) -> (usize, usize);
+    /// Writes f(t, y) into `dy`.
+    fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<(), RhsError>;
+    /// Writes the band of ∂f/∂y at (t, y).
+    fn jacobian<S: BandSink>(&self, t: f64, y: &[f64], jac: &mut S);
+    /// Whether [`Problem::project`] does anything; integrators that support projection
+    /// (CVODE's BDF) call it after every step when it does.
+    fn has_projection(&self) -> bool {
+        false
+    }
+    /// Moves `y` onto the admissible set if it has left it, returning whether it did.
+    fn project(&self, _y: &mut [f64]) -> bool {
+        false
+    }
+}
+
+/// Scalar functions g_k(t, y) whose zero crossings the integrator locates (CVODE's roots).
+pub trait Events {
+    /// Number of event functions.
+    fn count(&self) -> usize;
+    /// Direction of crossing to report for each: +1 rising, −1 falling, 0 both.
+    fn directions(&self) -> Vec<i32>;
+    /// Evaluates all event functions.
+    fn eval(&self, t: f64, y: &[f64], out: &mut [f64]);
+}
+
+/// No events.
+impl Events for () {
+    fn count(&self) -> usize {
+        0
+    }
+    fn directions(&self) -> Vec<i32> {
+        Vec::new()
+    }
+    fn eval(&self, _: f64, _: &[f64], _: &mut [f64]) {}
+}
+
+/// Integration method.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    /// CVODE BDF, Newton with `SUNBandMatrix`/`SUNLinSol_Band` and the analytic Jacobian.
+    #[default]
+    BdfBand,
+    /// CVODE BDF with a banded difference-quotient Jacobian.
+    BdfBandDq,
+    /// CVODE BDF with a dense matrix and the analytic Jacobian.
+    BdfDense,
+    /// CVODE Adams–Moulton with fixed-point iteration (non-stiff).
+    Adams,
+}
+
+impl Method {
+    /// All methods, in the order the CLI lists them.
+    pub const ALL: [Method; 4] = [Method::BdfBand, Method::BdfBandDq, Method::BdfDense, Method::Adams];
+
+    /// The name used in scenes and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::BdfBand => "bdf-band",
+            Method::BdfBandDq => "bdf-band-dq",
+            Method::BdfDense => "bdf-dense",
+            Method::Adams => "adams",
+        }
+    }
+
+    /// Highest order the method supports.
+    pub fn max_order_limit(self) -> u32 {
+        match self {
+            Method::Adams => 12,
+            _ => 5,
+        }
+    }
+}
+
+impl fmt::Display for Method {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Integrator settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Options {
+    /// Method.
+    pub method: Method,
+    /// Relative tolerance.
+    pub rtol: f64,
+    /// Absolute tolerance.
+    pub atol: f64,
+    /// Maximum method order; `None` is the method's own limit.
+    pub max_order: Option<u32>,
+    /// Maximum number of steps over the whole run.
+    pub max_steps: u64,
+    /// First step size; `None` lets the integrator estimate it.
+    pub initial_step: Option<f64>,
+    /// BDF stability-limit detection (CVODE's `CVodeSetStabLimDet`).
+    pub stability_limit_detection: bool,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            method: Method::default(),
+            rtol: 1e-6,
+            atol: 1e-9,
+            max_order: None,
+            max_steps: 1_000_000,
+            initial_step: None,
+            stability_limit_detection: false,
+        }
+    }
+}
+
+/// Integrator counters, as CVODE reports them.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Stats {
+    /// Internal steps taken.
+    pub steps: u64,
+    /// All right-hand-side evaluations, those for difference-quotient Jacobians included.
+    pub rhs_evals: u64,
+    /// Right-hand-side evaluations spent on difference-quotient Jacobians.
+    pub rhs_evals_jacobian: u64,
+    /// Jacobian evaluations (analytic or difference-quotient).
+    pub jacobian_evals: u64,
+    /// Linear-solver setups, i.e. LU factorisations of I − γJ.
+    pub linear_setups: u64,
+    /// Nonlinear-solver iterations.
+    pub nonlinear_iters: u64,
+    /// Nonlinear-solver convergence failures.
+    pub nonlinear_conv_fails: u64,
+    /// Local error-test failures.
+    pub error_test_fails: u64,
+    /// Event-function evaluations.
+    pub event_evals: u64,
+    /// Size of the last step taken.
+    pub last_step: f64,
+    /// Order of the last step taken.
+    pub last_order: u32,
+}
+
+/// An integrator failure, with where it happened.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Failure {
+    /// The integrator's name for the return flag, e.g. `CV_TOO_MUCH_WORK`.
+    pub flag: &'static str,
+    /// The numeric return flag.
+    pub code: i32,
+    /// Time reached.
+    pub tau: f64,
+    /// Step size being attempted.
+    pub step: f64,
+    /// The integrator's own message, where it gave one.
+    pub message: String,
+}
+
+impl fmt::Display for Failure {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{} at τ = {:.6e} with step size {:.3e}", self.flag, self.tau, self.step)?;
+        if !self.message.is_empty() {
+            write!(f, ": {}", self.message)?;
+        }
+        Ok(())
+    }
+}
+
+/// What [`Integrator::advance`] reached.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Advance {
+    /// The requested output time.
+    Reached,
+    /// An event: the indices of the event functions that crossed zero at the current time.
+    Event(Vec<usize>),
+}
+
+/// A stepping integrator over a problem, positioned at [`Integrator::time`].
+pub trait Integrator {
+    /// Advances to `tout`, or to the first event before it.
+    fn advance(&mut self, tout: f64) -> Result<Advance, Failure>;
+    /// Current time of [`Integrator::state`].
+    fn time(&self) -> f64;
+    /// The state at [`Integrator::time`].
+    fn state(&self) -> &[f64];
+    /// Counters so far.
+    fn stats(&self) -> Stats;
+}
+
+/// Builds the integrator for `options.method`.
+pub fn integrator<'a, P: Problem, E: Events>(
+    problem: &'a P,
+    events: &'a E,
+    options: &Options,
+) -> Result<Box<dyn Integrator + 'a>, Failure> {
+    Ok(Box::new(cvode::Cvode::new(problem, events, options)?))
+}
