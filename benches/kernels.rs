@@ -1,1 +1,54 @@
-fn main(){}
+//! Right-hand side and Jacobian per cell, and the default scene to 99 % progress.
+//!
+//! `cargo bench --bench kernels`
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use grainsort::discretise::FiniteVolume;
+use grainsort::solver::{BandSink, Problem};
+use grainsort::{simulate, Scene};
+use std::hint::black_box;
+
+struct Tridiagonal(Vec<f64>);
+
+impl BandSink for Tridiagonal {
+    fn set(&mut self, i: usize, j: usize, v: f64) {
+        self.0[3 * i + 1 + j - i] = v;
+    }
+}
+
+fn operator(cells: usize) -> (FiniteVolume, Vec<f64>) {
+    let mut scene = Scene::default();
+    scene.grid.cells = cells;
+    let physics = scene.physics();
+    let op = FiniteVolume::new(&physics, &physics.coefficients(), scene.grid());
+    let x = (0..cells).map(|i| 0.45 * (i as f64 * 0.37).sin()).collect();
+    (op, x)
+}
+
+fn kernels(c: &mut Criterion) {
+    let mut group = c.benchmark_group("per_cell");
+    for cells in [200, 20_000] {
+        let (op, x) = operator(cells);
+        group.throughput(Throughput::Elements(cells as u64));
+        let mut dx = vec![0.0; cells];
+        group.bench_with_input(BenchmarkId::new("rhs", cells), &cells, |b, _| {
+            b.iter(|| op.rhs(0.0, black_box(&x), &mut dx).unwrap())
+        });
+        let mut jac = Tridiagonal(vec![0.0; 3 * cells + 2]);
+        group.bench_with_input(BenchmarkId::new("jacobian", cells), &cells, |b, _| {
+            b.iter(|| op.jacobian(0.0, black_box(&x), &mut jac))
+        });
+    }
+    group.finish();
+}
+
+fn default_scene(c: &mut Criterion) {
+    let mut scene = Scene::embedded_default();
+    scene.time.end = 1e5;
+    scene.time.stop_at_progress = Some(0.99);
+    scene.output.profiles = grainsort::scene::ProfileOutput::None;
+    c.bench_function("default_scene_to_99_percent", |b| b.iter(|| simulate(black_box(&scene)).unwrap()));
+}
+
+criterion_group!(benches, kernels, default_scene);
+criterion_main!(benches);

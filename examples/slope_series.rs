@@ -1,0 +1,27 @@
+//! Sorting times and final centroids over a slope series, from the library.
+//!
+//! `cargo run --release --example slope_series`
+
+use grainsort::{simulate, steady_state, Scene};
+
+fn main() -> Result<(), grainsort::Error> {
+    println!("{:>6} {:>12} {:>12} {:>8} {:>8} {:>8}", "φ [°]", "t_0.5", "t_0.99", "steps", "z_A∞", "z_B∞");
+    for slope in [30.0, 25.0, 20.0, 17.5, 15.0] {
+        let mut scene = Scene { slope_deg: slope, ..Scene::default() };
+        scene.grid.cells = 400;
+        scene.time.end = 1e8;
+        scene.time.stop_at_progress = Some(0.99);
+        scene.output.profiles = grainsort::scene::ProfileOutput::None;
+        let (solution, _stop) = simulate(&scene)?;
+        let steady = steady_state(&scene)?;
+        println!(
+            "{slope:>6} {:>12.4e} {:>12.4e} {:>8} {:>8.4} {:>8.4}",
+            solution.t_progress["0.5"],
+            solution.t_progress["0.99"],
+            solution.stats.steps,
+            steady.centroids.z_a,
+            steady.centroids.z_b
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# One-command set-up on Debian 12: installs what the build needs if it is missing, then
+#   ./setup.sh run [grainsort args]   builds and runs the main job (default: `run` on the embedded scene)
+#   ./setup.sh test                   runs the whole test suite
+set -euo pipefail
+cd "$(dirname "$0")"
+
+need=()
+dpkg -s libsundials-dev >/dev/null 2>&1 || need+=(libsundials-dev)
+dpkg -s libclang-dev >/dev/null 2>&1 || need+=(libclang-dev)
+command -v pkg-config >/dev/null 2>&1 || need+=(pkg-config)
+if ((${#need[@]})); then
+    sudo=""
+    [ "$(id -u)" -eq 0 ] || sudo="sudo"
+    echo "setup: installing ${need[*]} with apt-get" >&2
+    $sudo apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${need[@]}" >/dev/null
+fi
+
+mode="${1:-run}"
+[ $# -gt 0 ] && shift
+case "$mode" in
+    run)
+        [ $# -gt 0 ] || set -- run
+        exec cargo run --release --quiet --bin grainsort -- "$@"
+        ;;
+    test)
+        exec cargo test "$@"
+        ;;
+    *)
+        echo "usage: ./setup.sh run [grainsort args] | ./setup.sh test" >&2
+        exit 2
+        ;;
+esac

@@ -1,0 +1,82 @@
+//! Solver failures, callback panics and recoverable right-hand-side errors.
+
+mod common;
+
+use grainsort::solver::{self, BandSink, Options, Problem, RhsError};
+use grainsort::{simulate, Error};
+use std::cell::Cell;
+
+/// Issue #2, test 9: an exhausted step budget is a typed error that keeps what was computed.
+#[test]
+fn max_steps_gives_a_typed_error_with_partial_results() {
+    let mut s = common::scene(25.0, 100, 6000.0);
+    s.time.outputs = Some(vec![1e-5, 1e-4, 1e-3, 1e-2]);
+    s.time.output_count = None;
+    s.solver.max_steps = 5;
+    let err = simulate(&s).unwrap_err();
+    let Error::Solver { failure, partial } = &err else { panic!("{err}") };
+    assert_eq!(failure.flag, "CV_TOO_MUCH_WORK");
+    assert!(failure.tau > 0.0 && failure.tau < 6000.0 && failure.step > 0.0, "{failure:?}");
+    assert_eq!(partial.stats.steps, 5);
+    assert_eq!(partial.tau_end, failure.tau);
+    assert!(partial.centroids.len() > 1, "outputs before the failure are kept: {failure:?} {:?}", partial.centroids);
+    assert!(partial.centroids.iter().all(|c| c.tau <= failure.tau));
+    assert_eq!(partial.profiles.nrows(), 1, "the state at the failure is kept");
+    let msg = err.to_string();
+    assert!(msg.contains("CV_TOO_MUCH_WORK") && msg.contains("τ =") && msg.contains("step size"), "{msg}");
+}
+
+/// dy/dt = −y, with a panic or a one-off recoverable error injected into the right-hand side.
+struct Decay {
+    panic_at: Option<f64>,
+    fail_once: Cell<bool>,
+}
+
+impl Problem for Decay {
+    fn len(&self) -> usize {
+        3
+    }
+    fn initial_state(&self) -> Vec<f64> {
+        vec![1.0, 2.0, 3.0]
+    }
+    fn bandwidths(&self) -> (usize, usize) {
+        (0, 0)
+    }
+    fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<(), RhsError> {
+        if self.panic_at.is_some_and(|p| t > p) {
+            panic!("injected panic at t = {t}");
+        }
+        if t > 0.5 && self.fail_once.replace(false) {
+            return Err(RhsError::NonFinite);
+        }
+        dy.iter_mut().zip(y).for_each(|(d, y)| *d = -y);
+        Ok(())
+    }
+    fn jacobian<S: BandSink>(&self, _t: f64, y: &[f64], jac: &mut S) {
+        (0..y.len()).for_each(|i| jac.set(i, i, -1.0));
+    }
+}
+
+fn solve(problem: &Decay) -> Vec<f64> {
+    let options = Options { rtol: 1e-8, atol: 1e-12, ..Options::default() };
+    let mut integ = solver::integrator(problem, &(), &options).unwrap();
+    solver::integrate(integ.as_mut(), &[1.0], &[], &[], &mut ()).unwrap();
+    integ.state().to_vec()
+}
+
+#[test]
+fn a_recoverable_rhs_error_is_retried() {
+    let y = solve(&Decay { panic_at: None, fail_once: Cell::new(true) });
+    assert!((y[2] - 3.0 * (-1.0f64).exp()).abs() < 1e-6, "{y:?}");
+}
+
+#[test]
+fn a_panic_in_a_callback_unwinds_through_cvode_as_a_rust_panic() {
+    let result = std::panic::catch_unwind(|| solve(&Decay { panic_at: Some(0.3), fail_once: Cell::new(false) }));
+    let payload = result.unwrap_err();
+    let msg = payload.downcast_ref::<String>().unwrap();
+    assert!(msg.contains("injected panic"), "{msg}");
+    // CVODE was freed during the unwind and a new run still works.
+    let y = solve(&Decay { panic_at: None, fail_once: Cell::new(false) });
+    assert!((y[0] - (-1.0f64).exp()).abs() < 1e-6);
+}
