@@ -334,11 +334,14 @@ pub fn simulate_with(scene: &Scene, observer: &mut dyn Observer) -> Result<(Solu
     let Recorder { mut profile_times, mut profile_rows, centroids, t_progress, conservation_error, x_min, x_max, last, .. } =
         recorder;
     let (tau_end, final_state) = last;
-    if scene.output.profiles == ProfileOutput::Final || (result.is_err() && scene.output.profiles == ProfileOutput::All) {
-        if profile_times.last() != Some(&tau_end) {
-            profile_times.push(tau_end);
-            profile_rows.extend_from_slice(&final_state);
-        }
+    let keep_final = match scene.output.profiles {
+        ProfileOutput::Final => true,
+        ProfileOutput::All => result.is_err(),
+        ProfileOutput::None => false,
+    };
+    if keep_final && profile_times.last() != Some(&tau_end) {
+        profile_times.push(tau_end);
+        profile_rows.extend_from_slice(&final_state);
     }
     let n = z.len();
     let rows = profile_times.len();

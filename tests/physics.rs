@@ -2,10 +2,16 @@
 
 mod common;
 
-use common::{scene, wet};
+use common::scene;
 use grainsort::model::{continuous_constant, steady_profile};
 use grainsort::solver::Method;
 use grainsort::{simulate, Scene, StopReason};
+
+/// The same scene in the wet model on its default domain.
+fn wet(mut s: Scene) -> Scene {
+    s.model = grainsort::model::Model::Wet;
+    s
+}
 
 fn max_diff(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).fold(0.0, |m, (x, y)| m.max((x - y).abs()))

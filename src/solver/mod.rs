@@ -1,6 +1,6 @@
 //! Time integration: the [`Problem`] every integrator solves, the methods, their options
 //! and statistics, and the executor that drives an integrator through output times and
-//! events (roots) to a [`StopReason`].
+//! events (roots) to a [`Stop`].
 
 pub(crate) mod cvode;
 mod executor;
@@ -19,7 +19,7 @@ pub enum RhsError {
 
 /// Receives the entries of a banded Jacobian, row `i`, column `j`.
 pub trait BandSink {
-    /// Sets J[i][j]; only entries within the problem's bandwidths are set.
+    /// Sets the entry in row `i`, column `j`; only entries within the problem's bandwidths are set.
     fn set(&mut self, i: usize, j: usize, value: f64);
 }
 

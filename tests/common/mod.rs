@@ -13,9 +13,3 @@ pub fn scene(slope: f64, cells: usize, end: f64) -> Scene {
     s.output.profiles = ProfileOutput::Final;
     s
 }
-
-/// The same scene in the wet model on its default domain.
-pub fn wet(mut s: Scene) -> Scene {
-    s.model = grainsort::model::Model::Wet;
-    s
-}
