@@ -72,7 +72,7 @@ pub struct Physics {
     pub mean_x: f64,
     /// Coefficient closure.
     pub coefficients: CoefficientSet,
-    /// Domain [z_b, z_t], used for the wet model's depth-averaged concentration.
+    /// Domain [z_b, z_t].
     pub domain: [f64; 2],
 }
 
@@ -141,6 +141,15 @@ impl Physics {
         }
     }
 
+    /// The concentration the full closure is evaluated at: c itself in the dry model, and the
+    /// depth average c_b/2 of the linear profile c_b (1 − z) over the layer in the wet model.
+    fn closure_concentration(&self, c: f64) -> f64 {
+        match self.model {
+            Model::Dry => c,
+            Model::Wet => 0.5 * c,
+        }
+    }
+
     /// All the coefficients of MODEL.md §2.
     pub fn coefficients(&self) -> Coefficients {
         let e = self.restitution;
@@ -155,11 +164,7 @@ impl Physics {
             / phi.tan();
         let g = base.powi(9) * (1.0 + 3.0 * self.mean_x * (dr + dm));
         let c = cm * g / (g + 5.69 * (cm - C_VALID_MIN));
-        // The full closure is evaluated at the concentration the model uses on average.
-        let c_eval = match self.model {
-            Model::Dry => c,
-            Model::Wet => c * (1.0 - 0.5 * (self.domain[0] + self.domain[1])),
-        };
+        let c_eval = self.closure_concentration(c);
         let h = 5.69 * (cm - C_VALID_MIN) * cm / (cm - c_eval).powi(2);
         let (gamma1, r1, gamma2, r2) = match self.coefficients {
             CoefficientSet::Simplified => (6.17 * g, -4.35 * g, 2.0, -3.0),
@@ -186,10 +191,7 @@ impl Physics {
     /// Warnings for physics outside the range where the closures hold; the scene still runs.
     pub fn warnings(&self, co: &Coefficients) -> Vec<String> {
         let mut w = Vec::new();
-        let c_eval = match self.model {
-            Model::Dry => co.c,
-            Model::Wet => co.c * (1.0 - 0.5 * (self.domain[0] + self.domain[1])),
-        };
+        let c_eval = self.closure_concentration(co.c);
         if co.c < C_VALID_MIN {
             w.push(format!(
                 "c = {:.4} < {C_VALID_MIN}: the dense radial distribution function G(c) used to find c \

@@ -60,7 +60,9 @@ pub fn integrate(
             }
         }
         observer.output(tout, integ.state());
-        observer.advanced(tout, &integ.stats());
+        let stats = integ.stats();
+        log::debug!("τ = {tout:.6e}: {} steps, last step {:.3e}, order {}", stats.steps, stats.last_step, stats.last_order);
+        observer.advanced(tout, &stats);
     }
     Ok(Stop::End)
 }

@@ -32,7 +32,6 @@ impl Bar {
 
 impl Observer for Bar {
     fn advanced(&mut self, t: f64, stats: &Stats) {
-        log::debug!("τ = {t:.6e}: {} steps, last step {:.3e}, order {}", stats.steps, stats.last_step, stats.last_order);
         if !self.shown && !self.quiet && self.start.elapsed() > Duration::from_secs(1) {
             self.bar.set_draw_target(ProgressDrawTarget::stderr());
             self.shown = true;
