@@ -276,6 +276,19 @@ mod tests {
     }
 
     #[test]
+    fn wet_model_evaluates_the_full_closure_at_the_layer_average() {
+        let dry = Physics { slope_deg: 20.0, coefficients: CoefficientSet::Full, ..Physics::default() };
+        let wet = Physics { model: Model::Wet, domain: Model::Wet.default_domain(), ..dry };
+        let (cd, cw) = (dry.coefficients(), wet.coefficients());
+        assert_eq!(cd.c, cw.c, "c at the bed is the dry c");
+        assert_sig(cw.h, 5.69 * (0.586 - 0.49) * 0.586 / (0.586 - 0.5 * cd.c).powi(2), 12);
+        assert!(cw.k != cd.k);
+        assert!(wet.warnings(&cw).iter().any(|w| w.contains("depth-averaged")));
+        let simple = |p: Physics| Physics { coefficients: CoefficientSet::Simplified, ..p }.coefficients().k;
+        assert_eq!(simple(dry), simple(wet), "the simplified closure does not depend on c");
+    }
+
+    #[test]
     fn steep_slope_warns_about_concentration() {
         let p = Physics { slope_deg: 30.0, ..Physics::default() };
         let w = p.warnings(&p.coefficients());
