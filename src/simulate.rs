@@ -271,7 +271,7 @@ pub fn simulate_with(scene: &Scene, observer: &mut dyn Observer) -> Result<(Solu
         );
     }
 
-    let options = scene.options();
+    let options = scene.solver;
     let outputs = scene.output_times();
     // Ticks for progress reporting start after the first output, so that CVODE's initial
     // step (estimated from the first tout) is the same with and without them.

@@ -9,7 +9,7 @@ pub use validate::SceneError;
 
 use crate::discretise::Grid;
 use crate::model::{CoefficientSet, Model, Physics};
-use crate::solver::{Method, Options};
+use crate::solver::Options;
 use serde::{Deserialize, Serialize};
 
 /// The embedded default scene (`scenes/default.toml`): MODEL.md §1 with 200 cells.
@@ -46,7 +46,7 @@ pub struct Scene {
     /// `[time]`.
     pub time: TimeSpec,
     /// `[solver]`.
-    pub solver: SolverSpec,
+    pub solver: Options,
     /// `[output]`.
     pub output: OutputSpec,
 }
@@ -90,26 +90,6 @@ pub struct TimeSpec {
     pub stop_at_steady: Option<f64>,
 }
 
-/// `[solver]`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct SolverSpec {
-    /// Method: "bdf-band" (default), "bdf-band-dq", "bdf-dense" or "adams".
-    pub method: Method,
-    /// Relative tolerance in (0, 1). Default 1e-6.
-    pub rtol: f64,
-    /// Absolute tolerance in (0, 1). Default 1e-9.
-    pub atol: f64,
-    /// Maximum order, 1–5 for BDF and 1–12 for Adams. Default: the method's maximum.
-    pub max_order: Option<u32>,
-    /// Step budget for the whole run, at least 1. Default 1 000 000.
-    pub max_steps: u64,
-    /// First step size > 0. Default: CVODE's estimate.
-    pub initial_step: Option<f64>,
-    /// BDF stability-limit detection. Default false.
-    pub stability_limit_detection: bool,
-}
-
 /// Which profiles to keep and write.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
@@ -150,7 +130,7 @@ impl Default for Scene {
             domain: None,
             grid: GridSpec::default(),
             time: TimeSpec::default(),
-            solver: SolverSpec::default(),
+            solver: Options::default(),
             output: OutputSpec::default(),
         }
     }
@@ -165,21 +145,6 @@ impl Default for GridSpec {
 impl Default for TimeSpec {
     fn default() -> Self {
         TimeSpec { end: 6000.0, outputs: None, output_count: None, spacing: Spacing::Linear, stop_at_progress: None, stop_at_steady: None }
-    }
-}
-
-impl Default for SolverSpec {
-    fn default() -> Self {
-        let o = Options::default();
-        SolverSpec {
-            method: o.method,
-            rtol: o.rtol,
-            atol: o.atol,
-            max_order: o.max_order,
-            max_steps: o.max_steps,
-            initial_step: o.initial_step,
-            stability_limit_detection: o.stability_limit_detection,
-        }
     }
 }
 
@@ -253,20 +218,6 @@ impl Scene {
     /// The finite-volume grid.
     pub fn grid(&self) -> Grid {
         Grid::uniform(self.domain(), self.grid.cells)
-    }
-
-    /// Integrator options.
-    pub fn options(&self) -> Options {
-        let s = &self.solver;
-        Options {
-            method: s.method,
-            rtol: s.rtol,
-            atol: s.atol,
-            max_order: s.max_order,
-            max_steps: s.max_steps,
-            initial_step: s.initial_step,
-            stability_limit_detection: s.stability_limit_detection,
-        }
     }
 
     /// Output times, starting with τ = 0 and ending with τ_end.

@@ -115,22 +115,23 @@ impl fmt::Display for Method {
     }
 }
 
-/// Integrator settings.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Integrator settings: the `[solver]` section of a scene.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct Options {
-    /// Method.
+    /// Method: "bdf-band" (default), "bdf-band-dq", "bdf-dense" or "adams".
     pub method: Method,
-    /// Relative tolerance.
+    /// Relative tolerance in (0, 1). Default 1e-6.
     pub rtol: f64,
-    /// Absolute tolerance.
+    /// Absolute tolerance in (0, 1). Default 1e-9.
     pub atol: f64,
-    /// Maximum method order; `None` is the method's own limit.
+    /// Maximum order, 1–5 for BDF and 1–12 for Adams. Default (`None`): the method's maximum.
     pub max_order: Option<u32>,
-    /// Maximum number of steps over the whole run.
+    /// Step budget for the whole run, at least 1. Default 1 000 000.
     pub max_steps: u64,
-    /// First step size; `None` lets the integrator estimate it.
+    /// First step size > 0. Default (`None`): the integrator's estimate.
     pub initial_step: Option<f64>,
-    /// BDF stability-limit detection (CVODE's `CVodeSetStabLimDet`).
+    /// BDF stability-limit detection (CVODE's `CVodeSetStabLimDet`). Default false.
     pub stability_limit_detection: bool,
 }
 
