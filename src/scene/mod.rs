@@ -94,7 +94,7 @@ pub struct TimeSpec {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SolverSpec {
-    /// Method: "bdf-band" (default), "bdf-band-dq", "bdf-dense" or "adams".
+    /// Method: "bdf-band" (default), "bdf-band-sundials", "bdf-band-dq", "bdf-dense" or "adams".
     pub method: Method,
     /// Relative tolerance in (0, 1). Default 1e-6.
     pub rtol: f64,

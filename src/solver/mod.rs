@@ -2,6 +2,7 @@
 //! and statistics, and the executor that drives an integrator through output times and
 //! events (roots) to a [`StopReason`].
 
+mod band;
 pub(crate) mod cvode;
 mod executor;
 
@@ -75,9 +76,12 @@ impl Events for () {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum Method {
-    /// CVODE BDF, Newton with `SUNBandMatrix`/`SUNLinSol_Band` and the analytic Jacobian.
+    /// CVODE BDF, Newton with the analytic band Jacobian, on grainsort's own vector and
+    /// band LU (compiled optimised, unlike Debian's -O0 modules).
     #[default]
     BdfBand,
+    /// As `bdf-band`, on Debian's `NVECTOR_SERIAL`, `SUNBandMatrix` and `SUNLinSol_Band`.
+    BdfBandSundials,
     /// CVODE BDF with a banded difference-quotient Jacobian.
     BdfBandDq,
     /// CVODE BDF with a dense matrix and the analytic Jacobian.
@@ -88,12 +92,14 @@ pub enum Method {
 
 impl Method {
     /// All methods, in the order the CLI lists them.
-    pub const ALL: [Method; 4] = [Method::BdfBand, Method::BdfBandDq, Method::BdfDense, Method::Adams];
+    pub const ALL: [Method; 5] =
+        [Method::BdfBand, Method::BdfBandSundials, Method::BdfBandDq, Method::BdfDense, Method::Adams];
 
     /// The name used in scenes and on the command line.
     pub fn name(self) -> &'static str {
         match self {
             Method::BdfBand => "bdf-band",
+            Method::BdfBandSundials => "bdf-band-sundials",
             Method::BdfBandDq => "bdf-band-dq",
             Method::BdfDense => "bdf-dense",
             Method::Adams => "adams",

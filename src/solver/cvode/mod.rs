@@ -8,7 +8,10 @@
 //! once `CVode` has returned, so no unwinding ever crosses the C frames.
 
 mod flags;
+mod linsys;
+mod nvector;
 
+use super::band::BandLu;
 use super::{Advance, BandSink, Events, Failure, Integrator, Method, Options, Problem, Stats};
 use std::any::Any;
 use std::ffi::{c_int, c_long, c_void, CStr};
@@ -84,7 +87,12 @@ impl Drop for Context {
 struct Vector(sys::N_Vector, usize);
 
 impl Vector {
-    fn from_slice(values: &[f64], ctx: &Context) -> Result<Self, Failure> {
+    /// A copy of `values` in grainsort's vector (`rust`) or in Debian's `NVECTOR_SERIAL`.
+    fn new(values: &[f64], ctx: &Context, rust: bool) -> Result<Self, Failure> {
+        if rust {
+            // SAFETY: the context is live and outlives the vector (owners declare it last).
+            return Ok(Vector(non_null("N_VNewEmpty", unsafe { nvector::new(values, ctx.0) })?, values.len()));
+        }
         // SAFETY: the context is live; the serial vector owns `len` contiguous doubles.
         let v = non_null("N_VNew_Serial", unsafe { sys::N_VNew_Serial(values.len() as i64, ctx.0) })?;
         let v = Vector(v, values.len());
@@ -101,7 +109,8 @@ impl Vector {
 
 impl Drop for Vector {
     fn drop(&mut self) {
-        // SAFETY: created by N_VNew_Serial and not freed elsewhere; CVODE keeps clones, not it.
+        // SAFETY: created by `Vector::new` and not freed elsewhere; CVODE keeps clones, not it.
+        // N_VDestroy dispatches to the vector's own destructor.
         unsafe { sys::N_VDestroy(self.0) };
     }
 }
@@ -110,7 +119,8 @@ struct Matrix(sys::SUNMatrix);
 
 impl Drop for Matrix {
     fn drop(&mut self) {
-        // SAFETY: created by SUNBandMatrix or SUNDenseMatrix; CVODE does not free it.
+        // SAFETY: created by SUNBandMatrix, SUNDenseMatrix or `linsys::matrix`; CVODE does
+        // not free it. SUNMatDestroy dispatches to the matrix's own destructor.
         unsafe { sys::SUNMatDestroy(self.0) };
     }
 }
@@ -119,7 +129,7 @@ struct LinearSolver(sys::SUNLinearSolver);
 
 impl Drop for LinearSolver {
     fn drop(&mut self) {
-        // SAFETY: created by SUNLinSol_Band or _Dense; CVODE does not free it.
+        // SAFETY: created by SUNLinSol_Band, _Dense or `linsys::solver`; CVODE does not free it.
         unsafe { sys::SUNLinSolFree(self.0) };
     }
 }
@@ -251,6 +261,40 @@ unsafe extern "C" fn band_jacobian<P: Problem, E: Events>(
     })
 }
 
+/// CVODE's linear-system hook for `bdf-band`: sets the [`BandLu`] in `a` to I − γJ.
+#[allow(clippy::too_many_arguments)]
+unsafe extern "C" fn linear_system<P: Problem, E: Events>(
+    t: f64,
+    y: sys::N_Vector,
+    _fy: sys::N_Vector,
+    a: sys::SUNMatrix,
+    jok: c_int,
+    jcur: *mut c_int,
+    gamma: f64,
+    data: *mut c_void,
+    _tmp1: sys::N_Vector,
+    _tmp2: sys::N_Vector,
+    _tmp3: sys::N_Vector,
+) -> c_int {
+    // SAFETY: our user data; `a` is the matrix made by `linsys::matrix`, not otherwise
+    // borrowed during the call; jcur is CVODE's flag.
+    let cb = unsafe { callbacks::<P, E>(data) };
+    let y = unsafe { slice_mut(y, cb.n) };
+    let (Some(lu), Some(jcur)) = (unsafe { linsys::band_lu(a) }, unsafe { jcur.as_mut() }) else {
+        return -1;
+    };
+    cb.guard(|cb| {
+        // jok: CVODE judges the saved J recent enough for this γ, so only I − γJ is
+        // re-formed; otherwise J is evaluated afresh and jcur tells CVODE it is current.
+        if jok == 0 {
+            cb.problem.jacobian(t, y, &mut lu.jacobian());
+        }
+        *jcur = (jok == 0).into();
+        lu.form(gamma);
+        0
+    })
+}
+
 unsafe extern "C" fn dense_jacobian<P: Problem, E: Events>(
     t: f64,
     y: sys::N_Vector,
@@ -350,7 +394,7 @@ impl<'a, P: Problem, E: Events> Cvode<'a, P, E> {
     pub fn new(problem: &'a P, events: &'a E, options: &Options) -> Result<Self, Failure> {
         let n = problem.len();
         let ctx = Context::new()?;
-        let y = Vector::from_slice(&problem.initial_state(), &ctx)?;
+        let y = Vector::new(&problem.initial_state(), &ctx, options.method == Method::BdfBand)?;
         let lmm = if options.method == Method::Adams { sys::CV_ADAMS } else { sys::CV_BDF };
         // SAFETY: live context.
         let mem = Memory(non_null("CVodeCreate", unsafe { sys::CVodeCreate(lmm, ctx.0) })?);
@@ -377,13 +421,21 @@ impl<'a, P: Problem, E: Events> Cvode<'a, P, E> {
                 check("CVodeSetStabLimDet", sys::CVodeSetStabLimDet(mem.0, options.stability_limit_detection.into()))?;
             }
             match options.method {
-                Method::BdfBand | Method::BdfBandDq => {
+                Method::BdfBand => {
+                    let a = non_null("SUNMatNewEmpty", linsys::matrix(BandLu::new(n, lower, upper), ctx.0))?;
+                    matrix = Some(Matrix(a));
+                    let ls = non_null("SUNLinSolNewEmpty", linsys::solver(ctx.0))?;
+                    linear = Some(LinearSolver(ls));
+                    check_ls("CVodeSetLinearSolver", sys::CVodeSetLinearSolver(mem.0, ls, a))?;
+                    check_ls("CVodeSetLinSysFn", sys::CVodeSetLinSysFn(mem.0, Some(linear_system::<P, E>)))?;
+                }
+                Method::BdfBandSundials | Method::BdfBandDq => {
                     let a = non_null("SUNBandMatrix", sys::SUNBandMatrix(n as i64, upper as i64, lower as i64, ctx.0))?;
                     matrix = Some(Matrix(a));
                     let ls = non_null("SUNLinSol_Band", sys::SUNLinSol_Band(y.0, a, ctx.0))?;
                     linear = Some(LinearSolver(ls));
                     check_ls("CVodeSetLinearSolver", sys::CVodeSetLinearSolver(mem.0, ls, a))?;
-                    if options.method == Method::BdfBand {
+                    if options.method == Method::BdfBandSundials {
                         check_ls("CVodeSetJacFn", sys::CVodeSetJacFn(mem.0, Some(band_jacobian::<P, E>)))?;
                     }
                 }

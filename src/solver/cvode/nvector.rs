@@ -1,0 +1,718 @@
+//! A serial `N_Vector` implemented in Rust over one contiguous `f64` buffer.
+//!
+//! Debian's NVECTOR_SERIAL is compiled at -O0; every O(N) operation CVODE and ARKODE
+//! perform goes through this table instead. Each kernel does the same floating-point
+//! operations in the same order as `nvector_serial.c` 6.4.1, special cases included, so
+//! results agree with Debian's to the bit and an integration takes the same steps.
+//!
+//! Vectors may alias (CVODE calls `N_VLinearSum(a, x, b, y, y)`), so the kernels work on
+//! raw pointers, never on overlapping slices. Every loop runs to the shortest length of
+//! the vectors involved, so no access is out of bounds even if vectors of different
+//! lengths were mixed. Nothing here can panic: no `extern "C"` function may unwind.
+
+use std::ffi::c_int;
+use std::ptr::null_mut;
+use sundials_sys as sys;
+use sys::N_Vector;
+
+/// What a vector's `content` points at: `len` doubles at `data`. `owned` buffers were
+/// allocated here as a `Box<[f64]>`; one installed by `N_VSetArrayPointer` is borrowed.
+struct Content {
+    data: *mut f64,
+    len: usize,
+    owned: bool,
+}
+
+/// Creates a vector holding a copy of `values`, or null if SUNDIALS cannot allocate the shell.
+///
+/// # Safety
+/// `ctx` must be a live SUNDIALS context that outlives the vector and its clones.
+pub(super) unsafe fn new(values: &[f64], ctx: sys::SUNContext) -> N_Vector {
+    // SAFETY: per the contract, a live context; N_VNewEmpty zeroes the ops table.
+    let v = unsafe { sys::N_VNewEmpty(ctx) };
+    if v.is_null() {
+        return null_mut();
+    }
+    // SAFETY: `v` is a fresh shell with an ops table and no content.
+    unsafe {
+        set_ops(&mut *(*v).ops);
+        (*v).content = owned_content(values.to_vec().into_boxed_slice());
+    }
+    v
+}
+
+fn owned_content(buffer: Box<[f64]>) -> *mut std::ffi::c_void {
+    let len = buffer.len();
+    let data = Box::into_raw(buffer) as *mut f64;
+    Box::into_raw(Box::new(Content { data, len, owned: true })) as *mut _
+}
+
+fn set_ops(o: &mut sys::_generic_N_Vector_Ops) {
+    o.nvgetvectorid = Some(get_id);
+    o.nvclone = Some(clone);
+    o.nvcloneempty = Some(clone_empty);
+    o.nvdestroy = Some(destroy);
+    o.nvspace = Some(space);
+    o.nvgetarraypointer = Some(get_array_pointer);
+    o.nvsetarraypointer = Some(set_array_pointer);
+    o.nvgetlength = Some(get_length);
+    o.nvlinearsum = Some(linear_sum);
+    o.nvconst = Some(constant);
+    o.nvprod = Some(prod);
+    o.nvdiv = Some(div);
+    o.nvscale = Some(scale);
+    o.nvabs = Some(abs);
+    o.nvinv = Some(inv);
+    o.nvaddconst = Some(add_const);
+    o.nvdotprod = Some(dot_prod);
+    o.nvmaxnorm = Some(max_norm);
+    o.nvwrmsnorm = Some(wrms_norm);
+    o.nvwrmsnormmask = Some(wrms_norm_mask);
+    o.nvmin = Some(min);
+    o.nvwl2norm = Some(wl2_norm);
+    o.nvl1norm = Some(l1_norm);
+    o.nvcompare = Some(compare);
+    o.nvinvtest = Some(inv_test);
+    o.nvconstrmask = Some(constr_mask);
+    o.nvminquotient = Some(min_quotient);
+    o.nvlinearcombination = Some(linear_combination);
+    o.nvscaleaddmulti = Some(scale_add_multi);
+    o.nvdotprodmulti = Some(dot_prod_multi);
+    o.nvlinearsumvectorarray = Some(linear_sum_vector_array);
+    o.nvscalevectorarray = Some(scale_vector_array);
+    o.nvconstvectorarray = Some(const_vector_array);
+    o.nvwrmsnormvectorarray = Some(wrms_norm_vector_array);
+    o.nvwrmsnormmaskvectorarray = Some(wrms_norm_mask_vector_array);
+    o.nvscaleaddmultivectorarray = Some(scale_add_multi_vector_array);
+    o.nvlinearcombinationvectorarray = Some(linear_combination_vector_array);
+}
+
+/// A vector's buffer as a pointer and a length; `len` is 0 when there is no buffer.
+#[derive(Clone, Copy)]
+struct Raw(*mut f64, usize);
+
+impl Raw {
+    /// # Safety
+    /// `i` is below the length of the buffer.
+    #[inline(always)]
+    unsafe fn get(self, i: usize) -> f64 {
+        unsafe { *self.0.add(i) }
+    }
+
+    /// # Safety
+    /// `i` is below the length of the buffer.
+    #[inline(always)]
+    unsafe fn set(self, i: usize, value: f64) {
+        unsafe { *self.0.add(i) = value }
+    }
+}
+
+/// # Safety
+/// `v` is null or a vector made by this module and not destroyed.
+#[inline(always)]
+unsafe fn raw(v: N_Vector) -> Raw {
+    if v.is_null() {
+        return Raw(null_mut(), 0);
+    }
+    // SAFETY: our vectors' content is null or a `Content`.
+    match unsafe { ((*v).content as *const Content).as_ref() } {
+        Some(c) if !c.data.is_null() => Raw(c.data, c.len),
+        _ => Raw(null_mut(), 0),
+    }
+}
+
+/// Whether two buffers share no element.
+#[inline(always)]
+fn disjoint(a: Raw, b: Raw) -> bool {
+    let (a0, b0) = (a.0 as usize, b.0 as usize);
+    a0 + 8 * a.1 <= b0 || b0 + 8 * b.1 <= a0
+}
+
+/// # Safety
+/// `r` is a live buffer of at least `n` doubles that nothing else writes meanwhile.
+#[inline(always)]
+unsafe fn slice<'a>(r: Raw, n: usize) -> &'a [f64] {
+    if n == 0 {
+        return &[];
+    }
+    // SAFETY: per the contract; n > 0 means the pointer is non-null.
+    unsafe { std::slice::from_raw_parts(r.0, n) }
+}
+
+/// # Safety
+/// As [`slice`], and nothing else reads or writes it meanwhile.
+#[inline(always)]
+unsafe fn slice_mut<'a>(r: Raw, n: usize) -> &'a mut [f64] {
+    if n == 0 {
+        return &mut [];
+    }
+    // SAFETY: per the contract.
+    unsafe { std::slice::from_raw_parts_mut(r.0, n) }
+}
+
+/// z_i = f(x_i) for every i.
+///
+/// Vectors are either the same buffer or disjoint ones, so the kernels below can work on
+/// non-overlapping slices, which the compiler vectorises; any other overlap (possible only
+/// through `N_VSetArrayPointer`) takes an element-wise loop on raw pointers.
+///
+/// # Safety
+/// As [`raw`] for both vectors.
+#[inline(always)]
+unsafe fn map1(x: N_Vector, z: N_Vector, f: impl Fn(f64) -> f64) {
+    let (x, z) = unsafe { (raw(x), raw(z)) };
+    let n = x.1.min(z.1);
+    // SAFETY: n is within both buffers; a mutable slice is made only of a buffer that no
+    // other slice covers.
+    unsafe {
+        if x.0 == z.0 {
+            slice_mut(z, n).iter_mut().for_each(|z| *z = f(*z));
+        } else if disjoint(x, z) {
+            slice_mut(z, n).iter_mut().zip(slice(x, n)).for_each(|(z, &x)| *z = f(x));
+        } else {
+            (0..n).for_each(|i| z.set(i, f(x.get(i))));
+        }
+    }
+}
+
+/// z_i = f(x_i, y_i) for every i; see [`map1`] on aliasing.
+///
+/// # Safety
+/// As [`raw`] for all three vectors.
+#[inline(always)]
+unsafe fn map2(x: N_Vector, y: N_Vector, z: N_Vector, f: impl Fn(f64, f64) -> f64) {
+    let (x, y, z) = unsafe { (raw(x), raw(y), raw(z)) };
+    let n = x.1.min(y.1).min(z.1);
+    // SAFETY: as in map1; x and y may share a buffer, both only read.
+    unsafe {
+        if z.0 == x.0 && z.0 == y.0 {
+            slice_mut(z, n).iter_mut().for_each(|z| *z = f(*z, *z));
+        } else if z.0 == x.0 && disjoint(z, y) {
+            slice_mut(z, n).iter_mut().zip(slice(y, n)).for_each(|(z, &y)| *z = f(*z, y));
+        } else if z.0 == y.0 && disjoint(z, x) {
+            slice_mut(z, n).iter_mut().zip(slice(x, n)).for_each(|(z, &x)| *z = f(x, *z));
+        } else if disjoint(z, x) && disjoint(z, y) {
+            let (x, y) = (slice(x, n), slice(y, n));
+            slice_mut(z, n).iter_mut().zip(x.iter().zip(y)).for_each(|(z, (&x, &y))| *z = f(x, y));
+        } else {
+            (0..n).for_each(|i| z.set(i, f(x.get(i), y.get(i))));
+        }
+    }
+}
+
+/// Σ_i f(x_i, y_i), summed in index order as the C loops do.
+///
+/// # Safety
+/// As [`raw`] for both vectors.
+#[inline(always)]
+unsafe fn sum2(x: N_Vector, y: N_Vector, f: impl Fn(f64, f64) -> f64) -> f64 {
+    let (x, y) = unsafe { (raw(x), raw(y)) };
+    let mut sum = 0.0;
+    for i in 0..x.1.min(y.1) {
+        // SAFETY: i is below both lengths.
+        sum += f(unsafe { x.get(i) }, unsafe { y.get(i) });
+    }
+    sum
+}
+
+/// SUNDIALS' `SUNRsqrt`: 0 for non-positive arguments.
+#[inline(always)]
+fn rsqrt(x: f64) -> f64 {
+    if x <= 0.0 {
+        0.0
+    } else {
+        x.sqrt()
+    }
+}
+
+/// A C array of `n` vectors, or None when `n` < 1 or the array is null (the C kernels' −1).
+///
+/// # Safety
+/// A non-null `p` points at `n` vectors.
+unsafe fn array<'a>(n: c_int, p: *mut N_Vector) -> Option<&'a [N_Vector]> {
+    if n < 1 || p.is_null() {
+        return None;
+    }
+    // SAFETY: per the contract.
+    Some(unsafe { std::slice::from_raw_parts(p, n as usize) })
+}
+
+/// As [`array`], for `n` scalars.
+///
+/// # Safety
+/// A non-null `p` points at `n` doubles.
+unsafe fn scalars<'a>(n: c_int, p: *mut f64) -> Option<&'a mut [f64]> {
+    if n < 1 || p.is_null() {
+        return None;
+    }
+    // SAFETY: per the contract.
+    Some(unsafe { std::slice::from_raw_parts_mut(p, n as usize) })
+}
+
+/// The fused operations' return code: 0, or −1 when an argument is missing.
+fn status(body: impl FnOnce() -> Option<()>) -> c_int {
+    if body().is_some() {
+        0
+    } else {
+        -1
+    }
+}
+
+unsafe extern "C" fn get_id(_v: N_Vector) -> sys::N_Vector_ID {
+    sys::N_Vector_ID_SUNDIALS_NVEC_CUSTOM
+}
+
+/// A new shell with `w`'s context and ops and the given content, or null.
+///
+/// # Safety
+/// `w` is a live vector made by this module.
+unsafe fn shell(w: N_Vector, content: impl FnOnce() -> *mut std::ffi::c_void) -> N_Vector {
+    // SAFETY: `w` is live, so its context is.
+    let v = unsafe { sys::N_VNewEmpty((*w).sunctx) };
+    if v.is_null() {
+        return null_mut();
+    }
+    // SAFETY: both vectors are live; N_VCopyOps fails only for missing ops tables.
+    if unsafe { sys::N_VCopyOps(w, v) } != 0 {
+        unsafe { sys::N_VFreeEmpty(v) };
+        return null_mut();
+    }
+    // SAFETY: `v` is a fresh shell without content.
+    unsafe { (*v).content = content() };
+    v
+}
+
+unsafe extern "C" fn clone(w: N_Vector) -> N_Vector {
+    if w.is_null() {
+        return null_mut();
+    }
+    // SAFETY: `w` is one of ours; the clone gets its own zeroed buffer of the same length.
+    let len = unsafe { length(w) };
+    unsafe { shell(w, || owned_content(vec![0.0; len].into_boxed_slice())) }
+}
+
+unsafe extern "C" fn clone_empty(w: N_Vector) -> N_Vector {
+    if w.is_null() {
+        return null_mut();
+    }
+    // SAFETY: as in `clone`; the new vector has a length but no buffer yet.
+    let len = unsafe { length(w) };
+    unsafe { shell(w, || Box::into_raw(Box::new(Content { data: null_mut(), len, owned: false })) as *mut _) }
+}
+
+/// The length a vector reports, whether or not it has a buffer.
+///
+/// # Safety
+/// As [`raw`].
+unsafe fn length(v: N_Vector) -> usize {
+    // SAFETY: our vectors' content is null or a `Content`.
+    unsafe { ((*v).content as *const Content).as_ref() }.map_or(0, |c| c.len)
+}
+
+/// Frees an owned buffer.
+///
+/// # Safety
+/// `c.data` was made by `owned_content` and is not used again.
+unsafe fn free_buffer(c: &Content) {
+    if c.owned && !c.data.is_null() {
+        // SAFETY: it came from Box::into_raw of a `Box<[f64]>` of `c.len` elements.
+        drop(unsafe { Box::from_raw(std::ptr::slice_from_raw_parts_mut(c.data, c.len)) });
+    }
+}
+
+unsafe extern "C" fn destroy(v: N_Vector) {
+    if v.is_null() {
+        return;
+    }
+    // SAFETY: one of ours: the content came from Box::into_raw and is taken exactly once
+    // (the pointer is cleared), then N_VFreeEmpty frees the ops table and the shell.
+    unsafe {
+        let content = std::mem::replace(&mut (*v).content, null_mut()) as *mut Content;
+        if !content.is_null() {
+            let content = Box::from_raw(content);
+            free_buffer(&content);
+        }
+        sys::N_VFreeEmpty(v);
+    }
+}
+
+unsafe extern "C" fn space(v: N_Vector, lrw: *mut sys::sunindextype, liw: *mut sys::sunindextype) {
+    // SAFETY: SUNDIALS passes writable outputs; null ones are skipped.
+    unsafe {
+        if let Some(lrw) = lrw.as_mut() {
+            *lrw = length(v) as sys::sunindextype;
+        }
+        if let Some(liw) = liw.as_mut() {
+            *liw = 1;
+        }
+    }
+}
+
+unsafe extern "C" fn get_array_pointer(v: N_Vector) -> *mut f64 {
+    // SAFETY: one of ours.
+    unsafe { raw(v) }.0
+}
+
+unsafe extern "C" fn set_array_pointer(data: *mut f64, v: N_Vector) {
+    // SAFETY: one of ours; an owned buffer is freed before it is replaced, and the caller
+    // keeps the new one alive for the vector's lifetime (SUNDIALS' contract for this op).
+    unsafe {
+        if let Some(c) = ((*v).content as *mut Content).as_mut() {
+            if c.len > 0 {
+                free_buffer(c);
+                c.data = data;
+                c.owned = false;
+            }
+        }
+    }
+}
+
+unsafe extern "C" fn get_length(v: N_Vector) -> sys::sunindextype {
+    // SAFETY: one of ours.
+    unsafe { length(v) as sys::sunindextype }
+}
+
+unsafe extern "C" fn linear_sum(a: f64, x: N_Vector, b: f64, y: N_Vector, z: N_Vector) {
+    // Of the C code's special cases only two change the rounding: a = ±b with |a| ≠ 1,
+    // where it factors the scalar out. The others (axpy, sums, differences) compute
+    // a·x + b·y to the bit as the general formula does.
+    // SAFETY (all three branches): our vectors.
+    unsafe {
+        if a == b && a.abs() != 1.0 {
+            map2(x, y, z, |x, y| a * (x + y))
+        } else if a == -b && a.abs() != 1.0 {
+            map2(x, y, z, |x, y| a * (x - y))
+        } else {
+            map2(x, y, z, |x, y| a * x + b * y)
+        }
+    }
+}
+
+unsafe extern "C" fn constant(c: f64, z: N_Vector) {
+    // SAFETY: ours.
+    unsafe { map1(z, z, |_| c) }
+}
+
+unsafe extern "C" fn prod(x: N_Vector, y: N_Vector, z: N_Vector) {
+    // SAFETY: ours.
+    unsafe { map2(x, y, z, |x, y| x * y) }
+}
+
+unsafe extern "C" fn div(x: N_Vector, y: N_Vector, z: N_Vector) {
+    // SAFETY: ours.
+    unsafe { map2(x, y, z, |x, y| x / y) }
+}
+
+unsafe extern "C" fn scale(c: f64, x: N_Vector, z: N_Vector) {
+    // SAFETY: ours.
+    unsafe { map1(x, z, |x| c * x) }
+}
+
+unsafe extern "C" fn abs(x: N_Vector, z: N_Vector) {
+    // SAFETY: ours.
+    unsafe { map1(x, z, f64::abs) }
+}
+
+unsafe extern "C" fn inv(x: N_Vector, z: N_Vector) {
+    // SAFETY: ours.
+    unsafe { map1(x, z, |x| 1.0 / x) }
+}
+
+unsafe extern "C" fn add_const(x: N_Vector, b: f64, z: N_Vector) {
+    // SAFETY: ours.
+    unsafe { map1(x, z, |x| x + b) }
+}
+
+unsafe extern "C" fn dot_prod(x: N_Vector, y: N_Vector) -> f64 {
+    // SAFETY: ours.
+    unsafe { sum2(x, y, |x, y| x * y) }
+}
+
+unsafe extern "C" fn max_norm(x: N_Vector) -> f64 {
+    // SAFETY: ours; `>` as in C, so a NaN entry is skipped the same way.
+    unsafe { sum_like(x, 0.0, |max, x| if x.abs() > max { x.abs() } else { max }) }
+}
+
+/// Folds over one vector in index order.
+///
+/// # Safety
+/// As [`raw`].
+#[inline(always)]
+unsafe fn sum_like(x: N_Vector, init: f64, f: impl Fn(f64, f64) -> f64) -> f64 {
+    let x = unsafe { raw(x) };
+    let mut acc = init;
+    for i in 0..x.1 {
+        // SAFETY: i is below the length.
+        acc = f(acc, unsafe { x.get(i) });
+    }
+    acc
+}
+
+unsafe extern "C" fn wrms_norm(x: N_Vector, w: N_Vector) -> f64 {
+    // SAFETY: ours.
+    unsafe { rsqrt(sum2(x, w, |x, w| (x * w) * (x * w)) / length(x) as f64) }
+}
+
+unsafe extern "C" fn wrms_norm_mask(x: N_Vector, w: N_Vector, id: N_Vector) -> f64 {
+    // SAFETY: ours.
+    let (xr, w, id) = unsafe { (raw(x), raw(w), raw(id)) };
+    let mut sum = 0.0;
+    for i in 0..xr.1.min(w.1).min(id.1) {
+        // SAFETY: i is below all three lengths.
+        unsafe {
+            if id.get(i) > 0.0 {
+                let p = xr.get(i) * w.get(i);
+                sum += p * p;
+            }
+        }
+    }
+    // SAFETY: ours.
+    rsqrt(sum / unsafe { length(x) } as f64)
+}
+
+unsafe extern "C" fn min(x: N_Vector) -> f64 {
+    // SAFETY: ours. The C code starts from x_0; an empty vector gives SUNDIALS' BIG_REAL.
+    let first = unsafe { raw(x) };
+    if first.1 == 0 {
+        return f64::MAX;
+    }
+    // SAFETY: the length is at least 1.
+    unsafe { sum_like(x, first.get(0), |m, x| if x < m { x } else { m }) }
+}
+
+unsafe extern "C" fn wl2_norm(x: N_Vector, w: N_Vector) -> f64 {
+    // SAFETY: ours.
+    rsqrt(unsafe { sum2(x, w, |x, w| (x * w) * (x * w)) })
+}
+
+unsafe extern "C" fn l1_norm(x: N_Vector) -> f64 {
+    // SAFETY: ours.
+    unsafe { sum_like(x, 0.0, |s, x| s + x.abs()) }
+}
+
+unsafe extern "C" fn compare(c: f64, x: N_Vector, z: N_Vector) {
+    // SAFETY: ours.
+    unsafe { map1(x, z, |x| if x.abs() >= c { 1.0 } else { 0.0 }) }
+}
+
+unsafe extern "C" fn inv_test(x: N_Vector, z: N_Vector) -> c_int {
+    // SAFETY: ours; entries of z where x is zero are left as they were, as in C.
+    let (x, z) = unsafe { (raw(x), raw(z)) };
+    let mut no_zero = true;
+    for i in 0..x.1.min(z.1) {
+        // SAFETY: i is below both lengths.
+        unsafe {
+            let xi = x.get(i);
+            if xi == 0.0 {
+                no_zero = false;
+            } else {
+                z.set(i, 1.0 / xi);
+            }
+        }
+    }
+    no_zero.into()
+}
+
+unsafe extern "C" fn constr_mask(c: N_Vector, x: N_Vector, m: N_Vector) -> c_int {
+    // SAFETY: ours.
+    let (c, x, m) = unsafe { (raw(c), raw(x), raw(m)) };
+    let mut violated = false;
+    for i in 0..c.1.min(x.1).min(m.1) {
+        // SAFETY: i is below all three lengths.
+        unsafe {
+            let (ci, xi) = (c.get(i), x.get(i));
+            // |c| = 2: x > 0 (or < 0) required; |c| = 1: x ≥ 0 (or ≤ 0).
+            let bad = ci != 0.0 && ((ci.abs() > 1.5 && xi * ci <= 0.0) || (ci.abs() > 0.5 && xi * ci < 0.0));
+            m.set(i, if bad { 1.0 } else { 0.0 });
+            violated |= bad;
+        }
+    }
+    (!violated).into()
+}
+
+unsafe extern "C" fn min_quotient(num: N_Vector, denom: N_Vector) -> f64 {
+    // SAFETY: ours.
+    let (n, d) = unsafe { (raw(num), raw(denom)) };
+    let mut min: Option<f64> = None;
+    for i in 0..n.1.min(d.1) {
+        // SAFETY: i is below both lengths.
+        let (ni, di) = unsafe { (n.get(i), d.get(i)) };
+        if di != 0.0 {
+            let q = ni / di;
+            min = Some(match min {
+                Some(m) if !(q < m) => m,
+                _ => q,
+            });
+        }
+    }
+    min.unwrap_or(f64::MAX)
+}
+
+/// z = Σ c_j x_j, with the C code's cases: one term is a scale, two a linear sum.
+///
+/// # Safety
+/// Our vectors; z may alias x_0 only, as in C.
+unsafe fn combine(c: &[f64], x: &[N_Vector], z: N_Vector) {
+    // SAFETY (all): our vectors.
+    unsafe {
+        match (c, x) {
+            ([c0], [x0]) => scale(*c0, *x0, z),
+            ([c0, c1], [x0, x1]) => linear_sum(*c0, *x0, *c1, *x1, z),
+            _ => {
+                if let (Some(&c0), Some(&x0)) = (c.first(), x.first()) {
+                    scale(c0, x0, z);
+                }
+                for (&cj, &xj) in c.iter().zip(x).skip(1) {
+                    map2(xj, z, z, |x, z| z + cj * x);
+                }
+            }
+        }
+    }
+}
+
+unsafe extern "C" fn linear_combination(nvec: c_int, c: *mut f64, x: *mut N_Vector, z: N_Vector) -> c_int {
+    // SAFETY: nvec scalars and vectors, ours.
+    status(|| unsafe {
+        combine(scalars(nvec, c)?, array(nvec, x)?, z);
+        Some(())
+    })
+}
+
+unsafe extern "C" fn scale_add_multi(nvec: c_int, a: *mut f64, x: N_Vector, y: *mut N_Vector, z: *mut N_Vector) -> c_int {
+    // SAFETY: nvec scalars and two arrays of nvec vectors, ours; z_i = a_i·x + y_i as in
+    // C, whether or not z_i is y_i.
+    status(|| unsafe {
+        for ((&a, &y), &z) in scalars(nvec, a)?.iter().zip(array(nvec, y)?).zip(array(nvec, z)?) {
+            map2(x, y, z, |x, y| a * x + y);
+        }
+        Some(())
+    })
+}
+
+unsafe extern "C" fn dot_prod_multi(nvec: c_int, x: N_Vector, y: *mut N_Vector, dots: *mut f64) -> c_int {
+    // SAFETY: nvec vectors, ours, and nvec output scalars.
+    status(|| unsafe {
+        for (&y, d) in array(nvec, y)?.iter().zip(scalars(nvec, dots)?) {
+            *d = dot_prod(x, y);
+        }
+        Some(())
+    })
+}
+
+unsafe extern "C" fn linear_sum_vector_array(
+    nvec: c_int,
+    a: f64,
+    x: *mut N_Vector,
+    b: f64,
+    y: *mut N_Vector,
+    z: *mut N_Vector,
+) -> c_int {
+    // SAFETY: three arrays of nvec vectors, ours.
+    status(|| unsafe {
+        for ((&x, &y), &z) in array(nvec, x)?.iter().zip(array(nvec, y)?).zip(array(nvec, z)?) {
+            linear_sum(a, x, b, y, z);
+        }
+        Some(())
+    })
+}
+
+unsafe extern "C" fn scale_vector_array(nvec: c_int, c: *mut f64, x: *mut N_Vector, z: *mut N_Vector) -> c_int {
+    // SAFETY: nvec scalars and two arrays of nvec vectors, ours.
+    status(|| unsafe {
+        for ((&c, &x), &z) in scalars(nvec, c)?.iter().zip(array(nvec, x)?).zip(array(nvec, z)?) {
+            scale(c, x, z);
+        }
+        Some(())
+    })
+}
+
+unsafe extern "C" fn const_vector_array(nvec: c_int, c: f64, z: *mut N_Vector) -> c_int {
+    // SAFETY: nvec vectors, ours.
+    status(|| unsafe {
+        array(nvec, z)?.iter().for_each(|&z| constant(c, z));
+        Some(())
+    })
+}
+
+unsafe extern "C" fn wrms_norm_vector_array(nvec: c_int, x: *mut N_Vector, w: *mut N_Vector, nrm: *mut f64) -> c_int {
+    // SAFETY: two arrays of nvec vectors, ours, and nvec output scalars.
+    status(|| unsafe {
+        for ((&x, &w), n) in array(nvec, x)?.iter().zip(array(nvec, w)?).zip(scalars(nvec, nrm)?) {
+            *n = wrms_norm(x, w);
+        }
+        Some(())
+    })
+}
+
+unsafe extern "C" fn wrms_norm_mask_vector_array(
+    nvec: c_int,
+    x: *mut N_Vector,
+    w: *mut N_Vector,
+    id: N_Vector,
+    nrm: *mut f64,
+) -> c_int {
+    // SAFETY: two arrays of nvec vectors, ours, and nvec output scalars.
+    status(|| unsafe {
+        for ((&x, &w), n) in array(nvec, x)?.iter().zip(array(nvec, w)?).zip(scalars(nvec, nrm)?) {
+            *n = wrms_norm_mask(x, w, id);
+        }
+        Some(())
+    })
+}
+
+/// Entry `j` of a C array of `n` arrays of vectors, each of length `len`.
+///
+/// # Safety
+/// A non-null `p` points at `n` arrays of `len` vectors each.
+unsafe fn nested<'a>(n: c_int, p: *mut *mut N_Vector, j: usize, len: c_int) -> Option<&'a [N_Vector]> {
+    if p.is_null() || j >= n.max(0) as usize {
+        return None;
+    }
+    // SAFETY: j < n, per the contract.
+    unsafe { array(len, *p.add(j)) }
+}
+
+unsafe extern "C" fn scale_add_multi_vector_array(
+    nvec: c_int,
+    nsum: c_int,
+    a: *mut f64,
+    x: *mut N_Vector,
+    y: *mut *mut N_Vector,
+    z: *mut *mut N_Vector,
+) -> c_int {
+    // SAFETY: nsum scalars, nvec vectors x, and nsum arrays Y[j], Z[j] of nvec vectors
+    // each, all ours: Z[j][i] = a_j·X[i] + Y[j][i].
+    status(|| unsafe {
+        let x = array(nvec, x)?;
+        for (j, &aj) in scalars(nsum, a)?.iter().enumerate() {
+            let (yj, zj) = (nested(nsum, y, j, nvec)?, nested(nsum, z, j, nvec)?);
+            for ((&xi, &yi), &zi) in x.iter().zip(yj).zip(zj) {
+                map2(xi, yi, zi, |x, y| aj * x + y);
+            }
+        }
+        Some(())
+    })
+}
+
+unsafe extern "C" fn linear_combination_vector_array(
+    nvec: c_int,
+    nsum: c_int,
+    c: *mut f64,
+    x: *mut *mut N_Vector,
+    z: *mut N_Vector,
+) -> c_int {
+    // SAFETY: nsum scalars, nsum arrays X[j] of nvec vectors, and nvec vectors z, all
+    // ours: Z[i] = Σ_j c_j X[j][i], where Z[i] may alias X[0][i] only, as in C.
+    status(|| unsafe {
+        let c = scalars(nsum, c)?;
+        let mut column = Vec::with_capacity(c.len());
+        for (i, &zi) in array(nvec, z)?.iter().enumerate() {
+            column.clear();
+            for j in 0..c.len() {
+                column.push(*nested(nsum, x, j, nvec)?.get(i)?);
+            }
+            combine(c, &column, zi);
+        }
+        Some(())
+    })
+}
