@@ -97,13 +97,13 @@ impl Vector {
         let v = non_null("N_VNew_Serial", unsafe { sys::N_VNew_Serial(values.len() as i64, ctx.0) })?;
         let v = Vector(v, values.len());
         // SAFETY: same length, distinct allocations.
-        unsafe { std::slice::from_raw_parts_mut(sys::N_VGetArrayPointer(v.0), v.1) }.copy_from_slice(values);
+        unsafe { slice_mut(v.0, v.1) }.copy_from_slice(values);
         Ok(v)
     }
 
     fn as_slice(&self) -> &[f64] {
-        // SAFETY: a serial vector of length `self.1`, alive as long as `self`.
-        unsafe { std::slice::from_raw_parts(sys::N_VGetArrayPointer(self.0), self.1) }
+        // SAFETY: a vector of length `self.1`, alive as long as `self`.
+        unsafe { slice_mut(self.0, self.1) }
     }
 }
 
@@ -187,9 +187,15 @@ unsafe fn callbacks<'c, P, E>(data: *mut c_void) -> &'c mut Callbacks<'c, P, E> 
 }
 
 /// # Safety
-/// `v` must be a live serial vector of length `n` not aliased by another live slice.
+/// `v` must be a live vector of length `n` with an array pointer, not aliased by another
+/// live slice.
 unsafe fn slice_mut<'s>(v: sys::N_Vector, n: usize) -> &'s mut [f64] {
-    std::slice::from_raw_parts_mut(sys::N_VGetArrayPointer(v), n)
+    let data = sys::N_VGetArrayPointer(v);
+    // An empty vector may have no buffer at all.
+    if data.is_null() {
+        return &mut [];
+    }
+    std::slice::from_raw_parts_mut(data, n)
 }
 
 unsafe extern "C" fn rhs_trampoline<P: Problem, E: Events>(

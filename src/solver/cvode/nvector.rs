@@ -716,3 +716,295 @@ unsafe extern "C" fn linear_combination_vector_array(
         Some(())
     })
 }
+
+#[cfg(test)]
+mod tests {
+    //! Each operation against Debian's `N_VNew_Serial`, fused and array operations enabled,
+    //! through SUNDIALS' generic `N_V*` entry points.
+    use super::super::{Context, Vector};
+    use super::*;
+    use proptest::prelude::*;
+
+    /// Six vectors of length n: four with entries in [−2, 2] (some exactly 0, ±1),
+    /// positive weights, and a constraint/mask vector with entries in {−2, −1, 0, 1, 2}.
+    fn inputs(seed: u64, n: usize) -> Vec<Vec<f64>> {
+        let mut state = seed | 1;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut v: Vec<Vec<f64>> = (0..4)
+            .map(|_| {
+                (0..n)
+                    .map(|_| match (next() * 10.0) as u32 {
+                        0 => 0.0,
+                        1 => 1.0,
+                        2 => -1.0,
+                        _ => 4.0 * next() - 2.0,
+                    })
+                    .collect()
+            })
+            .collect();
+        v.push((0..n).map(|_| 0.1 + next()).collect());
+        v.push((0..n).map(|_| (5.0 * next()).floor() - 2.0).collect());
+        v
+    }
+
+    /// Equal to the bit (NaNs aside): the kernels repeat the C code's arithmetic.
+    fn same(a: f64, b: f64) -> bool {
+        a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan())
+    }
+
+    /// Runs `op` on our vectors and on Debian's serial ones made from the same inputs and
+    /// checks that the returned scalars and every vector's final contents agree.
+    fn agree(seed: u64, n: usize, op: impl Fn(&[N_Vector]) -> Vec<f64>) -> Result<(), TestCaseError> {
+        let ctx = Context::new().unwrap();
+        let data = inputs(seed, n);
+        let make = |rust: bool| -> Vec<Vector> {
+            data.iter().map(|d| Vector::new(d, &ctx, rust).unwrap()).collect()
+        };
+        let (ours, debian) = (make(true), make(false));
+        for v in &debian {
+            // SAFETY: a live serial vector.
+            prop_assert_eq!(unsafe { sys::N_VEnableFusedOps_Serial(v.0, 1) }, 0);
+        }
+        let handles = |vs: &[Vector]| vs.iter().map(|v| v.0).collect::<Vec<_>>();
+        let (r_ours, r_debian) = (op(&handles(&ours)), op(&handles(&debian)));
+        prop_assert_eq!(r_ours.len(), r_debian.len());
+        for (k, (a, b)) in r_ours.iter().zip(&r_debian).enumerate() {
+            prop_assert!(same(*a, *b), "result {}: {} vs {}", k, a, b);
+        }
+        for (k, (a, b)) in ours.iter().zip(&debian).enumerate() {
+            for (i, (x, y)) in a.as_slice().iter().zip(b.as_slice()).enumerate() {
+                prop_assert!(same(*x, *y), "vector {} entry {}: {} vs {}", k, i, x, y);
+            }
+        }
+        Ok(())
+    }
+
+    /// Scalars that hit every special case of the C kernels.
+    const SCALARS: [(f64, f64); 9] =
+        [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (2.5, 2.5), (2.5, -2.5), (0.3, 1.0), (-1.0, 0.7), (0.3, 0.7), (0.0, 0.0)];
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
+
+        #[test]
+        fn linear_sum_matches_serial(seed: u64, n in 0usize..70) {
+            for (a, b) in SCALARS {
+                // z distinct, z = x, z = y, and x = y = z.
+                for (x, y, z) in [(0, 1, 2), (0, 1, 0), (0, 1, 1), (3, 3, 3)] {
+                    // SAFETY (every closure below): live vectors of equal length.
+                    agree(seed, n, |v| { unsafe { sys::N_VLinearSum(a, v[x], b, v[y], v[z]) }; vec![] })?;
+                }
+            }
+        }
+
+        #[test]
+        fn elementwise_ops_match_serial(seed: u64, n in 0usize..70) {
+            for (x, z) in [(0, 1), (0, 0)] {
+                for c in [1.0, -1.0, 0.3] {
+                    agree(seed, n, |v| { unsafe { sys::N_VScale(c, v[x], v[z]) }; vec![] })?;
+                    agree(seed, n, |v| { unsafe { sys::N_VAddConst(v[x], c, v[z]) }; vec![] })?;
+                    agree(seed, n, |v| { unsafe { sys::N_VCompare(c, v[x], v[z]) }; vec![] })?;
+                }
+                agree(seed, n, |v| { unsafe { sys::N_VAbs(v[x], v[z]) }; vec![] })?;
+                agree(seed, n, |v| { unsafe { sys::N_VInv(v[x], v[z]) }; vec![] })?;
+                agree(seed, n, |v| vec![unsafe { sys::N_VInvTest(v[x], v[z]) } as f64])?;
+                agree(seed, n, |v| vec![unsafe { sys::N_VInvTest(v[4], v[z]) } as f64])?;
+                agree(seed, n, |v| { unsafe { sys::N_VProd(v[x], v[2], v[z]) }; vec![] })?;
+                agree(seed, n, |v| { unsafe { sys::N_VDiv(v[x], v[4], v[z]) }; vec![] })?;
+            }
+            agree(seed, n, |v| { unsafe { sys::N_VConst(0.7, v[0]) }; vec![] })?;
+            agree(seed, n, |v| vec![unsafe { sys::N_VConstrMask(v[5], v[0], v[1]) } as f64])?;
+        }
+
+        #[test]
+        fn reductions_match_serial(seed: u64, n in 1usize..70) {
+            agree(seed, n, |v| unsafe {
+                vec![
+                    sys::N_VDotProd(v[0], v[1]),
+                    sys::N_VMaxNorm(v[0]),
+                    sys::N_VWrmsNorm(v[0], v[4]),
+                    sys::N_VWrmsNormMask(v[0], v[4], v[5]),
+                    sys::N_VMin(v[0]),
+                    sys::N_VWL2Norm(v[0], v[4]),
+                    sys::N_VL1Norm(v[0]),
+                    sys::N_VMinQuotient(v[0], v[1]),
+                    sys::N_VMinQuotient(v[0], v[3]),
+                    sys::N_VGetLength(v[0]) as f64,
+                ]
+            })?;
+        }
+
+        #[test]
+        fn fused_ops_match_serial(seed: u64, n in 0usize..70) {
+            let c = [1.0, 0.5, -1.0, 2.0, 0.25];
+            let dots = [0.0; 4];
+            for nvec in [1, 2, 3, 5] {
+                // z distinct from the X, and z = X[0] with c_0 = 1 and with c_0 ≠ 1.
+                for (z, c0) in [(5, 1.0), (0, 1.0), (0, 3.0)] {
+                    agree(seed, n, |v| {
+                        let mut c = c;
+                        c[0] = c0;
+                        let mut x: Vec<_> = v[..nvec].to_vec();
+                        unsafe { sys::N_VLinearCombination(nvec as c_int, c.as_mut_ptr(), x.as_mut_ptr(), v[z]) };
+                        vec![]
+                    })?;
+                }
+            }
+            for nvec in [1, 2] {
+                // Z distinct from Y, and Z = Y.
+                for (ys, zs) in [([1, 2], [3, 5]), ([1, 2], [1, 2])] {
+                    agree(seed, n, |v| {
+                        let mut a = c;
+                        let mut y: Vec<_> = ys[..nvec].iter().map(|&k| v[k]).collect();
+                        let mut z: Vec<_> = zs[..nvec].iter().map(|&k| v[k]).collect();
+                        unsafe { sys::N_VScaleAddMulti(nvec as c_int, a.as_mut_ptr(), v[0], y.as_mut_ptr(), z.as_mut_ptr()) };
+                        vec![]
+                    })?;
+                }
+            }
+            for nvec in [1, 4] {
+                agree(seed, n, |v| {
+                    let mut y: Vec<_> = v[1..1 + nvec].to_vec();
+                    let mut d = dots;
+                    unsafe { sys::N_VDotProdMulti(nvec as c_int, v[0], y.as_mut_ptr(), d.as_mut_ptr()) };
+                    d.to_vec()
+                })?;
+            }
+        }
+
+        #[test]
+        fn vector_array_ops_match_serial(seed: u64, n in 0usize..70) {
+            for nvec in [1usize, 2] {
+                let (xs, ys, zs) = (&[0usize, 1][..nvec], &[2usize, 3][..nvec], &[4usize, 5][..nvec]);
+                let pick = |v: &[N_Vector], ks: &[usize]| ks.iter().map(|&k| v[k]).collect::<Vec<_>>();
+                for (a, b) in SCALARS {
+                    // Z distinct, Z = X, Z = Y.
+                    for z in [zs, xs, ys] {
+                        agree(seed, n, |v| {
+                            let (mut x, mut y, mut z) = (pick(v, xs), pick(v, ys), pick(v, z));
+                            unsafe { sys::N_VLinearSumVectorArray(nvec as c_int, a, x.as_mut_ptr(), b, y.as_mut_ptr(), z.as_mut_ptr()) };
+                            vec![]
+                        })?;
+                    }
+                }
+                for z in [zs, xs] {
+                    agree(seed, n, |v| {
+                        let (mut c, mut x, mut z) = ([-1.0, 0.3], pick(v, xs), pick(v, z));
+                        unsafe { sys::N_VScaleVectorArray(nvec as c_int, c.as_mut_ptr(), x.as_mut_ptr(), z.as_mut_ptr()) };
+                        vec![]
+                    })?;
+                }
+                agree(seed, n, |v| {
+                    let mut z = pick(v, zs);
+                    unsafe { sys::N_VConstVectorArray(nvec as c_int, -0.4, z.as_mut_ptr()) };
+                    vec![]
+                })?;
+                agree(seed, n.max(1), |v| {
+                    let (mut x, mut w, mut nrm) = (pick(v, xs), vec![v[4]; nvec], [0.0; 2]);
+                    unsafe {
+                        sys::N_VWrmsNormVectorArray(nvec as c_int, x.as_mut_ptr(), w.as_mut_ptr(), nrm.as_mut_ptr());
+                        let mut masked = [0.0; 2];
+                        sys::N_VWrmsNormMaskVectorArray(nvec as c_int, x.as_mut_ptr(), w.as_mut_ptr(), v[5], masked.as_mut_ptr());
+                        vec![nrm[0], nrm[1], masked[0], masked[1]]
+                    }
+                })?;
+                for nsum in [1usize, 2, 3] {
+                    // Z[j][i] = a_j X[i] + Y[j][i]: Y and Z are nsum rows of nvec vectors.
+                    agree(seed, n, |v| {
+                        let mut a = [0.5, -1.0, 2.0];
+                        let mut x = pick(v, xs);
+                        let mut rows_y: Vec<Vec<N_Vector>> = (0..nsum).map(|j| vec![v[2 + j % 2]; nvec]).collect();
+                        let mut rows_z: Vec<Vec<N_Vector>> = (0..nsum).map(|j| vec![v[4 + j % 2]; nvec]).collect();
+                        let mut y: Vec<*mut N_Vector> = rows_y.iter_mut().map(|r| r.as_mut_ptr()).collect();
+                        let mut z: Vec<*mut N_Vector> = rows_z.iter_mut().map(|r| r.as_mut_ptr()).collect();
+                        let code = unsafe {
+                            sys::N_VScaleAddMultiVectorArray(nvec as c_int, nsum as c_int, a.as_mut_ptr(), x.as_mut_ptr(), y.as_mut_ptr(), z.as_mut_ptr())
+                        };
+                        vec![code as f64]
+                    })?;
+                    // Z[i] = Σ_j c_j X[j][i], with Z distinct and with Z = X[0].
+                    for z in [zs, &[0usize, 1][..nvec]] {
+                        agree(seed, n, |v| {
+                            let mut c = [1.0, -0.5, 3.0];
+                            let mut rows: Vec<Vec<N_Vector>> =
+                                (0..nsum).map(|j| (0..nvec).map(|i| v[(j + i) % 4]).collect()).collect();
+                            let mut x: Vec<*mut N_Vector> = rows.iter_mut().map(|r| r.as_mut_ptr()).collect();
+                            let mut z = pick(v, z);
+                            let code = unsafe {
+                                sys::N_VLinearCombinationVectorArray(nvec as c_int, nsum as c_int, c.as_mut_ptr(), x.as_mut_ptr(), z.as_mut_ptr())
+                            };
+                            vec![code as f64]
+                        })?;
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn fused_ops_reject_empty_arrays() {
+        let ctx = Context::new().unwrap();
+        let v = Vector::new(&[1.0, 2.0], &ctx, true).unwrap();
+        let mut c = [1.0];
+        let mut z = [v.0];
+        // SAFETY: live vectors (SUNDIALS dispatches on the first); nvec = 0 is invalid
+        // input that the ops must refuse.
+        assert_eq!(unsafe { sys::N_VLinearCombination(0, c.as_mut_ptr(), null_mut(), v.0) }, -1);
+        assert_eq!(unsafe { sys::N_VConstVectorArray(0, 1.0, z.as_mut_ptr()) }, -1);
+        assert_eq!(v.as_slice(), [1.0, 2.0]);
+    }
+
+    #[test]
+    fn clone_destroy_and_borrowed_buffers() {
+        let ctx = Context::new().unwrap();
+        let v = Vector::new(&[1.0, 2.0, 3.0], &ctx, true).unwrap();
+        // SAFETY: every vector below is live until destroyed once; the borrowed buffer
+        // outlives the vector it is installed in.
+        unsafe {
+            assert_eq!(sys::N_VGetVectorID(v.0), sys::N_Vector_ID_SUNDIALS_NVEC_CUSTOM);
+            let (mut lrw, mut liw) = (0, 0);
+            sys::N_VSpace(v.0, &mut lrw, &mut liw);
+            assert_eq!((lrw, liw), (3, 1));
+
+            // A clone has its own zeroed buffer of the same length.
+            let w = sys::N_VClone(v.0);
+            assert_eq!(sys::N_VGetLength(w), 3);
+            assert_ne!(sys::N_VGetArrayPointer(w), sys::N_VGetArrayPointer(v.0));
+            sys::N_VScale(2.0, v.0, w);
+            assert_eq!(std::slice::from_raw_parts(sys::N_VGetArrayPointer(w), 3), [2.0, 4.0, 6.0]);
+
+            // An owned buffer replaced by a borrowed one is freed; the borrowed one is not.
+            let mut borrowed = [7.0, 8.0, 9.0];
+            sys::N_VSetArrayPointer(borrowed.as_mut_ptr(), w);
+            assert_eq!(sys::N_VGetArrayPointer(w), borrowed.as_mut_ptr());
+            assert_eq!(sys::N_VMaxNorm(w), 9.0);
+            sys::N_VDestroy(w);
+            assert_eq!(borrowed, [7.0, 8.0, 9.0]);
+
+            // An empty clone has a length but no buffer until one is installed.
+            let e = sys::N_VCloneEmpty(v.0);
+            assert_eq!(sys::N_VGetLength(e), 3);
+            assert!(sys::N_VGetArrayPointer(e).is_null());
+            assert_eq!(sys::N_VMaxNorm(e), 0.0);
+            sys::N_VSetArrayPointer(borrowed.as_mut_ptr(), e);
+            assert_eq!(sys::N_VL1Norm(e), 24.0);
+            sys::N_VDestroy(e);
+
+            // Arrays of clones, as CVODE allocates them.
+            let array = sys::N_VCloneVectorArray(4, v.0);
+            assert!(!array.is_null());
+            sys::N_VConst(1.5, *array.add(3));
+            assert_eq!(sys::N_VL1Norm(*array.add(3)), 4.5);
+            sys::N_VDestroyVectorArray(array, 4);
+            let empty = sys::N_VCloneEmptyVectorArray(2, v.0);
+            sys::N_VDestroyVectorArray(empty, 2);
+            sys::N_VDestroy(null_mut());
+        }
+        assert_eq!(v.as_slice(), [1.0, 2.0, 3.0]);
+    }
+}
