@@ -1,0 +1,39 @@
+//! `bdf-band` (grainsort's vector and band LU under Debian's CVODE) against
+//! `bdf-band-sundials` (Debian's modules): the same steps and the same answer.
+
+use grainsort::solver::Method;
+use grainsort::{scene, simulate, Scene, Solution};
+
+fn run(slope_deg: f64, cells: usize, method: Method) -> Solution {
+    let mut s = Scene { slope_deg, ..Scene::default() };
+    s.grid.cells = cells;
+    s.solver.method = method;
+    s.time.end = 1e9;
+    s.time.stop_at_progress = Some(0.99);
+    s.time.output_count = Some(100);
+    s.time.spacing = scene::Spacing::Log;
+    simulate(&s).expect("the scene runs").0
+}
+
+#[test]
+fn same_steps_and_answer_as_debians_modules() {
+    for (slope, cells) in [(25.0, 200), (15.0, 400)] {
+        let ours = run(slope, cells, Method::BdfBand);
+        let debian = run(slope, cells, Method::BdfBandSundials);
+        let (a, b) = (&ours.stats, &debian.stats);
+        println!("{slope}°, N = {cells}: {a:?}\n{b:?}");
+        let rel = |x: u64, y: u64| (x as f64 - y as f64).abs() / y as f64;
+        assert!(rel(a.steps, b.steps) <= 0.03, "steps {} vs {}", a.steps, b.steps);
+        assert!(rel(a.nonlinear_iters, b.nonlinear_iters) <= 0.03);
+        // CVODE's Jacobian-reuse decisions are honoured: J is evaluated about as often.
+        assert!(rel(a.jacobian_evals, b.jacobian_evals) <= 0.1, "J evals {} vs {}", a.jacobian_evals, b.jacobian_evals);
+        assert!(a.jacobian_evals * 3 < a.linear_setups, "J reused across setups: {a:?}");
+        for (level, t) in &ours.t_progress {
+            let u = debian.t_progress[level];
+            assert!((t - u).abs() <= 1e-4 * u, "{level}: τ = {t} vs {u}");
+        }
+        let diff = ours.final_state.iter().zip(&debian.final_state).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+        println!("max |ΔX| at 99 % = {diff:.2e}");
+        assert!(diff <= 20.0 * ours.scene.solver.rtol, "final states differ by {diff}");
+    }
+}
