@@ -10,6 +10,10 @@
 //! W leaves the pivots unchanged. The factors stay inside the band, so the tridiagonal
 //! case is the Thomas algorithm.
 //!
+//! The rounding is that of SUNDIALS' band LU when it swaps no rows, as here: multipliers
+//! are formed with 1/pivot, back-substitution divides by the pivot. `bdf-band` then takes
+//! the very steps `bdf-band-sundials` takes.
+//!
 //! Newton iterates slightly outside [−½, ½] can flip the sign of an off-diagonal. A pivot
 //! that is not positive and finite is then reported, and CVODE retries with a smaller
 //! step, whose smaller γ brings A closer to I.
@@ -56,7 +60,7 @@ impl BandLu {
     }
 
     /// Factors the matrix set by [`BandLu::form`] in place, returning whether every pivot
-    /// was positive and finite (see the module notes). The diagonal keeps 1/pivot.
+    /// was positive and finite (see the module notes).
     pub fn factor(&mut self) -> bool {
         // With the bandwidths known at compile time the loops below unroll completely.
         match (self.ml, self.width) {
@@ -79,7 +83,6 @@ impl BandLu {
                 return false;
             }
             let inverse = 1.0 / pivot;
-            self.lu[k * w + ml] = inverse;
             let cols = (k + mu).min(n - 1) - k; // entries right of the pivot in row k
             for i in k + 1..=(k + ml).min(n - 1) {
                 let at = i * w + ml + k - i;
@@ -114,12 +117,12 @@ impl BandLu {
             let l = &row[ml - (i - first)..ml];
             rest[0] = l.iter().zip(&done[first..]).fold(rest[0], |s, (l, x)| s - l * x);
         }
-        // U x = y: row i's 1/pivot, then columns i + 1 … i + mu.
+        // U x = y: row i's pivot, then columns i + 1 … i + mu.
         for (i, row) in self.lu.chunks_exact(w).enumerate().rev() {
             let (head, done) = x.split_at_mut(i + 1);
             let u = &row[ml + 1..ml + 1 + mu];
             let s = u.iter().zip(done.iter()).fold(head[i], |s, (u, x)| s - u * x);
-            head[i] = s * row[ml];
+            head[i] = s / row[ml];
         }
         true
     }
@@ -148,6 +151,7 @@ mod tests {
 
     /// A dense matrix with J's sign pattern: non-negative off-diagonals in the band and
     /// zero weighted column sums, like the fitted flux's.
+    #[allow(clippy::needless_range_loop)]
     fn conservative(n: usize, ml: usize, mu: usize, seed: &[f64], w: &[f64]) -> Vec<Vec<f64>> {
         let mut j = vec![vec![0.0; n]; n];
         let mut s = seed.iter().cycle();

@@ -539,8 +539,9 @@ unsafe extern "C" fn min_quotient(num: N_Vector, denom: N_Vector) -> f64 {
         let (ni, di) = unsafe { (n.get(i), d.get(i)) };
         if di != 0.0 {
             let q = ni / di;
+            // SUNMIN(min, q) as the C code has it, NaNs and signed zeros alike.
             min = Some(match min {
-                Some(m) if !(q < m) => m,
+                Some(m) if m < q => m,
                 _ => q,
             });
         }
