@@ -299,6 +299,8 @@ mod tests {
     fn wet_default_domain_follows_the_model() {
         let s = Scene::from_toml("model = \"wet\"", &[]).unwrap();
         assert_eq!(s.domain(), [0.1, 0.9]);
+        let s = Scene::from_toml(DEFAULT_SCENE, &["model=wet".into()]).unwrap();
+        assert_eq!(s.domain(), [0.1, 0.9], "the embedded scene leaves the domain to the model");
     }
 
     #[test]
