@@ -32,6 +32,17 @@ pub enum StopReason {
     },
 }
 
+impl StopReason {
+    /// "end-time", "progress" or "steady-state", as written to the output files.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            StopReason::EndTime => "end-time",
+            StopReason::Progress { .. } => "progress",
+            StopReason::SteadyState { .. } => "steady-state",
+        }
+    }
+}
+
 impl std::fmt::Display for StopReason {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
@@ -43,7 +54,7 @@ impl std::fmt::Display for StopReason {
 }
 
 /// Centroids and progress at one output time.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
 pub struct CentroidRow {
     /// τ.
     pub tau: f64,

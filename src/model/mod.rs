@@ -4,7 +4,7 @@
 mod observables;
 mod steady;
 
-pub use observables::{centroids, concentrations, Centroids};
+pub use observables::{centroids, concentrations, interface_width, Centroids};
 pub use steady::{continuous_constant, discrete_constant, steady_profile};
 
 use serde::{Deserialize, Serialize};

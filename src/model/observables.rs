@@ -34,6 +34,28 @@ pub fn centroids(x: &[f64], z: &[f64], widths: &[f64], conc: &[f64], size_ratio:
     Centroids { z_a: za / ma, z_b: zb / mb }
 }
 
+/// Interface width: the height over which a profile X(z) at increasing points `z` rises
+/// (or falls) from 10 % to 90 % of its range, by linear interpolation. For the saturated
+/// steady state of MODEL.md §5 it is 2 atanh(0.8)·2(1 − z*)/|K| ≈ 4.4(1 − z*)/|K|; for weak
+/// sorting it spans most of the layer. `None` for a flat profile.
+pub fn interface_width(x: &[f64], z: &[f64]) -> Option<f64> {
+    let (first, last) = (*x.first()?, *x.last()?);
+    let sign = if last >= first { 1.0 } else { -1.0 };
+    let (lo, hi) = x.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(sign * v), b.max(sign * v)));
+    if !(hi > lo) {
+        return None;
+    }
+    let crossing = |level: f64| {
+        let i = x.iter().position(|&v| sign * v >= level)?;
+        if i == 0 {
+            return Some(z[0]);
+        }
+        let (a, b) = (sign * x[i - 1], sign * x[i]);
+        Some(z[i - 1] + (z[i] - z[i - 1]) * (level - a) / (b - a))
+    };
+    Some(crossing(lo + 0.9 * (hi - lo))? - crossing(lo + 0.1 * (hi - lo))?)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -57,5 +79,20 @@ mod tests {
         let c = vec![0.5; n];
         let cen = centroids(&vec![0.0; n], &z, &h, &c, 1.3);
         assert!((cen.z_a - 0.5).abs() < 1e-14 && (cen.z_b - 0.5).abs() < 1e-14);
+    }
+
+    #[test]
+    fn interface_width_of_the_steady_profile_is_its_closed_form() {
+        // X∞ = ½ tanh(C + (K/2) ln(1 − z)) reaches X at z = 1 − exp(2(atanh(2X) − C)/K).
+        for (k, c) in [(-17.0, -5.0), (1.5, 0.3), (-0.27, 0.4)] {
+            let z: Vec<f64> = (0..20001).map(|i| i as f64 / 20000.0 * 0.99).collect();
+            let x: Vec<f64> = z.iter().map(|&z| 0.5 * (c + 0.5 * k * (1.0 - z).ln()).tanh()).collect();
+            let (lo, hi) = (x.iter().copied().fold(f64::INFINITY, f64::min), x.iter().copied().fold(f64::NEG_INFINITY, f64::max));
+            let at = |v: f64| 1.0 - (2.0 * ((2.0 * v).atanh() - c) / k).exp();
+            let expected = (at(lo + 0.9 * (hi - lo)) - at(lo + 0.1 * (hi - lo))).abs();
+            let w = interface_width(&x, &z).unwrap();
+            assert!((w - expected).abs() < 1e-5, "K = {k}: {w} vs {expected}");
+        }
+        assert_eq!(interface_width(&[0.1; 5], &[0.0, 0.1, 0.2, 0.3, 0.4]), None);
     }
 }

@@ -1,14 +1,19 @@
-//! Files: `profiles.csv`, `centroids.csv`, `steady.csv` and `summary.json`.
-//! Together with the CLI, the only code that touches the file system.
+//! Files: `profiles.csv`, `centroids.csv`, `steady.csv`, `summary.json`, a sweep's
+//! `results.jsonl` and the SVG plots. Together with the CLI, the only code that touches the
+//! file system.
+
+pub mod plot;
 
 use crate::model::Coefficients;
 use crate::scene::{ProfileOutput, Scene};
 use crate::solver::{Failure, Stats};
+use crate::sweep::{parse_records, Record};
 use crate::{Solution, SteadyState, StopReason};
+use plot::{parameter_label, CentroidCurve, ProfileCurve};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fs::{self, File};
-use std::io::{self, BufWriter, Write};
+use std::io::{self, BufRead, BufReader, BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 /// The solver failure as written to `summary.json`.
@@ -77,12 +82,7 @@ impl<'a> Summary<'a> {
             sundials: crate::sundials_version(),
             scene: &solution.scene,
             coefficients: solution.coefficients,
-            stop_reason: match outcome {
-                Ok(StopReason::EndTime) => "end-time".into(),
-                Ok(StopReason::Progress { .. }) => "progress".into(),
-                Ok(StopReason::SteadyState { .. }) => "steady-state".into(),
-                Err(_) => "solver-failure".into(),
-            },
+            stop_reason: outcome.map_or("solver-failure", |r| r.kind()).into(),
             tau_end: solution.tau_end,
             t_progress: &solution.t_progress,
             stats: solution.stats,
@@ -172,4 +172,158 @@ pub fn write_steady(dir: &Path, steady: &SteadyState) -> io::Result<Vec<PathBuf>
         warnings: &steady.warnings,
     };
     Ok(vec![path, write_json(dir, "summary.json", &summary)?])
+}
+
+/// A sweep's `results.jsonl`, opened for appending one line per finished scene.
+#[derive(Debug)]
+pub struct Results {
+    file: std::sync::Mutex<File>,
+}
+
+/// The name of a sweep's results file.
+pub const RESULTS: &str = "results.jsonl";
+
+fn context(path: &Path) -> impl Fn(io::Error) -> io::Error + '_ {
+    move |e| io::Error::new(e.kind(), format!("{}: {e}", path.display()))
+}
+
+/// The records of `DIR/results.jsonl` (none when it does not exist).
+pub fn read_records(dir: &Path) -> io::Result<Vec<Record>> {
+    let path = dir.join(RESULTS);
+    match fs::read_to_string(&path) {
+        Ok(text) => parse_records(&text).map(|(r, _)| r).map_err(|e| io::Error::new(io::ErrorKind::InvalidData, format!("{}: {e}", path.display()))),
+        Err(e) if e.kind() == io::ErrorKind::NotFound => Ok(Vec::new()),
+        Err(e) => Err(context(&path)(e)),
+    }
+}
+
+impl Results {
+    /// Opens `DIR/results.jsonl` for appending and returns the records already in it. A last
+    /// line cut short by an interrupted run is removed.
+    pub fn open(dir: &Path) -> io::Result<(Results, Vec<Record>)> {
+        fs::create_dir_all(dir).map_err(context(dir))?;
+        let path = dir.join(RESULTS);
+        let text = match fs::read_to_string(&path) {
+            Ok(t) => t,
+            Err(e) if e.kind() == io::ErrorKind::NotFound => String::new(),
+            Err(e) => return Err(context(&path)(e)),
+        };
+        let (records, complete) =
+            parse_records(&text).map_err(|e| io::Error::new(io::ErrorKind::InvalidData, format!("{}: {e}", path.display())))?;
+        let file = fs::OpenOptions::new().create(true).append(true).open(&path).map_err(context(&path))?;
+        file.set_len(complete as u64).map_err(context(&path))?;
+        Ok((Results { file: std::sync::Mutex::new(file) }, records))
+    }
+
+    /// Appends one record as a line, written through at once.
+    pub fn append(&self, record: &Record) -> io::Result<()> {
+        let mut line = serde_json::to_string(record)?;
+        line.push('\n');
+        let mut file = self.file.lock().unwrap_or_else(|e| e.into_inner());
+        file.write_all(line.as_bytes())?;
+        file.flush()
+    }
+}
+
+/// Where a sweep keeps the files of the scene with this key.
+pub fn run_dir(dir: &Path, key: &str) -> PathBuf {
+    dir.join("runs").join(key)
+}
+
+/// Writes merged records to `OUT/results.jsonl` and copies each scene's files from the
+/// first of `dirs` that has them.
+pub fn write_merged(out: &Path, dirs: &[PathBuf], records: &[Record]) -> io::Result<()> {
+    fs::create_dir_all(out).map_err(context(out))?;
+    let path = out.join(RESULTS);
+    let mut w = BufWriter::new(File::create(&path).map_err(context(&path))?);
+    for r in records {
+        serde_json::to_writer(&mut w, r)?;
+        w.write_all(b"\n")?;
+    }
+    w.flush()?;
+    for r in records {
+        let to = run_dir(out, &r.key);
+        let Some(from) = dirs.iter().map(|d| run_dir(d, &r.key)).find(|d| d.is_dir()) else { continue };
+        if from == to {
+            continue;
+        }
+        fs::create_dir_all(&to).map_err(context(&to))?;
+        for entry in fs::read_dir(&from).map_err(context(&from))? {
+            let entry = entry?;
+            fs::copy(entry.path(), to.join(entry.file_name())).map_err(context(&entry.path()))?;
+        }
+    }
+    Ok(())
+}
+
+fn read_csv(path: &Path) -> io::Result<Option<Vec<Vec<f64>>>> {
+    let file = match File::open(path) {
+        Ok(f) => f,
+        Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(context(path)(e)),
+    };
+    let mut rows = Vec::new();
+    for line in BufReader::new(file).lines().skip(1) {
+        // Empty fields (no progress) read as NaN.
+        rows.push(line?.split(',').map(|f| f.parse().unwrap_or(f64::NAN)).collect());
+    }
+    Ok(Some(rows))
+}
+
+/// The last profile of a run directory's `profiles.csv`.
+fn final_profile(dir: &Path, label: String) -> io::Result<Option<ProfileCurve>> {
+    let Some(rows) = read_csv(&dir.join("profiles.csv"))? else { return Ok(None) };
+    let Some(last) = rows.last().map(|r| r[0]) else { return Ok(None) };
+    let rows: Vec<&Vec<f64>> = rows.iter().filter(|r| r[0] == last).collect();
+    Ok(Some(ProfileCurve {
+        label,
+        z: rows.iter().map(|r| r[1]).collect(),
+        c_a: rows.iter().map(|r| r[3]).collect(),
+        c_b: rows.iter().map(|r| r[4]).collect(),
+    }))
+}
+
+fn centroid_curve(dir: &Path, label: String) -> io::Result<Option<CentroidCurve>> {
+    let Some(rows) = read_csv(&dir.join("centroids.csv"))? else { return Ok(None) };
+    Ok(Some(CentroidCurve {
+        label,
+        tau: rows.iter().map(|r| r[0]).collect(),
+        z_a: rows.iter().map(|r| r[1]).collect(),
+        z_b: rows.iter().map(|r| r[2]).collect(),
+    }))
+}
+
+/// Draws `profiles.svg`, `centroids.svg` and, for a sweep, `sweep.svg` in `dir` from the
+/// files a run or a sweep wrote there; returns the paths written.
+pub fn plot_dir(dir: &Path, title: &str, log_tau: bool) -> io::Result<Vec<PathBuf>> {
+    let records = read_records(dir)?;
+    let (mut profiles, mut centroids) = (Vec::new(), Vec::new());
+    if records.is_empty() {
+        profiles.extend(final_profile(dir, String::new())?);
+        centroids.extend(centroid_curve(dir, String::new())?);
+    }
+    for r in &records {
+        let label = parameter_label(r.parameters.iter());
+        profiles.extend(final_profile(&run_dir(dir, &r.key), label.clone())?);
+        centroids.extend(centroid_curve(&run_dir(dir, &r.key), label)?);
+    }
+    let mut written = Vec::new();
+    if !profiles.is_empty() {
+        let path = dir.join("profiles.svg");
+        plot::profiles(&path, &format!("{title}: final concentration profiles"), &profiles)?;
+        written.push(path);
+    }
+    if !centroids.is_empty() {
+        let path = dir.join("centroids.svg");
+        plot::centroids(&path, &format!("{title}: centroids of A and B"), &centroids, log_tau)?;
+        written.push(path);
+    }
+    let path = dir.join("sweep.svg");
+    if plot::sweep_summary(&path, title, &records)?.is_some() {
+        written.push(path);
+    }
+    if written.is_empty() {
+        return Err(io::Error::new(io::ErrorKind::NotFound, format!("{}: no profiles.csv, centroids.csv or results.jsonl to plot", dir.display())));
+    }
+    Ok(written)
 }

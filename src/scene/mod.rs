@@ -131,6 +131,8 @@ pub struct OutputSpec {
     pub profiles: ProfileOutput,
     /// Centroids and progress at every output time. Default true.
     pub centroids: bool,
+    /// SVG plots of the written profiles and centroids. Default false.
+    pub plots: bool,
 }
 
 impl Default for Scene {
@@ -185,7 +187,7 @@ impl Default for SolverSpec {
 
 impl Default for OutputSpec {
     fn default() -> Self {
-        OutputSpec { profiles: ProfileOutput::All, centroids: true }
+        OutputSpec { profiles: ProfileOutput::All, centroids: true, plots: false }
     }
 }
 
@@ -301,22 +303,27 @@ fn one_line(e: &dyn std::fmt::Display) -> String {
 /// Applies `key=value` (dotted keys for tables, e.g. `grid.cells=800`). The value is read
 /// as TOML, and as a plain string when it is not valid TOML (`model=wet`).
 fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<(), SceneError> {
-    let bad = |why: &str| SceneError::Override { assignment: assignment.to_string(), why: why.to_string() };
-    let (key, raw) = assignment.split_once('=').ok_or_else(|| bad("expected key=value"))?;
-    let (key, raw) = (key.trim(), raw.trim());
+    let bad = |why: String| SceneError::Override { assignment: assignment.to_string(), why };
+    let (key, raw) = assignment.split_once('=').ok_or_else(|| bad("expected key=value".into()))?;
+    let raw = raw.trim();
     let value = match format!("v = {raw}").parse::<toml::Table>() {
         Ok(mut t) => t.remove("v").expect("just parsed"),
         Err(_) => toml::Value::String(raw.to_string()),
     };
+    set_dotted(table, key.trim(), value).map_err(bad)
+}
+
+/// Sets a dotted key (`grid.cells`) in a scene table, creating intermediate tables.
+pub(crate) fn set_dotted(table: &mut toml::Table, key: &str, value: toml::Value) -> Result<(), String> {
     let mut parts: Vec<&str> = key.split('.').collect();
-    let last = parts.pop().filter(|k| !k.is_empty()).ok_or_else(|| bad("empty key"))?;
+    let last = parts.pop().filter(|k| !k.is_empty()).ok_or("empty key")?;
     let mut node = table;
     for part in parts {
         node = node
             .entry(part)
             .or_insert_with(|| toml::Value::Table(toml::Table::new()))
             .as_table_mut()
-            .ok_or_else(|| bad(&format!("`{part}` is not a table")))?;
+            .ok_or_else(|| format!("`{part}` is not a table"))?;
     }
     node.insert(last.to_string(), value);
     Ok(())

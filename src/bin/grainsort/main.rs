@@ -1,9 +1,11 @@
 //! The `grainsort` command line.
 
 mod progress;
+mod sweep;
 
 use clap::{Args, Parser, Subcommand};
-use grainsort::output::{write_run, write_steady};
+use grainsort::output::{plot_dir, write_run, write_steady};
+use grainsort::scene::Spacing;
 use grainsort::{simulate_with, steady_state, Error, Scene, Solution, StopReason};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -25,6 +27,25 @@ enum Command {
     Run(SceneArgs),
     /// Write the closed-form steady state only, with no time integration.
     Steady(SceneArgs),
+    /// Run a sweep file's scenes in parallel, appending each to DIR/results.jsonl; a rerun
+    /// skips the scenes already there.
+    Sweep(sweep::SweepArgs),
+    /// Join the results of sweep shards into one directory.
+    Merge(sweep::MergeArgs),
+    /// Draw the SVG plots of a run or sweep directory from its CSV and JSONL files.
+    Plot(PlotArgs),
+}
+
+#[derive(Args)]
+struct PlotArgs {
+    /// Directory written by `run` or `sweep`.
+    dir: PathBuf,
+    /// Plot the centroids against log τ.
+    #[arg(long)]
+    log_tau: bool,
+    /// Figure title; the directory name when absent.
+    #[arg(long)]
+    title: Option<String>,
 }
 
 #[derive(Args)]
@@ -57,6 +78,12 @@ fn main() -> ExitCode {
     let (args, steady) = match &cli.command {
         Command::Run(a) => (a, false),
         Command::Steady(a) => (a, true),
+        Command::Sweep(a) => return sweep::sweep(a, cli.quiet),
+        Command::Merge(a) => return sweep::merge(a),
+        Command::Plot(a) => {
+            let title = a.title.clone().unwrap_or_else(|| dir_title(&a.dir));
+            return report_written(plot_dir(&a.dir, &title, a.log_tau), &a.dir);
+        }
     };
     let scene = match load(args) {
         Ok(s) => s,
@@ -90,7 +117,14 @@ fn main() -> ExitCode {
     match result {
         Ok((solution, reason)) => {
             print_summary(&solution, Ok(reason));
-            report_written(write_run(&args.out, &solution, Ok(reason)), &args.out)
+            let written = write_run(&args.out, &solution, Ok(reason)).and_then(|mut w| {
+                if solution.scene.output.plots {
+                    let log_tau = solution.scene.time.spacing == Spacing::Log;
+                    w.extend(plot_dir(&args.out, &dir_title(&args.out), log_tau)?);
+                }
+                Ok(w)
+            });
+            report_written(written, &args.out)
         }
         Err(Error::Solver { failure, partial }) => {
             print_summary(&partial, Err(&failure.to_string()));
@@ -107,6 +141,11 @@ fn main() -> ExitCode {
             ExitCode::from(BAD_INPUT)
         }
     }
+}
+
+/// The last component of a directory, as a plot title.
+fn dir_title(dir: &Path) -> String {
+    dir.file_name().map_or_else(|| dir.display().to_string(), |n| n.to_string_lossy().into_owned())
 }
 
 fn report_written(result: std::io::Result<Vec<PathBuf>>, dir: &Path) -> ExitCode {

@@ -1,0 +1,304 @@
+//! SVG plots: final concentration profiles, centroids against τ, and sweep summaries.
+//!
+//! The plots are drawn from the files a run or a sweep wrote, so that `grainsort plot DIR`
+//! and the plots written by `run` and `sweep` are the same. Each figure keeps its legend
+//! in a column of its own, clear of the curves.
+
+use crate::sweep::Record;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::io;
+use std::ops::Range;
+use std::path::Path;
+
+/// The final profiles of one scene.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ProfileCurve {
+    /// Legend label of the scene ("" for a single run).
+    pub label: String,
+    /// Cell centres z = y/h.
+    pub z: Vec<f64>,
+    /// c_A at `z`.
+    pub c_a: Vec<f64>,
+    /// c_B at `z`.
+    pub c_b: Vec<f64>,
+}
+
+/// The centroids of one scene over time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CentroidCurve {
+    /// Legend label of the scene ("" for a single run).
+    pub label: String,
+    /// τ.
+    pub tau: Vec<f64>,
+    /// z_A(τ).
+    pub z_a: Vec<f64>,
+    /// z_B(τ).
+    pub z_b: Vec<f64>,
+}
+
+const WIDTH: u32 = 960;
+const HEIGHT: u32 = 600;
+const LEGEND_WIDTH: u32 = 250;
+/// Black, green and red as in the paper's figures, then more.
+const PALETTE: [RGBColor; 8] = [
+    RGBColor(0, 0, 0),
+    RGBColor(0, 150, 0),
+    RGBColor(210, 0, 0),
+    RGBColor(0, 70, 200),
+    RGBColor(170, 0, 170),
+    RGBColor(230, 130, 0),
+    RGBColor(0, 160, 160),
+    RGBColor(120, 80, 40),
+];
+
+fn colour(i: usize) -> RGBColor {
+    PALETTE[i % PALETTE.len()]
+}
+
+#[derive(Clone, Copy)]
+enum Dash {
+    Solid,
+    Dashed,
+    Dotted,
+}
+
+/// A legend entry: text, colour and line kind.
+type Entry = (String, RGBColor, Dash);
+
+fn plot_error<E: std::error::Error + Send + Sync>(e: DrawingAreaErrorKind<E>) -> io::Error {
+    io::Error::other(format!("cannot draw plot: {e}"))
+}
+
+fn line<'a>(
+    chart: &mut ChartContext<'a, SVGBackend<'a>, Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>>,
+    points: Vec<(f64, f64)>,
+    colour: RGBColor,
+    dash: Dash,
+) -> Result<(), DrawingAreaErrorKind<io::Error>> {
+    let style = colour.stroke_width(2);
+    match dash {
+        Dash::Solid => chart.draw_series(LineSeries::new(points, style)).map(|_| ()),
+        Dash::Dashed => chart.draw_series(DashedLineSeries::new(points, 10, 6, style)).map(|_| ()),
+        Dash::Dotted => chart.draw_series(DashedLineSeries::new(points, 2, 5, colour.stroke_width(1))).map(|_| ()),
+    }
+}
+
+/// Draws the legend entries in their own area, one per row.
+fn legend(area: &DrawingArea<SVGBackend, Shift>, entries: &[Entry]) -> Result<(), DrawingAreaErrorKind<io::Error>> {
+    let font = ("sans-serif", 17).into_font();
+    for (row, (text, colour, dash)) in entries.iter().enumerate() {
+        let y = 60 + 26 * row as i32;
+        let segments: &[(i32, i32)] = match dash {
+            Dash::Solid => &[(0, 40)],
+            Dash::Dashed => &[(0, 12), (18, 30), (36, 40)],
+            Dash::Dotted => &[(0, 2), (7, 9), (14, 16), (21, 23), (28, 30), (35, 37)],
+        };
+        for &(a, b) in segments {
+            area.draw(&PathElement::new(vec![(10 + a, y), (10 + b, y)], colour.stroke_width(2)))?;
+        }
+        area.draw(&Text::new(text.clone(), (58, y - 8), font.clone()))?;
+    }
+    Ok(())
+}
+
+/// Smallest and largest of the values, widened a little so that nothing sits on the frame.
+fn span(values: impl Iterator<Item = f64>) -> Range<f64> {
+    let (lo, hi) = values.filter(|v| v.is_finite()).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+    if !lo.is_finite() {
+        return 0.0..1.0;
+    }
+    let pad = if hi > lo { 0.04 * (hi - lo) } else { 0.05 * lo.abs().max(1e-3) };
+    (lo - pad)..(hi + pad)
+}
+
+fn with_label(what: &str, label: &str) -> String {
+    if label.is_empty() {
+        what.to_string()
+    } else {
+        format!("{what}, {label}")
+    }
+}
+
+/// Figure of the final c_A(z), c_B(z) and the total c of each scene (the paper's Figs. 3, 5
+/// and 6, left), with z = y/h upwards.
+pub fn profiles(path: &Path, title: &str, curves: &[ProfileCurve]) -> io::Result<()> {
+    let root = SVGBackend::new(path, (WIDTH, HEIGHT)).into_drawing_area();
+    root.fill(&WHITE).map_err(plot_error)?;
+    let (plot, key) = root.split_horizontally(WIDTH - LEGEND_WIDTH);
+    let c_max = curves.iter().flat_map(|c| c.c_a.iter().zip(&c.c_b).map(|(a, b)| a + b)).fold(0.0, f64::max);
+    let z = span(curves.iter().flat_map(|c| c.z.iter().copied()));
+    let mut chart = ChartBuilder::on(&plot)
+        .caption(title, ("sans-serif", 22))
+        .margin(15)
+        .x_label_area_size(55)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.0..(1.05 * c_max).max(1e-6), z)
+        .map_err(plot_error)?;
+    chart
+        .configure_mesh()
+        .x_desc("volume concentration c_A, c_B, c")
+        .y_desc("height z = y/h")
+        .axis_desc_style(("sans-serif", 18))
+        .label_style(("sans-serif", 15))
+        .draw()
+        .map_err(plot_error)?;
+    let mut entries = Vec::new();
+    for (i, c) in curves.iter().enumerate() {
+        let total: Vec<(f64, f64)> = c.z.iter().zip(c.c_a.iter().zip(&c.c_b)).map(|(&z, (a, b))| (a + b, z)).collect();
+        let a = c.z.iter().zip(&c.c_a).map(|(&z, &v)| (v, z)).collect();
+        let b = c.z.iter().zip(&c.c_b).map(|(&z, &v)| (v, z)).collect();
+        for (what, points, dash) in [("c_A", a, Dash::Solid), ("c_B", b, Dash::Dashed), ("total c", total, Dash::Dotted)] {
+            line(&mut chart, points, colour(i), dash).map_err(plot_error)?;
+            entries.push((with_label(what, &c.label), colour(i), dash));
+        }
+    }
+    legend(&key, &entries).map_err(plot_error)?;
+    root.present().map_err(plot_error)
+}
+
+/// Figure of the centroids z_A(τ) and z_B(τ) of each scene (the paper's Figs. 4, 5 and 6,
+/// right), against τ or log₁₀ τ.
+pub fn centroids(path: &Path, title: &str, curves: &[CentroidCurve], log_tau: bool) -> io::Result<()> {
+    let root = SVGBackend::new(path, (WIDTH, HEIGHT)).into_drawing_area();
+    root.fill(&WHITE).map_err(plot_error)?;
+    let (plot, key) = root.split_horizontally(WIDTH - LEGEND_WIDTH);
+    // On a log axis τ = 0 has no place: the curves start at the first output.
+    let x = |t: f64| if log_tau { t.log10() } else { t };
+    let keep = |t: f64| !log_tau || t > 0.0;
+    let taus = || curves.iter().flat_map(|c| c.tau.iter().copied().filter(|&t| keep(t)).map(x));
+    let tau_range = if log_tau { span(taus()) } else { 0.0..span(taus()).end };
+    let z_range = span(curves.iter().flat_map(|c| c.z_a.iter().chain(&c.z_b).copied()));
+    let mut chart = ChartBuilder::on(&plot)
+        .caption(title, ("sans-serif", 22))
+        .margin(15)
+        .x_label_area_size(55)
+        .y_label_area_size(70)
+        .build_cartesian_2d(tau_range, z_range)
+        .map_err(plot_error)?;
+    let power = |v: &f64| format!("1e{v}");
+    let plain = |v: &f64| format!("{v}");
+    chart
+        .configure_mesh()
+        .x_desc(if log_tau { "dimensionless time τ (log scale)" } else { "dimensionless time τ" })
+        .y_desc("centroid height z_A, z_B")
+        .x_label_formatter(if log_tau { &power } else { &plain })
+        .axis_desc_style(("sans-serif", 18))
+        .label_style(("sans-serif", 15))
+        .draw()
+        .map_err(plot_error)?;
+    let mut entries = Vec::new();
+    for (i, c) in curves.iter().enumerate() {
+        for (what, zs, dash) in [("z_A", &c.z_a, Dash::Solid), ("z_B", &c.z_b, Dash::Dashed)] {
+            let points = c.tau.iter().zip(zs).filter(|(&t, _)| keep(t)).map(|(&t, &z)| (x(t), z)).collect();
+            line(&mut chart, points, colour(i), dash).map_err(plot_error)?;
+            entries.push((with_label(what, &c.label), colour(i), dash));
+        }
+    }
+    legend(&key, &entries).map_err(plot_error)?;
+    root.present().map_err(plot_error)
+}
+
+/// A number as an axis value, if the JSON value is one.
+fn number(v: &serde_json::Value) -> Option<f64> {
+    v.as_f64()
+}
+
+/// Figure of t_0.95, the final centroid separation z_A − z_B and the interface width of a
+/// sweep against its first numeric axis with more than one value; the other axes make the
+/// series. `None` when no axis is numeric and varied.
+pub fn sweep_summary(path: &Path, title: &str, records: &[Record]) -> io::Result<Option<()>> {
+    let Some(first) = records.first() else { return Ok(None) };
+    let varied = |k: &String| {
+        let mut vals: Vec<f64> = records.iter().filter_map(|r| r.parameters.get(k).and_then(number)).collect();
+        vals.dedup();
+        vals.len() == records.len() && records.iter().any(|r| r.parameters[k] != first.parameters[k])
+    };
+    let Some(axis) = first.parameters.keys().find(|k| varied(k)).cloned() else { return Ok(None) };
+    let mut groups: Vec<(String, Vec<&Record>)> = Vec::new();
+    for r in records {
+        let label = parameter_label(r.parameters.iter().filter(|(k, _)| **k != axis));
+        match groups.iter_mut().find(|(l, _)| *l == label) {
+            Some((_, g)) => g.push(r),
+            None => groups.push((label, vec![r])),
+        }
+    }
+    let root = SVGBackend::new(path, (WIDTH + 300, HEIGHT)).into_drawing_area();
+    root.fill(&WHITE).map_err(plot_error)?;
+    let root = root.titled(title, ("sans-serif", 22)).map_err(plot_error)?;
+    let panels = root.split_evenly((1, 3));
+    type Metric = fn(&Record) -> Option<f64>;
+    let metrics: [(&str, Metric); 3] = [
+        ("log₁₀ t_0.95 (time to 95 % sorting)", |r| r.t_progress.get("0.95").map(|t| t.log10())),
+        ("final separation z_A − z_B", |r| r.separation),
+        ("interface width (10–90 % of X)", |r| r.interface_width),
+    ];
+    let x_name = symbol(&axis);
+    for (panel, (name, metric)) in panels.iter().zip(metrics) {
+        let xs = span(records.iter().filter_map(|r| number(&r.parameters[&axis])));
+        let ys = span(records.iter().filter_map(metric));
+        let mut chart = ChartBuilder::on(panel)
+            .margin(15)
+            .x_label_area_size(50)
+            .y_label_area_size(65)
+            .build_cartesian_2d(xs, ys)
+            .map_err(plot_error)?;
+        chart
+            .configure_mesh()
+            .x_desc(x_name.clone())
+            .y_desc(name)
+            .axis_desc_style(("sans-serif", 16))
+            .label_style(("sans-serif", 14))
+            .draw()
+            .map_err(plot_error)?;
+        for (i, (label, group)) in groups.iter().enumerate() {
+            let points: Vec<(f64, f64)> =
+                group.iter().filter_map(|r| Some((number(&r.parameters[&axis])?, metric(r)?))).collect();
+            line(&mut chart, points.clone(), colour(i), Dash::Solid).map_err(plot_error)?;
+            let series = chart
+                .draw_series(points.iter().map(|&p| Circle::new(p, 4, colour(i).filled())))
+                .map_err(plot_error)?;
+            if !label.is_empty() {
+                series.label(label.clone()).legend(move |(x, y)| Circle::new((x + 8, y), 4, colour(i).filled()));
+            }
+        }
+        if groups.len() > 1 {
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 14))
+                .draw()
+                .map_err(plot_error)?;
+        }
+    }
+    root.present().map_err(plot_error)?;
+    Ok(Some(()))
+}
+
+/// The usual symbol of a scene key, for axis titles and legends.
+pub fn symbol(key: &str) -> String {
+    match key {
+        "slope_deg" => "slope φ (degrees)".into(),
+        "size_ratio" => "size ratio r_A/r_B".into(),
+        "mass_ratio" => "mass ratio m_A/m_B".into(),
+        "restitution" => "restitution e".into(),
+        "mean_x" => "initial X̄".into(),
+        "grid.cells" => "cells N".into(),
+        other => other.into(),
+    }
+}
+
+/// A legend label from axis values: `φ = 20°, m_A/m_B = 1.5`.
+pub fn parameter_label<'a>(parameters: impl Iterator<Item = (&'a String, &'a serde_json::Value)>) -> String {
+    parameters
+        .map(|(k, v)| (k, v.as_f64().map_or(v.to_string(), |x| format!("{x}"))))
+        .map(|(k, v)| match k.as_str() {
+            "slope_deg" => format!("φ = {v}°"),
+            "size_ratio" => format!("r_A/r_B = {v}"),
+            "mass_ratio" => format!("m_A/m_B = {v}"),
+            _ => format!("{k} = {v}"),
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}

@@ -1,0 +1,37 @@
+//! Every file under scenes/ is a valid scene or a valid sweep.
+
+use grainsort::sweep::{is_sweep, Sweep};
+use grainsort::Scene;
+use std::path::{Path, PathBuf};
+
+fn toml_files(dir: &Path, out: &mut Vec<PathBuf>) {
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.is_dir() {
+            toml_files(&path, out);
+        } else if path.extension().is_some_and(|e| e == "toml") {
+            out.push(path);
+        }
+    }
+}
+
+#[test]
+fn every_shipped_scene_and_sweep_validates() {
+    let mut files = Vec::new();
+    toml_files(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes"), &mut files);
+    let (mut scenes, mut sweeps) = (0, 0);
+    for path in &files {
+        let text = std::fs::read_to_string(path).unwrap();
+        let table: toml::Table = text.parse().unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        if is_sweep(&table) {
+            let points = Sweep::from_toml(&text).and_then(|s| s.expand()).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            assert!(!points.is_empty());
+            sweeps += 1;
+        } else {
+            Scene::from_toml(&text, &[]).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            scenes += 1;
+        }
+    }
+    // The paper's three studies and the slow slopes, dry and wet, and the default scene.
+    assert!(sweeps >= 8 && scenes >= 1, "{sweeps} sweeps, {scenes} scenes in {files:?}");
+}
