@@ -296,7 +296,8 @@ fn centroid_curve(dir: &Path, label: String) -> io::Result<Option<CentroidCurve>
 /// Draws `profiles.svg`, `centroids.svg` and, for a sweep, `sweep.svg` in `dir` from the
 /// files a run or a sweep wrote there; returns the paths written.
 pub fn plot_dir(dir: &Path, title: &str, log_tau: bool) -> io::Result<Vec<PathBuf>> {
-    let records = read_records(dir)?;
+    let mut records = read_records(dir)?;
+    records.sort_by_key(|r| r.index);
     let (mut profiles, mut centroids) = (Vec::new(), Vec::new());
     if records.is_empty() {
         profiles.extend(final_profile(dir, String::new())?);

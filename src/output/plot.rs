@@ -176,7 +176,18 @@ pub fn centroids(path: &Path, title: &str, curves: &[CentroidCurve], log_tau: bo
         .y_label_area_size(70)
         .build_cartesian_2d(tau_range, z_range)
         .map_err(plot_error)?;
-    let power = |v: &f64| format!("1e{v}");
+    // Decades only: 10⁻¹, 10⁰, 10¹, …
+    let power = |v: &f64| {
+        let k = v.round();
+        if (v - k).abs() > 1e-9 {
+            return String::new();
+        }
+        let sup: String = format!("{}", k as i64).chars().map(|c| match c {
+            '-' => '⁻',
+            d => ['⁰', '¹', '²', '³', '⁴', '⁵', '⁶', '⁷', '⁸', '⁹'][d.to_digit(10).unwrap_or(0) as usize],
+        }).collect();
+        format!("10{sup}")
+    };
     let plain = |v: &f64| format!("{v}");
     chart
         .configure_mesh()
@@ -252,8 +263,9 @@ pub fn sweep_summary(path: &Path, title: &str, records: &[Record]) -> io::Result
             .draw()
             .map_err(plot_error)?;
         for (i, (label, group)) in groups.iter().enumerate() {
-            let points: Vec<(f64, f64)> =
+            let mut points: Vec<(f64, f64)> =
                 group.iter().filter_map(|r| Some((number(&r.parameters[&axis])?, metric(r)?))).collect();
+            points.sort_by(|a, b| a.0.total_cmp(&b.0));
             line(&mut chart, points.clone(), colour(i), Dash::Solid).map_err(plot_error)?;
             let series = chart
                 .draw_series(points.iter().map(|&p| Circle::new(p, 4, colour(i).filled())))
