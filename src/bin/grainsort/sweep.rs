@@ -57,6 +57,10 @@ pub fn sweep(args: &SweepArgs, quiet: bool) -> ExitCode {
     };
     let mine: Vec<_> = points.iter().filter(|p| args.shard.is_none_or(|s| s.contains(p))).cloned().collect();
     let todo = remaining(&mine, &done);
+    let strangers = done.iter().filter(|r| !points.iter().any(|p| p.key == r.key)).count();
+    if strangers > 0 {
+        eprintln!("warning: {strangers} records in {} belong to no scene of this sweep", args.out.join(grainsort::output::RESULTS).display());
+    }
     println!(
         "{} scenes in the sweep, {} in this shard, {} already done, {} to run",
         points.len(),
