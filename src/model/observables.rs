@@ -42,7 +42,7 @@ pub fn interface_width(x: &[f64], z: &[f64]) -> Option<f64> {
     let (first, last) = (*x.first()?, *x.last()?);
     let sign = if last >= first { 1.0 } else { -1.0 };
     let (lo, hi) = x.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(sign * v), b.max(sign * v)));
-    if !(hi > lo) {
+    if hi <= lo {
         return None;
     }
     let crossing = |level: f64| {

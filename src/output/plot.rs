@@ -216,16 +216,22 @@ fn number(v: &serde_json::Value) -> Option<f64> {
 }
 
 /// Figure of t_0.95, the final centroid separation z_A − z_B and the interface width of a
-/// sweep against its first numeric axis with more than one value; the other axes make the
-/// series. `None` when no axis is numeric and varied.
+/// sweep against its numeric axis with the most values; the other axes make the series.
+/// `None` when no axis is numeric and varied.
 pub fn sweep_summary(path: &Path, title: &str, records: &[Record]) -> io::Result<Option<()>> {
     let Some(first) = records.first() else { return Ok(None) };
-    let varied = |k: &String| {
+    let distinct = |k: &String| {
         let mut vals: Vec<f64> = records.iter().filter_map(|r| r.parameters.get(k).and_then(number)).collect();
+        if vals.len() < records.len() {
+            return 0; // not numeric everywhere
+        }
+        vals.sort_by(f64::total_cmp);
         vals.dedup();
-        vals.len() == records.len() && records.iter().any(|r| r.parameters[k] != first.parameters[k])
+        vals.len()
     };
-    let Some(axis) = first.parameters.keys().find(|k| varied(k)).cloned() else { return Ok(None) };
+    let Some(axis) = first.parameters.keys().filter(|k| distinct(k) > 1).max_by_key(|k| distinct(k)).cloned() else {
+        return Ok(None);
+    };
     let mut groups: Vec<(String, Vec<&Record>)> = Vec::new();
     for r in records {
         let label = parameter_label(r.parameters.iter().filter(|(k, _)| **k != axis));
@@ -277,6 +283,7 @@ pub fn sweep_summary(path: &Path, title: &str, records: &[Record]) -> io::Result
         if groups.len() > 1 {
             chart
                 .configure_series_labels()
+                .position(SeriesLabelPosition::UpperRight)
                 .background_style(WHITE.mix(0.85))
                 .border_style(BLACK)
                 .label_font(("sans-serif", 14))
