@@ -77,8 +77,8 @@ pub struct Sweep {
 pub struct Point {
     /// Position in the full product, from 0.
     pub index: usize,
-    /// The axis values of this scene.
-    pub parameters: BTreeMap<String, serde_json::Value>,
+    /// The axis values of this scene, in the order of the axes.
+    pub parameters: serde_json::Map<String, serde_json::Value>,
     /// The validated scene.
     pub scene: Scene,
     /// Stable identity: a hash of the resolved scene.
@@ -127,7 +127,7 @@ impl Sweep {
         let mut seen = HashSet::new();
         for index in 0..self.len() {
             let mut table = self.base.clone();
-            let mut parameters = BTreeMap::new();
+            let mut parameters = serde_json::Map::new();
             let mut assignment = Vec::new();
             let mut rest = index;
             for (a, stride) in self.axes.iter().zip(self.strides()) {
@@ -267,8 +267,8 @@ pub struct Record {
     pub key: String,
     /// [`Point::index`].
     pub index: usize,
-    /// The axis values.
-    pub parameters: BTreeMap<String, serde_json::Value>,
+    /// The axis values, in the order of the axes.
+    pub parameters: serde_json::Map<String, serde_json::Value>,
     /// "ok", or "solver-failure" (then `failure` says why and the rest is partial).
     pub status: String,
     /// "end-time", "progress" or "steady-state"; `None` after a failure.
@@ -453,7 +453,7 @@ mod tests {
         let r = Record {
             key: "k".into(),
             index: 3,
-            parameters: BTreeMap::new(),
+            parameters: serde_json::Map::new(),
             status: "ok".into(),
             stop_reason: Some("end-time".into()),
             tau_end: 1.0,
