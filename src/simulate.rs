@@ -8,6 +8,7 @@ use crate::solver::{self, Events, Observer, Problem, Stats, Stop};
 use crate::Error;
 use ndarray::Array2;
 use serde::Serialize;
+use std::cell::Cell;
 use std::collections::BTreeMap;
 use std::time::Instant;
 
@@ -126,6 +127,11 @@ struct Sorting {
     z_a_inf: f64,
     /// Progress levels watched as events, then the steady-state event if any.
     levels: Vec<f64>,
+    /// Levels already reached. Their event functions are held constant from then on:
+    /// near its root, p − level can be exactly zero at two times closer than CVODE's root
+    /// tolerance (p has only rounding-level resolution there), which CVODE refuses as
+    /// CV_ILL_INPUT "Root found at and very near t".
+    reached: Vec<Cell<bool>>,
     steady_tolerance: Option<f64>,
 }
 
@@ -162,8 +168,8 @@ impl Events for Sorting {
     fn eval(&self, _t: f64, x: &[f64], out: &mut [f64]) {
         if !self.levels.is_empty() {
             let p = self.progress(self.centroids(x).z_a).unwrap_or(0.0);
-            for (o, level) in out.iter_mut().zip(&self.levels) {
-                *o = p - level;
+            for ((o, level), reached) in out.iter_mut().zip(&self.levels).zip(&self.reached) {
+                *o = if reached.get() { 1.0 } else { p - level };
             }
         }
         if let Some(tol) = self.steady_tolerance {
@@ -222,6 +228,7 @@ impl Observer for Recorder<'_> {
     fn event(&mut self, t: f64, index: usize) {
         if let Some(level) = self.sorting.levels.get(index) {
             self.t_progress.entry(level.to_string()).or_insert(t);
+            self.sorting.reached[index].set(true);
         }
         self.outer.event(t, index);
     }
@@ -260,6 +267,7 @@ pub fn simulate_with(scene: &Scene, observer: &mut dyn Observer) -> Result<(Solu
         size_ratio: physics.size_ratio,
         z_a0: 0.0,
         z_a_inf: 0.0,
+        reached: levels.iter().map(|_| Cell::new(false)).collect(),
         levels,
         steady_tolerance: scene.time.stop_at_steady,
         steady,
@@ -270,6 +278,7 @@ pub fn simulate_with(scene: &Scene, observer: &mut dyn Observer) -> Result<(Solu
     sorting.z_a_inf = sorting.centroids(&sorting.steady).z_a;
     if sorting.progress(sorting.z_a0).is_none() {
         sorting.levels.clear(); // nothing sorts: no progress times, and no error
+        sorting.reached.clear();
         if scene.time.stop_at_progress.is_some() {
             warnings.push("stop_at_progress is ignored: nothing sorts, so progress is undefined".into());
         }
