@@ -119,6 +119,9 @@ pub fn sweep(args: &SweepArgs, quiet: bool) -> ExitCode {
 }
 
 pub fn merge(args: &MergeArgs) -> ExitCode {
+    if let Some(d) = args.dirs.iter().find(|d| !d.join(grainsort::output::RESULTS).is_file()) {
+        return bad(format!("{} has no {}: not a sweep output directory", d.display(), grainsort::output::RESULTS));
+    }
     let sets: Result<Vec<Vec<Record>>, _> = args.dirs.iter().map(|d| read_records(d)).collect();
     let records = match sets {
         Ok(s) => merge_records(s),
