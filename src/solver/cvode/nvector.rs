@@ -947,6 +947,53 @@ mod tests {
         }
     }
 
+    // sundials-sys 0.6.2 generates no ARKODE bindings (its wrapper.h omits the headers),
+    // though it links libsundials_arkode; these are the 6.4.1 prototypes.
+    extern "C" {
+        fn ERKStepCreate(f: sys::CVRhsFn, t0: f64, y0: N_Vector, ctx: sys::SUNContext) -> *mut std::ffi::c_void;
+        fn ERKStepSStolerances(mem: *mut std::ffi::c_void, rtol: f64, atol: f64) -> c_int;
+        fn ERKStepEvolve(mem: *mut std::ffi::c_void, tout: f64, y: N_Vector, t: *mut f64, task: c_int) -> c_int;
+        fn ERKStepGetNumSteps(mem: *mut std::ffi::c_void, steps: *mut std::ffi::c_long) -> c_int;
+        fn ERKStepFree(mem: *mut *mut std::ffi::c_void);
+    }
+
+    /// dy_i/dt = −(1 + i/10) y_i + sin t.
+    unsafe extern "C" fn decay(t: f64, y: N_Vector, dy: N_Vector, _: *mut std::ffi::c_void) -> c_int {
+        // SAFETY: ERKStep passes two distinct live vectors of one length.
+        unsafe {
+            let n = sys::N_VGetLength(y) as usize;
+            let (y, dy) = (std::slice::from_raw_parts(sys::N_VGetArrayPointer(y), n), sys::N_VGetArrayPointer(dy));
+            for (i, yi) in y.iter().enumerate() {
+                *dy.add(i) = -(1.0 + i as f64 / 10.0) * yi + t.sin();
+            }
+        }
+        0
+    }
+
+    /// ARKODE's explicit Runge–Kutta (the explicit baseline) on our vector and on Debian's.
+    #[test]
+    fn erkstep_takes_the_same_steps() {
+        let ctx = Context::new().unwrap();
+        let y0: Vec<f64> = (0..50).map(|i| (i as f64 * 0.3).cos()).collect();
+        let run = |rust: bool| {
+            let y = Vector::new(&y0, &ctx, rust).unwrap();
+            let (mut t, mut steps) = (0.0, 0);
+            // SAFETY: live context and vector; the memory is freed before they are.
+            unsafe {
+                let mut mem = ERKStepCreate(Some(decay), 0.0, y.0, ctx.0);
+                assert!(!mem.is_null());
+                assert_eq!(ERKStepSStolerances(mem, 1e-7, 1e-10), 0);
+                assert_eq!(ERKStepEvolve(mem, 2.0, y.0, &mut t, 1), 0);
+                assert_eq!(ERKStepGetNumSteps(mem, &mut steps), 0);
+                ERKStepFree(&mut mem);
+            }
+            (steps, t, y.as_slice().to_vec())
+        };
+        let (ours, debian) = (run(true), run(false));
+        assert!(ours.0 > 20, "a real integration: {} steps", ours.0);
+        assert_eq!(ours, debian);
+    }
+
     #[test]
     fn fused_ops_reject_empty_arrays() {
         let ctx = Context::new().unwrap();
