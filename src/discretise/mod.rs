@@ -68,6 +68,12 @@ impl FiniteVolume {
         &self.grid
     }
 
+    /// Per interior face, 2A and A tanh Δ (module notes): what a reimplementation of the
+    /// right-hand side needs, such as the C reference program of benches/c/.
+    pub fn face_coefficients(&self) -> (&[f64], &[f64]) {
+        (&self.face_a, &self.face_t)
+    }
+
     /// Cell weights W_i = ∫_cell w dz of the conserved sum Σ W_i X_i.
     pub fn weights(&self) -> &[f64] {
         &self.weights

@@ -1,0 +1,189 @@
+/* The dry model's fitted-flux finite volumes (src/discretise/mod.rs) integrated by CVODE
+ * with SUNDIALS' own serial vector, band matrix and band LU: the reference that
+ * benches/rust_modules.rs times grainsort against, linked once against Debian's library and
+ * once against the -O2 build of benches/c/build-sundials.sh.
+ *
+ * Usage: fitted_flux FILE REPEATS. FILE, written by the bench, holds
+ *   n rtol atol tstop nout, then 2A and A tanh(Delta) per interior face (n-1 each),
+ *   the cell weights W (n), X(0) (n) and the output times (nout).
+ * Integrates to tstop with the same outputs, projection and Jacobian as grainsort's
+ * bdf-band (but no event functions), and prints "steps median-seconds". */
+#include <cvode/cvode.h>
+#include <nvector/nvector_serial.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <sunlinsol/sunlinsol_band.h>
+#include <sunmatrix/sunmatrix_band.h>
+#include <time.h>
+
+typedef struct {
+  int n, nout;
+  double rtol, atol, tstop;
+  double *fa, *ft, *w, *inv_w, *x0, *tout;
+} Data;
+
+static double *read_array(FILE *f, int n) {
+  double *a = malloc(sizeof(double) * (n > 0 ? n : 1));
+  for (int i = 0; i < n; i++)
+    if (fscanf(f, "%lf", &a[i]) != 1) { fprintf(stderr, "short input\n"); exit(2); }
+  return a;
+}
+
+static double flux(const Data *d, int f, double xl, double xr) {
+  return -d->fa[f] * (xr - xl) - d->ft[f] * (1.0 - 4.0 * xl * xr);
+}
+
+static int rhs(realtype t, N_Vector y, N_Vector ydot, void *user) {
+  const Data *d = user;
+  const double *x = N_VGetArrayPointer(y);
+  double *dx = N_VGetArrayPointer(ydot), below = 0.0, check = 0.0;
+  int n = d->n;
+  for (int i = 0; i < n - 1; i++) {
+    double above = flux(d, i, x[i], x[i + 1]);
+    dx[i] = (below - above) * d->inv_w[i];
+    check += dx[i];
+    below = above;
+  }
+  dx[n - 1] = below * d->inv_w[n - 1];
+  check += dx[n - 1];
+  return check - check == 0.0 ? 0 : 1; /* NaN or infinity: recoverable */
+}
+
+static int jac(realtype t, N_Vector y, N_Vector fy, SUNMatrix J, void *user, N_Vector t1,
+               N_Vector t2, N_Vector t3) {
+  const Data *d = user;
+  const double *x = N_VGetArrayPointer(y);
+  int n = d->n;
+  for (int i = 0; i < n; i++) {
+    double diag = 0.0;
+    if (i > 0) {
+      int f = i - 1;
+      double d_right = -d->fa[f] + 4.0 * d->ft[f] * x[i - 1];
+      double d_left = d->fa[f] + 4.0 * d->ft[f] * x[i];
+      diag += d_right;
+      SM_ELEMENT_B(J, i, i - 1) = d_left * d->inv_w[i];
+    }
+    if (i + 1 < n) {
+      int f = i;
+      double d_left = d->fa[f] + 4.0 * d->ft[f] * x[i + 1];
+      double d_right = -d->fa[f] + 4.0 * d->ft[f] * x[i];
+      diag -= d_left;
+      SM_ELEMENT_B(J, i, i + 1) = -d_right * d->inv_w[i];
+    }
+    SM_ELEMENT_B(J, i, i) = diag * d->inv_w[i];
+  }
+  return 0;
+}
+
+/* FiniteVolume::project_bounds: clip to [-1/2, 1/2] and share the clipped mass. */
+static int project(realtype t, N_Vector ycur, N_Vector corr, realtype eps, N_Vector err, void *user) {
+  const Data *d = user;
+  const double *y = N_VGetArrayPointer(ycur);
+  double *x = N_VGetArrayPointer(corr), excess = 0.0, capacity = 0.0;
+  int n = d->n, outside = 0;
+  for (int i = 0; i < n; i++) {
+    x[i] = y[i];
+    outside |= y[i] > 0.5 || y[i] < -0.5;
+  }
+  if (!outside) {
+    for (int i = 0; i < n; i++) x[i] = 0.0;
+    return 0;
+  }
+  for (int i = 0; i < n; i++) {
+    double c = x[i] < -0.5 ? -0.5 : (x[i] > 0.5 ? 0.5 : x[i]);
+    excess += d->w[i] * (x[i] - c);
+    x[i] = c;
+  }
+  for (int i = 0; i < n; i++) capacity += d->w[i] * (excess > 0.0 ? 0.5 - x[i] : x[i] + 0.5);
+  if (capacity > 0.0) {
+    double scale = excess / capacity;
+    for (int i = 0; i < n; i++) x[i] += scale * (excess > 0.0 ? 0.5 - x[i] : x[i] + 0.5);
+  }
+  for (int i = 0; i < n; i++) x[i] -= y[i];
+  return 0;
+}
+
+#define CHECK(call)                                                     \
+  do {                                                                  \
+    if ((call) < 0) { fprintf(stderr, "%s failed\n", #call); exit(1); } \
+  } while (0)
+
+static long run(Data *d) {
+  SUNContext ctx;
+  CHECK(SUNContext_Create(NULL, &ctx));
+  N_Vector y = N_VNew_Serial(d->n, ctx);
+  for (int i = 0; i < d->n; i++) NV_Ith_S(y, i) = d->x0[i];
+  void *mem = CVodeCreate(CV_BDF, ctx);
+  SUNMatrix A = SUNBandMatrix(d->n, 1, 1, ctx);
+  SUNLinearSolver LS = SUNLinSol_Band(y, A, ctx);
+  if (!y || !mem || !A || !LS) { fprintf(stderr, "allocation failed\n"); exit(1); }
+  CHECK(CVodeInit(mem, rhs, 0.0, y));
+  CHECK(CVodeSStolerances(mem, d->rtol, d->atol));
+  CHECK(CVodeSetUserData(mem, d));
+  CHECK(CVodeSetMaxOrd(mem, 5));
+  CHECK(CVodeSetStabLimDet(mem, 0));
+  CHECK(CVodeSetMaxNumSteps(mem, 1000000));
+  CHECK(CVodeSetLinearSolver(mem, LS, A));
+  CHECK(CVodeSetJacFn(mem, jac));
+  CHECK(CVodeSetProjFn(mem, project));
+  CHECK(CVodeSetProjErrEst(mem, 0));
+  /* The same touts as grainsort. The first sets CVODE's initial step, and so does a stop
+   * time set before it: the stop time, which ends the run where grainsort's event did, is
+   * set after the first step. */
+  double t = 0.0;
+  int k = 0;
+  while (k < d->nout && d->tout[k] <= 0.0) k++;
+  if (k < d->nout) {
+    CHECK(CVode(mem, d->tout[k], y, &t, CV_ONE_STEP));
+    CHECK(CVodeSetStopTime(mem, d->tstop));
+  }
+  for (; k < d->nout && t < d->tstop; k++) {
+    if (d->tout[k] <= t) continue;
+    CHECK(CVode(mem, d->tout[k], y, &t, CV_NORMAL));
+  }
+  long steps = 0;
+  CHECK(CVodeGetNumSteps(mem, &steps));
+  CVodeFree(&mem);
+  SUNLinSolFree(LS);
+  SUNMatDestroy(A);
+  N_VDestroy(y);
+  SUNContext_Free(&ctx);
+  return steps;
+}
+
+static int by_value(const void *a, const void *b) {
+  double x = *(const double *)a, y = *(const double *)b;
+  return (x > y) - (x < y);
+}
+
+int main(int argc, char **argv) {
+  if (argc != 3) { fprintf(stderr, "usage: %s FILE REPEATS\n", argv[0]); return 2; }
+  FILE *f = fopen(argv[1], "r");
+  Data d;
+  if (!f || fscanf(f, "%d %lf %lf %lf %d", &d.n, &d.rtol, &d.atol, &d.tstop, &d.nout) != 5) {
+    fprintf(stderr, "cannot read %s\n", argv[1]);
+    return 2;
+  }
+  d.fa = read_array(f, d.n - 1);
+  d.ft = read_array(f, d.n - 1);
+  d.w = read_array(f, d.n);
+  d.x0 = read_array(f, d.n);
+  d.tout = read_array(f, d.nout);
+  fclose(f);
+  d.inv_w = malloc(sizeof(double) * d.n);
+  for (int i = 0; i < d.n; i++) d.inv_w[i] = 1.0 / d.w[i];
+  int repeats = atoi(argv[2]);
+  if (repeats < 1) repeats = 1;
+  double *times = malloc(sizeof(double) * repeats);
+  long steps = 0;
+  for (int r = 0; r < repeats; r++) {
+    struct timespec a, b;
+    clock_gettime(CLOCK_MONOTONIC, &a);
+    steps = run(&d);
+    clock_gettime(CLOCK_MONOTONIC, &b);
+    times[r] = (b.tv_sec - a.tv_sec) + 1e-9 * (b.tv_nsec - a.tv_nsec);
+  }
+  qsort(times, repeats, sizeof(double), by_value);
+  printf("%ld %.9f\n", steps, times[repeats / 2]);
+  return 0;
+}
