@@ -4,9 +4,9 @@
 //!
 //! `bash benches/c/build-sundials.sh` (once), then `cargo bench --bench rust_modules`;
 //! figures are recorded in docs/benchmarks/rust-modules.md. Without the C programs their
-//! columns are left out. Runs alternate between the grainsort methods, so machine load
-//! affects both alike; each figure is the median wall time of whole `simulate` calls (the C
-//! program times its own whole runs).
+//! columns are left out. Runs alternate between the four, so machine load affects all
+//! alike; each figure is the fastest wall time of whole `simulate` calls (the C program times
+//! its own whole runs, set-up included).
 
 use grainsort::discretise::FiniteVolume;
 use grainsort::solver::{Method, Problem};
@@ -40,29 +40,27 @@ fn scene(case: &Case, method: Method) -> Scene {
     s
 }
 
-/// Median wall time (s) and steps of `repeats` runs of each method, alternating, and the
-/// time the first method stopped at.
-fn measure(case: &Case, methods: [Method; 2]) -> ([(f64, u64); 2], f64) {
-    let scenes = methods.map(|m| scene(case, m));
-    let mut times = [Vec::new(), Vec::new()];
-    let mut steps = [0; 2];
-    let mut tau_end = 0.0;
-    for _ in 0..case.repeats {
-        for (k, s) in scenes.iter().enumerate() {
-            let start = Instant::now();
-            let (sol, _) = simulate(s).expect("benchmark scene runs");
-            times[k].push(start.elapsed().as_secs_f64());
-            steps[k] = sol.stats.steps;
-            if k == 0 {
-                tau_end = sol.tau_end;
-            }
+/// One timed run: wall seconds and steps, or None if the runner is unavailable.
+type Runner<'a> = Box<dyn Fn() -> Option<(f64, u64)> + 'a>;
+
+/// A grainsort run of `s`, timed as a whole `simulate` call.
+fn grainsort(s: &Scene) -> Option<(f64, u64)> {
+    let start = Instant::now();
+    let (sol, _) = simulate(s).expect("benchmark scene runs");
+    Some((start.elapsed().as_secs_f64(), sol.stats.steps))
+}
+
+/// The fastest time and the steps of each runner over `repeats` rounds, the runners taking
+/// turns within each round so that changes in machine load reach all of them alike. On a
+/// loaded machine the fastest run is the one least disturbed.
+fn measure(runners: &[Runner], repeats: usize) -> Vec<Option<(f64, u64)>> {
+    let mut runs: Vec<Vec<(f64, u64)>> = vec![Vec::new(); runners.len()];
+    for _ in 0..repeats {
+        for (run, runner) in runs.iter_mut().zip(runners) {
+            run.extend(runner());
         }
     }
-    let medians = [0, 1].map(|k| {
-        times[k].sort_by(f64::total_cmp);
-        (times[k][times[k].len() / 2], steps[k])
-    });
-    (medians, tau_end)
+    runs.into_iter().map(|r| r.into_iter().min_by(|a, b| a.0.total_cmp(&b.0))).collect()
 }
 
 /// Writes the scene's discretisation for benches/c/fitted_flux.c, to be integrated to `tstop`.
@@ -84,7 +82,7 @@ fn write_discretisation(s: &Scene, tstop: f64, path: &Path) {
     std::fs::write(path, text).expect("writable target/c/");
 }
 
-/// Steps and median seconds of the C program `binary` over `repeats` runs, if it is built.
+/// The fastest time and the steps of the C program `binary` over `repeats` runs in one process.
 fn run_c(binary: &Path, data: &Path, repeats: usize) -> Option<(f64, u64)> {
     let out = Command::new(binary).arg(data).arg(repeats.to_string()).output().ok()?;
     if !out.status.success() {
@@ -116,16 +114,29 @@ fn main() {
     }
     println!("\n|---|---|---|---|{}", if with_c { "---|---|---|" } else { "" });
     for case in &cases {
-        let ([ours, debian], tau_end) = measure(case, [Method::BdfBand, Method::BdfBandSundials]);
-        let cell = |(t, steps): (f64, u64)| format!("{} ({steps})", pretty(t));
-        print!("| {} | {} | {} | {:.2}× |", case.name, cell(ours), cell(debian), debian.0 / ours.0);
+        let scenes = [Method::BdfBand, Method::BdfBandSundials].map(|m| scene(case, m));
+        // A first run warms up and tells where the C program must stop.
+        let (first, _) = simulate(&scenes[0]).expect("benchmark scene runs");
+        let data = dir.join(format!("{}-{}-{}.txt", case.slope_deg, case.cells, case.to_progress));
+        let mut runners: Vec<Runner> = scenes.iter().map(|s| Box::new(move || grainsort(s)) as Runner).collect();
         if with_c {
-            let data = dir.join(format!("{}-{}-{}.txt", case.slope_deg, case.cells, case.to_progress));
-            write_discretisation(&scene(case, Method::BdfBand), tau_end, &data);
-            let c = binaries.each_ref().map(|b| run_c(b, &data, case.repeats));
-            let show = |r: Option<(f64, u64)>| r.map_or("failed".to_string(), cell);
-            let ratio = c[1].map_or("–".to_string(), |r| format!("{:.2}", ours.0 / r.0));
-            print!(" {} | {} | {ratio} |", show(c[0]), show(c[1]));
+            write_discretisation(&scenes[0], first.tau_end, &data);
+            // Short runs go three to a process: the first in a fresh one pays for loading
+            // the library.
+            let per_process = if first.wall_seconds < 1.0 { 3 } else { 1 };
+            for b in &binaries {
+                let data = &data;
+                runners.push(Box::new(move || run_c(b, data, per_process)));
+            }
+        }
+        let r = measure(&runners, case.repeats);
+        let cell = |r: Option<(f64, u64)>| r.map_or("failed".to_string(), |(t, steps)| format!("{} ({steps})", pretty(t)));
+        let ratio = |a: Option<(f64, u64)>, b: Option<(f64, u64)>| {
+            a.zip(b).map_or("–".to_string(), |(a, b)| format!("{:.2}", a.0 / b.0))
+        };
+        print!("| {} | {} | {} | {}× |", case.name, cell(r[0]), cell(r[1]), ratio(r[1], r[0]));
+        if with_c {
+            print!(" {} | {} | {} |", cell(r[2]), cell(r[3]), ratio(r[0], r[3]));
         }
         println!();
     }

@@ -7,7 +7,7 @@
  *   n rtol atol tstop nout, then 2A and A tanh(Delta) per interior face (n-1 each),
  *   the cell weights W (n), X(0) (n) and the output times (nout).
  * Integrates to tstop with the same outputs, projection and Jacobian as grainsort's
- * bdf-band (but no event functions), and prints "steps median-seconds". */
+ * bdf-band (but no event functions), and prints "steps fastest-seconds". */
 #include <cvode/cvode.h>
 #include <nvector/nvector_serial.h>
 #include <stdio.h>
@@ -151,11 +151,6 @@ static long run(Data *d) {
   return steps;
 }
 
-static int by_value(const void *a, const void *b) {
-  double x = *(const double *)a, y = *(const double *)b;
-  return (x > y) - (x < y);
-}
-
 int main(int argc, char **argv) {
   if (argc != 3) { fprintf(stderr, "usage: %s FILE REPEATS\n", argv[0]); return 2; }
   FILE *f = fopen(argv[1], "r");
@@ -174,16 +169,16 @@ int main(int argc, char **argv) {
   for (int i = 0; i < d.n; i++) d.inv_w[i] = 1.0 / d.w[i];
   int repeats = atoi(argv[2]);
   if (repeats < 1) repeats = 1;
-  double *times = malloc(sizeof(double) * repeats);
+  double best = 0.0;
   long steps = 0;
   for (int r = 0; r < repeats; r++) {
     struct timespec a, b;
     clock_gettime(CLOCK_MONOTONIC, &a);
     steps = run(&d);
     clock_gettime(CLOCK_MONOTONIC, &b);
-    times[r] = (b.tv_sec - a.tv_sec) + 1e-9 * (b.tv_nsec - a.tv_nsec);
+    double seconds = (b.tv_sec - a.tv_sec) + 1e-9 * (b.tv_nsec - a.tv_nsec);
+    if (r == 0 || seconds < best) best = seconds;
   }
-  qsort(times, repeats, sizeof(double), by_value);
-  printf("%ld %.9f\n", steps, times[repeats / 2]);
+  printf("%ld %.9f\n", steps, best);
   return 0;
 }
