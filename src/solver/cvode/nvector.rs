@@ -5,10 +5,12 @@
 //! operations in the same order as `nvector_serial.c` 6.4.1, special cases included, so
 //! results agree with Debian's to the bit and an integration takes the same steps.
 //!
-//! Vectors may alias (CVODE calls `N_VLinearSum(a, x, b, y, y)`), so the kernels work on
-//! raw pointers, never on overlapping slices. Every loop runs to the shortest length of
-//! the vectors involved, so no access is out of bounds even if vectors of different
-//! lengths were mixed. Nothing here can panic: no `extern "C"` function may unwind.
+//! Vectors may alias (CVODE calls `N_VLinearSum(a, x, b, y, y)`), so the kernels never
+//! make overlapping slices: one mutable slice of the output, shared slices of the inputs
+//! that are disjoint from it, and raw pointers for any other overlap. Every loop runs to
+//! the shortest length of the vectors involved, so no access is out of bounds even if
+//! vectors of different lengths were mixed. Nothing here can panic: no `extern "C"`
+//! function may unwind.
 
 use std::ffi::c_int;
 use std::ptr::null_mut;
