@@ -1,7 +1,8 @@
 //! The Newton matrix I − γJ of a banded Jacobian, factored without pivoting.
 //!
 //! Why no pivoting: the fitted-flux Jacobian has non-negative off-diagonals (the flux is
-//! monotone) and zero weighted column sums, Σ_i w_i J_ij = 0 (it is conservative). For
+//! monotone) and zero weighted column sums, Σ_i w_i J_ij = 0 (it is conservative; both are
+//! checked by `jacobian_is_an_m_matrix_with_zero_weighted_column_sums`). For
 //! γ > 0, A = I − γJ therefore has a positive diagonal, non-positive off-diagonals and
 //! weighted column sums Σ_i w_i A_ij = w_j > 0: W A W⁻¹ is strictly column diagonally
 //! dominant and A is a non-singular M-matrix. Gaussian elimination keeps column diagonal
@@ -99,9 +100,35 @@ impl BandLu {
     /// Solves (I − γJ) x = b in place with the factors; false if `x` has the wrong length.
     pub fn solve(&self, x: &mut [f64]) -> bool {
         match (self.ml, self.width) {
-            (1, 3) => self.solve_banded(1, 1, x),
+            (1, 3) => self.solve_tridiagonal(x),
             (ml, w) => self.solve_banded(ml, w - 1 - ml, x),
         }
+    }
+
+    /// [`BandLu::solve_banded`] for bandwidths (1, 1), the fitted flux's, as two tight loops
+    /// with the same operations in the same order: the substitutions are chains of dependent
+    /// operations, so loop overhead would show.
+    fn solve_tridiagonal(&self, x: &mut [f64]) -> bool {
+        if x.len() != self.n || self.lu.len() != 3 * self.n {
+            return false;
+        }
+        let rows = || self.lu.chunks_exact(3).map(|r| (r[0], r[1], r[2]));
+        let Some(&first) = x.first() else { return true };
+        let mut prev = first;
+        for (xi, (l, _, _)) in x.iter_mut().zip(rows()).skip(1) {
+            *xi -= l * prev;
+            prev = *xi;
+        }
+        let mut rows = x.iter_mut().zip(rows()).rev();
+        if let Some((last, (_, d, _))) = rows.next() {
+            *last /= d;
+            let mut next = *last;
+            for (xi, (_, d, u)) in rows {
+                *xi = (*xi - u * next) / d;
+                next = *xi;
+            }
+        }
+        true
     }
 
     #[inline(always)]
@@ -194,6 +221,10 @@ mod tests {
             prop_assert!(lu.factor());
             let mut x = b[..n].to_vec();
             prop_assert!(lu.solve(&mut x));
+            // The tridiagonal fast path rounds exactly as the general one.
+            let mut general = b[..n].to_vec();
+            prop_assert!(lu.solve_banded(ml, mu, &mut general));
+            prop_assert_eq!(&x, &general);
             // The residual of (I − γJ) x = b, relative to the size of the terms.
             for r in 0..n {
                 let ax: f64 = x[r] - gamma * (0..n).map(|c| j[r][c] * x[c]).sum::<f64>();
