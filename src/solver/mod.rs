@@ -77,7 +77,8 @@ impl Events for () {
 #[serde(rename_all = "kebab-case")]
 pub enum Method {
     /// CVODE BDF, Newton with the analytic band Jacobian, on grainsort's own vector and
-    /// band LU (compiled optimised, unlike Debian's -O0 modules).
+    /// band LU (compiled optimised, unlike Debian's -O0 modules). The LU does not pivot,
+    /// which Jacobians like the fitted flux's allow (see `band.rs`).
     #[default]
     BdfBand,
     /// As `bdf-band`, on Debian's `NVECTOR_SERIAL`, `SUNBandMatrix` and `SUNLinSol_Band`.
