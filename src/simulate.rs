@@ -3,7 +3,7 @@
 
 use crate::discretise::FiniteVolume;
 use crate::model::{centroids, concentrations, discrete_constant, steady_profile, Centroids, Coefficients};
-use crate::scene::{ProfileOutput, Scene};
+use crate::scene::{CellSpacing, ProfileOutput, Scene};
 use crate::solver::{self, Events, Observer, Problem, Stats, Stop};
 use crate::Error;
 use ndarray::Array2;
@@ -90,6 +90,8 @@ pub struct Solution {
     pub x_max: f64,
     /// max |X − X∞| at `tau_end`.
     pub steady_state_error: f64,
+    /// Resolution of the sorted interface: the number of cells where 0.05 < X∞ + ½ < 0.95.
+    pub interface_cells: usize,
     /// Integrator counters.
     pub stats: Stats,
     /// Wall-clock time of the integration, seconds.
@@ -263,6 +265,9 @@ pub fn simulate_with(scene: &Scene, observer: &mut dyn Observer) -> Result<(Solu
             warnings.push("stop_at_progress is ignored: nothing sorts, so progress is undefined".into());
         }
     }
+    if scene.grid.spacing == CellSpacing::Clustered && scene.interface().is_none() {
+        warnings.push("grid.spacing = \"clustered\": the steady state has no interface inside the domain, so the grid is uniform".into());
+    }
     if scene.output.profiles == ProfileOutput::Final && !scene.output.centroids {
         warnings.push(
             "only the final profile is requested: if that is the sorted state, `grainsort steady` gives it \
@@ -343,6 +348,7 @@ pub fn simulate_with(scene: &Scene, observer: &mut dyn Observer) -> Result<(Solu
     let n = z.len();
     let rows = profile_times.len();
     let steady_state_error = sorting.distance_to_steady(&final_state);
+    let interface_cells = sorting.steady.iter().filter(|x| x.abs() < 0.45).count();
     let solution = Solution {
         coefficients,
         widths: sorting.op.grid().widths().to_vec(),
@@ -358,6 +364,7 @@ pub fn simulate_with(scene: &Scene, observer: &mut dyn Observer) -> Result<(Solu
         x_min,
         x_max,
         steady_state_error,
+        interface_cells,
         stats,
         wall_seconds,
         warnings,
@@ -403,7 +410,7 @@ pub fn steady_state(scene: &Scene) -> Result<SteadyState, Error> {
     let co = physics.coefficients();
     let [zb, zt] = physics.domain;
     let constant = crate::model::continuous_constant(physics.model, co.k, physics.mean_x, [zb, zt]);
-    let interface = Some(1.0 - (-2.0 * constant / co.k).exp()).filter(|s| co.k != 0.0 && *s > zb && *s < zt);
+    let interface = crate::model::interface_height(constant, co.k, [zb, zt]);
     let grid = scene.grid();
     let z = grid.centres().to_vec();
     let x = steady_profile(constant, co.k, &z);
@@ -421,4 +428,41 @@ pub fn steady_state(scene: &Scene) -> Result<SteadyState, Error> {
         c_b,
         scene,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::continuous_constant;
+    use crate::scene::CellSpacing;
+
+    /// At 10° the steady interface is ~1e-4 thick: 300 uniform cells miss it, 300 clustered
+    /// cells resolve it, and the run still conserves, stays bounded and reaches X∞.
+    #[test]
+    fn clustered_grid_resolves_a_ten_degree_interface() {
+        let mut scene = Scene { slope_deg: 10.0, ..Scene::default() };
+        scene.grid.cells = 300;
+        scene.grid.spacing = CellSpacing::Clustered;
+        scene.time.end = 1e15;
+        scene.time.spacing = crate::scene::Spacing::Log;
+        scene.time.stop_at_steady = Some(1e-7);
+        scene.output.profiles = ProfileOutput::Final;
+        let (sol, stop) = simulate(&scene).unwrap();
+        assert_eq!(stop, StopReason::SteadyState { tolerance: 1e-7 });
+        assert!(sol.conservation_error <= 1e-12, "{}", sol.conservation_error);
+        assert!(sol.x_min >= -0.5 && sol.x_max <= 0.5);
+        assert!(sol.interface_cells >= 60, "{} cells across the interface", sol.interface_cells);
+
+        // The discrete X∞ on this grid is the continuous one of MODEL.md §5: the interface is where it should be.
+        let physics = scene.physics();
+        let k = sol.coefficients.k;
+        let exact = steady_profile(continuous_constant(physics.model, k, 0.0, [0.0, 1.0]), k, &sol.z);
+        let gap = sol.steady_state.iter().zip(&exact).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(gap < 0.02, "max |X∞ discrete − X∞ continuous| = {gap}");
+
+        let uniform = steady_state(&Scene { grid: crate::scene::GridSpec { cells: 300, ..Default::default() }, ..scene })
+            .unwrap();
+        let across = uniform.x.iter().filter(|x| x.abs() < 0.45).count();
+        assert!(across <= 1, "uniform grid: {across} cells across the interface");
+    }
 }

@@ -229,9 +229,17 @@ mod tests {
 
     #[test]
     fn rhs_conserves_and_vanishes_on_the_discrete_steady_state() {
-        for physics in [Physics::default(), Physics { model: Model::Wet, domain: [0.1, 0.9], mean_x: 0.1, ..Physics::default() }]
-        {
-            let op = operator(physics, 100);
+        let wet = Physics { model: Model::Wet, domain: [0.1, 0.9], mean_x: 0.1, ..Physics::default() };
+        let steep = Physics { slope_deg: 12.0, ..Physics::default() };
+        for (physics, grid) in [
+            (Physics::default(), Grid::uniform([0.0, 1.0], 100)),
+            (wet, Grid::uniform(wet.domain, 100)),
+            // Clustered grids: cells from ~1e-5 to ~2e-2 wide.
+            (Physics::default(), Grid::clustered([0.0, 1.0], 100, 0.6, 1e-3, 0.5)),
+            (wet, Grid::clustered(wet.domain, 100, 0.85, 0.02, 0.7)),
+            (steep, Grid::clustered([0.0, 1.0], 100, 0.5, 1e-4, 0.5)),
+        ] {
+            let op = FiniteVolume::new(&physics, &physics.coefficients(), grid);
             let x = pseudo_random_state(100);
             let mut dx = vec![0.0; 100];
             op.rhs(0.0, &x, &mut dx).unwrap();

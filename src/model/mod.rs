@@ -5,7 +5,7 @@ mod observables;
 mod steady;
 
 pub use observables::{centroids, concentrations, Centroids};
-pub use steady::{continuous_constant, discrete_constant, steady_profile};
+pub use steady::{continuous_constant, discrete_constant, interface_height, steady_profile};
 
 use serde::{Deserialize, Serialize};
 

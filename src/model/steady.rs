@@ -51,6 +51,11 @@ fn integrate(f: impl Fn(f64) -> f64, a: f64, b: f64, split: Option<f64>) -> f64 
     }
 }
 
+/// The interface height z*, where X∞ changes sign, if it lies inside `domain`.
+pub fn interface_height(c: f64, k: f64, domain: [f64; 2]) -> Option<f64> {
+    Some(1.0 - (-2.0 * c / k).exp()).filter(|s| k != 0.0 && *s > domain[0] && *s < domain[1])
+}
+
 /// The steady profile at the points `z` for constant C.
 pub fn steady_profile(c: f64, k: f64, z: &[f64]) -> Vec<f64> {
     z.iter().map(|&z| steady_x(c, k, z)).collect()

@@ -59,6 +59,8 @@ pub struct Summary<'a> {
     pub x_max: f64,
     /// max |X − X∞| at the end.
     pub steady_state_error: f64,
+    /// Cells across the sorted interface (0.05 < X∞ + ½ < 0.95): the resolution achieved.
+    pub interface_cells: usize,
     /// Final centroids, when computed.
     pub final_centroids: Option<crate::CentroidRow>,
     /// Integration wall time, seconds.
@@ -90,6 +92,7 @@ impl<'a> Summary<'a> {
             x_min: solution.x_min,
             x_max: solution.x_max,
             steady_state_error: solution.steady_state_error,
+            interface_cells: solution.interface_cells,
             final_centroids: solution.centroids.last().copied(),
             wall_seconds: solution.wall_seconds,
             warnings: &solution.warnings,

@@ -8,7 +8,7 @@ mod validate;
 pub use validate::SceneError;
 
 use crate::discretise::Grid;
-use crate::model::{CoefficientSet, Model, Physics};
+use crate::model::{continuous_constant, interface_height, CoefficientSet, Model, Physics};
 use crate::solver::{Method, Options};
 use serde::{Deserialize, Serialize};
 
@@ -57,6 +57,26 @@ pub struct Scene {
 pub struct GridSpec {
     /// Number of cells, at least 2. Default 200.
     pub cells: usize,
+    /// "uniform" (default) or "clustered" at the closed-form steady interface z* (MODEL.md §5).
+    pub spacing: CellSpacing,
+    /// Width of the cluster around z*, in (0, 1]. Default: the steady interface's own width
+    /// 4(1 − z*)/|K| (MODEL.md §8).
+    pub cluster_width: Option<f64>,
+    /// Share of the cells put in the cluster, in (0, 1). Default 0.5; half of these lie
+    /// within one `cluster_width` of z*.
+    pub cluster_fraction: f64,
+}
+
+/// How the cells of `[grid]` are spaced.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum CellSpacing {
+    /// Equal cells.
+    #[default]
+    Uniform,
+    /// Cells clustered at the steady interface z*, which is known before the run; uniform
+    /// when the steady state has no interface inside the domain.
+    Clustered,
 }
 
 /// How `output_count` output times are spaced.
@@ -158,7 +178,7 @@ impl Default for Scene {
 
 impl Default for GridSpec {
     fn default() -> Self {
-        GridSpec { cells: 200 }
+        GridSpec { cells: 200, spacing: CellSpacing::Uniform, cluster_width: None, cluster_fraction: 0.5 }
     }
 }
 
@@ -250,9 +270,25 @@ impl Scene {
         }
     }
 
+    /// The height z* at which the closed-form steady state changes sign, if inside the domain.
+    pub fn interface(&self) -> Option<f64> {
+        let physics = self.physics();
+        let k = physics.coefficients().k;
+        let c = continuous_constant(physics.model, k, physics.mean_x, self.domain());
+        interface_height(c, k, self.domain())
+    }
+
     /// The finite-volume grid.
     pub fn grid(&self) -> Grid {
-        Grid::uniform(self.domain(), self.grid.cells)
+        let g = &self.grid;
+        let centre = if g.spacing == CellSpacing::Clustered { self.interface() } else { None };
+        match centre {
+            Some(z) => {
+                let width = g.cluster_width.unwrap_or_else(|| 4.0 * (1.0 - z) / self.physics().coefficients().k.abs());
+                Grid::clustered(self.domain(), g.cells, z, width, g.cluster_fraction)
+            }
+            None => Grid::uniform(self.domain(), g.cells),
+        }
     }
 
     /// Integrator options.

@@ -82,6 +82,10 @@ impl Scene {
         if self.grid.cells < 2 || self.grid.cells > 10_000_000 {
             return Err(range("grid.cells", self.grid.cells, "an integer in [2, 10000000]"));
         }
+        if let Some(w) = self.grid.cluster_width {
+            within("grid.cluster_width", w, 0.0, true, 1.0, false)?;
+        }
+        within("grid.cluster_fraction", self.grid.cluster_fraction, 0.0, true, 1.0, true)?;
         self.validate_time()?;
         self.validate_solver()?;
         // Derived quantities must be usable, whatever combination of valid fields gave them.
@@ -180,6 +184,11 @@ mod tests {
             ("mass_ratio = inf", "mass_ratio"),
             ("slope = 25", "slope"),
             ("[grid]\nsize = 3", "size"),
+            ("[grid]\nspacing = \"log\"", "grid.spacing"),
+            ("[grid]\ncluster_width = 0", "grid.cluster_width"),
+            ("[grid]\ncluster_width = nan", "grid.cluster_width"),
+            ("[grid]\ncluster_fraction = 1", "grid.cluster_fraction"),
+            ("[grid]\ncluster_fraction = -0.5", "grid.cluster_fraction"),
             ("domain = [0.0, 1.5]", "domain"),
             ("domain = [-0.1, 0.9]", "domain"),
             ("domain = [0.8, 0.2]", "domain"),
