@@ -30,7 +30,7 @@
 //!
 //! Modules: [`model`] (coefficients, steady state), [`discretise`] (finite volumes and the
 //! band Jacobian), [`solver`] (the [`solver::Problem`] trait, CVODE and the executor),
-//! [`scene`] (validated configuration) and [`output`] (files).
+//! [`scene`] (validated configuration), [`output`] (files) and [`stress`] (the stability grid).
 
 #![warn(missing_docs)]
 
@@ -41,6 +41,7 @@ pub mod output;
 pub mod scene;
 mod simulate;
 pub mod solver;
+pub mod stress;
 
 pub use error::Error;
 pub use scene::{Scene, SceneError};

@@ -160,6 +160,12 @@ impl Events for Sorting {
         if let Some(tol) = self.steady_tolerance {
             out[self.levels.len()] = self.distance_to_steady(x) - tol;
         }
+        // CVODE refuses a root at which g is exactly zero both at the root and a few ulps
+        // past it (CV_ILL_INPUT, "root found at and very near t"), which rounding makes
+        // likely for a slowly varying g. Exact zeros count as just past the crossing.
+        for o in out.iter_mut().filter(|o| **o == 0.0) {
+            *o = f64::MIN_POSITIVE;
+        }
     }
 }
 

@@ -17,9 +17,28 @@ fn solve_constant(mass: impl Fn(f64) -> f64) -> f64 {
     while mass(hi) < 0.0 && hi < 1e6 {
         hi *= 2.0;
     }
-    let mut conv = roots::SimpleConvergency { eps: 1e-15, max_iter: 200 };
-    roots::find_root_brent(lo, hi, &mass, &mut conv)
-        .expect("the conserved mass is monotone in C and the bracket spans its root")
+    let scale = mass(hi) - mass(lo);
+    roots::find_root_brent(lo, hi, &mass, &mut Relative { scale })
+        .expect("the conserved mass is monotone in C, the bracket spans its root, and bisection converges in ~100 steps")
+}
+
+/// Convergence to rounding, relative to C: with |K| up to ~10⁵, |C| reaches ~10⁴, where
+/// an absolute tolerance of 1e-15 is below the spacing of doubles and is never met.
+struct Relative {
+    /// Range of the mass over the bracket.
+    scale: f64,
+}
+
+impl roots::Convergency<f64> for Relative {
+    fn is_root_found(&mut self, y: f64) -> bool {
+        y.abs() <= 1e-16 * self.scale
+    }
+    fn is_converged(&mut self, x1: f64, x2: f64) -> bool {
+        (x1 - x2).abs() <= 4.0 * f64::EPSILON * x1.abs().max(x2.abs()).max(1.0)
+    }
+    fn is_iteration_limit_reached(&mut self, iter: usize) -> bool {
+        iter >= 1000
+    }
 }
 
 /// C from the discrete conservation sum Σ W_i X∞(z_i) = X̄ Σ W_i, with cell weights W_i.
@@ -90,6 +109,22 @@ mod tests {
             // The discrete constant approaches the continuous one as the grid is refined.
             let cc = continuous_constant(model, k, mean, [zb, zt]);
             assert!((c - cc).abs() < 0.05 * (1.0 + cc.abs()), "{c} vs {cc}");
+        }
+    }
+
+    /// Drift strengths of the stress grid's corners (10°, r_A/r_B = 2, m_A/m_B = 10) put the
+    /// interface at |C| ~ 10⁴, where the root must still be found.
+    #[test]
+    fn extreme_drift_still_gives_a_conserving_constant() {
+        for k in [-1.5e5, -3e4, 2e4] {
+            let n = 5000;
+            let z: Vec<f64> = (0..n).map(|i| (i as f64 + 0.5) / n as f64).collect();
+            let w = vec![1.0 / n as f64; n];
+            let c = discrete_constant(k, 0.0, &z, &w);
+            let mass: f64 = steady_profile(c, k, &z).iter().zip(&w).map(|(x, w)| x * w).sum();
+            assert!(mass.abs() <= 1e-14, "K = {k}: mean {mass}");
+            let cc = continuous_constant(Model::Dry, k, 0.0, [0.0, 1.0]);
+            assert!((c - cc).abs() < 1e-3 * cc.abs(), "K = {k}: {c} vs {cc}");
         }
     }
 

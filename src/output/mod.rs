@@ -146,6 +146,57 @@ pub fn write_run(dir: &Path, solution: &Solution, outcome: Result<StopReason, &F
     Ok(written)
 }
 
+/// Writes `stress.csv`, one row per scene of a stress run, and returns its path.
+pub fn write_stress(dir: &Path, reports: &[crate::stress::Report]) -> io::Result<PathBuf> {
+    fs::create_dir_all(dir)?;
+    let (path, mut w) = create(dir, "stress.csv")?;
+    // csv writes the header from the field names.
+    #[derive(Serialize)]
+    struct Row<'a> {
+        model: crate::model::Model,
+        slope_deg: f64,
+        size_ratio: f64,
+        mass_ratio: f64,
+        restitution: f64,
+        cells: usize,
+        spacing: crate::scene::CellSpacing,
+        outcome: &'a str,
+        t_steady: f64,
+        horizon: f64,
+        steps: u64,
+        wall_seconds: f64,
+        conservation_error: f64,
+        overshoot: f64,
+        steady_state_error: f64,
+        interface_cells: usize,
+        message: &'a str,
+    }
+    for r in reports {
+        let c = &r.case;
+        w.serialize(Row {
+            model: c.model,
+            slope_deg: c.slope_deg,
+            size_ratio: c.size_ratio,
+            mass_ratio: c.mass_ratio,
+            restitution: c.restitution,
+            cells: c.cells,
+            spacing: c.spacing,
+            outcome: r.outcome.kind(),
+            t_steady: r.t_steady,
+            horizon: r.horizon,
+            steps: r.steps,
+            wall_seconds: r.wall_seconds,
+            conservation_error: r.conservation_error,
+            overshoot: r.overshoot,
+            steady_state_error: r.steady_state_error,
+            interface_cells: r.interface_cells,
+            message: &r.message,
+        })?;
+    }
+    w.flush()?;
+    Ok(path)
+}
+
 /// Writes `steady.csv` and `summary.json` for a closed-form steady state.
 pub fn write_steady(dir: &Path, steady: &SteadyState) -> io::Result<Vec<PathBuf>> {
     fs::create_dir_all(dir)?;

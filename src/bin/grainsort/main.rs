@@ -1,6 +1,7 @@
 //! The `grainsort` command line.
 
 mod progress;
+mod stress;
 
 use clap::{Args, Parser, Subcommand};
 use grainsort::output::{write_run, write_steady};
@@ -25,6 +26,8 @@ enum Command {
     Run(SceneArgs),
     /// Write the closed-form steady state only, with no time integration.
     Steady(SceneArgs),
+    /// Run the stability grid (issue 4) in parallel; write stress.csv and stress.svg.
+    Stress(stress::StressArgs),
 }
 
 #[derive(Args)]
@@ -57,6 +60,7 @@ fn main() -> ExitCode {
     let (args, steady) = match &cli.command {
         Command::Run(a) => (a, false),
         Command::Steady(a) => (a, true),
+        Command::Stress(a) => return stress::main(a, cli.quiet),
     };
     let scene = match load(args) {
         Ok(s) => s,

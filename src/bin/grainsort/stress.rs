@@ -1,0 +1,168 @@
+//! `grainsort stress`: runs the stability grid in parallel, writes `stress.csv` and the
+//! stability map `stress.svg`, and closes with `N passed, M failed`.
+
+use clap::{Args, ValueEnum};
+use grainsort::output::write_stress;
+use grainsort::scene::CellSpacing;
+use grainsort::stress::{self, Outcome, Report, SIZE_RATIOS, SLOPES};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use plotters::prelude::*;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[derive(Args)]
+pub struct StressArgs {
+    /// A representative subset that takes about a minute on two cores.
+    #[arg(long)]
+    quick: bool,
+    /// Parallel jobs; default: one per core.
+    #[arg(long, short)]
+    jobs: Option<usize>,
+    /// Output directory.
+    #[arg(long, default_value = "out")]
+    out: PathBuf,
+    /// Cell counts to run instead of the grid's 100, 1000, 5000 (full grid only), e.g. `--cells 100,1000`.
+    #[arg(long, value_delimiter = ',')]
+    cells: Option<Vec<usize>>,
+    /// Cell spacing of every scene.
+    #[arg(long, value_enum, default_value_t = SpacingArg::Uniform)]
+    spacing: SpacingArg,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum SpacingArg {
+    Uniform,
+    Clustered,
+}
+
+pub fn main(args: &StressArgs, quiet: bool) -> ExitCode {
+    let spacing = match args.spacing {
+        SpacingArg::Uniform => CellSpacing::Uniform,
+        SpacingArg::Clustered => CellSpacing::Clustered,
+    };
+    let cases = match (&args.cells, args.quick) {
+        (_, true) => stress::quick_grid(spacing),
+        (Some(cells), false) => {
+            stress::cases(&SLOPES, &SIZE_RATIOS, &stress::MASS_RATIOS, &stress::RESTITUTIONS, cells, spacing)
+        }
+        (None, false) => stress::full_grid(spacing),
+    };
+    let pool = match rayon::ThreadPoolBuilder::new().num_threads(args.jobs.unwrap_or(0)).build() {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("error: cannot start {} jobs: {e}", args.jobs.unwrap_or(0));
+            return ExitCode::from(2);
+        }
+    };
+    let target =
+        if quiet || !std::io::stderr().is_terminal() { ProgressDrawTarget::hidden() } else { ProgressDrawTarget::stderr() };
+    let bar = ProgressBar::with_draw_target(Some(cases.len() as u64), target);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} scenes, {msg} [{elapsed} / ~{duration}]")
+            .expect("a valid template"),
+    );
+    let failed = std::sync::atomic::AtomicUsize::new(0);
+    let reports = pool.install(|| {
+        stress::run(&cases, |r| {
+            if r.outcome != Outcome::Ok {
+                failed.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            }
+            bar.set_message(format!("{} failed", failed.load(std::sync::atomic::Ordering::Relaxed)));
+            bar.inc(1);
+        })
+    });
+    bar.finish_and_clear();
+
+    for r in reports.iter().filter(|r| r.outcome != Outcome::Ok) {
+        let c = &r.case;
+        println!(
+            "{}: {:?} φ = {}°, r = {}, m = {}, e = {}, N = {}: {}",
+            r.outcome.kind(),
+            c.model,
+            c.slope_deg,
+            c.size_ratio,
+            c.mass_ratio,
+            c.restitution,
+            c.cells,
+            r.message
+        );
+    }
+    let mut code = ExitCode::SUCCESS;
+    match write_stress(&args.out, &reports).and_then(|csv| Ok((csv, write_map(&args.out, &reports)?))) {
+        Ok((csv, svg)) => println!("wrote {}, {}", csv.display(), svg.display()),
+        Err(e) => {
+            eprintln!("error: cannot write to {}: {e}", args.out.display());
+            code = ExitCode::FAILURE;
+        }
+    }
+    let failed = reports.iter().filter(|r| r.outcome != Outcome::Ok).count();
+    println!("{} passed, {failed} failed", reports.len() - failed);
+    if failed > 0 {
+        code = ExitCode::FAILURE;
+    }
+    code
+}
+
+/// The stability map: slope against size ratio, each cell coloured by the worst outcome
+/// over the other axes and labelled with its pass count.
+fn write_map(dir: &Path, reports: &[Report]) -> std::io::Result<PathBuf> {
+    let path = dir.join("stress.svg");
+    draw_map(&path, reports).map_err(|e| std::io::Error::other(e.to_string()))?;
+    Ok(path)
+}
+
+fn draw_map(path: &Path, reports: &[Report]) -> Result<(), Box<dyn std::error::Error>> {
+    let root = SVGBackend::new(path, (900, 520)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (plot, legend) = root.split_vertically(460);
+    let mut chart = ChartBuilder::on(&plot)
+        .caption("grainsort stability map: worst outcome over mass ratio, e, model and N", ("sans-serif", 18))
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..SLOPES.len() as f64, 0.0..SIZE_RATIOS.len() as f64)?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_labels(SLOPES.len())
+        .y_labels(SIZE_RATIOS.len())
+        .x_label_formatter(&|x| SLOPES.get(*x as usize).map(|s| format!("{s}°")).unwrap_or_default())
+        .y_label_formatter(&|y| SIZE_RATIOS.get(*y as usize).map(|r| format!("{r}")).unwrap_or_default())
+        .x_desc("slope φ")
+        .y_desc("size ratio r_A/r_B")
+        .draw()?;
+    for (i, &slope) in SLOPES.iter().enumerate() {
+        for (j, &ratio) in SIZE_RATIOS.iter().enumerate() {
+            let here: Vec<&Report> =
+                reports.iter().filter(|r| r.case.slope_deg == slope && r.case.size_ratio == ratio).collect();
+            let worst = here.iter().map(|r| &r.outcome).max();
+            let colour = match worst {
+                None => RGBColor(220, 220, 220),
+                Some(Outcome::Ok) => RGBColor(120, 200, 120),
+                Some(Outcome::SolverFailure(_)) => RGBColor(240, 170, 60),
+                Some(Outcome::Violation(_)) => RGBColor(220, 70, 60),
+            };
+            let (x, y) = (i as f64, j as f64);
+            chart.draw_series([Rectangle::new([(x + 0.03, y + 0.03), (x + 0.97, y + 0.97)], colour.filled())])?;
+            let passed = here.iter().filter(|r| r.outcome == Outcome::Ok).count();
+            let label = if here.is_empty() { "not run".to_string() } else { format!("{passed}/{}", here.len()) };
+            chart.draw_series([Text::new(label, (x + 0.25, y + 0.55), ("sans-serif", 14))])?;
+        }
+    }
+    for (k, (text, colour)) in [
+        ("all passed", RGBColor(120, 200, 120)),
+        ("typed solver failure (partial results kept)", RGBColor(240, 170, 60)),
+        ("finished but missed a requirement", RGBColor(220, 70, 60)),
+        ("not in this run", RGBColor(220, 220, 220)),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let (x, y) = (70 + 200 * k as i32, 20);
+        legend.draw(&Rectangle::new([(x, y), (x + 16, y + 16)], colour.filled()))?;
+        legend.draw(&Text::new(text, (x + 22, y + 2), ("sans-serif", 12)))?;
+    }
+    root.present()?;
+    Ok(())
+}
