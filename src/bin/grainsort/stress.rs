@@ -7,6 +7,7 @@ use grainsort::scene::CellSpacing;
 use grainsort::stress::{self, Outcome, Report, SIZE_RATIOS, SLOPES};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -121,14 +122,20 @@ fn draw_map(path: &Path, reports: &[Report]) -> Result<(), Box<dyn std::error::E
         .margin(10)
         .x_label_area_size(40)
         .y_label_area_size(60)
-        .build_cartesian_2d(0.0..SLOPES.len() as f64, 0.0..SIZE_RATIOS.len() as f64)?;
+        // An integer range a..b holds b too: 0..n−1 gives n segments.
+        .build_cartesian_2d((0..SLOPES.len() - 1).into_segmented(), (0..SIZE_RATIOS.len() - 1).into_segmented())?;
+    // Labels at the centres of the cells.
+    let label = |values: &[f64], v: &SegmentValue<usize>, unit: &str| match v {
+        SegmentValue::CenterOf(i) => values.get(*i).map(|x| format!("{x}{unit}")).unwrap_or_default(),
+        _ => String::new(),
+    };
     chart
         .configure_mesh()
         .disable_mesh()
         .x_labels(SLOPES.len())
         .y_labels(SIZE_RATIOS.len())
-        .x_label_formatter(&|x| SLOPES.get(*x as usize).map(|s| format!("{s}°")).unwrap_or_default())
-        .y_label_formatter(&|y| SIZE_RATIOS.get(*y as usize).map(|r| format!("{r}")).unwrap_or_default())
+        .x_label_formatter(&|v| label(&SLOPES, v, "°"))
+        .y_label_formatter(&|v| label(&SIZE_RATIOS, v, ""))
         .x_desc("slope φ")
         .y_desc("size ratio r_A/r_B")
         .draw()?;
@@ -143,11 +150,13 @@ fn draw_map(path: &Path, reports: &[Report]) -> Result<(), Box<dyn std::error::E
                 Some(Outcome::SolverFailure(_)) => RGBColor(240, 170, 60),
                 Some(Outcome::Violation(_)) => RGBColor(220, 70, 60),
             };
-            let (x, y) = (i as f64, j as f64);
-            chart.draw_series([Rectangle::new([(x + 0.03, y + 0.03), (x + 0.97, y + 0.97)], colour.filled())])?;
+            let corners = [(SegmentValue::Exact(i), SegmentValue::Exact(j)), (SegmentValue::Exact(i + 1), SegmentValue::Exact(j + 1))];
+            chart.draw_series([Rectangle::new(corners.clone(), colour.filled())])?;
+            chart.draw_series([Rectangle::new(corners, WHITE.stroke_width(3))])?;
             let passed = here.iter().filter(|r| r.outcome == Outcome::Ok).count();
-            let label = if here.is_empty() { "not run".to_string() } else { format!("{passed}/{}", here.len()) };
-            chart.draw_series([Text::new(label, (x + 0.25, y + 0.55), ("sans-serif", 14))])?;
+            let text = if here.is_empty() { "not run".to_string() } else { format!("{passed}/{}", here.len()) };
+            let style = ("sans-serif", 14).into_font().into_text_style(&plot).pos(Pos::new(HPos::Center, VPos::Center));
+            chart.draw_series([Text::new(text, (SegmentValue::CenterOf(i), SegmentValue::CenterOf(j)), style)])?;
         }
     }
     for (k, (text, colour)) in [
@@ -159,7 +168,7 @@ fn draw_map(path: &Path, reports: &[Report]) -> Result<(), Box<dyn std::error::E
     .into_iter()
     .enumerate()
     {
-        let (x, y) = (70 + 200 * k as i32, 20);
+        let (x, y) = (70 + 400 * (k as i32 % 2), 5 + 22 * (k as i32 / 2));
         legend.draw(&Rectangle::new([(x, y), (x + 16, y + 16)], colour.filled()))?;
         legend.draw(&Text::new(text, (x + 22, y + 2), ("sans-serif", 12)))?;
     }
