@@ -127,6 +127,16 @@ mod tests {
         assert!(ratio < 1.5, "largest neighbour ratio {ratio}");
     }
 
+    /// The smallest cells of the narrowest allowed cluster (width 1e-7) at 10⁷ cells are
+    /// ~6e-14 wide; 10⁶ cells at width 1e-8 make cells as small, with less memory.
+    #[test]
+    fn narrowest_cluster_keeps_faces_apart() {
+        let g = Grid::clustered([0.0, 1.0], 1_000_000, 0.5, 1e-8, 0.5);
+        let smallest = g.widths().iter().cloned().fold(f64::INFINITY, f64::min);
+        assert!(smallest > 100.0 * f64::EPSILON * 0.5 && smallest < 1e-13, "smallest cell {smallest}");
+        assert!(g.faces().windows(2).all(|f| f[1] > f[0]));
+    }
+
     #[test]
     fn clustered_grid_with_the_centre_at_an_end_still_covers_the_domain() {
         let g = Grid::clustered([0.1, 0.9], 50, 0.9, 0.01, 0.3);

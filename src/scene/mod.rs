@@ -59,8 +59,8 @@ pub struct GridSpec {
     pub cells: usize,
     /// "uniform" (default) or "clustered" at the closed-form steady interface z* (MODEL.md §5).
     pub spacing: CellSpacing,
-    /// Width of the cluster around z*, in (0, 1]. Default: the steady interface's own width
-    /// 4(1 − z*)/|K| (MODEL.md §8).
+    /// Width of the cluster around z*, in [1e-7, 1]. Default: the steady interface's own
+    /// width 4(1 − z*)/|K| (MODEL.md §8), at least 1e-7.
     pub cluster_width: Option<f64>,
     /// Share of the cells put in the cluster, in (0, 1). Default 0.5; half of these lie
     /// within one `cluster_width` of z*.
@@ -209,6 +209,10 @@ impl Default for OutputSpec {
     }
 }
 
+/// Narrowest cluster: its smallest cells, about π·width/(fraction·cells) wide, then stay
+/// hundreds of ulps wide up to 10⁷ cells, so faces never coincide.
+pub const MIN_CLUSTER_WIDTH: f64 = 1e-7;
+
 /// Default number of output times.
 const DEFAULT_OUTPUT_COUNT: usize = 60;
 
@@ -284,7 +288,9 @@ impl Scene {
         let centre = if g.spacing == CellSpacing::Clustered { self.interface() } else { None };
         match centre {
             Some(z) => {
-                let width = g.cluster_width.unwrap_or_else(|| 4.0 * (1.0 - z) / self.physics().coefficients().k.abs());
+                let width = g.cluster_width.unwrap_or_else(|| {
+                    (4.0 * (1.0 - z) / self.physics().coefficients().k.abs()).max(MIN_CLUSTER_WIDTH)
+                });
                 Grid::clustered(self.domain(), g.cells, z, width, g.cluster_fraction)
             }
             None => Grid::uniform(self.domain(), g.cells),

@@ -83,7 +83,7 @@ impl Scene {
             return Err(range("grid.cells", self.grid.cells, "an integer in [2, 10000000]"));
         }
         if let Some(w) = self.grid.cluster_width {
-            within("grid.cluster_width", w, 0.0, true, 1.0, false)?;
+            within("grid.cluster_width", w, super::MIN_CLUSTER_WIDTH, false, 1.0, false)?;
         }
         within("grid.cluster_fraction", self.grid.cluster_fraction, 0.0, true, 1.0, true)?;
         self.validate_time()?;
@@ -186,6 +186,7 @@ mod tests {
             ("[grid]\nsize = 3", "size"),
             ("[grid]\nspacing = \"log\"", "grid.spacing"),
             ("[grid]\ncluster_width = 0", "grid.cluster_width"),
+            ("[grid]\ncluster_width = 1e-8", "grid.cluster_width"),
             ("[grid]\ncluster_width = nan", "grid.cluster_width"),
             ("[grid]\ncluster_fraction = 1", "grid.cluster_fraction"),
             ("[grid]\ncluster_fraction = -0.5", "grid.cluster_fraction"),
