@@ -70,7 +70,7 @@ fn write_discretisation(s: &Scene, tstop: f64, path: &Path) {
     let op = FiniteVolume::new(&physics, &physics.coefficients(), s.grid());
     let (face_a, face_t) = op.face_coefficients();
     let outputs = s.output_times();
-    let options = s.options();
+    let options = s.solver;
     let mut text = format!("{} {:e} {:e} {:e} {}\n", op.len(), options.rtol, options.atol, tstop, outputs.len());
     for list in [face_a, face_t, op.weights(), &op.initial_state(), &outputs] {
         for v in list {

@@ -30,7 +30,8 @@
 //!
 //! Modules: [`model`] (coefficients, steady state), [`discretise`] (finite volumes and the
 //! band Jacobian), [`solver`] (the [`solver::Problem`] trait, CVODE and the executor),
-//! [`scene`] (validated configuration), [`sweep`] (parameter studies) and [`output`] (files).
+//! [`scene`] (validated configuration), [`sweep`] (parameter studies), [`stress`] (the
+//! stability grid) and [`output`] (files).
 
 #![warn(missing_docs)]
 
@@ -41,6 +42,7 @@ pub mod output;
 pub mod scene;
 mod simulate;
 pub mod solver;
+pub mod stress;
 pub mod sweep;
 
 pub use error::Error;

@@ -3,12 +3,11 @@
 
 use crate::discretise::FiniteVolume;
 use crate::model::{centroids, concentrations, discrete_constant, steady_profile, Centroids, Coefficients};
-use crate::scene::{ProfileOutput, Scene};
+use crate::scene::{CellSpacing, ProfileOutput, Scene};
 use crate::solver::{self, Events, Observer, Problem, Stats, Stop};
 use crate::Error;
 use ndarray::Array2;
 use serde::Serialize;
-use std::cell::Cell;
 use std::collections::BTreeMap;
 use std::time::Instant;
 
@@ -102,6 +101,8 @@ pub struct Solution {
     pub x_max: f64,
     /// max |X − X∞| at `tau_end`.
     pub steady_state_error: f64,
+    /// Resolution of the sorted interface: the number of cells where 0.05 < X∞ + ½ < 0.95.
+    pub interface_cells: usize,
     /// Integrator counters.
     pub stats: Stats,
     /// Wall-clock time of the integration, seconds.
@@ -127,11 +128,6 @@ struct Sorting {
     z_a_inf: f64,
     /// Progress levels watched as events, then the steady-state event if any.
     levels: Vec<f64>,
-    /// Levels already reached. Their event functions are held constant from then on:
-    /// near its root, p − level can be exactly zero at two times closer than CVODE's root
-    /// tolerance (p has only rounding-level resolution there), which CVODE refuses as
-    /// CV_ILL_INPUT "Root found at and very near t".
-    reached: Vec<Cell<bool>>,
     steady_tolerance: Option<f64>,
 }
 
@@ -168,12 +164,18 @@ impl Events for Sorting {
     fn eval(&self, _t: f64, x: &[f64], out: &mut [f64]) {
         if !self.levels.is_empty() {
             let p = self.progress(self.centroids(x).z_a).unwrap_or(0.0);
-            for ((o, level), reached) in out.iter_mut().zip(&self.levels).zip(&self.reached) {
-                *o = if reached.get() { 1.0 } else { p - level };
+            for (o, level) in out.iter_mut().zip(&self.levels) {
+                *o = p - level;
             }
         }
         if let Some(tol) = self.steady_tolerance {
             out[self.levels.len()] = self.distance_to_steady(x) - tol;
+        }
+        // CVODE refuses a root at which g is exactly zero both at the root and a few ulps
+        // past it (CV_ILL_INPUT, "root found at and very near t"), which rounding makes
+        // likely for a slowly varying g. Exact zeros count as just past the crossing.
+        for o in out.iter_mut().filter(|o| **o == 0.0) {
+            *o = f64::MIN_POSITIVE;
         }
     }
 }
@@ -228,7 +230,6 @@ impl Observer for Recorder<'_> {
     fn event(&mut self, t: f64, index: usize) {
         if let Some(level) = self.sorting.levels.get(index) {
             self.t_progress.entry(level.to_string()).or_insert(t);
-            self.sorting.reached[index].set(true);
         }
         self.outer.event(t, index);
     }
@@ -267,7 +268,6 @@ pub fn simulate_with(scene: &Scene, observer: &mut dyn Observer) -> Result<(Solu
         size_ratio: physics.size_ratio,
         z_a0: 0.0,
         z_a_inf: 0.0,
-        reached: levels.iter().map(|_| Cell::new(false)).collect(),
         levels,
         steady_tolerance: scene.time.stop_at_steady,
         steady,
@@ -278,10 +278,12 @@ pub fn simulate_with(scene: &Scene, observer: &mut dyn Observer) -> Result<(Solu
     sorting.z_a_inf = sorting.centroids(&sorting.steady).z_a;
     if sorting.progress(sorting.z_a0).is_none() {
         sorting.levels.clear(); // nothing sorts: no progress times, and no error
-        sorting.reached.clear();
         if scene.time.stop_at_progress.is_some() {
             warnings.push("stop_at_progress is ignored: nothing sorts, so progress is undefined".into());
         }
+    }
+    if scene.grid.spacing == CellSpacing::Clustered && scene.interface().is_none() {
+        warnings.push("grid.spacing = \"clustered\": the steady state has no interface inside the domain, so the grid is uniform".into());
     }
     if scene.output.profiles == ProfileOutput::Final && !scene.output.centroids {
         warnings.push(
@@ -366,6 +368,7 @@ pub fn simulate_with(scene: &Scene, observer: &mut dyn Observer) -> Result<(Solu
     let n = z.len();
     let rows = profile_times.len();
     let steady_state_error = sorting.distance_to_steady(&final_state);
+    let interface_cells = sorting.steady.iter().filter(|x| x.abs() < 0.45).count();
     let solution = Solution {
         coefficients,
         widths: sorting.op.grid().widths().to_vec(),
@@ -381,6 +384,7 @@ pub fn simulate_with(scene: &Scene, observer: &mut dyn Observer) -> Result<(Solu
         x_min,
         x_max,
         steady_state_error,
+        interface_cells,
         stats,
         wall_seconds,
         warnings,
@@ -426,7 +430,7 @@ pub fn steady_state(scene: &Scene) -> Result<SteadyState, Error> {
     let co = physics.coefficients();
     let [zb, zt] = physics.domain;
     let constant = crate::model::continuous_constant(physics.model, co.k, physics.mean_x, [zb, zt]);
-    let interface = Some(1.0 - (-2.0 * constant / co.k).exp()).filter(|s| co.k != 0.0 && *s > zb && *s < zt);
+    let interface = crate::model::interface_height(constant, co.k, [zb, zt]);
     let grid = scene.grid();
     let z = grid.centres().to_vec();
     let x = steady_profile(constant, co.k, &z);
@@ -444,4 +448,41 @@ pub fn steady_state(scene: &Scene) -> Result<SteadyState, Error> {
         c_b,
         scene,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::continuous_constant;
+    use crate::scene::CellSpacing;
+
+    /// At 10° the steady interface is ~1e-4 thick: 300 uniform cells miss it, 300 clustered
+    /// cells resolve it, and the run still conserves, stays bounded and reaches X∞.
+    #[test]
+    fn clustered_grid_resolves_a_ten_degree_interface() {
+        let mut scene = Scene { slope_deg: 10.0, ..Scene::default() };
+        scene.grid.cells = 300;
+        scene.grid.spacing = CellSpacing::Clustered;
+        scene.time.end = 1e15;
+        scene.time.spacing = crate::scene::Spacing::Log;
+        scene.time.stop_at_steady = Some(1e-7);
+        scene.output.profiles = ProfileOutput::Final;
+        let (sol, stop) = simulate(&scene).unwrap();
+        assert_eq!(stop, StopReason::SteadyState { tolerance: 1e-7 });
+        assert!(sol.conservation_error <= 1e-12, "{}", sol.conservation_error);
+        assert!(sol.x_min >= -0.5 && sol.x_max <= 0.5);
+        assert!(sol.interface_cells >= 60, "{} cells across the interface", sol.interface_cells);
+
+        // The discrete X∞ on this grid is the continuous one of MODEL.md §5: the interface is where it should be.
+        let physics = scene.physics();
+        let k = sol.coefficients.k;
+        let exact = steady_profile(continuous_constant(physics.model, k, 0.0, [0.0, 1.0]), k, &sol.z);
+        let gap = sol.steady_state.iter().zip(&exact).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(gap < 0.02, "max |X∞ discrete − X∞ continuous| = {gap}");
+
+        let uniform = steady_state(&Scene { grid: crate::scene::GridSpec { cells: 300, ..Default::default() }, ..scene })
+            .unwrap();
+        let across = uniform.x.iter().filter(|x| x.abs() < 0.45).count();
+        assert!(across <= 1, "uniform grid: {across} cells across the interface");
+    }
 }

@@ -1,6 +1,7 @@
 //! The `grainsort` command line.
 
 mod progress;
+mod stress;
 mod sweep;
 
 use clap::{Args, Parser, Subcommand};
@@ -27,6 +28,8 @@ enum Command {
     Run(SceneArgs),
     /// Write the closed-form steady state only, with no time integration.
     Steady(SceneArgs),
+    /// Run the stability grid (issue 4) in parallel; write stress.csv and stress.svg.
+    Stress(stress::StressArgs),
     /// Run a sweep file's scenes in parallel, appending each to DIR/results.jsonl; a rerun
     /// skips the scenes already there.
     Sweep(sweep::SweepArgs),
@@ -78,6 +81,7 @@ fn main() -> ExitCode {
     let (args, steady) = match &cli.command {
         Command::Run(a) => (a, false),
         Command::Steady(a) => (a, true),
+        Command::Stress(a) => return stress::main(a, cli.quiet),
         Command::Sweep(a) => return sweep::sweep(a, cli.quiet),
         Command::Merge(a) => return sweep::merge(a),
         Command::Plot(a) => {
