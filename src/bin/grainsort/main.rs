@@ -28,7 +28,7 @@ enum Command {
     Run(SceneArgs),
     /// Write the closed-form steady state only, with no time integration.
     Steady(SceneArgs),
-    /// Run the stability grid (issue 4) in parallel; write stress.csv and stress.svg.
+    /// Run the stability grid (slopes 10°–40°, extreme ratios, long horizons) in parallel; write stress.csv and stress.svg.
     Stress(stress::StressArgs),
     /// Run a sweep file's scenes in parallel, appending each to DIR/results.jsonl; a rerun
     /// skips the scenes already there.
