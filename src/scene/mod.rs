@@ -94,13 +94,15 @@ pub struct TimeSpec {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SolverSpec {
-    /// Method: "bdf-band" (default), "bdf-band-dq", "bdf-dense" or "adams".
+    /// Method: "bdf-band" (default), "bdf-band-dq", "bdf-dense", "adams", "erk" (ARKODE's
+    /// Dormand–Prince) or "explicit-fixed" (RK4 at its stability limit; tolerances unused).
     pub method: Method,
     /// Relative tolerance in (0, 1). Default 1e-6.
     pub rtol: f64,
     /// Absolute tolerance in (0, 1). Default 1e-9.
     pub atol: f64,
-    /// Maximum order, 1–5 for BDF and 1–12 for Adams. Default: the method's maximum.
+    /// Maximum order, 1–5 for BDF and 1–12 for Adams; erk (5) and explicit-fixed (4) have
+    /// a fixed order. Default: the method's maximum.
     pub max_order: Option<u32>,
     /// Step budget for the whole run, at least 1. Default 1 000 000.
     pub max_steps: u64,
@@ -108,6 +110,9 @@ pub struct SolverSpec {
     pub initial_step: Option<f64>,
     /// BDF stability-limit detection. Default false.
     pub stability_limit_detection: bool,
+    /// Wall-clock budget in seconds > 0; the run stops with a `BUDGET_EXCEEDED` solver
+    /// failure, partial results kept. Default: no budget.
+    pub max_seconds: Option<f64>,
 }
 
 /// Which profiles to keep and write.
@@ -179,6 +184,7 @@ impl Default for SolverSpec {
             max_steps: o.max_steps,
             initial_step: o.initial_step,
             stability_limit_detection: o.stability_limit_detection,
+            max_seconds: o.max_seconds,
         }
     }
 }
@@ -266,6 +272,7 @@ impl Scene {
             max_steps: s.max_steps,
             initial_step: s.initial_step,
             stability_limit_detection: s.stability_limit_detection,
+            max_seconds: s.max_seconds,
         }
     }
 

@@ -1,7 +1,6 @@
 //! Scene validation: every field against its allowed range, with errors that name both.
 
 use super::Scene;
-use crate::solver::Method;
 
 /// Why a scene was refused. Each message is one line naming the field.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -137,6 +136,9 @@ impl Scene {
         within("solver.atol", s.atol, 0.0, true, 1.0, true)?;
         let limit = s.method.max_order_limit();
         if let Some(q) = s.max_order {
+            if s.method.fixed_order() && q != limit {
+                return Err(range("solver.max_order", q, format!("{limit}, the fixed order of {}", s.method)));
+            }
             if q < 1 || q > limit {
                 return Err(range("solver.max_order", q, format!("an integer in [1, {limit}] for {}", s.method)));
             }
@@ -147,8 +149,11 @@ impl Scene {
         if let Some(h) = s.initial_step {
             within("solver.initial_step", h, 0.0, true, self.time.end, false)?;
         }
-        if s.stability_limit_detection && s.method == Method::Adams {
-            return Err(range("solver.stability_limit_detection", true, "false for adams (it applies to BDF)"));
+        if s.stability_limit_detection && !s.method.is_bdf() {
+            return Err(range("solver.stability_limit_detection", true, format!("false for {} (it applies to BDF)", s.method)));
+        }
+        if let Some(w) = s.max_seconds {
+            within("solver.max_seconds", w, 0.0, true, f64::INFINITY, true)?;
         }
         Ok(())
     }

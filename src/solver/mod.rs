@@ -2,9 +2,12 @@
 //! and statistics, and the executor that drives an integrator through output times and
 //! events (roots) to a [`StopReason`].
 
+mod budget;
 pub(crate) mod cvode;
 mod executor;
+mod explicit;
 
+pub use budget::BUDGET_EXCEEDED;
 pub use executor::{integrate, Observer, Stop};
 
 use serde::{Deserialize, Serialize};
@@ -84,11 +87,16 @@ pub enum Method {
     BdfDense,
     /// CVODE Adams–Moulton with fixed-point iteration (non-stiff).
     Adams,
+    /// ARKODE ERKStep: adaptive explicit Runge–Kutta, Dormand–Prince 5(4).
+    Erk,
+    /// Classical RK4 at a fixed step set by its stability limit (the explicit baseline).
+    ExplicitFixed,
 }
 
 impl Method {
     /// All methods, in the order the CLI lists them.
-    pub const ALL: [Method; 4] = [Method::BdfBand, Method::BdfBandDq, Method::BdfDense, Method::Adams];
+    pub const ALL: [Method; 6] =
+        [Method::BdfBand, Method::BdfBandDq, Method::BdfDense, Method::Adams, Method::Erk, Method::ExplicitFixed];
 
     /// The name used in scenes and on the command line.
     pub fn name(self) -> &'static str {
@@ -97,15 +105,28 @@ impl Method {
             Method::BdfBandDq => "bdf-band-dq",
             Method::BdfDense => "bdf-dense",
             Method::Adams => "adams",
+            Method::Erk => "erk",
+            Method::ExplicitFixed => "explicit-fixed",
         }
     }
 
-    /// Highest order the method supports.
+    /// Highest order the method supports; the explicit methods have a fixed order.
     pub fn max_order_limit(self) -> u32 {
         match self {
             Method::Adams => 12,
+            Method::ExplicitFixed => 4,
             _ => 5,
         }
+    }
+
+    /// Whether the order is fixed (the explicit Runge–Kutta methods).
+    pub fn fixed_order(self) -> bool {
+        matches!(self, Method::Erk | Method::ExplicitFixed)
+    }
+
+    /// Whether the method is one of CVODE's BDF variants.
+    pub fn is_bdf(self) -> bool {
+        matches!(self, Method::BdfBand | Method::BdfBandDq | Method::BdfDense)
     }
 }
 
@@ -132,6 +153,9 @@ pub struct Options {
     pub initial_step: Option<f64>,
     /// BDF stability-limit detection (CVODE's `CVodeSetStabLimDet`).
     pub stability_limit_detection: bool,
+    /// Wall-clock budget in seconds; the run stops with a [`BUDGET_EXCEEDED`] failure
+    /// when it is used up. `None`: no budget.
+    pub max_seconds: Option<f64>,
 }
 
 impl Default for Options {
@@ -144,6 +168,7 @@ impl Default for Options {
             max_steps: 1_000_000,
             initial_step: None,
             stability_limit_detection: false,
+            max_seconds: None,
         }
     }
 }
@@ -221,11 +246,19 @@ pub trait Integrator {
     fn stats(&self) -> Stats;
 }
 
-/// Builds the integrator for `options.method`.
+/// Builds the integrator for `options.method`, within `options.max_seconds` if given.
 pub fn integrator<'a, P: Problem, E: Events>(
     problem: &'a P,
     events: &'a E,
     options: &Options,
 ) -> Result<Box<dyn Integrator + 'a>, Failure> {
-    Ok(Box::new(cvode::Cvode::new(problem, events, options)?))
+    let integ: Box<dyn Integrator + 'a> = match options.method {
+        Method::Erk => Box::new(cvode::Erk::new(problem, events, options)?),
+        Method::ExplicitFixed => Box::new(explicit::ExplicitFixed::new(problem, events, options)?),
+        _ => Box::new(cvode::Cvode::new(problem, events, options)?),
+    };
+    Ok(match options.max_seconds {
+        Some(seconds) => Box::new(budget::Budget::new(integ, seconds)),
+        None => integ,
+    })
 }

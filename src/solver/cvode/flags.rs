@@ -59,6 +59,73 @@ pub fn cvls_name(code: i32) -> &'static str {
     }
 }
 
+/// ARKODE's return flags (`arkode/arkode.h` of SUNDIALS 6.4.1), those ERKStep can return;
+/// sundials-sys generates no ARKODE bindings.
+pub mod ark {
+    pub const ARK_SUCCESS: i32 = 0;
+    pub const ARK_TSTOP_RETURN: i32 = 1;
+    pub const ARK_ROOT_RETURN: i32 = 2;
+    pub const ARK_WARNING: i32 = 99;
+    pub const ARK_TOO_MUCH_WORK: i32 = -1;
+    pub const ARK_TOO_MUCH_ACC: i32 = -2;
+    pub const ARK_ERR_FAILURE: i32 = -3;
+    pub const ARK_RHSFUNC_FAIL: i32 = -8;
+    pub const ARK_FIRST_RHSFUNC_ERR: i32 = -9;
+    pub const ARK_REPTD_RHSFUNC_ERR: i32 = -10;
+    pub const ARK_UNREC_RHSFUNC_ERR: i32 = -11;
+    pub const ARK_RTFUNC_FAIL: i32 = -12;
+    pub const ARK_CONSTR_FAIL: i32 = -19;
+    pub const ARK_MEM_FAIL: i32 = -20;
+    pub const ARK_MEM_NULL: i32 = -21;
+    pub const ARK_ILL_INPUT: i32 = -22;
+    pub const ARK_NO_MALLOC: i32 = -23;
+    pub const ARK_BAD_K: i32 = -24;
+    pub const ARK_BAD_T: i32 = -25;
+    pub const ARK_BAD_DKY: i32 = -26;
+    pub const ARK_TOO_CLOSE: i32 = -27;
+    pub const ARK_VECTOROP_ERR: i32 = -28;
+    pub const ARK_POSTPROCESS_STEP_FAIL: i32 = -37;
+    pub const ARK_POSTPROCESS_STAGE_FAIL: i32 = -38;
+    pub const ARK_INTERP_FAIL: i32 = -40;
+    pub const ARK_INVALID_TABLE: i32 = -41;
+    pub const ARK_CONTEXT_ERR: i32 = -42;
+}
+
+/// Name of an ARKODE (`ARK_*`) return flag.
+pub fn ark_name(code: i32) -> &'static str {
+    use ark::*;
+    match code {
+        ARK_SUCCESS => "ARK_SUCCESS",
+        ARK_TSTOP_RETURN => "ARK_TSTOP_RETURN",
+        ARK_ROOT_RETURN => "ARK_ROOT_RETURN",
+        ARK_WARNING => "ARK_WARNING",
+        ARK_TOO_MUCH_WORK => "ARK_TOO_MUCH_WORK",
+        ARK_TOO_MUCH_ACC => "ARK_TOO_MUCH_ACC",
+        ARK_ERR_FAILURE => "ARK_ERR_FAILURE",
+        ARK_RHSFUNC_FAIL => "ARK_RHSFUNC_FAIL",
+        ARK_FIRST_RHSFUNC_ERR => "ARK_FIRST_RHSFUNC_ERR",
+        ARK_REPTD_RHSFUNC_ERR => "ARK_REPTD_RHSFUNC_ERR",
+        ARK_UNREC_RHSFUNC_ERR => "ARK_UNREC_RHSFUNC_ERR",
+        ARK_RTFUNC_FAIL => "ARK_RTFUNC_FAIL",
+        ARK_CONSTR_FAIL => "ARK_CONSTR_FAIL",
+        ARK_MEM_FAIL => "ARK_MEM_FAIL",
+        ARK_MEM_NULL => "ARK_MEM_NULL",
+        ARK_ILL_INPUT => "ARK_ILL_INPUT",
+        ARK_NO_MALLOC => "ARK_NO_MALLOC",
+        ARK_BAD_K => "ARK_BAD_K",
+        ARK_BAD_T => "ARK_BAD_T",
+        ARK_BAD_DKY => "ARK_BAD_DKY",
+        ARK_TOO_CLOSE => "ARK_TOO_CLOSE",
+        ARK_VECTOROP_ERR => "ARK_VECTOROP_ERR",
+        ARK_POSTPROCESS_STEP_FAIL => "ARK_POSTPROCESS_STEP_FAIL",
+        ARK_POSTPROCESS_STAGE_FAIL => "ARK_POSTPROCESS_STAGE_FAIL",
+        ARK_INTERP_FAIL => "ARK_INTERP_FAIL",
+        ARK_INVALID_TABLE => "ARK_INVALID_TABLE",
+        ARK_CONTEXT_ERR => "ARK_CONTEXT_ERR",
+        _ => "ARK_UNRECOGNIZED_ERROR",
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -69,5 +136,7 @@ mod tests {
         assert_eq!(cv_name(-8), "CV_RHSFUNC_FAIL");
         assert_eq!(cvls_name(-3), "CVLS_ILL_INPUT");
         assert_eq!(cv_name(-1234), "CV_UNRECOGNIZED_ERR");
+        assert_eq!(ark_name(-8), "ARK_RHSFUNC_FAIL");
+        assert_eq!(ark_name(-1234), "ARK_UNRECOGNIZED_ERROR");
     }
 }

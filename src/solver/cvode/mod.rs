@@ -7,7 +7,10 @@
 //! A panic inside a callback is caught, the callback returns −1 and the panic is resumed
 //! once `CVode` has returned, so no unwinding ever crosses the C frames.
 
+mod arkode;
 mod flags;
+
+pub(crate) use arkode::Erk;
 
 use super::{Advance, BandSink, Events, Failure, Integrator, Method, Options, Problem, Stats};
 use std::any::Any;
@@ -394,6 +397,9 @@ impl<'a, P: Problem, E: Events> Cvode<'a, P, E> {
                     linear = Some(LinearSolver(ls));
                     check_ls("CVodeSetLinearSolver", sys::CVodeSetLinearSolver(mem.0, ls, a))?;
                     check_ls("CVodeSetJacFn", sys::CVodeSetJacFn(mem.0, Some(dense_jacobian::<P, E>)))?;
+                }
+                Method::Erk | Method::ExplicitFixed => {
+                    return Err(setup_failure("Cvode::new", "CV_ILL_INPUT", sys::CV_ILL_INPUT));
                 }
                 Method::Adams => {
                     let nls = non_null("SUNNonlinSol_FixedPoint", sys::SUNNonlinSol_FixedPoint(y.0, 0, ctx.0))?;
