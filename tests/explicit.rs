@@ -1,0 +1,86 @@
+//! The explicit baselines (issue #3): `erk` and `explicit-fixed` solve the same
+//! semi-discretisation as `bdf-band`, locate the same events, and `explicit-fixed` shows
+//! the N² law of its stability limit. Also the wall-clock budget.
+
+use grainsort::solver::{Method, BUDGET_EXCEEDED};
+use grainsort::{simulate, Error, Scene, Solution};
+
+/// φ = 25°, N cells, to τ = 1000 (past 90 % progress), 10 outputs.
+fn scene(method: Method, cells: usize) -> Scene {
+    let mut s = Scene { slope_deg: 25.0, ..Scene::default() };
+    s.grid.cells = cells;
+    s.time.end = 1000.0;
+    s.time.output_count = Some(10);
+    s.solver.method = method;
+    s.solver.rtol = 1e-8;
+    s.solver.atol = 1e-11;
+    s
+}
+
+fn run(scene: &Scene) -> Solution {
+    simulate(scene).unwrap_or_else(|e| panic!("{}: {e}", scene.solver.method)).0
+}
+
+fn max_diff(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).fold(0.0, |m, (x, y)| m.max((x - y).abs()))
+}
+
+#[test]
+fn explicit_methods_agree_with_bdf_band() {
+    let bdf = run(&scene(Method::BdfBand, 50));
+    for method in [Method::Erk, Method::ExplicitFixed] {
+        let s = run(&scene(method, 50));
+        assert_eq!(s.profile_times, bdf.profile_times);
+        let d = max_diff(s.profiles.as_slice().unwrap(), bdf.profiles.as_slice().unwrap());
+        assert!(d < 1e-5, "{method}: max |X − X_bdf| over all outputs = {d:e}");
+        // The progress events located by each method agree.
+        assert_eq!(s.t_progress.keys().collect::<Vec<_>>(), bdf.t_progress.keys().collect::<Vec<_>>());
+        for (level, t) in &s.t_progress {
+            let rel = (t / bdf.t_progress[level] - 1.0).abs();
+            assert!(rel < 1e-5, "{method}: t_{level} = {t} vs {} (rel {rel:e})", bdf.t_progress[level]);
+        }
+        assert!(s.conservation_error < 1e-12, "{method}: conservation error {:e}", s.conservation_error);
+        assert!(s.stats.steps > 0 && s.stats.rhs_evals >= s.stats.steps);
+    }
+}
+
+#[test]
+fn explicit_fixed_steps_follow_the_n_squared_law() {
+    let steps = |n| run(&scene(Method::ExplicitFixed, n)).stats.steps as f64;
+    let ratio = steps(100) / steps(50);
+    assert!((3.6..4.4).contains(&ratio), "steps(N = 100)/steps(N = 50) = {ratio}, expected ≈ 4");
+    let s = run(&scene(Method::ExplicitFixed, 50)).stats;
+    // Four evaluations a step and one at the start; locating an event costs three per trial step.
+    let extra = s.rhs_evals - (4 * s.steps + 1);
+    assert!(extra % 3 == 0 && extra < 3 * 100, "{} evaluations for {} steps", s.rhs_evals, s.steps);
+    assert_eq!((s.linear_setups, s.last_order), (0, 4));
+}
+
+#[test]
+fn budget_stops_a_run_with_its_counts_and_partial_results() {
+    let mut s = scene(Method::ExplicitFixed, 800);
+    s.time.end = 1e5;
+    s.solver.max_seconds = Some(0.05);
+    match simulate(&s) {
+        Err(Error::Solver { failure, partial }) => {
+            assert_eq!(failure.flag, BUDGET_EXCEEDED);
+            assert!(failure.tau > 0.0 && failure.tau < s.time.end, "stopped at τ = {}", failure.tau);
+            assert_eq!(partial.tau_end, failure.tau);
+            assert!(partial.stats.steps > 0, "counts so far are kept");
+        }
+        other => panic!("expected a budget stop, got {:?}", other.map(|(_, r)| r)),
+    }
+}
+
+#[test]
+fn budget_checks_do_not_change_adaptive_steps() {
+    for method in [Method::BdfBand, Method::Erk] {
+        let plain = run(&scene(method, 50));
+        let mut s = scene(method, 50);
+        // Far more than the run needs, but small enough that the intervals are split.
+        s.solver.max_seconds = Some(2.0);
+        let budgeted = run(&s);
+        assert_eq!(budgeted.stats.steps, plain.stats.steps, "{method}");
+        assert_eq!(budgeted.final_state, plain.final_state, "{method}");
+    }
+}
