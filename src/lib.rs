@@ -30,10 +30,12 @@
 //!
 //! Modules: [`model`] (coefficients, steady state), [`discretise`] (finite volumes and the
 //! band Jacobian), [`solver`] (the [`solver::Problem`] trait, CVODE and the executor),
-//! [`scene`] (validated configuration) and [`output`] (files).
+//! [`scene`] (validated configuration), [`output`] (files) and [`compare`] (one scene
+//! with several methods, measured against a tight reference).
 
 #![warn(missing_docs)]
 
+pub mod compare;
 pub mod discretise;
 mod error;
 pub mod model;

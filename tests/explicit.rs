@@ -52,7 +52,7 @@ fn explicit_fixed_steps_follow_the_n_squared_law() {
     let s = run(&scene(Method::ExplicitFixed, 50)).stats;
     // Four evaluations a step and one at the start; locating an event costs three per trial step.
     let extra = s.rhs_evals - (4 * s.steps + 1);
-    assert!(extra % 3 == 0 && extra < 3 * 100, "{} evaluations for {} steps", s.rhs_evals, s.steps);
+    assert!(extra.is_multiple_of(3) && extra < 3 * 100, "{} evaluations for {} steps", s.rhs_evals, s.steps);
     assert_eq!((s.linear_setups, s.last_order), (0, 4));
 }
 
@@ -83,4 +83,37 @@ fn budget_checks_do_not_change_adaptive_steps() {
         assert_eq!(budgeted.stats.steps, plain.stats.steps, "{method}");
         assert_eq!(budgeted.final_state, plain.final_state, "{method}");
     }
+}
+
+#[test]
+fn compare_measures_each_method_against_the_tight_reference() {
+    use grainsort::compare::{compare, Status};
+    let mut s = scene(Method::BdfBand, 50);
+    s.time.stop_at_progress = Some(0.9);
+    s.solver.rtol = 1e-6;
+    s.solver.atol = 1e-9;
+    let methods = [Method::BdfBand, Method::Erk, Method::ExplicitFixed];
+    let mut seen = Vec::new();
+    let c = compare(&s, &methods, Some(60.0), &mut |r| seen.push(r.method)).unwrap();
+    assert_eq!(seen, methods);
+    assert_eq!(c.ratios(&c.runs[0]).unwrap().0, 1.0);
+    for r in &c.runs {
+        assert_eq!(r.status, Status::Completed, "{}: {}", r.method, r.outcome);
+        let (e, ce) = (r.error.unwrap(), r.centroid_error.unwrap());
+        // Each is measured at its own stop, against a reference far tighter than rtol.
+        assert!(e > 0.0 && e < 1e-4 && ce < 1e-4, "{}: error {e:e}, centroid error {ce:e}", r.method);
+    }
+    // RK4 at its stability limit is far more accurate than the tolerance asks of the others.
+    assert!(c.runs[2].error.unwrap() < c.runs[0].error.unwrap());
+    let dir = tempfile::tempdir().unwrap();
+    grainsort::output::write_compare(dir.path(), &c).unwrap();
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("compare.json")).unwrap()).unwrap();
+    let list = json.as_array().unwrap();
+    assert_eq!(list.len(), 3);
+    for key in ["method", "status", "stats", "wall_seconds", "error"] {
+        assert!(list.iter().all(|o| o.get(key).is_some()), "compare.json objects hold `{key}`");
+    }
+    assert_eq!(list[1]["stats"]["steps"], c.runs[1].stats.steps);
+    let csv = std::fs::read_to_string(dir.path().join("compare.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 4);
 }

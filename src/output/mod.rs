@@ -1,5 +1,10 @@
-//! Files: `profiles.csv`, `centroids.csv`, `steady.csv` and `summary.json`.
+//! Files: `profiles.csv`, `centroids.csv`, `steady.csv`, `summary.json`, and
+//! `compare.csv`/`compare.json` of a comparison.
 //! Together with the CLI, the only code that touches the file system.
+
+mod compare;
+
+pub use compare::write_compare;
 
 use crate::model::Coefficients;
 use crate::scene::{ProfileOutput, Scene};

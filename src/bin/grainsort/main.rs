@@ -1,5 +1,6 @@
 //! The `grainsort` command line.
 
+mod compare;
 mod progress;
 
 use clap::{Args, Parser, Subcommand};
@@ -25,6 +26,8 @@ enum Command {
     Run(SceneArgs),
     /// Write the closed-form steady state only, with no time integration.
     Steady(SceneArgs),
+    /// Run a scene with several methods; compare steps, work, wall time and error.
+    Compare(compare::CompareArgs),
 }
 
 #[derive(Args)]
@@ -57,6 +60,7 @@ fn main() -> ExitCode {
     let (args, steady) = match &cli.command {
         Command::Run(a) => (a, false),
         Command::Steady(a) => (a, true),
+        Command::Compare(a) => return compare::run(a, cli.quiet),
     };
     let scene = match load(args) {
         Ok(s) => s,

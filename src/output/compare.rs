@@ -1,0 +1,52 @@
+//! `compare.csv` and `compare.json` of `grainsort compare`.
+
+use super::{create, write_json};
+use crate::compare::Comparison;
+use std::fs;
+use std::io;
+use std::path::{Path, PathBuf};
+
+/// Writes `compare.csv` (one row per method, ratios to bdf-band included) and
+/// `compare.json` (the list of runs); returns their paths.
+pub fn write_compare(dir: &Path, comparison: &Comparison) -> io::Result<Vec<PathBuf>> {
+    fs::create_dir_all(dir)?;
+    let (path, mut w) = create(dir, "compare.csv")?;
+    w.write_record([
+        "method",
+        "status",
+        "tau_end",
+        "steps",
+        "steps_ratio",
+        "rhs_evals",
+        "rhs_evals_jacobian",
+        "jacobian_evals",
+        "linear_setups",
+        "wall_seconds",
+        "wall_ratio",
+        "error",
+        "centroid_error",
+        "outcome",
+    ])?;
+    for r in &comparison.runs {
+        let ratios = comparison.ratios(r);
+        let s = &r.stats;
+        w.serialize((
+            r.method.name(),
+            r.status,
+            r.tau_end,
+            s.steps,
+            ratios.map(|v| v.0),
+            s.rhs_evals,
+            s.rhs_evals_jacobian,
+            s.jacobian_evals,
+            s.linear_setups,
+            r.wall_seconds,
+            ratios.map(|v| v.1),
+            r.error,
+            r.centroid_error,
+            &r.outcome,
+        ))?;
+    }
+    w.flush()?;
+    Ok(vec![path, write_json(dir, "compare.json", &comparison.runs)?])
+}
