@@ -182,13 +182,19 @@ impl Comparison {
         self.base().map(|b| (run.stats.steps as f64 / b.stats.steps as f64, run.wall_seconds / b.wall_seconds))
     }
 
-    /// For a budget-stopped run, its steps extrapolated linearly in τ to the time
-    /// `bdf-band` stopped at (explicit steps are stability-limited, so about constant).
+    /// For a run stopped by the budget before the time `bdf-band` stopped at, its steps
+    /// extrapolated linearly in τ to that time (explicit steps are stability-limited, so
+    /// about constant once the front has passed).
     pub fn extrapolated_steps(&self, run: &MethodRun) -> Option<f64> {
         let base = self.base().filter(|b| b.status == Status::Completed)?;
-        (run.status == Status::BudgetExceeded && run.tau_end > 0.0)
-            .then(|| run.stats.steps as f64 * base.tau_end / run.tau_end)
+        extrapolated_steps(run, base.tau_end)
     }
+}
+
+/// `run`'s steps extrapolated linearly in τ to `goal`, if the budget stopped it before.
+pub fn extrapolated_steps(run: &MethodRun, goal: f64) -> Option<f64> {
+    (run.status == Status::BudgetExceeded && run.tau_end > 0.0 && run.tau_end < goal)
+        .then(|| run.stats.steps as f64 * goal / run.tau_end)
 }
 
 fn opt(v: Option<f64>, f: impl Fn(f64) -> String) -> String {

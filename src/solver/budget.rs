@@ -10,14 +10,20 @@ pub const BUDGET_EXCEEDED: &str = "BUDGET_EXCEEDED";
 /// Sub-intervals are sized to take about this fraction of the budget.
 const CHECKS_PER_BUDGET: f64 = 200.0;
 
+/// The failure of a run that used up its budget of `seconds`.
+pub(super) fn exceeded(tau: f64, step: f64, seconds: f64) -> Failure {
+    let message = format!("the wall-clock budget of {seconds:.1} s is used up");
+    Failure { flag: BUDGET_EXCEEDED, code: -1, tau, step, message }
+}
+
 /// Checks the elapsed wall time between sub-intervals of each [`Integrator::advance`].
 ///
 /// The first call is passed through unchanged, so that an integrator that estimates its
 /// first step from the first output time takes the same steps as without a budget. After
 /// that, an interval that would take longer than budget/[`CHECKS_PER_BUDGET`] at the
 /// observed rate is split; CVODE and ERKStep step past intermediate times and interpolate
-/// there, so this does not change their steps (`explicit-fixed` lands on them, one short
-/// step each).
+/// there, so this does not change their steps. (`explicit-fixed`, which lands on every
+/// time it is given, checks its budget itself.)
 pub(crate) struct Budget<'a> {
     inner: Box<dyn Integrator + 'a>,
     budget: Duration,
@@ -38,9 +44,7 @@ impl Integrator for Budget<'_> {
         loop {
             let elapsed = self.start.elapsed();
             if elapsed > self.budget {
-                let message = format!("the wall-clock budget of {:.1} s is used up", self.budget.as_secs_f64());
-                let step = self.inner.stats().last_step;
-                return Err(Failure { flag: BUDGET_EXCEEDED, code: -1, tau: self.inner.time(), step, message });
+                return Err(exceeded(self.inner.time(), self.inner.stats().last_step, self.budget.as_secs_f64()));
             }
             let t0 = self.inner.time();
             let chunk = self.rate.map_or(f64::INFINITY, |r| r * self.budget.as_secs_f64() / CHECKS_PER_BUDGET);

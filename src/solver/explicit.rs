@@ -8,9 +8,11 @@
 //! h = [`SAFETY`] · 2.785 / ρ. For a conservative diffusion operator ρ ∝ 1/Δz², hence
 //! steps ∝ N². Steps are shortened to land exactly on every requested time; an event is
 //! located by regula falsi (Illinois) on the length of a trial step from the step's start,
-//! and the integrator then lands on its crossed side. Tolerances are not used.
+//! and the integrator then lands on its crossed side. Tolerances are not used. The wall
+//! budget (`max_seconds`) is checked at each estimate.
 
-use super::{Advance, BandSink, Events, Failure, Integrator, Options, Problem, Stats};
+use super::{budget, Advance, BandSink, Events, Failure, Integrator, Options, Problem, Stats};
+use std::time::{Duration, Instant};
 
 /// Stability interval of classical RK4 on the real negative axis, h·ρ.
 const RK4_REAL_LIMIT: f64 = 2.785;
@@ -50,6 +52,8 @@ pub(crate) struct ExplicitFixed<'a, P, E> {
     g_trial: Vec<f64>,
     stats: Stats,
     max_steps: u64,
+    /// Start and length of the wall budget.
+    budget: Option<(Instant, Duration)>,
 }
 
 fn failure(flag: &'static str, tau: f64, step: f64, message: String) -> Failure {
@@ -57,7 +61,8 @@ fn failure(flag: &'static str, tau: f64, step: f64, message: String) -> Failure 
 }
 
 impl<'a, P: Problem, E: Events> ExplicitFixed<'a, P, E> {
-    /// Starts at t = 0 from the problem's initial state; only `max_steps` applies.
+    /// Starts at t = 0 from the problem's initial state; only `max_steps` and
+    /// `max_seconds` apply.
     pub fn new(problem: &'a P, events: &'a E, options: &Options) -> Result<Self, Failure> {
         let n = problem.len();
         let mut s = ExplicitFixed {
@@ -75,6 +80,7 @@ impl<'a, P: Problem, E: Events> ExplicitFixed<'a, P, E> {
             g_trial: vec![0.0; events.count()],
             stats: Stats { last_order: 4, ..Stats::default() },
             max_steps: options.max_steps,
+            budget: options.max_seconds.map(|s| (Instant::now(), Duration::from_secs_f64(s))),
         };
         s.eval_rhs_at_state()?;
         s.eval_events_at_state();
@@ -104,10 +110,15 @@ impl<'a, P: Problem, E: Events> ExplicitFixed<'a, P, E> {
         }
     }
 
-    /// Re-estimates the stability-limited step when due.
-    fn update_step(&mut self) {
+    /// Re-estimates the stability-limited step when due, and checks the budget then.
+    fn update_step(&mut self) -> Result<(), Failure> {
         if self.estimated_at.is_some_and(|at| self.stats.steps < at + ESTIMATE_EVERY) {
-            return;
+            return Ok(());
+        }
+        if let Some((start, length)) = self.budget {
+            if start.elapsed() > length {
+                return Err(budget::exceeded(self.t, self.h, length.as_secs_f64()));
+            }
         }
         let mut rows = Gershgorin(vec![0.0; self.y.len()]);
         self.problem.jacobian(self.t, &self.y, &mut rows);
@@ -115,6 +126,7 @@ impl<'a, P: Problem, E: Events> ExplicitFixed<'a, P, E> {
         let rho = rows.0.iter().fold(0.0f64, |m, &r| m.max(r));
         self.h = if rho > 0.0 { SAFETY * RK4_REAL_LIMIT / rho } else { f64::INFINITY };
         self.estimated_at = Some(self.stats.steps);
+        Ok(())
     }
 
     /// One RK4 step of length `s` from (t, y) into `trial`; f(t, y) is already known.
@@ -221,7 +233,7 @@ impl<P: Problem, E: Events> Integrator for ExplicitFixed<'_, P, E> {
                 let message = format!("the step budget max_steps = {} is used up", self.max_steps);
                 return Err(failure("EXPLICIT_TOO_MUCH_WORK", self.t, self.h, message));
             }
-            self.update_step();
+            self.update_step()?;
             let lands = self.t + self.h >= tout;
             let s = if lands { tout - self.t } else { self.h };
             self.trial_step(s)?;

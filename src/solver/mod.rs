@@ -254,7 +254,8 @@ pub fn integrator<'a, P: Problem, E: Events>(
 ) -> Result<Box<dyn Integrator + 'a>, Failure> {
     let integ: Box<dyn Integrator + 'a> = match options.method {
         Method::Erk => Box::new(cvode::Erk::new(problem, events, options)?),
-        Method::ExplicitFixed => Box::new(explicit::ExplicitFixed::new(problem, events, options)?),
+        // It checks its budget between steps itself.
+        Method::ExplicitFixed => return Ok(Box::new(explicit::ExplicitFixed::new(problem, events, options)?)),
         _ => Box::new(cvode::Cvode::new(problem, events, options)?),
     };
     Ok(match options.max_seconds {
