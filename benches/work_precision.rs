@@ -5,12 +5,16 @@
 //! (grainsort::compare). Tolerances are visited from the default outwards, and a method
 //! is not run further from the default than its first budget overrun in each direction. Then a spatial-convergence study against a fine grid. Writes
 //! `work_precision.csv`, `spatial_convergence.csv`, `work_precision.svg` and
-//! `work_precision.md` into docs/benchmarks/.
+//! `work_precision.md` into docs/benchmarks/. Last, the wrapper's overhead: the C program
+//! benches/c/cvode_band.c, built here with `cc`, drives the same CVODE on the same
+//! discretisation, side by side with grainsort's `bdf-band`.
 //!
 //! Environment: `WP_BUDGET` seconds per run (default 30); `WP_QUICK=1` for a small
 //! smoke run (three tolerances, grids a quarter the size, written to target/wp-quick/).
 
 use grainsort::compare::{extrapolated_steps, run_method, MethodRun, Reference, Status};
+use grainsort::discretise::FiniteVolume;
+use grainsort::solver::{integrate, integrator, BandSink, Options, Problem, RhsError};
 use grainsort::model::Model;
 use grainsort::scene::{ProfileOutput, Spacing};
 use grainsort::solver::Method;
@@ -169,10 +173,12 @@ fn main() {
 
     let convergence = spatial_convergence(if quick { &[25, 50, 100] } else { &[50, 100, 200, 400, 800, 1600] }, if quick { 800 } else { 6400 });
 
+    let overhead = c_overhead(if quick { &[(25.0, 50, 1477.0)] } else { &[(25.0, 200, 1477.0), (15.0, 1000, 1.5e4)] });
+
     write_csv(&out.join("work_precision.csv"), &cases, &rows);
     write_convergence_csv(&out.join("spatial_convergence.csv"), &convergence);
     plot(&out.join("work_precision.svg"), &cases, &rows).expect("SVG written");
-    let md = markdown(&cases, &rows, &convergence, budget);
+    let md = markdown(&cases, &rows, &convergence, &overhead, budget);
     std::fs::write(out.join("work_precision.md"), md).expect("markdown written");
     eprintln!("wrote {}/work_precision.{{csv,svg,md}} and spatial_convergence.csv", out.display());
 }
@@ -309,7 +315,7 @@ fn plot(path: &Path, cases: &[Case], rows: &[Row]) -> Result<(), Box<dyn std::er
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2)));
             chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, color.filled())))?;
         }
-        chart.configure_series_labels().border_style(BLACK).background_style(WHITE.mix(0.85)).draw()?;
+        chart.configure_series_labels().position(SeriesLabelPosition::LowerLeft).border_style(BLACK).background_style(WHITE.mix(0.85)).draw()?;
     }
     root.present()?;
     Ok(())
@@ -327,7 +333,7 @@ fn verdict(met: bool) -> &'static str {
     }
 }
 
-fn markdown(cases: &[Case], rows: &[Row], convergence: &Convergence, budget: f64) -> String {
+fn markdown(cases: &[Case], rows: &[Row], convergence: &Convergence, overhead: &[Overhead], budget: f64) -> String {
     let mut md = String::new();
     let default = Some(DEFAULT_RTOL);
     writeln!(md, "# Work-precision benchmark (generated)\n").unwrap();
@@ -415,6 +421,22 @@ fn markdown(cases: &[Case], rows: &[Row], convergence: &Convergence, budget: f64
             .unwrap();
         }
     }
+    writeln!(md, "4. Wrapper overhead: grainsort `bdf-band` against benches/c/cvode_band.c, the same CVODE from C \
+                  (no events, no projection, 100 outputs, rtol 1e-6, atol 1e-9, best of 5):").unwrap();
+    if overhead.is_empty() {
+        writeln!(md, "   - not measured: the C program could not be built or run (see the bench's log).").unwrap();
+    }
+    for o in overhead {
+        let ratio = o.rust_wall / o.c_wall;
+        writeln!(
+            md,
+            "   - dry {}° N={} to τ = {:e}: steps {} (grainsort) vs {} (C), final states differ by {:.1e}; wall {:.4} vs {:.4} s, \
+             ratio {ratio:.3} (≤ 1.1: {}).",
+            o.slope, o.cells, o.tend, o.rust_steps, o.c_steps, o.difference, o.rust_wall, o.c_wall, verdict(ratio <= 1.1)
+        )
+        .unwrap();
+    }
+    writeln!(md, "   The SciPy peer (target 4, first half) is not implemented.").unwrap();
     writeln!(md, "5. Default method (bdf-band) against the fastest method at the default tolerances:").unwrap();
     for (ci, c) in cases.iter().enumerate() {
         let candidates = rows.iter().filter(|r| {
@@ -470,4 +492,102 @@ fn markdown(cases: &[Case], rows: &[Row], convergence: &Convergence, budget: f64
         writeln!(md, "| {model:?} | {n} | {e:.3e} | {p} | {ce:.3e} |").unwrap();
     }
     md
+}
+
+/// grainsort's `bdf-band` and the C program on one scene.
+struct Overhead {
+    slope: f64,
+    cells: usize,
+    tend: f64,
+    rust_steps: u64,
+    c_steps: u64,
+    rust_wall: f64,
+    c_wall: f64,
+    /// max |X_grainsort − X_C| at tend.
+    difference: f64,
+}
+
+/// The finite volumes without the bound-preserving projection, which the C program lacks.
+struct Unprojected<'a>(&'a FiniteVolume);
+
+impl Problem for Unprojected<'_> {
+    fn len(&self) -> usize {
+        self.0.len()
+    }
+    fn initial_state(&self) -> Vec<f64> {
+        self.0.initial_state()
+    }
+    fn bandwidths(&self) -> (usize, usize) {
+        self.0.bandwidths()
+    }
+    fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<(), RhsError> {
+        self.0.rhs(t, y, dy)
+    }
+    fn jacobian<S: BandSink>(&self, t: f64, y: &[f64], jac: &mut S) {
+        self.0.jacobian(t, y, jac)
+    }
+}
+
+/// Builds benches/c/cvode_band.c and runs it and grainsort side by side, best of five each.
+fn c_overhead(scenes: &[(f64, usize, f64)]) -> Vec<Overhead> {
+    let exe = Path::new("target/cvode_band");
+    let built = std::process::Command::new("cc")
+        .args(["-O2", "benches/c/cvode_band.c", "-o"])
+        .arg(exe)
+        .args(["-lsundials_cvode", "-lsundials_nvecserial", "-lsundials_sunmatrixband", "-lsundials_sunlinsolband", "-lm"])
+        .status();
+    if !built.is_ok_and(|s| s.success()) {
+        eprintln!("the C program benches/c/cvode_band.c did not build: no overhead measurement");
+        return Vec::new();
+    }
+    let (rtol, atol, nout) = (1e-6, 1e-9, 100);
+    let mut out = Vec::new();
+    for &(slope, cells, tend) in scenes {
+        let mut scene = Scene { slope_deg: slope, ..Scene::default() };
+        scene.grid.cells = cells;
+        let physics = scene.physics();
+        let op = FiniteVolume::new(&physics, &physics.coefficients(), scene.grid());
+        let (a, t) = op.face_coefficients();
+        let join = |v: &[f64]| v.iter().map(|x| format!("{x:e}")).collect::<Vec<_>>().join(" ");
+        let inv_w: Vec<f64> = op.weights().iter().map(|w| 1.0 / w).collect();
+        let input = format!("{cells} {rtol:e} {atol:e} {tend:e} {nout}\n{}\n{}\n{}\n{}\n", join(&inv_w), join(a), join(t), join(&op.initial_state()));
+        let run_c = || -> Option<(u64, f64, Vec<f64>)> {
+            use std::io::Write;
+            let mut child = std::process::Command::new(exe)
+                .stdin(std::process::Stdio::piped())
+                .stdout(std::process::Stdio::piped())
+                .spawn()
+                .ok()?;
+            child.stdin.take()?.write_all(input.as_bytes()).ok()?;
+            let text = String::from_utf8(child.wait_with_output().ok()?.stdout).ok()?;
+            let mut lines = text.lines();
+            let head: Vec<&str> = lines.next()?.split_whitespace().collect();
+            let x = lines.map(|l| l.parse().ok()).collect::<Option<Vec<f64>>>()?;
+            Some((head.first()?.parse().ok()?, head.get(4)?.parse().ok()?, x))
+        };
+        let problem = Unprojected(&op);
+        let outputs: Vec<f64> = (0..=nout).map(|k| if k == nout { tend } else { tend * k as f64 / nout as f64 }).collect();
+        let options = Options { rtol, atol, ..Options::default() };
+        let run_rust = || {
+            let start = std::time::Instant::now();
+            let mut integ = integrator(&problem, &(), &options).expect("CVODE set up");
+            integrate(integ.as_mut(), &outputs, &[], &[], &mut ()).expect("run");
+            (integ.stats().steps, start.elapsed().as_secs_f64(), integ.state().to_vec())
+        };
+        let mut best: Option<Overhead> = None;
+        for _ in 0..5 {
+            let (Some((c_steps, c_wall, xc)), (rust_steps, rust_wall, xr)) = (run_c(), run_rust()) else {
+                eprintln!("the C program failed: no overhead measurement");
+                return out;
+            };
+            let difference = xc.iter().zip(&xr).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+            let b = best.get_or_insert(Overhead { slope, cells, tend, rust_steps, c_steps, rust_wall, c_wall, difference });
+            b.rust_wall = b.rust_wall.min(rust_wall);
+            b.c_wall = b.c_wall.min(c_wall);
+        }
+        let b = best.expect("five runs");
+        eprintln!("overhead {slope}° N = {cells}: grainsort {:.4} s, C {:.4} s", b.rust_wall, b.c_wall);
+        out.push(b);
+    }
+    out
 }

@@ -73,6 +73,12 @@ impl FiniteVolume {
         &self.weights
     }
 
+    /// Per interior face, 2A and A·tanh Δ of F = −2A(X_R − X_L) − A tanh Δ (1 − 4 X_L X_R),
+    /// for drivers outside the crate (the C program of the work-precision benchmark).
+    pub fn face_coefficients(&self) -> (&[f64], &[f64]) {
+        (&self.face_a, &self.face_t)
+    }
+
     /// Mean of X weighted by w: Σ W_i X_i / Σ W_i, the quantity conservation keeps fixed.
     pub fn weighted_mean(&self, x: &[f64]) -> f64 {
         x.iter().zip(&self.weights).map(|(x, w)| x * w).sum::<f64>() / self.weights.iter().sum::<f64>()
