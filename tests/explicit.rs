@@ -117,3 +117,19 @@ fn compare_measures_each_method_against_the_tight_reference() {
     let csv = std::fs::read_to_string(dir.path().join("compare.csv")).unwrap();
     assert_eq!(csv.lines().count(), 4);
 }
+
+#[test]
+fn step_budget_failures_are_typed_with_their_counts() {
+    for (method, flag) in [(Method::Erk, "ARK_TOO_MUCH_WORK"), (Method::ExplicitFixed, "EXPLICIT_TOO_MUCH_WORK")] {
+        let mut s = scene(method, 50);
+        s.solver.max_steps = 50;
+        match simulate(&s) {
+            Err(Error::Solver { failure, partial }) => {
+                assert_eq!(failure.flag, flag, "{method}");
+                assert_eq!(partial.stats.steps, 50, "{method}");
+                assert!(failure.tau > 0.0 && failure.tau == partial.tau_end, "{method}: τ = {}", failure.tau);
+            }
+            other => panic!("{method}: expected a step-budget failure, got {:?}", other.map(|(_, r)| r)),
+        }
+    }
+}
