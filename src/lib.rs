@@ -31,10 +31,12 @@
 //! Modules: [`model`] (coefficients, steady state), [`discretise`] (finite volumes and the
 //! band Jacobian), [`solver`] (the [`solver::Problem`] trait, CVODE and the executor),
 //! [`scene`] (validated configuration), [`sweep`] (parameter studies), [`stress`] (the
-//! stability grid) and [`output`] (files).
+//! stability grid), [`compare`] (one scene with several methods, measured against a tight
+//! reference) and [`output`] (files).
 
 #![warn(missing_docs)]
 
+pub mod compare;
 pub mod discretise;
 mod error;
 pub mod model;

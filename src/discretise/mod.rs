@@ -68,8 +68,8 @@ impl FiniteVolume {
         &self.grid
     }
 
-    /// Per interior face, 2A and A tanh Δ (module notes): what a reimplementation of the
-    /// right-hand side needs, such as the C reference program of benches/c/.
+    /// Per interior face, 2A and A·tanh Δ of F = −2A(X_R − X_L) − A tanh Δ (1 − 4 X_L X_R):
+    /// what a reimplementation of the right-hand side needs, such as the C programs of benches/c/.
     pub fn face_coefficients(&self) -> (&[f64], &[f64]) {
         (&self.face_a, &self.face_t)
     }

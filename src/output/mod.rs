@@ -1,8 +1,12 @@
 //! Files: `profiles.csv`, `centroids.csv`, `steady.csv`, `summary.json`, a sweep's
-//! `results.jsonl` and the SVG plots. Together with the CLI, the only code that touches the
-//! file system.
+//! `results.jsonl`, `compare.csv`/`compare.json` of a comparison and the SVG plots.
+//! Together with the CLI, the only code that touches the file system.
 
 pub mod plot;
+
+mod compare;
+
+pub use compare::write_compare;
 
 use crate::model::Coefficients;
 use crate::scene::{ProfileOutput, Scene};

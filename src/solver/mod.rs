@@ -3,9 +3,12 @@
 //! events (roots) to a [`Stop`].
 
 mod band;
+mod budget;
 pub(crate) mod cvode;
 mod executor;
+mod explicit;
 
+pub use budget::BUDGET_EXCEEDED;
 pub use executor::{integrate, Observer, Stop};
 
 use serde::{Deserialize, Serialize};
@@ -89,12 +92,23 @@ pub enum Method {
     BdfDense,
     /// CVODE Adams–Moulton with fixed-point iteration (non-stiff).
     Adams,
+    /// ARKODE ERKStep: adaptive explicit Runge–Kutta, Dormand–Prince 5(4).
+    Erk,
+    /// Classical RK4 at a fixed step set by its stability limit (the explicit baseline).
+    ExplicitFixed,
 }
 
 impl Method {
     /// All methods, in the order the CLI lists them.
-    pub const ALL: [Method; 5] =
-        [Method::BdfBand, Method::BdfBandSundials, Method::BdfBandDq, Method::BdfDense, Method::Adams];
+    pub const ALL: [Method; 7] = [
+        Method::BdfBand,
+        Method::BdfBandSundials,
+        Method::BdfBandDq,
+        Method::BdfDense,
+        Method::Adams,
+        Method::Erk,
+        Method::ExplicitFixed,
+    ];
 
     /// The name used in scenes and on the command line.
     pub fn name(self) -> &'static str {
@@ -104,15 +118,28 @@ impl Method {
             Method::BdfBandDq => "bdf-band-dq",
             Method::BdfDense => "bdf-dense",
             Method::Adams => "adams",
+            Method::Erk => "erk",
+            Method::ExplicitFixed => "explicit-fixed",
         }
     }
 
-    /// Highest order the method supports.
+    /// Highest order the method supports; the explicit methods have a fixed order.
     pub fn max_order_limit(self) -> u32 {
         match self {
             Method::Adams => 12,
+            Method::ExplicitFixed => 4,
             _ => 5,
         }
+    }
+
+    /// Whether the order is fixed (the explicit Runge–Kutta methods).
+    pub fn fixed_order(self) -> bool {
+        matches!(self, Method::Erk | Method::ExplicitFixed)
+    }
+
+    /// Whether the method is one of CVODE's BDF variants.
+    pub fn is_bdf(self) -> bool {
+        matches!(self, Method::BdfBand | Method::BdfBandSundials | Method::BdfBandDq | Method::BdfDense)
     }
 }
 
@@ -126,13 +153,16 @@ impl fmt::Display for Method {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Options {
-    /// Method: "bdf-band" (default), "bdf-band-sundials", "bdf-band-dq", "bdf-dense" or "adams".
+    /// Method: "bdf-band" (default), "bdf-band-sundials", "bdf-band-dq", "bdf-dense", "adams",
+    /// "erk" (ARKODE's Dormand–Prince) or "explicit-fixed" (RK4 at its stability limit;
+    /// tolerances unused).
     pub method: Method,
     /// Relative tolerance in (0, 1). Default 1e-6.
     pub rtol: f64,
     /// Absolute tolerance in (0, 1). Default 1e-9.
     pub atol: f64,
-    /// Maximum order, 1–5 for BDF and 1–12 for Adams. Default (`None`): the method's maximum.
+    /// Maximum order, 1–5 for BDF and 1–12 for Adams; erk (5) and explicit-fixed (4) have a
+    /// fixed order. Default (`None`): the method's maximum.
     pub max_order: Option<u32>,
     /// Step budget for the whole run, at least 1. Default 1 000 000.
     pub max_steps: u64,
@@ -140,6 +170,9 @@ pub struct Options {
     pub initial_step: Option<f64>,
     /// BDF stability-limit detection (CVODE's `CVodeSetStabLimDet`). Default false.
     pub stability_limit_detection: bool,
+    /// Wall-clock budget in seconds; the run stops with a [`BUDGET_EXCEEDED`] failure
+    /// when it is used up. `None`: no budget.
+    pub max_seconds: Option<f64>,
 }
 
 impl Default for Options {
@@ -152,6 +185,7 @@ impl Default for Options {
             max_steps: 1_000_000,
             initial_step: None,
             stability_limit_detection: false,
+            max_seconds: None,
         }
     }
 }
@@ -229,11 +263,20 @@ pub trait Integrator {
     fn stats(&self) -> Stats;
 }
 
-/// Builds the integrator for `options.method`.
+/// Builds the integrator for `options.method`, within `options.max_seconds` if given.
 pub fn integrator<'a, P: Problem, E: Events>(
     problem: &'a P,
     events: &'a E,
     options: &Options,
 ) -> Result<Box<dyn Integrator + 'a>, Failure> {
-    Ok(Box::new(cvode::Cvode::new(problem, events, options)?))
+    let integ: Box<dyn Integrator + 'a> = match options.method {
+        Method::Erk => Box::new(cvode::Erk::new(problem, events, options)?),
+        // It checks its budget between steps itself.
+        Method::ExplicitFixed => return Ok(Box::new(explicit::ExplicitFixed::new(problem, events, options)?)),
+        _ => Box::new(cvode::Cvode::new(problem, events, options)?),
+    };
+    Ok(match options.max_seconds {
+        Some(seconds) => Box::new(budget::Budget::new(integ, seconds)),
+        None => integ,
+    })
 }

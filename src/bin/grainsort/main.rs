@@ -1,5 +1,6 @@
 //! The `grainsort` command line.
 
+mod compare;
 mod progress;
 mod stress;
 mod sweep;
@@ -28,6 +29,8 @@ enum Command {
     Run(SceneArgs),
     /// Write the closed-form steady state only, with no time integration.
     Steady(SceneArgs),
+    /// Run a scene with several methods; compare steps, work, wall time and error.
+    Compare(compare::CompareArgs),
     /// Run the stability grid (slopes 10°–40°, extreme ratios, long horizons) in parallel; write stress.csv and stress.svg.
     Stress(stress::StressArgs),
     /// Run a sweep file's scenes in parallel, appending each to DIR/results.jsonl; a rerun
@@ -81,6 +84,7 @@ fn main() -> ExitCode {
     let (args, steady) = match &cli.command {
         Command::Run(a) => (a, false),
         Command::Steady(a) => (a, true),
+        Command::Compare(a) => return compare::run(a, cli.quiet),
         Command::Stress(a) => return stress::main(a, cli.quiet),
         Command::Sweep(a) => return sweep::sweep(a, cli.quiet),
         Command::Merge(a) => return sweep::merge(a),
