@@ -8,7 +8,7 @@
 //! have the same C signatures as CVODE's, and `ARK_WARNING` equals `CV_WARNING`.
 
 use super::flags::{ark, ark_name};
-use super::{error_handler, non_null, rhs_trampoline, root_trampoline, setup_failure, Callbacks, Context, Vector};
+use super::{counter, error_handler, non_null, rhs_trampoline, root_trampoline, setup_failure, Callbacks, Context, Vector};
 use crate::solver::{Advance, Events, Failure, Integrator, Options, Problem, Stats};
 use std::ffi::{c_int, c_long, c_void};
 use std::panic::resume_unwind;
@@ -26,9 +26,11 @@ const DORMAND_PRINCE_ORDER: u32 = 5;
 /// `ARK_NORMAL` (`arkode/arkode.h`): step past tout and interpolate.
 const ARK_NORMAL: c_int = 1;
 
+// sundials-sys 0.6.2 links libsundials_arkode but generates no ARKODE bindings (its
+// wrapper.h omits the headers): these are the 6.4.1 prototypes of arkode_erkstep.h.
 extern "C" {
-    fn ERKStepCreate(f: Option<RhsFn>, t0: f64, y0: sys::N_Vector, sunctx: sys::SUNContext) -> *mut c_void;
-    fn ERKStepSStolerances(mem: *mut c_void, reltol: f64, abstol: f64) -> c_int;
+    pub(super) fn ERKStepCreate(f: Option<RhsFn>, t0: f64, y0: sys::N_Vector, sunctx: sys::SUNContext) -> *mut c_void;
+    pub(super) fn ERKStepSStolerances(mem: *mut c_void, reltol: f64, abstol: f64) -> c_int;
     fn ERKStepRootInit(mem: *mut c_void, nrtfn: c_int, g: Option<RootFn>) -> c_int;
     fn ERKStepSetTableNum(mem: *mut c_void, etable: c_int) -> c_int;
     fn ERKStepSetMaxNumSteps(mem: *mut c_void, mxsteps: c_long) -> c_int;
@@ -37,15 +39,15 @@ extern "C" {
     fn ERKStepSetNoInactiveRootWarn(mem: *mut c_void) -> c_int;
     fn ERKStepSetErrHandlerFn(mem: *mut c_void, ehfun: Option<ErrHandlerFn>, eh_data: *mut c_void) -> c_int;
     fn ERKStepSetUserData(mem: *mut c_void, user_data: *mut c_void) -> c_int;
-    fn ERKStepEvolve(mem: *mut c_void, tout: f64, yout: sys::N_Vector, tret: *mut f64, itask: c_int) -> c_int;
-    fn ERKStepGetNumSteps(mem: *mut c_void, nsteps: *mut c_long) -> c_int;
+    pub(super) fn ERKStepEvolve(mem: *mut c_void, tout: f64, yout: sys::N_Vector, tret: *mut f64, itask: c_int) -> c_int;
+    pub(super) fn ERKStepGetNumSteps(mem: *mut c_void, nsteps: *mut c_long) -> c_int;
     fn ERKStepGetNumRhsEvals(mem: *mut c_void, nfevals: *mut c_long) -> c_int;
     fn ERKStepGetNumErrTestFails(mem: *mut c_void, netfails: *mut c_long) -> c_int;
     fn ERKStepGetNumGEvals(mem: *mut c_void, ngevals: *mut c_long) -> c_int;
     fn ERKStepGetLastStep(mem: *mut c_void, hlast: *mut f64) -> c_int;
     fn ERKStepGetCurrentStep(mem: *mut c_void, hcur: *mut f64) -> c_int;
     fn ERKStepGetRootInfo(mem: *mut c_void, rootsfound: *mut c_int) -> c_int;
-    fn ERKStepFree(mem: *mut *mut c_void);
+    pub(super) fn ERKStepFree(mem: *mut *mut c_void);
 }
 
 /// Checks the return value of an ERKStep setter.
@@ -109,18 +111,12 @@ impl<'a, P: Problem, E: Events> Erk<'a, P, E> {
         Ok(Erk { mem, y, callbacks, _ctx: ctx, t: 0.0, max_steps: options.max_steps })
     }
 
-    fn counter(&self, get: unsafe extern "C" fn(*mut c_void, *mut c_long) -> c_int) -> u64 {
-        let mut v: c_long = 0;
-        // SAFETY: live memory; the getter only writes `v`. A getter that fails leaves 0.
-        unsafe { get(self.mem.0, &mut v) };
-        v.max(0) as u64
-    }
 }
 
 impl<P: Problem, E: Events> Integrator for Erk<'_, P, E> {
     fn advance(&mut self, tout: f64) -> Result<Advance, Failure> {
         // As for CVODE: max_steps is a budget for the whole run, ERKStep counts per call.
-        let remaining = self.max_steps.saturating_sub(self.counter(ERKStepGetNumSteps));
+        let remaining = self.max_steps.saturating_sub(counter(self.mem.0, ERKStepGetNumSteps));
         let mut t = self.t;
         let code = if remaining == 0 {
             ark::ARK_TOO_MUCH_WORK
@@ -171,10 +167,10 @@ impl<P: Problem, E: Events> Integrator for Erk<'_, P, E> {
         // SAFETY: live memory; the getter only writes its output.
         unsafe { ERKStepGetLastStep(self.mem.0, &mut last_step) };
         Stats {
-            steps: self.counter(ERKStepGetNumSteps),
-            rhs_evals: self.counter(ERKStepGetNumRhsEvals),
-            error_test_fails: self.counter(ERKStepGetNumErrTestFails),
-            event_evals: self.counter(ERKStepGetNumGEvals),
+            steps: counter(self.mem.0, ERKStepGetNumSteps),
+            rhs_evals: counter(self.mem.0, ERKStepGetNumRhsEvals),
+            error_test_fails: counter(self.mem.0, ERKStepGetNumErrTestFails),
+            event_evals: counter(self.mem.0, ERKStepGetNumGEvals),
             last_step,
             last_order: DORMAND_PRINCE_ORDER,
             ..Stats::default()

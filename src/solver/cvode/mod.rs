@@ -64,6 +64,14 @@ fn non_null<T>(call: &'static str, p: *mut T) -> Result<*mut T, Failure> {
     }
 }
 
+/// A SUNDIALS counter of a live integrator memory; a getter that fails gives 0.
+fn counter(mem: *mut c_void, get: unsafe extern "C" fn(*mut c_void, *mut c_long) -> c_int) -> u64 {
+    let mut v: c_long = 0;
+    // SAFETY: callers pass their live integrator memory; the getter only writes `v`.
+    unsafe { get(mem, &mut v) };
+    v.max(0) as u64
+}
+
 struct Context(sys::SUNContext);
 
 impl Context {
@@ -491,18 +499,12 @@ impl<'a, P: Problem, E: Events> Cvode<'a, P, E> {
         })
     }
 
-    fn counter(&self, get: unsafe extern "C" fn(*mut c_void, *mut c_long) -> c_int) -> u64 {
-        let mut v: c_long = 0;
-        // SAFETY: live memory; the getter only writes `v`. A getter that fails leaves 0.
-        unsafe { get(self.mem.0, &mut v) };
-        v.max(0) as u64
-    }
 }
 
 impl<P: Problem, E: Events> Integrator for Cvode<'_, P, E> {
     fn advance(&mut self, tout: f64) -> Result<Advance, Failure> {
         // max_steps is a budget for the whole run, while CVODE counts per call.
-        let remaining = self.max_steps.saturating_sub(self.counter(sys::CVodeGetNumSteps));
+        let remaining = self.max_steps.saturating_sub(counter(self.mem.0, sys::CVodeGetNumSteps));
         let mut t = self.t;
         let code = if remaining == 0 {
             sys::CV_TOO_MUCH_WORK
@@ -548,7 +550,7 @@ impl<P: Problem, E: Events> Integrator for Cvode<'_, P, E> {
     }
 
     fn stats(&self) -> Stats {
-        let jac = |get| if self.linear.is_some() { self.counter(get) } else { 0 };
+        let jac = |get| if self.linear.is_some() { counter(self.mem.0, get) } else { 0 };
         let mut last_step = 0.0;
         let mut last_order: c_int = 0;
         // SAFETY: live memory; the getters only write their outputs.
@@ -558,15 +560,15 @@ impl<P: Problem, E: Events> Integrator for Cvode<'_, P, E> {
         }
         let rhs_evals_jacobian = jac(sys::CVodeGetNumLinRhsEvals);
         Stats {
-            steps: self.counter(sys::CVodeGetNumSteps),
-            rhs_evals: self.counter(sys::CVodeGetNumRhsEvals) + rhs_evals_jacobian,
+            steps: counter(self.mem.0, sys::CVodeGetNumSteps),
+            rhs_evals: counter(self.mem.0, sys::CVodeGetNumRhsEvals) + rhs_evals_jacobian,
             rhs_evals_jacobian,
             jacobian_evals: jac(sys::CVodeGetNumJacEvals),
-            linear_setups: self.counter(sys::CVodeGetNumLinSolvSetups),
-            nonlinear_iters: self.counter(sys::CVodeGetNumNonlinSolvIters),
-            nonlinear_conv_fails: self.counter(sys::CVodeGetNumNonlinSolvConvFails),
-            error_test_fails: self.counter(sys::CVodeGetNumErrTestFails),
-            event_evals: self.counter(sys::CVodeGetNumGEvals),
+            linear_setups: counter(self.mem.0, sys::CVodeGetNumLinSolvSetups),
+            nonlinear_iters: counter(self.mem.0, sys::CVodeGetNumNonlinSolvIters),
+            nonlinear_conv_fails: counter(self.mem.0, sys::CVodeGetNumNonlinSolvConvFails),
+            error_test_fails: counter(self.mem.0, sys::CVodeGetNumErrTestFails),
+            event_evals: counter(self.mem.0, sys::CVodeGetNumGEvals),
             last_step,
             last_order: last_order.max(0) as u32,
         }

@@ -949,15 +949,7 @@ mod tests {
         }
     }
 
-    // sundials-sys 0.6.2 generates no ARKODE bindings (its wrapper.h omits the headers),
-    // though it links libsundials_arkode; these are the 6.4.1 prototypes.
-    extern "C" {
-        fn ERKStepCreate(f: sys::CVRhsFn, t0: f64, y0: N_Vector, ctx: sys::SUNContext) -> *mut std::ffi::c_void;
-        fn ERKStepSStolerances(mem: *mut std::ffi::c_void, rtol: f64, atol: f64) -> c_int;
-        fn ERKStepEvolve(mem: *mut std::ffi::c_void, tout: f64, y: N_Vector, t: *mut f64, task: c_int) -> c_int;
-        fn ERKStepGetNumSteps(mem: *mut std::ffi::c_void, steps: *mut std::ffi::c_long) -> c_int;
-        fn ERKStepFree(mem: *mut *mut std::ffi::c_void);
-    }
+    use super::super::arkode::{ERKStepCreate, ERKStepEvolve, ERKStepFree, ERKStepGetNumSteps, ERKStepSStolerances};
 
     /// dy_i/dt = −(1 + i/10) y_i + sin t.
     unsafe extern "C" fn decay(t: f64, y: N_Vector, dy: N_Vector, _: *mut std::ffi::c_void) -> c_int {
