@@ -1,9 +1,11 @@
-//! Right-hand side and Jacobian per cell, and the default scene to 99 % progress.
+//! Right-hand side and Jacobian per cell, the banded against the dense solve of I − γJ, and
+//! the default scene to 99 % progress.
 //!
 //! `cargo bench --bench kernels`
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use grainsort::discretise::FiniteVolume;
+use grainsort::solver::band::BandLu;
 use grainsort::solver::{BandSink, Problem};
 use grainsort::{simulate, Scene};
 use std::hint::black_box;
@@ -42,6 +44,48 @@ fn kernels(c: &mut Criterion) {
     group.finish();
 }
 
+struct Dense<'m>(&'m mut nalgebra::DMatrix<f64>);
+
+impl BandSink for Dense<'_> {
+    fn set(&mut self, i: usize, j: usize, v: f64) {
+        self.0[(i, j)] = v;
+    }
+}
+
+/// Factor and solve I − γJ at N = 2000: grainsort's band LU against nalgebra's dense LU.
+fn linear_solve(c: &mut Criterion) {
+    let cells = 2000;
+    let (op, x) = operator(cells);
+    let gamma = 1e3;
+    let rhs: Vec<f64> = (0..cells).map(|i| (i as f64 * 0.1).cos()).collect();
+    let mut group = c.benchmark_group("linear_solve_2000");
+    group.sample_size(10);
+    let mut band = BandLu::new(cells, 1, 1);
+    op.jacobian(0.0, &x, &mut band.jacobian());
+    group.bench_function("band", |b| {
+        b.iter(|| {
+            band.form(gamma);
+            assert!(band.factor());
+            let mut y = rhs.clone();
+            assert!(band.solve(&mut y));
+            y
+        })
+    });
+    let mut jac = nalgebra::DMatrix::<f64>::zeros(cells, cells);
+    op.jacobian(0.0, &x, &mut Dense(&mut jac));
+    let system = nalgebra::DMatrix::<f64>::identity(cells, cells) - jac * gamma;
+    let b_vec = nalgebra::DVector::from_vec(rhs.clone());
+    // Both solve the same system.
+    let mut y = rhs.clone();
+    band.form(gamma);
+    assert!(band.factor() && band.solve(&mut y));
+    let dense = system.clone().lu().solve(&b_vec).expect("non-singular");
+    let diff = y.iter().zip(dense.iter()).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+    assert!(diff < 1e-9, "band and dense solutions differ by {diff:e}");
+    group.bench_function("dense", |b| b.iter(|| system.clone().lu().solve(&b_vec).expect("non-singular")));
+    group.finish();
+}
+
 fn default_scene(c: &mut Criterion) {
     let mut scene = Scene::embedded_default();
     scene.time.end = 1e5;
@@ -50,5 +94,5 @@ fn default_scene(c: &mut Criterion) {
     c.bench_function("default_scene_to_99_percent", |b| b.iter(|| simulate(black_box(&scene)).unwrap()));
 }
 
-criterion_group!(benches, kernels, default_scene);
+criterion_group!(benches, kernels, linear_solve, default_scene);
 criterion_main!(benches);

@@ -44,6 +44,11 @@ impl BandLu {
         self.n
     }
 
+    /// Whether the system has no unknowns.
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+
     /// J, zeroed, to be filled by [`super::Problem::jacobian`].
     pub fn jacobian(&mut self) -> impl BandSink + '_ {
         self.jac.fill(0.0);

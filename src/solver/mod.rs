@@ -2,7 +2,7 @@
 //! and statistics, and the executor that drives an integrator through output times and
 //! events (roots) to a [`Stop`].
 
-mod band;
+pub mod band;
 mod budget;
 pub(crate) mod cvode;
 mod executor;
