@@ -1,16 +1,20 @@
 //! `bdf-band` (grainsort's N_Vector and band LU under Debian's CVODE) against
-//! `bdf-band-sundials` (Debian's -O0 modules), and against the C program of benches/c/ on
-//! Debian's library and on a Release build of the same source, side by side in one run.
+//! `bdf-band-sundials` (Debian's -O0 modules), against the C program of benches/c/ on
+//! Debian's library and on a Release build of the same source, and against diffsol's BDF
+//! (benches/peers/diffsol/) on the same discretisation and tolerances, side by side in one run.
 //!
 //! `bash benches/c/build-sundials.sh` (once), then `cargo bench --bench rust_modules`;
-//! figures are recorded in docs/benchmarks/rust-modules.md. Without the C programs their
-//! columns are left out. Runs alternate between the four, so machine load affects all
-//! alike; each figure is the fastest wall time of whole `simulate` calls (the C program times
-//! its own whole runs, set-up included).
+//! figures are recorded in docs/benchmarks/rust-modules.md. The bench builds the diffsol peer
+//! itself on first use (a separate crate, so that grainsort's own build never compiles
+//! diffsol). Without the C programs or the peer their columns are left out. Runs alternate
+//! between the runners, so machine load affects all alike; each figure is the fastest wall
+//! time of whole `simulate` calls (the C program and the peer time their own whole runs,
+//! set-up included). Errors are max |X − X_ref| at the end against `bdf-band` at rtol 1e−10.
 
 use grainsort::discretise::FiniteVolume;
 use grainsort::solver::{Method, Problem};
 use grainsort::{scene, simulate, Scene};
+use std::cell::RefCell;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -82,17 +86,64 @@ fn write_discretisation(s: &Scene, tstop: f64, path: &Path) {
     std::fs::write(path, text).expect("writable target/c/");
 }
 
-/// The fastest time and the steps of the C program `binary` over `repeats` runs in one process.
-fn run_c(binary: &Path, data: &Path, repeats: usize) -> Option<(f64, u64)> {
+/// What the diffsol peer reports besides its whole-run time: its fastest solve, the problem
+/// build left out, and X(τ_end).
+#[derive(Default)]
+struct PeerRun {
+    solve_seconds: f64,
+    state: Vec<f64>,
+}
+
+/// The fastest time and the steps of an external program (the C program or the diffsol peer)
+/// over `repeats` runs of `data` in one process; the peer's extra figures go to `peer`.
+fn run_external(binary: &Path, data: &Path, repeats: usize, peer: Option<&RefCell<PeerRun>>) -> Option<(f64, u64)> {
     let out = Command::new(binary).arg(data).arg(repeats.to_string()).output().ok()?;
     if !out.status.success() {
         eprintln!("{}: {}", binary.display(), String::from_utf8_lossy(&out.stderr));
         return None;
     }
     let text = String::from_utf8_lossy(&out.stdout);
-    let mut fields = text.split_whitespace();
+    let mut lines = text.lines();
+    let mut fields = lines.next()?.split_whitespace();
     let steps = fields.next()?.parse().ok()?;
-    Some((fields.next()?.parse().ok()?, steps))
+    let seconds = fields.next()?.parse().ok()?;
+    if let Some(peer) = peer {
+        let solve: f64 = fields.next()?.parse().ok()?;
+        let mut peer = peer.borrow_mut();
+        if peer.state.is_empty() || solve < peer.solve_seconds {
+            peer.solve_seconds = solve;
+        }
+        peer.state = lines.next()?.split_whitespace().map(|v| v.parse().unwrap_or(f64::NAN)).collect();
+    }
+    Some((seconds, steps))
+}
+
+/// The diffsol peer's binary, built on first use with the cargo running this bench.
+fn diffsol_peer() -> Option<PathBuf> {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let target = root.join("target/peers-diffsol");
+    let binary = target.join("release/grainsort-diffsol-peer");
+    let status = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
+        .args(["build", "--release", "--quiet", "--manifest-path"])
+        .arg(root.join("benches/peers/diffsol/Cargo.toml"))
+        .arg("--target-dir")
+        .arg(&target)
+        .status();
+    match status {
+        Ok(s) if s.success() && binary.exists() => Some(binary),
+        _ => {
+            eprintln!("diffsol peer did not build (benches/peers/diffsol/): its columns are left out");
+            None
+        }
+    }
+}
+
+/// max |a − b| over two states of equal length.
+fn max_diff(a: &[f64], b: &[f64]) -> f64 {
+    if a.len() != b.len() {
+        return f64::NAN;
+    }
+    a.iter().zip(b).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max)
 }
 
 fn main() {
@@ -103,43 +154,149 @@ fn main() {
         Case { name: "20°, N = 20 000, to 99 %", slope_deg: 20.0, cells: 20_000, to_progress: true, repeats: 3 },
     ];
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/c");
+    std::fs::create_dir_all(&dir).expect("writable target/c/");
     let binaries = ["fitted_flux-debian", "fitted_flux-release"].map(|b| dir.join(b));
     let with_c = binaries.iter().all(|b| b.exists());
     if !with_c {
         eprintln!("C programs not built (bash benches/c/build-sundials.sh): their columns are left out");
     }
-    print!("| scene | bdf-band (steps) | bdf-band-sundials (steps) | speed-up |");
+    let peer = diffsol_peer();
+    let mut modules = String::from(
+        "| scene | bdf-band (steps) | bdf-band-sundials (steps) | speed-up | bdf-band without events (steps) |",
+    );
+    let mut rule = "|---|---|---|---|---|".to_string();
     if with_c {
-        print!(" C, Debian's library (steps) | C, Release build (steps) | bdf-band / C Release |");
+        modules += " C, Debian's library (steps) | C, Release build (steps) | bdf-band / C Release \
+                    | bdf-band without events / C Release |";
+        rule += "---|---|---|---|";
     }
-    println!("\n|---|---|---|---|{}", if with_c { "---|---|---|" } else { "" });
+    modules += &format!("\n{rule}\n");
+    let mut diffsol = String::from(
+        "| scene | bdf-band (steps), error | bdf-band at rtol/10 | bdf-band at rtol/100 | diffsol BDF (steps), error \
+         | diffsol solve only | diffsol / bdf-band | diffsol solve only / bdf-band at no larger error |\n\
+         |---|---|---|---|---|---|---|---|\n",
+    );
     for case in &cases {
         let scenes = [Method::BdfBand, Method::BdfBandSundials].map(|m| scene(case, m));
-        // A first run warms up and tells where the C program must stop.
+        // A first run warms up and tells where the C program and the peer must stop.
         let (first, _) = simulate(&scenes[0]).expect("benchmark scene runs");
         let data = dir.join(format!("{}-{}-{}.txt", case.slope_deg, case.cells, case.to_progress));
-        let mut runners: Vec<Runner> = scenes.iter().map(|s| Box::new(move || grainsort(s)) as Runner).collect();
+        write_discretisation(&scenes[0], first.tau_end, &data);
+        // bdf-band doing what the C program and the peer do, at rtol and, for the diffsol
+        // table, at rtol/10 and rtol/100.
+        let plain = SCALES.map(|scale| to_tau_end(&scenes[0], first.tau_end, scale));
+        let plain = if peer.is_some() { &plain[..] } else { &plain[..1] };
+        // Short runs go three to a process: the first in a fresh one pays for loading the
+        // library.
+        let per_process = if first.wall_seconds < 1.0 { 3 } else { 1 };
+        let peer_run = RefCell::new(PeerRun::default());
+        // Runners: bdf-band, bdf-band-sundials, bdf-band without events at each scale, then the
+        // C programs and the peer when present.
+        let mut runners: Vec<Runner> =
+            scenes.iter().chain(plain).map(|s| Box::new(move || grainsort(s)) as Runner).collect();
         if with_c {
-            write_discretisation(&scenes[0], first.tau_end, &data);
-            // Short runs go three to a process: the first in a fresh one pays for loading
-            // the library.
-            let per_process = if first.wall_seconds < 1.0 { 3 } else { 1 };
             for b in &binaries {
                 let data = &data;
-                runners.push(Box::new(move || run_c(b, data, per_process)));
+                runners.push(Box::new(move || run_external(b, data, per_process, None)));
             }
         }
+        if let Some(peer) = &peer {
+            let (data, peer_run) = (&data, &peer_run);
+            runners.push(Box::new(move || run_external(peer, data, per_process, Some(peer_run))));
+        }
         let r = measure(&runners, case.repeats);
-        let cell = |r: Option<(f64, u64)>| r.map_or("failed".to_string(), |(t, steps)| format!("{} ({steps})", pretty(t)));
+        let (ours, sundials, plain_runs) = (r[0], r[1], &r[2..2 + plain.len()]);
+        let c = &r[2 + plain.len()..];
+        let cell =
+            |r: Option<(f64, u64)>| r.map_or("failed".to_string(), |(t, steps)| format!("{} ({steps})", pretty(t)));
         let ratio = |a: Option<(f64, u64)>, b: Option<(f64, u64)>| {
             a.zip(b).map_or("–".to_string(), |(a, b)| format!("{:.2}", a.0 / b.0))
         };
-        print!("| {} | {} | {} | {}× |", case.name, cell(r[0]), cell(r[1]), ratio(r[1], r[0]));
+        write!(
+            modules,
+            "| {} | {} | {} | {}× | {} |",
+            case.name,
+            cell(ours),
+            cell(sundials),
+            ratio(sundials, ours),
+            cell(plain_runs[0])
+        )
+        .unwrap();
         if with_c {
-            print!(" {} | {} | {} |", cell(r[2]), cell(r[3]), ratio(r[0], r[3]));
+            write!(
+                modules,
+                " {} | {} | {} | {} |",
+                cell(c[0]),
+                cell(c[1]),
+                ratio(ours, c[1]),
+                ratio(plain_runs[0], c[1])
+            )
+            .unwrap();
         }
-        println!();
+        modules.push('\n');
+        if peer.is_some() {
+            let reference =
+                simulate(&to_tau_end(&scenes[0], first.tau_end, 1e-4)).expect("reference run").0.final_state;
+            let diffsol_run = r[r.len() - 1];
+            let peer_run = peer_run.borrow();
+            let peer_error = max_diff(&peer_run.state, &reference);
+            // bdf-band without events at rtol, rtol/10 and rtol/100: (label, run, error).
+            let runs: Vec<_> = plain
+                .iter()
+                .zip(plain_runs)
+                .zip(["rtol", "rtol/10", "rtol/100"])
+                .map(|((s, run), label)| {
+                    let state = simulate(s).expect("benchmark scene runs").0.final_state;
+                    (label, *run, max_diff(&state, &reference))
+                })
+                .collect();
+            let solve = diffsol_run.map(|(_, steps)| (peer_run.solve_seconds, steps));
+            // The fastest bdf-band run at least as accurate as diffsol's.
+            let matched = runs
+                .iter()
+                .filter(|(_, run, error)| run.is_some() && *error <= peer_error)
+                .min_by(|a, b| a.1.unwrap().0.total_cmp(&b.1.unwrap().0))
+                .map_or("none as accurate".to_string(), |(label, run, _)| format!("{}× ({label})", ratio(solve, *run)));
+            let with_error = |(_, run, error): &(&str, Option<(f64, u64)>, f64)| format!("{}, {error:.1e}", cell(*run));
+            writeln!(
+                diffsol,
+                "| {} | {} | {} | {} | {}, {peer_error:.1e} | {} | {}× | {matched} |",
+                case.name,
+                with_error(&runs[0]),
+                with_error(&runs[1]),
+                with_error(&runs[2]),
+                cell(diffsol_run),
+                solve.map_or("–".to_string(), |(t, _)| pretty(t)),
+                ratio(diffsol_run, runs[0].1),
+            )
+            .unwrap();
+        }
     }
+    println!("{modules}");
+    if peer.is_some() {
+        println!("{diffsol}");
+    }
+}
+
+/// Tolerance scales of the `bdf-band` runs without events: the first is the C program's work;
+/// the diffsol table has all three, which bracket diffsol's error so that the two can be
+/// compared at equal accuracy.
+const SCALES: [f64; 3] = [1.0, 0.1, 0.01];
+
+/// `s` by `bdf-band` with its tolerances scaled by `scale`, run to `tau_end` through the same
+/// output times but without events, as the C program and the diffsol peer run: the runs of
+/// [`SCALES`] and the reference for errors (scale 1e−4).
+fn to_tau_end(s: &Scene, tau_end: f64, scale: f64) -> Scene {
+    let mut t = s.clone();
+    t.time.outputs = Some(s.output_times().into_iter().filter(|&v| v > 0.0 && v < tau_end).collect());
+    t.time.output_count = None;
+    t.time.end = tau_end;
+    t.time.stop_at_progress = None;
+    t.time.stop_at_steady = None;
+    t.solver.method = Method::BdfBand;
+    t.solver.rtol *= scale;
+    t.solver.atol *= scale;
+    t
 }
 
 fn pretty(seconds: f64) -> String {

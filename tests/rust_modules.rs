@@ -37,3 +37,19 @@ fn same_steps_and_answer_as_debians_modules() {
         assert!(diff <= 20.0 * ours.scene.solver.rtol, "final states differ by {diff}");
     }
 }
+
+#[test]
+fn adams_on_grainsorts_vector_agrees_with_bdf_band() {
+    // Adams' fixed-point iteration is all vector operations, so it runs on grainsort's vector
+    // alone; its answer must match bdf-band's to the tolerance.
+    let adams = run(25.0, 50, Method::Adams);
+    let bdf = run(25.0, 50, Method::BdfBand);
+    println!("adams {:?}\nbdf-band {:?}", adams.stats, bdf.stats);
+    assert!(adams.stats.steps > bdf.stats.steps, "adams is the non-stiff method: {:?}", adams.stats);
+    assert_eq!(adams.stats.jacobian_evals, 0);
+    for (level, t) in &bdf.t_progress {
+        let u = adams.t_progress[level];
+        assert!((t - u).abs() <= 1e-3 * t, "{level}: τ = {u} (adams) vs {t}");
+    }
+    assert!(adams.conservation_error <= 1e-12, "conservation {}", adams.conservation_error);
+}

@@ -117,21 +117,20 @@ impl BandLu {
         if x.len() != self.n || self.lu.len() != 3 * self.n {
             return false;
         }
-        let rows = || self.lu.chunks_exact(3).map(|r| (r[0], r[1], r[2]));
+        let rows = self.lu.chunks_exact(3);
         let Some(&first) = x.first() else { return true };
         let mut prev = first;
-        for (xi, (l, _, _)) in x.iter_mut().zip(rows()).skip(1) {
-            *xi -= l * prev;
+        for (xi, row) in x.iter_mut().zip(rows.clone()).skip(1) {
+            *xi -= row[0] * prev;
             prev = *xi;
         }
-        let mut rows = x.iter_mut().zip(rows()).rev();
-        if let Some((last, (_, d, _))) = rows.next() {
-            *last /= d;
-            let mut next = *last;
-            for (xi, (_, d, u)) in rows {
-                *xi = (*xi - u * next) / d;
-                next = *xi;
-            }
+        // Backwards over (x_i, row i) pairs in one slice each, so that no zipped reverse
+        // iterator (which does not inline) sits in the dependent chain.
+        let mut next = 0.0;
+        for (k, row) in rows.rev().enumerate() {
+            let i = self.n - 1 - k;
+            x[i] = if k == 0 { x[i] / row[1] } else { (x[i] - row[2] * next) / row[1] };
+            next = x[i];
         }
         true
     }

@@ -86,11 +86,11 @@ pub enum Method {
     BdfBand,
     /// As `bdf-band`, on Debian's `NVECTOR_SERIAL`, `SUNBandMatrix` and `SUNLinSol_Band`.
     BdfBandSundials,
-    /// CVODE BDF with a banded difference-quotient Jacobian.
+    /// CVODE BDF with a banded difference-quotient Jacobian, on Debian's modules.
     BdfBandDq,
-    /// CVODE BDF with a dense matrix and the analytic Jacobian.
+    /// CVODE BDF with a dense matrix and the analytic Jacobian, on Debian's modules.
     BdfDense,
-    /// CVODE Adams–Moulton with fixed-point iteration (non-stiff).
+    /// CVODE Adams–Moulton with fixed-point iteration (non-stiff), on grainsort's vector.
     Adams,
     /// ARKODE ERKStep: adaptive explicit Runge–Kutta, Dormand–Prince 5(4).
     Erk,

@@ -411,7 +411,10 @@ impl<'a, P: Problem, E: Events> Cvode<'a, P, E> {
     pub fn new(problem: &'a P, events: &'a E, options: &Options) -> Result<Self, Failure> {
         let n = problem.len();
         let ctx = Context::new()?;
-        let y = Vector::new(&problem.initial_state(), &ctx, options.method == Method::BdfBand)?;
+        // Debian's band and dense linear solvers accept only its own serial vector; the others run
+        // on grainsort's.
+        let rust_vector = matches!(options.method, Method::BdfBand | Method::Adams);
+        let y = Vector::new(&problem.initial_state(), &ctx, rust_vector)?;
         let lmm = if options.method == Method::Adams { sys::CV_ADAMS } else { sys::CV_BDF };
         // SAFETY: live context.
         let mem = Memory(non_null("CVodeCreate", unsafe { sys::CVodeCreate(lmm, ctx.0) })?);
