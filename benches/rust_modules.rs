@@ -11,12 +11,14 @@
 //! time of whole `simulate` calls (the C program and the peer time their own whole runs,
 //! set-up included). Errors are max |X − X_ref| at the end against `bdf-band` at rtol 1e−10.
 
+mod common;
+
+use common::{max_diff, run_program, write_discretisation, ProgramRun};
 use grainsort::discretise::FiniteVolume;
-use grainsort::solver::{Method, Problem};
-use grainsort::{scene, simulate, Scene};
+use grainsort::{scene, simulate, solver::Method, Scene};
 use std::cell::RefCell;
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::Command;
 use std::time::Instant;
 
@@ -67,55 +69,14 @@ fn measure(runners: &[Runner], repeats: usize) -> Vec<Option<(f64, u64)>> {
     runs.into_iter().map(|r| r.into_iter().min_by(|a, b| a.0.total_cmp(&b.0))).collect()
 }
 
-/// Writes the scene's discretisation for benches/c/fitted_flux.c, to be integrated to `tstop`.
-fn write_discretisation(s: &Scene, tstop: f64, path: &Path) {
-    let s = s.resolved();
-    let physics = s.physics();
-    let op = FiniteVolume::new(&physics, &physics.coefficients(), s.grid());
-    let (face_a, face_t) = op.face_coefficients();
-    let outputs = s.output_times();
-    let options = s.solver;
-    let mut text = format!("{} {:e} {:e} {:e} {}\n", op.len(), options.rtol, options.atol, tstop, outputs.len());
-    for list in [face_a, face_t, op.weights(), &op.initial_state(), &outputs] {
-        for v in list {
-            // `{:e}` prints the shortest form that reads back to the same double.
-            write!(text, "{v:e} ").unwrap();
-        }
-        text.push('\n');
+/// An outside program's time and steps, for [`measure`]; the whole run kept in `keep`.
+fn timed(run: Option<ProgramRun>, keep: Option<&RefCell<Vec<ProgramRun>>>) -> Option<(f64, u64)> {
+    let run = run?;
+    let figures = (run.seconds, run.steps);
+    if let Some(keep) = keep {
+        keep.borrow_mut().push(run);
     }
-    std::fs::write(path, text).expect("writable target/c/");
-}
-
-/// What the diffsol peer reports besides its whole-run time: its fastest solve, the problem
-/// build left out, and X(τ_end).
-#[derive(Default)]
-struct PeerRun {
-    solve_seconds: f64,
-    state: Vec<f64>,
-}
-
-/// The fastest time and the steps of an external program (the C program or the diffsol peer)
-/// over `repeats` runs of `data` in one process; the peer's extra figures go to `peer`.
-fn run_external(binary: &Path, data: &Path, repeats: usize, peer: Option<&RefCell<PeerRun>>) -> Option<(f64, u64)> {
-    let out = Command::new(binary).arg(data).arg(repeats.to_string()).output().ok()?;
-    if !out.status.success() {
-        eprintln!("{}: {}", binary.display(), String::from_utf8_lossy(&out.stderr));
-        return None;
-    }
-    let text = String::from_utf8_lossy(&out.stdout);
-    let mut lines = text.lines();
-    let mut fields = lines.next()?.split_whitespace();
-    let steps = fields.next()?.parse().ok()?;
-    let seconds = fields.next()?.parse().ok()?;
-    if let Some(peer) = peer {
-        let solve: f64 = fields.next()?.parse().ok()?;
-        let mut peer = peer.borrow_mut();
-        if peer.state.is_empty() || solve < peer.solve_seconds {
-            peer.solve_seconds = solve;
-        }
-        peer.state = lines.next()?.split_whitespace().map(|v| v.parse().unwrap_or(f64::NAN)).collect();
-    }
-    Some((seconds, steps))
+    Some(figures)
 }
 
 /// The diffsol peer's binary, built on first use with the cargo running this bench.
@@ -138,14 +99,6 @@ fn diffsol_peer() -> Option<PathBuf> {
     }
 }
 
-/// max |a − b| over two states of equal length.
-fn max_diff(a: &[f64], b: &[f64]) -> f64 {
-    if a.len() != b.len() {
-        return f64::NAN;
-    }
-    a.iter().zip(b).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max)
-}
-
 fn main() {
     let cases = [
         Case { name: "25°, N = 200, to 99 %", slope_deg: 25.0, cells: 200, to_progress: true, repeats: 21 },
@@ -155,10 +108,10 @@ fn main() {
     ];
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/c");
     std::fs::create_dir_all(&dir).expect("writable target/c/");
-    let binaries = ["fitted_flux-debian", "fitted_flux-release"].map(|b| dir.join(b));
-    let with_c = binaries.iter().all(|b| b.exists());
+    let binaries: Vec<PathBuf> = [false, true].into_iter().filter_map(common::c_program).collect();
+    let with_c = binaries.len() == 2;
     if !with_c {
-        eprintln!("C programs not built (bash benches/c/build-sundials.sh): their columns are left out");
+        eprintln!("no CVODE Release build (bash benches/c/build-sundials.sh): the C columns are left out");
     }
     let peer = diffsol_peer();
     let mut modules = String::from(
@@ -181,7 +134,10 @@ fn main() {
         // A first run warms up and tells where the C program and the peer must stop.
         let (first, _) = simulate(&scenes[0]).expect("benchmark scene runs");
         let data = dir.join(format!("{}-{}-{}.txt", case.slope_deg, case.cells, case.to_progress));
-        write_discretisation(&scenes[0], first.tau_end, &data);
+        let s = scenes[0].resolved();
+        let physics = s.physics();
+        let op = FiniteVolume::new(&physics, &physics.coefficients(), s.grid());
+        write_discretisation(&op, s.solver.rtol, s.solver.atol, first.tau_end, &s.output_times(), &data);
         // bdf-band doing what the C program and the peer do, at rtol and, for the diffsol
         // table, at rtol/10 and rtol/100.
         let plain = SCALES.map(|scale| to_tau_end(&scenes[0], first.tau_end, scale));
@@ -189,7 +145,7 @@ fn main() {
         // Short runs go three to a process: the first in a fresh one pays for loading the
         // library.
         let per_process = if first.wall_seconds < 1.0 { 3 } else { 1 };
-        let peer_run = RefCell::new(PeerRun::default());
+        let peer_runs = RefCell::new(Vec::new());
         // Runners: bdf-band, bdf-band-sundials, bdf-band without events at each scale, then the
         // C programs and the peer when present.
         let mut runners: Vec<Runner> =
@@ -197,12 +153,12 @@ fn main() {
         if with_c {
             for b in &binaries {
                 let data = &data;
-                runners.push(Box::new(move || run_external(b, data, per_process, None)));
+                runners.push(Box::new(move || timed(run_program(b, data, per_process), None)));
             }
         }
         if let Some(peer) = &peer {
-            let (data, peer_run) = (&data, &peer_run);
-            runners.push(Box::new(move || run_external(peer, data, per_process, Some(peer_run))));
+            let (data, peer_runs) = (&data, &peer_runs);
+            runners.push(Box::new(move || timed(run_program(peer, data, per_process), Some(peer_runs))));
         }
         let r = measure(&runners, case.repeats);
         let (ours, sundials, plain_runs) = (r[0], r[1], &r[2..2 + plain.len()]);
@@ -238,8 +194,11 @@ fn main() {
             let reference =
                 simulate(&to_tau_end(&scenes[0], first.tau_end, 1e-4)).expect("reference run").0.final_state;
             let diffsol_run = r[r.len() - 1];
-            let peer_run = peer_run.borrow();
-            let peer_error = max_diff(&peer_run.state, &reference);
+            let peer_runs = peer_runs.borrow();
+            let peer_error = peer_runs.first().map_or(f64::NAN, |p| max_diff(&p.state, &reference));
+            // The peer's fastest solve, its problem build left out.
+            let solve_seconds =
+                peer_runs.iter().map(|p| p.extra.first().copied().unwrap_or(f64::NAN)).fold(f64::INFINITY, f64::min);
             // bdf-band without events at rtol, rtol/10 and rtol/100: (label, run, error).
             let runs: Vec<_> = plain
                 .iter()
@@ -250,7 +209,7 @@ fn main() {
                     (label, *run, max_diff(&state, &reference))
                 })
                 .collect();
-            let solve = diffsol_run.map(|(_, steps)| (peer_run.solve_seconds, steps));
+            let solve = diffsol_run.map(|(_, steps)| (solve_seconds, steps));
             // The fastest bdf-band run at least as accurate as diffsol's.
             let matched = runs
                 .iter()

@@ -6,17 +6,19 @@
 //! is not run further from the default than its first budget overrun in each direction. Then a spatial-convergence study against a fine grid. Writes
 //! `work_precision.csv`, `spatial_convergence.csv`, `work_precision.svg` and
 //! `work_precision.md` into docs/benchmarks/. Last, the wrapper's overhead: the C program
-//! benches/c/cvode_band.c, built here with `cc`, drives the same CVODE on the same
-//! discretisation, side by side with grainsort's `bdf-band`.
+//! benches/c/fitted_flux.c, built here with `cc` against Debian's library, drives the same CVODE on
+//! the same discretisation, side by side with grainsort's `bdf-band`.
 //!
 //! Environment: `WP_BUDGET` seconds per run (default 30); `WP_QUICK=1` for a small
 //! smoke run (three tolerances, grids a quarter the size, written to target/wp-quick/);
 //! `WP_PEERS_ONLY=1` for target 4 alone (C program and SciPy, into docs/benchmarks/peers.md);
 //! `WP_REPLOT=1` to redraw work_precision.svg from work_precision.csv.
 
+mod common;
+
 use grainsort::compare::{extrapolated_steps, run_method, MethodRun, Reference, Status};
 use grainsort::discretise::FiniteVolume;
-use grainsort::solver::{integrate, integrator, BandSink, Options, Problem, RhsError};
+use grainsort::solver::{integrate, integrator, Options};
 use grainsort::model::Model;
 use grainsort::scene::{ProfileOutput, Spacing};
 use grainsort::solver::Method;
@@ -532,8 +534,8 @@ fn markdown(cases: &[Case], rows: &[Row], convergence: &Convergence, overhead: &
 /// Target 4: grainsort's `bdf-band` against the C program and the SciPy peer.
 fn overhead_markdown(overhead: &[Overhead]) -> String {
     let mut md = String::new();
-    writeln!(md, "4. Wrapper overhead: grainsort `bdf-band` against benches/c/cvode_band.c, the same CVODE from C \
-                  (no events, no projection, 100 outputs, rtol 1e-6, atol 1e-9, best of 5):").unwrap();
+    writeln!(md, "4. Wrapper overhead: grainsort `bdf-band` against benches/c/fitted_flux.c, the same CVODE from C \
+                  (no events, the same projection, 100 outputs, rtol 1e-6, atol 1e-9, best of 5):").unwrap();
     if overhead.is_empty() {
         writeln!(md, "   - not measured: the C program could not be built or run (see the bench's log).").unwrap();
     }
@@ -598,21 +600,12 @@ struct Overhead {
     scipy: Vec<(String, f64, f64)>,
 }
 
-/// Runs benches/peers/run.sh (SciPy in a venv) on the C program's input: per method, its
+/// Runs benches/peers/run.sh (SciPy in a venv) on the C program's input file: per method, its
 /// name, wall time and X(tend). Empty when SciPy cannot be run.
-fn scipy_peer(input: &str) -> Vec<(String, f64, Vec<f64>)> {
-    use std::io::Write;
-    let Ok(mut child) = std::process::Command::new("benches/peers/run.sh")
-        .stdin(std::process::Stdio::piped())
-        .stdout(std::process::Stdio::piped())
-        .spawn()
-    else {
+fn scipy_peer(data: &Path) -> Vec<(String, f64, Vec<f64>)> {
+    let Ok(output) = std::process::Command::new("benches/peers/run.sh").arg(data).output() else {
         return Vec::new();
     };
-    if let Some(mut stdin) = child.stdin.take() {
-        let _ = stdin.write_all(input.as_bytes());
-    }
-    let Ok(output) = child.wait_with_output() else { return Vec::new() };
     String::from_utf8_lossy(&output.stdout)
         .lines()
         .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
@@ -624,39 +617,12 @@ fn scipy_peer(input: &str) -> Vec<(String, f64, Vec<f64>)> {
         .collect()
 }
 
-/// The finite volumes without the bound-preserving projection, which the C program lacks.
-struct Unprojected<'a>(&'a FiniteVolume);
-
-impl Problem for Unprojected<'_> {
-    fn len(&self) -> usize {
-        self.0.len()
-    }
-    fn initial_state(&self) -> Vec<f64> {
-        self.0.initial_state()
-    }
-    fn bandwidths(&self) -> (usize, usize) {
-        self.0.bandwidths()
-    }
-    fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<(), RhsError> {
-        self.0.rhs(t, y, dy)
-    }
-    fn jacobian<S: BandSink>(&self, t: f64, y: &[f64], jac: &mut S) {
-        self.0.jacobian(t, y, jac)
-    }
-}
-
-/// Builds benches/c/cvode_band.c and runs it and grainsort side by side, best of five each.
+/// Runs benches/c/fitted_flux.c on Debian's library and grainsort side by side, best of five each.
 fn c_overhead(scenes: &[(f64, usize, f64)]) -> Vec<Overhead> {
-    let exe = Path::new("target/cvode_band");
-    let built = std::process::Command::new("cc")
-        .args(["-O2", "benches/c/cvode_band.c", "-o"])
-        .arg(exe)
-        .args(["-lsundials_cvode", "-lsundials_nvecserial", "-lsundials_sunmatrixband", "-lsundials_sunlinsolband", "-lm"])
-        .status();
-    if !built.is_ok_and(|s| s.success()) {
-        eprintln!("the C program benches/c/cvode_band.c did not build: no overhead measurement");
+    let Some(exe) = common::c_program(false) else {
+        eprintln!("no overhead measurement");
         return Vec::new();
-    }
+    };
     let (rtol, atol, nout) = (1e-6, 1e-9, 100);
     let mut out = Vec::new();
     for &(slope, cells, tend) in scenes {
@@ -664,38 +630,22 @@ fn c_overhead(scenes: &[(f64, usize, f64)]) -> Vec<Overhead> {
         scene.grid.cells = cells;
         let physics = scene.physics();
         let op = FiniteVolume::new(&physics, &physics.coefficients(), scene.grid());
-        let (a, t) = op.face_coefficients();
-        let join = |v: &[f64]| v.iter().map(|x| format!("{x:e}")).collect::<Vec<_>>().join(" ");
-        let inv_w: Vec<f64> = op.weights().iter().map(|w| 1.0 / w).collect();
-        let input = format!("{cells} {rtol:e} {atol:e} {tend:e} {nout}\n{}\n{}\n{}\n{}\n", join(&inv_w), join(a), join(t), join(&op.initial_state()));
-        let run_c = || -> Option<(u64, f64, Vec<f64>)> {
-            use std::io::Write;
-            let mut child = std::process::Command::new(exe)
-                .stdin(std::process::Stdio::piped())
-                .stdout(std::process::Stdio::piped())
-                .spawn()
-                .ok()?;
-            child.stdin.take()?.write_all(input.as_bytes()).ok()?;
-            let text = String::from_utf8(child.wait_with_output().ok()?.stdout).ok()?;
-            let mut lines = text.lines();
-            let head: Vec<&str> = lines.next()?.split_whitespace().collect();
-            let x = lines.map(|l| l.parse().ok()).collect::<Option<Vec<f64>>>()?;
-            Some((head.first()?.parse().ok()?, head.get(4)?.parse().ok()?, x))
-        };
-        let problem = Unprojected(&op);
         let outputs: Vec<f64> = (0..=nout).map(|k| if k == nout { tend } else { tend * k as f64 / nout as f64 }).collect();
+        let data = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("target/c/wp-{slope}-{cells}.txt"));
+        common::write_discretisation(&op, rtol, atol, tend, &outputs, &data);
+        let run_c = || common::run_program(&exe, &data, 1).map(|r| (r.steps, r.seconds, r.state));
         let options = Options { rtol, atol, ..Options::default() };
         let run_rust_with = |options: &Options| {
             let start = std::time::Instant::now();
-            let mut integ = integrator(&problem, &(), options).expect("CVODE set up");
+            let mut integ = integrator(&op, &(), options).expect("CVODE set up");
             integrate(integ.as_mut(), &outputs, &[], &[], &mut ()).expect("run");
             (integ.stats().steps, start.elapsed().as_secs_f64(), integ.state().to_vec())
         };
         let run_rust = || run_rust_with(&options);
         let reference = run_rust_with(&Options { rtol: 1e-12, atol: 1e-12, ..options }).2;
-        let error = |x: &[f64]| x.iter().zip(&reference).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        let error = |x: &[f64]| common::max_diff(x, &reference);
         let scipy: Vec<(String, f64, f64)> =
-            scipy_peer(&input).into_iter().map(|(name, wall, x)| (name, wall, error(&x))).collect();
+            scipy_peer(&data).into_iter().map(|(name, wall, x)| (name, wall, error(&x))).collect();
         if scipy.is_empty() {
             eprintln!("the SciPy peer (benches/peers/run.sh) did not run");
         }
@@ -705,7 +655,7 @@ fn c_overhead(scenes: &[(f64, usize, f64)]) -> Vec<Overhead> {
                 eprintln!("the C program failed: no overhead measurement");
                 return out;
             };
-            let difference = xc.iter().zip(&xr).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+            let difference = common::max_diff(&xc, &xr);
             let errors = (error(&xr), error(&xc));
             let b = best.get_or_insert(Overhead {
                 slope,

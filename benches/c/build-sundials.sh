@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Builds CVODE from Debian's own SUNDIALS source package with -O2 (CMake's Release build)
-# into target/sundials-release/, once (later runs find it there), then compiles
-# benches/c/fitted_flux.c against Debian's library (target/c/fitted_flux-debian) and against
-# that build (target/c/fitted_flux-release), for `cargo bench --bench rust_modules`.
+# into target/sundials-release/, once (later runs find it there), for
+# `cargo bench --bench rust_modules`, which compiles benches/c/fitted_flux.c against it and
+# against Debian's library (benches/common/mod.rs).
 #
 # The source comes through apt-get from the Debian archive this machine already uses: a
 # private apt configuration under target/apt/ adds deb-src entries copied from the system's
@@ -13,17 +13,8 @@ root="$(cd "$(dirname "$0")/../.." && pwd)"
 prefix="$root/target/sundials-release"
 work="$root/target/sundials-src"
 
-compile() {
-    mkdir -p "$root/target/c"
-    cc -O2 -o "$root/target/c/fitted_flux-debian" "$root/benches/c/fitted_flux.c" -lsundials_cvode -lm
-    cc -O2 -I"$prefix/include" -o "$root/target/c/fitted_flux-release" "$root/benches/c/fitted_flux.c" \
-        -L"$prefix/lib" -Wl,-rpath,"$prefix/lib" -lsundials_cvode -lm
-    echo "compiled target/c/fitted_flux-debian and target/c/fitted_flux-release"
-}
-
 if [[ -f "$prefix/lib/libsundials_cvode.so" ]]; then
     echo "$prefix already built"
-    compile
     exit 0
 fi
 
@@ -58,4 +49,3 @@ cmake -S "$work/src" -B "$work/build" -DCMAKE_BUILD_TYPE=Release -DCMAKE_INSTALL
 cmake --build "$work/build" -j "$(nproc)" > /dev/null
 cmake --install "$work/build" > /dev/null
 echo "built CVODE $version at -O2 into $prefix"
-compile

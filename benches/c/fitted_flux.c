@@ -1,13 +1,15 @@
 /* The dry model's fitted-flux finite volumes (src/discretise/mod.rs) integrated by CVODE
- * with SUNDIALS' own serial vector, band matrix and band LU: the reference that
- * benches/rust_modules.rs times grainsort against, linked once against Debian's library and
- * once against the -O2 build of benches/c/build-sundials.sh.
+ * with SUNDIALS' own serial vector, band matrix and band LU: the C program that
+ * benches/rust_modules.rs and benches/work_precision.rs time grainsort against, linked once
+ * against Debian's library and once against the -O2 build of benches/c/build-sundials.sh.
  *
- * Usage: fitted_flux FILE REPEATS. FILE, written by the bench, holds
+ * Usage: fitted_flux FILE REPEATS. FILE, written by benches/common/mod.rs, holds
  *   n rtol atol tstop nout, then 2A and A tanh(Delta) per interior face (n-1 each),
  *   the cell weights W (n), X(0) (n) and the output times (nout).
  * Integrates to tstop with the same outputs, projection and Jacobian as grainsort's
- * bdf-band (but no event functions), and prints "steps fastest-seconds". */
+ * bdf-band (but no event functions), and prints
+ *   steps fastest-seconds rhs-evals jacobian-evals lu-setups
+ * and then X(tstop) on one line. */
 #include <cvode/cvode.h>
 #include <nvector/nvector_serial.h>
 #include <stdio.h>
@@ -108,7 +110,12 @@ static int project(realtype t, N_Vector ycur, N_Vector corr, realtype eps, N_Vec
     if ((call) < 0) { fprintf(stderr, "%s failed\n", #call); exit(1); } \
   } while (0)
 
-static long run(Data *d) {
+typedef struct {
+  long steps, nfe, nje, nsetups;
+} Counters;
+
+/* One whole run; X(tstop) into x. */
+static Counters run(Data *d, double *x) {
   SUNContext ctx;
   CHECK(SUNContext_Create(NULL, &ctx));
   N_Vector y = N_VNew_Serial(d->n, ctx);
@@ -129,26 +136,34 @@ static long run(Data *d) {
   CHECK(CVodeSetProjErrEst(mem, 0));
   /* The same touts as grainsort. The first sets CVODE's initial step, and so does a stop
    * time set before it: the stop time, which ends the run where grainsort's event did, is
-   * set after the first step. */
+   * set after the first step. A run that ends at its last tout needs none: like grainsort's,
+   * it then steps past tstop and interpolates. */
   double t = 0.0;
   int k = 0;
   while (k < d->nout && d->tout[k] <= 0.0) k++;
   if (k < d->nout) {
     CHECK(CVode(mem, d->tout[k], y, &t, CV_ONE_STEP));
-    CHECK(CVodeSetStopTime(mem, d->tstop));
+    if (d->tstop < d->tout[d->nout - 1]) CHECK(CVodeSetStopTime(mem, d->tstop));
   }
   for (; k < d->nout && t < d->tstop; k++) {
     if (d->tout[k] <= t) continue;
     CHECK(CVode(mem, d->tout[k], y, &t, CV_NORMAL));
   }
-  long steps = 0;
-  CHECK(CVodeGetNumSteps(mem, &steps));
+  Counters c;
+  long nfels = 0;
+  CHECK(CVodeGetNumSteps(mem, &c.steps));
+  CHECK(CVodeGetNumRhsEvals(mem, &c.nfe));
+  CHECK(CVodeGetNumLinRhsEvals(mem, &nfels));
+  CHECK(CVodeGetNumJacEvals(mem, &c.nje));
+  CHECK(CVodeGetNumLinSolvSetups(mem, &c.nsetups));
+  c.nfe += nfels;
+  for (int i = 0; i < d->n; i++) x[i] = NV_Ith_S(y, i);
   CVodeFree(&mem);
   SUNLinSolFree(LS);
   SUNMatDestroy(A);
   N_VDestroy(y);
   SUNContext_Free(&ctx);
-  return steps;
+  return c;
 }
 
 int main(int argc, char **argv) {
@@ -169,16 +184,17 @@ int main(int argc, char **argv) {
   for (int i = 0; i < d.n; i++) d.inv_w[i] = 1.0 / d.w[i];
   int repeats = atoi(argv[2]);
   if (repeats < 1) repeats = 1;
-  double best = 0.0;
-  long steps = 0;
+  double best = 0.0, *x = malloc(sizeof(double) * d.n);
+  Counters c;
   for (int r = 0; r < repeats; r++) {
     struct timespec a, b;
     clock_gettime(CLOCK_MONOTONIC, &a);
-    steps = run(&d);
+    c = run(&d, x);
     clock_gettime(CLOCK_MONOTONIC, &b);
     double seconds = (b.tv_sec - a.tv_sec) + 1e-9 * (b.tv_nsec - a.tv_nsec);
     if (r == 0 || seconds < best) best = seconds;
   }
-  printf("%ld %.9f\n", steps, best);
+  printf("%ld %.9e %ld %ld %ld\n", c.steps, best, c.nfe, c.nje, c.nsetups);
+  for (int i = 0; i < d.n; i++) printf("%.17e%c", x[i], i + 1 < d.n ? ' ' : '\n');
   return 0;
 }
