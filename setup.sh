@@ -5,9 +5,11 @@
 set -euo pipefail
 cd "$(dirname "$0")"
 
+# `dpkg -s` also succeeds for a removed package whose configuration files remain.
+installed() { dpkg-query -W -f='${Status}' "$1" 2>/dev/null | grep -q 'install ok installed'; }
 need=()
-dpkg -s libsundials-dev >/dev/null 2>&1 || need+=(libsundials-dev)
-dpkg -s libclang-dev >/dev/null 2>&1 || need+=(libclang-dev)
+installed libsundials-dev || need+=(libsundials-dev)
+installed libclang-dev || need+=(libclang-dev)
 command -v pkg-config >/dev/null 2>&1 || need+=(pkg-config)
 if ((${#need[@]})); then
     sudo=""

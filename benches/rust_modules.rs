@@ -140,8 +140,8 @@ fn main() {
         write_discretisation(&op, s.solver.rtol, s.solver.atol, first.tau_end, &s.output_times(), &data);
         // bdf-band doing what the C program and the peer do, at rtol and, for the diffsol
         // table, at rtol/10 and rtol/100.
-        let plain = SCALES.map(|scale| to_tau_end(&scenes[0], first.tau_end, scale));
-        let plain = if peer.is_some() { &plain[..] } else { &plain[..1] };
+        let every_scale = SCALES.map(|scale| to_tau_end(&scenes[0], first.tau_end, scale));
+        let plain = if peer.is_some() { &every_scale[..] } else { &every_scale[..1] };
         // Short runs go three to a process: the first in a fresh one pays for loading the
         // library.
         let per_process = if first.wall_seconds < 1.0 { 3 } else { 1 };
