@@ -124,8 +124,7 @@ impl BandLu {
             *xi -= row[0] * prev;
             prev = *xi;
         }
-        // Backwards over (x_i, row i) pairs in one slice each, so that no zipped reverse
-        // iterator (which does not inline) sits in the dependent chain.
+        // Indexed, not a reversed zip: that one's `next_back` did not inline into this chain.
         let mut next = 0.0;
         for (k, row) in rows.rev().enumerate() {
             let i = self.n - 1 - k;
