@@ -34,7 +34,7 @@
 //!
 //! Modules: [`model`] (coefficients, steady state), [`discretise`] (finite volumes and the
 //! band Jacobian), [`solver`] (the [`solver::Problem`] trait, CVODE and the executor),
-//! [`scene`] (validated configuration), [`sweep`] (parameter studies), [`stress`] (the
+//! [`scene`] (validated configuration), [`mod@sensitivity`] (forward sensitivities), [`sweep`] (parameter studies), [`stress`] (the
 //! stability grid), [`compare`] (one scene with several methods, measured against a tight
 //! reference) and [`output`] (files).
 
@@ -47,6 +47,7 @@ mod error;
 pub mod model;
 pub mod output;
 pub mod scene;
+pub mod sensitivity;
 mod simulate;
 pub mod solver;
 pub mod stress;
@@ -57,6 +58,7 @@ pub use error::Error;
 pub use model::{CoefficientSet, Coefficients, Model, Physics};
 pub use ndarray;
 pub use scene::{CellSpacing, ProfileOutput, Scene, SceneError, Spacing};
+pub use sensitivity::{sensitivity, Parameter, Sensitivities};
 pub use simulate::{
     simulate, simulate_with, steady_state, CentroidRow, ProgressTime, Solution, SteadyState, StopReason,
     PROGRESS_LEVELS,

@@ -396,16 +396,46 @@ pub fn simulate(scene: &Scene) -> Result<Solution, Error> {
 
 /// Runs a scene, reporting outputs and progress to `observer` as they happen.
 pub fn simulate_with(scene: &Scene, observer: &mut dyn Observer) -> Result<Solution, Error> {
+    let (scene, coefficients, sorting) = prepare(scene)?;
+    execute(scene, coefficients, &sorting, &sorting.op, observer)
+}
+
+/// Runs a scene as [`simulate_with`] does, on the problem `extend` makes from the resolved
+/// scene, its coefficients and its operator: a [`Problem`] that is the operator with more
+/// (sensitivities, quadratures), which [`Observer::reached`] can read at every output.
+pub(crate) fn simulate_extended<P: Problem>(
+    scene: &Scene,
+    extend: impl FnOnce(&Scene, &Coefficients, &FiniteVolume) -> P,
+    observer: &mut dyn Observer,
+) -> Result<Solution, Error> {
+    let (scene, coefficients, sorting) = prepare(scene)?;
+    let problem = extend(&scene, &coefficients, &sorting.op);
+    execute(scene, coefficients, &sorting, &problem, observer)
+}
+
+/// The validated, resolved scene, its coefficients and its model on the grid.
+fn prepare(scene: &Scene) -> Result<(Scene, Coefficients, Sorting), Error> {
     scene.validate()?;
     let scene = scene.resolved();
     let coefficients = scene.physics.coefficients();
     let sorting = Sorting::new(&scene, &coefficients);
-    let mut warnings = scene.physics.warnings(&coefficients);
-    warnings.extend(request_warnings(&scene, &sorting));
+    Ok((scene, coefficients, sorting))
+}
 
-    let mut recorder = Recorder::new(&scene, &sorting, observer);
+/// Runs a prepared scene on `problem`, which is `sorting`'s operator or extends it.
+fn execute<P: Problem>(
+    scene: Scene,
+    coefficients: Coefficients,
+    sorting: &Sorting,
+    problem: &P,
+    observer: &mut dyn Observer,
+) -> Result<Solution, Error> {
+    let mut warnings = scene.physics.warnings(&coefficients);
+    warnings.extend(request_warnings(&scene, sorting));
+
+    let mut recorder = Recorder::new(&scene, sorting, observer);
     let start = Instant::now();
-    let (result, stats) = integrate(&scene, &sorting, &mut recorder);
+    let (result, stats) = integrate(&scene, sorting, problem, &mut recorder);
     let wall_seconds = start.elapsed().as_secs_f64();
     let solution =
         recorder.into_solution(scene, coefficients, result.as_ref().ok().copied(), stats, wall_seconds, warnings);
@@ -416,13 +446,18 @@ pub fn simulate_with(scene: &Scene, observer: &mut dyn Observer) -> Result<Solut
 }
 
 /// Integrates from the initial state to the scene's stop, reporting to `recorder`.
-fn integrate(scene: &Scene, sorting: &Sorting, recorder: &mut Recorder) -> (Result<StopReason, Failure>, Stats) {
+fn integrate<P: Problem>(
+    scene: &Scene,
+    sorting: &Sorting,
+    problem: &P,
+    recorder: &mut Recorder,
+) -> (Result<StopReason, Failure>, Stats) {
     let x0 = sorting.op.initial_state();
     if let Some(tolerance) = scene.time.stop_at_steady.filter(|&tol| sorting.distance_to_steady(&x0) <= tol) {
         recorder.output(0.0, &x0);
         return (Ok(StopReason::SteadyState { tolerance }), Stats::default());
     }
-    let mut integ = match solver::integrator(&sorting.op, sorting, &scene.solver) {
+    let mut integ = match solver::integrator(problem, sorting, &scene.solver) {
         Ok(integ) => integ,
         Err(f) => return (Err(f), Stats::default()),
     };

@@ -14,8 +14,9 @@ mod grid;
 
 pub use grid::Grid;
 
-use crate::model::{Coefficients, Physics};
+use crate::model::{Coefficients, Physics, Scalar};
 use crate::solver::{BandSink, Problem, RhsError};
+use num_dual::Dual64;
 
 /// The semi-discrete sorting equation on a grid.
 #[derive(Debug, Clone)]
@@ -34,24 +35,9 @@ pub struct FiniteVolume {
 impl FiniteVolume {
     /// Builds the operator for the given physics on a grid.
     pub fn new(physics: &Physics, coefficients: &Coefficients, grid: Grid) -> Self {
-        let (k, p) = (coefficients.k, coefficients.p);
-        let phi = |z: f64| -0.5 * k * (1.0 - z).ln();
         let weights: Vec<f64> =
             (0..grid.len()).map(|i| grid.widths()[i] * physics.model.weight(grid.centres()[i])).collect();
-        let n_faces = grid.len() - 1;
-        let (mut face_a, mut face_t) = (Vec::with_capacity(n_faces), Vec::with_capacity(n_faces));
-        for f in 0..n_faces {
-            let (zl, zr) = (grid.centres()[f], grid.centres()[f + 1]);
-            let zf = grid.faces()[f + 1];
-            let wd = physics.model.weight(zf) * p * (1.0 - zf).sqrt();
-            let delta = phi(zr) - phi(zl);
-            let t = delta.tanh();
-            // Δ/tanh Δ → 1 + Δ²/3 as Δ → 0, where the quotient loses its digits.
-            let fit = if delta.abs() < 1e-5 { 1.0 + delta * delta / 3.0 } else { delta / t };
-            let a = 2.0 * wd / (zr - zl) * fit;
-            face_a.push(2.0 * a);
-            face_t.push(t * a);
-        }
+        let (face_a, face_t) = face_coefficients(physics, &grid, coefficients.k, coefficients.p).into_iter().unzip();
         FiniteVolume {
             inv_weights: weights.iter().map(|w| w.recip()).collect(),
             weights,
@@ -60,6 +46,16 @@ impl FiniteVolume {
             face_t,
             mean_x: physics.mean_x,
         }
+    }
+
+    /// The operator on the same grid whose face coefficients are the derivatives of this one's
+    /// along a change of K and P: `k` and `p` are dual numbers carrying (K, dK) and (P, dP).
+    /// The flux is linear in its face coefficients, so this operator's right-hand side is
+    /// ∂f/∂K·dK + ∂f/∂P·dP, the inhomogeneous term of the forward sensitivity equations.
+    pub fn derivative(&self, physics: &Physics, k: Dual64, p: Dual64) -> FiniteVolume {
+        let (face_a, face_t) =
+            face_coefficients(physics, &self.grid, k, p).into_iter().map(|(a, t)| (a.eps, t.eps)).unzip();
+        FiniteVolume { face_a, face_t, ..self.clone() }
     }
 
     /// The grid.
@@ -177,6 +173,24 @@ impl Problem for FiniteVolume {
     fn project(&self, x: &mut [f64]) -> bool {
         self.project_bounds(x)
     }
+}
+
+/// Per interior face, 2A and A·tanh Δ for drift strength `k` and rate `p`, in any [`Scalar`].
+fn face_coefficients<D: Scalar>(physics: &Physics, grid: &Grid, k: D, p: D) -> Vec<(D, D)> {
+    let phi = |z: f64| k * -0.5 * (1.0 - z).ln();
+    (0..grid.len() - 1)
+        .map(|f| {
+            let (zl, zr) = (grid.centres()[f], grid.centres()[f + 1]);
+            let zf = grid.faces()[f + 1];
+            let wd = p * physics.model.weight(zf) * (1.0 - zf).sqrt();
+            let delta = phi(zr) - phi(zl);
+            let t = delta.tanh();
+            // Δ/tanh Δ → 1 + Δ²/3 as Δ → 0, where the quotient loses its digits.
+            let fit = if delta.re().abs() < 1e-5 { delta * delta / 3.0 + 1.0 } else { delta / t };
+            let a = wd * 2.0 / (zr - zl) * fit;
+            (a * 2.0, t * a)
+        })
+        .collect()
 }
 
 #[cfg(test)]

@@ -5,10 +5,17 @@ mod observables;
 mod steady;
 
 pub use observables::{centroids, concentrations, interface_width, Centroids};
-pub use steady::{continuous_constant, discrete_constant, interface_height, steady_profile};
+pub use steady::{continuous_constant, discrete_constant, interface_height, steady_profile, steady_x};
 
 use crate::Warning;
+use num_dual::DualNum;
 use serde::{Deserialize, Serialize};
+
+/// A scalar the coefficient formulas can be evaluated in: `f64` for values, a dual number of
+/// num-dual (`Dual64`) for values with their derivatives along one direction, from the same code.
+pub trait Scalar: DualNum<Primitive = f64> + Copy {}
+
+impl<D: DualNum<Primitive = f64> + Copy> Scalar for D {}
 
 /// Which form of the sorting equation to solve (docs/model.md §3).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -104,29 +111,65 @@ pub const C_VALID_MIN: f64 = 0.49;
 /// Restitution below which heavier grains rise (simplified coefficients): 4(1+e) = 6.17.
 pub const E_MASS_SIGN_CHANGE: f64 = 6.17 / 4.0 - 1.0;
 
-/// Derived coefficients of a scene (docs/model.md §2), serialised into `summary.json`.
+/// Derived coefficients of a scene (docs/model.md §2), serialised into `summary.json`; in
+/// another [`Scalar`] (dual numbers) from [`Physics::coefficients_of`].
 ///
 /// The fields follow Rust's lower-case convention; files name them by their symbols:
 /// `j` → `J`, `g` → `G`, `c` → `c`, `h` → `H`, `k` → `K`, `p` → `P`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Coefficients {
+pub struct Coefficients<T = f64> {
     /// Shear-stress coefficient J.
     #[serde(rename = "J")]
-    pub j: f64,
+    pub j: T,
     /// Concentration function G (from the slope).
     #[serde(rename = "G")]
-    pub g: f64,
+    pub g: T,
     /// Concentration c from inverting G(c); in the wet model this is c_b at the bed.
-    pub c: f64,
+    pub c: T,
     /// H = dG/dc at the concentration the coefficients are evaluated at.
     #[serde(rename = "H")]
-    pub h: f64,
+    pub h: T,
     /// Drift strength K.
     #[serde(rename = "K")]
-    pub k: f64,
+    pub k: T,
     /// Rate P.
     #[serde(rename = "P")]
-    pub p: f64,
+    pub p: T,
+}
+
+/// The numeric inputs of the coefficient formulas (the numeric fields of [`Physics`]) in any
+/// [`Scalar`]: seeding one with a unit derivative gives the coefficients' derivatives with
+/// respect to it ([`Physics::coefficients_of`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Inputs<D> {
+    /// φ in degrees.
+    pub slope_deg: D,
+    /// e.
+    pub restitution: D,
+    /// c_M.
+    pub max_concentration: D,
+    /// α.
+    pub alpha: D,
+    /// r_A/r_B.
+    pub size_ratio: D,
+    /// m_A/m_B.
+    pub mass_ratio: D,
+    /// h/r_AB.
+    pub depth_ratio: D,
+    /// X̄.
+    pub mean_x: D,
+}
+
+impl<D: Scalar> Inputs<D> {
+    /// δr = r_A/r_B − 1.
+    pub fn delta_r(&self) -> D {
+        self.size_ratio - 1.0
+    }
+
+    /// δm = (m_A − m_B)/(m_A + m_B), from the mass ratio.
+    pub fn delta_m(&self) -> D {
+        (self.mass_ratio - 1.0) / (self.mass_ratio + 1.0)
+    }
 }
 
 impl Physics {
@@ -137,16 +180,30 @@ impl Physics {
 
     /// δr = r_A/r_B − 1.
     pub fn delta_r(&self) -> f64 {
-        self.size_ratio - 1.0
+        self.inputs().delta_r()
     }
 
     /// δm = (m_A − m_B)/(m_A + m_B), from the mass ratio.
     pub fn delta_m(&self) -> f64 {
-        (self.mass_ratio - 1.0) / (self.mass_ratio + 1.0)
+        self.inputs().delta_m()
+    }
+
+    /// The numeric inputs of the coefficient formulas.
+    pub fn inputs(&self) -> Inputs<f64> {
+        Inputs {
+            slope_deg: self.slope_deg,
+            restitution: self.restitution,
+            max_concentration: self.max_concentration,
+            alpha: self.alpha,
+            size_ratio: self.size_ratio,
+            mass_ratio: self.mass_ratio,
+            depth_ratio: self.depth_ratio,
+            mean_x: self.mean_x,
+        }
     }
 
     /// Volume concentration c(z) of the mixture, given c from [`Coefficients::c`].
-    pub fn concentration(&self, c: f64, z: f64) -> f64 {
+    pub fn concentration<D: Scalar>(&self, c: D, z: f64) -> D {
         match self.model {
             Model::Dry => c,
             Model::Wet => c * (1.0 - z),
@@ -155,46 +212,53 @@ impl Physics {
 
     /// The concentration the full closure is evaluated at: c itself in the dry model, and the
     /// depth average c_b/2 of the linear profile c_b (1 − z) over the layer in the wet model.
-    fn closure_concentration(&self, c: f64) -> f64 {
+    fn closure_concentration<D: Scalar>(&self, c: D) -> D {
         match self.model {
             Model::Dry => c,
-            Model::Wet => 0.5 * c,
+            Model::Wet => c * 0.5,
         }
     }
 
     /// All the coefficients of docs/model.md §2.
     pub fn coefficients(&self) -> Coefficients {
-        let e = self.restitution;
-        let cm = self.max_concentration;
-        let (dr, dm) = (self.delta_r(), self.delta_m());
-        let j = (1.0 + e) / 2.0
-            + std::f64::consts::FRAC_PI_4 * (3.0 * e - 1.0) * (1.0 + e).powi(2) / (24.0 - (1.0 - e) * (11.0 - e));
-        let phi = self.slope_deg.to_radians();
-        let base = 4.0 * j / (5.0 * std::f64::consts::PI.sqrt()) / (1.0 + e)
-            * (15.0 / j * (1.0 - e * e) / self.alpha).cbrt()
+        self.coefficients_of(&self.inputs())
+    }
+
+    /// The coefficients of docs/model.md §2 at `inputs`, with this physics' model and closure:
+    /// with dual numbers, their derivatives too.
+    pub fn coefficients_of<D: Scalar>(&self, inputs: &Inputs<D>) -> Coefficients<D> {
+        use std::f64::consts::{FRAC_PI_4, PI};
+        let num = |v: f64| D::from(v);
+        let e = inputs.restitution;
+        let cm = inputs.max_concentration;
+        let (dr, dm) = (inputs.delta_r(), inputs.delta_m());
+        let j = (e + 1.0) / 2.0
+            + (e * 3.0 - 1.0) * FRAC_PI_4 * (e + 1.0).powi(2) / (num(24.0) - (num(1.0) - e) * (num(11.0) - e));
+        // f64::to_radians, spelled out for any scalar.
+        let phi = inputs.slope_deg * (PI / 180.0);
+        let base = j * 4.0 / (5.0 * PI.sqrt()) / (e + 1.0) * (num(15.0) / j * (num(1.0) - e * e) / inputs.alpha).cbrt()
             / phi.tan();
-        let g = base.powi(9) * (1.0 + 3.0 * self.mean_x * (dr + dm));
-        let c = cm * g / (g + 5.69 * (cm - C_VALID_MIN));
+        let g = base.powi(9) * (inputs.mean_x * 3.0 * (dr + dm) + 1.0);
+        let c = cm * g / (g + (cm - C_VALID_MIN) * 5.69);
         let c_eval = self.closure_concentration(c);
-        let h = 5.69 * (cm - C_VALID_MIN) * cm / (cm - c_eval).powi(2);
+        let h = (cm - C_VALID_MIN) * 5.69 * cm / (cm - c_eval).powi(2);
         let (gamma1, r1, gamma2, r2) = match self.coefficients {
-            CoefficientSet::Simplified => (6.17 * g, -4.35 * g, 2.0, -3.0),
+            CoefficientSet::Simplified => (g * 6.17, g * -4.35, num(2.0), num(-3.0)),
             CoefficientSet::Full => {
-                let q = c_eval * (3.0 - c_eval) / (2.0 - c_eval);
-                let denom = 1.0 + 4.0 * g + 4.0 * c_eval * h;
+                let q = c_eval * (num(3.0) - c_eval) / (num(2.0) - c_eval);
+                let denom = g * 4.0 + 1.0 + c_eval * 4.0 * h;
                 (
-                    179.0 / 29.0 * g + 105.0 / 116.0,
-                    5.0 / 58.0 * (2.0 + q - 12.0 / 5.0 * g) + 2.0 * g * (3.0 + q)
-                        - 12.0 * c_eval * h * (1.0 + 4.0 * g) / denom,
-                    2.0,
-                    -12.0 * c_eval * h / denom,
+                    g * (179.0 / 29.0) + 105.0 / 116.0,
+                    (q + 2.0 - g * (12.0 / 5.0)) * (5.0 / 58.0) + g * 2.0 * (q + 3.0)
+                        - c_eval * 12.0 * h * (g * 4.0 + 1.0) / denom,
+                    num(2.0),
+                    c_eval * -12.0 * h / denom,
                 )
             }
         };
-        let k = (2.0 * (1.0 + e) * g * gamma2 - gamma1) * dm + (2.0 * (1.0 + e) * g * r2 - r1) * dr;
-        let p =
-            self.depth_ratio.recip().powf(1.5) * (std::f64::consts::PI * phi.cos()).sqrt() * (2.0 / (1.0 + e)).sqrt()
-                / (128.0 * g.powf(1.5));
+        let k = ((e + 1.0) * 2.0 * g * gamma2 - gamma1) * dm + ((e + 1.0) * 2.0 * g * r2 - r1) * dr;
+        let p = inputs.depth_ratio.recip().powf(1.5) * (phi.cos() * PI).sqrt() * (num(2.0) / (e + 1.0)).sqrt()
+            / (g.powf(1.5) * 128.0);
         Coefficients { j, g, c, h, k, p }
     }
 

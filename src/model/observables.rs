@@ -1,35 +1,38 @@
 //! Concentrations, centroids and sorting progress (docs/model.md §4).
 
+use super::Scalar;
 use serde::{Deserialize, Serialize};
 
 /// c_A and c_B at one point, from X, the local concentration c(z) and r_A/r_B
-/// (docs/model.md §4, with the sign of the source's Eq. 14a corrected).
-pub fn concentrations(x: f64, c: f64, size_ratio: f64) -> (f64, f64) {
-    let a = 1.0 + 2.0 * x;
-    let b = (1.0 - 2.0 * x) * size_ratio.powi(-3);
+/// (docs/model.md §4, with the sign of the source's Eq. 14a corrected); in any [`Scalar`].
+pub fn concentrations<D: Scalar>(x: D, c: D, size_ratio: D) -> (D, D) {
+    let a = x * 2.0 + 1.0;
+    let b = (D::from(1.0) - x * 2.0) * size_ratio.powi(-3);
     let c_a = c * a / (a + b);
     (c_a, c - c_a)
 }
 
 /// Centroids z_A and z_B of the two fractions.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Centroids {
+pub struct Centroids<T = f64> {
     /// ∫ z c_A dz / ∫ c_A dz.
-    pub z_a: f64,
+    pub z_a: T,
     /// ∫ z c_B dz / ∫ c_B dz.
-    pub z_b: f64,
+    pub z_b: T,
 }
 
 /// Centroids of a cell-averaged profile: `z` are cell centres, `widths` cell widths and
-/// `conc` the mixture concentration at the centres.
-pub fn centroids(x: &[f64], z: &[f64], widths: &[f64], conc: &[f64], size_ratio: f64) -> Centroids {
-    let (mut ma, mut mb, mut za, mut zb) = (0.0, 0.0, 0.0, 0.0);
+/// `conc` the mixture concentration at the centres; in any [`Scalar`], so that dual numbers
+/// carry derivatives through X, c and the size ratio.
+pub fn centroids<D: Scalar>(x: &[D], z: &[f64], widths: &[f64], conc: &[D], size_ratio: D) -> Centroids<D> {
+    let zero = D::from(0.0);
+    let (mut ma, mut mb, mut za, mut zb) = (zero, zero, zero, zero);
     for i in 0..x.len() {
         let (ca, cb) = concentrations(x[i], conc[i], size_ratio);
-        ma += widths[i] * ca;
-        mb += widths[i] * cb;
-        za += widths[i] * ca * z[i];
-        zb += widths[i] * cb * z[i];
+        ma += ca * widths[i];
+        mb += cb * widths[i];
+        za += ca * widths[i] * z[i];
+        zb += cb * widths[i] * z[i];
     }
     Centroids { z_a: za / ma, z_b: zb / mb }
 }
@@ -76,7 +79,7 @@ mod tests {
         let n = 10;
         let z: Vec<f64> = (0..n).map(|i| (i as f64 + 0.5) / n as f64).collect();
         let h = vec![0.1; n];
-        let c = vec![0.5; n];
+        let c = vec![0.5f64; n];
         let cen = centroids(&vec![0.0; n], &z, &h, &c, 1.3);
         assert!((cen.z_a - 0.5).abs() < 1e-14 && (cen.z_b - 0.5).abs() < 1e-14);
     }

@@ -1,10 +1,10 @@
 //! The closed-form steady state X∞(z) = ½ tanh(C + (K/2) ln(1 − z)) (docs/model.md §5).
 
-use super::Model;
+use super::{Model, Scalar};
 
-/// X∞ at height z for a given constant C and drift strength K.
-pub fn steady_x(c: f64, k: f64, z: f64) -> f64 {
-    0.5 * (c + 0.5 * k * (1.0 - z).ln()).tanh()
+/// X∞ at height z for a given constant C and drift strength K, in any [`Scalar`].
+pub fn steady_x<D: Scalar>(c: D, k: D, z: f64) -> D {
+    (c + k * 0.5 * (1.0 - z).ln()).tanh() * 0.5
 }
 
 /// Finds the C at which `mass(C) = 0`, for `mass` increasing in C with a sign change.

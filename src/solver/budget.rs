@@ -95,6 +95,10 @@ impl Integrator for Budget<'_> {
     fn quadratures(&self) -> Option<&[f64]> {
         self.inner.quadratures()
     }
+
+    fn sensitivity(&self, j: usize) -> Option<&[f64]> {
+        self.inner.sensitivity(j)
+    }
 }
 
 #[cfg(test)]

@@ -65,6 +65,32 @@ pub trait Problem {
     fn quadrature(&self, _t: f64, _y: &[f64], _q: &mut [f64]) -> Result<(), RhsError> {
         Ok(())
     }
+    /// Number of parameters θ_j whose forward sensitivities s_j = ∂y/∂θ_j CVODE's methods
+    /// integrate with y (CVODES' staggered corrector, the s_j in the error test); read them
+    /// with [`Integrator::sensitivity`]. Default 0: none.
+    fn sensitivity_count(&self) -> usize {
+        0
+    }
+    /// Writes s_j(0) = ∂y(0)/∂θ_j into `s0`, which holds zeros.
+    fn initial_sensitivity(&self, _j: usize, _s0: &mut [f64]) {}
+    /// A typical size of θ_j, not zero (CVODES' `pbar`): s_j's error weights are those that y
+    /// would have at θ_j·s_j, times θ_j, so that a relative change of θ_j is resolved as
+    /// finely as y itself (`CVodeSensEEtolerances`, with [`Options::norm`]'s weights).
+    fn sensitivity_scale(&self, _j: usize) -> f64 {
+        1.0
+    }
+    /// Writes ṡ_j = (∂f/∂y)(t, y)·s_j + (∂f/∂θ_j)(t, y) into `sdot[j]` for every j, given
+    /// `ydot` = f(t, y). A recoverable error makes the integrator retry with a smaller step.
+    fn sensitivity_rhs(
+        &self,
+        _t: f64,
+        _y: &[f64],
+        _ydot: &[f64],
+        _s: &[&[f64]],
+        _sdot: &mut [&mut [f64]],
+    ) -> Result<(), RhsError> {
+        Ok(())
+    }
 }
 
 /// Scalar functions g_k(t, y) whose zero crossings the integrator locates (CVODE's roots).
@@ -417,6 +443,12 @@ pub trait Integrator {
     /// the state is. `None` when the problem has no quadratures, and for the methods without
     /// them: `erk` (ARKODE 6.4's ERKStep has no quadrature) and `explicit-fixed`.
     fn quadratures(&self) -> Option<&[f64]> {
+        None
+    }
+    /// The forward sensitivity s_j = ∂y/∂θ_j of [`Problem::sensitivity_rhs`] at
+    /// [`Integrator::time`], interpolated as the state is. `None` when the problem has fewer
+    /// sensitivities, and for the methods without them: `erk` and `explicit-fixed`.
+    fn sensitivity(&self, _j: usize) -> Option<&[f64]> {
         None
     }
 }

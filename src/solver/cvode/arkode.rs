@@ -8,7 +8,9 @@
 //! signatures as CVODE's, and `ARK_WARNING` equals `CV_WARNING`.
 
 use super::flags::{ark, arkode_return, arkode_setup, Return};
-use super::{got, Call, Context, Engine, ErrHandlerFn, EwtFn, LongGetter, Memory, Null, RhsFn, RootFn, Vector};
+use super::{
+    got, Call, Context, Engine, ErrHandlerFn, EwtFn, LongGetter, Memory, Null, RhsFn, RootFn, SensRhsFn, Vector,
+};
 use crate::solver::{Events, FailureKind, Options, Problem, Stats};
 use std::ffi::{c_int, c_long, c_void};
 use sundials_sys as sys;
@@ -203,6 +205,23 @@ impl Engine for Erk {
 
     /// Never called: [`Erk::quadrature_init`] refuses quadratures.
     fn quadratures(&self, _: &mut Vector) -> Call {
+        Ok(())
+    }
+
+    /// ERKStep has no sensitivity analysis.
+    unsafe fn sensitivity_init(
+        &mut self,
+        _: &Context,
+        _: &Vector,
+        _: &[Vector],
+        _: SensRhsFn,
+        _: &mut [f64],
+    ) -> Result<bool, FailureKind> {
+        Ok(false)
+    }
+
+    /// Never called: [`Erk::sensitivity_init`] refuses sensitivities.
+    fn sensitivities(&self, _: &mut [Vector]) -> Call {
         Ok(())
     }
 }

@@ -144,6 +144,50 @@ pub(super) unsafe extern "C" fn quadrature_trampoline<P: Problem, E: Events>(
     unsafe { guard(data, body) }
 }
 
+/// CVODES' `CVSensRhsFn`: all the sensitivity right-hand sides at once.
+#[allow(clippy::too_many_arguments)]
+pub(super) unsafe extern "C" fn sensitivity_trampoline<P: Problem, E: Events>(
+    ns: c_int,
+    t: f64,
+    y: sys::N_Vector,
+    ydot: sys::N_Vector,
+    ys: *mut sys::N_Vector,
+    ysdot: *mut sys::N_Vector,
+    data: *mut c_void,
+    _tmp1: sys::N_Vector,
+    _tmp2: sys::N_Vector,
+) -> c_int {
+    let body = |cb: &Callbacks<'_, P, E>| {
+        let ns = usize::try_from(ns).unwrap_or(0);
+        if ns > 0 && (ys.is_null() || ysdot.is_null()) {
+            return -1;
+        }
+        // SAFETY: y and ydot are live vectors of length n, only read; ys and ysdot are CVODES'
+        // arrays of ns live vectors of length n, those of ysdot written here alone and distinct
+        // from every vector read.
+        let (y, ydot, s, mut sdot) = unsafe {
+            let (ys, ysdot) = if ns == 0 {
+                (&[][..], &[][..])
+            } else {
+                (std::slice::from_raw_parts(ys, ns), std::slice::from_raw_parts(ysdot, ns))
+            };
+            (
+                slice(y, cb.n),
+                slice(ydot, cb.n),
+                ys.iter().map(|&v| slice(v, cb.n)).collect::<Vec<_>>(),
+                ysdot.iter().map(|&v| slice_mut(v, cb.n)).collect::<Vec<_>>(),
+            )
+        };
+        if cb.problem.sensitivity_rhs(t, y, ydot, &s, &mut sdot).is_ok() {
+            0
+        } else {
+            1
+        }
+    };
+    // SAFETY: SUNDIALS passes back the user data the driver registered.
+    unsafe { guard(data, body) }
+}
+
 /// CVODE's `CVEwtFn` and ERKStep's `ARKEwtFn` for [`Norm::Max`](crate::solver::Norm::Max):
 /// w_i = √N/(rtol·|y_i| + atol), so that SUNDIALS' weighted RMS norm of an error e is
 /// (Σ (e_i/(rtol·|y_i| + atol))²)^½, which bounds every |e_i|/(rtol·|y_i| + atol). A weight

@@ -55,7 +55,8 @@ mod nvector;
 
 use super::{Advance, Events, Failure, FailureKind, Integrator, Method, Norm, Options, Problem, Stats};
 use callbacks::{
-    error_handler, max_norm_weights, quadrature_trampoline, rhs_trampoline, root_trampoline, Callbacks, UserData,
+    error_handler, max_norm_weights, quadrature_trampoline, rhs_trampoline, root_trampoline, sensitivity_trampoline,
+    Callbacks, UserData,
 };
 use flags::Return;
 use std::ffi::{c_char, c_int, c_long, c_void, CStr};
@@ -86,6 +87,19 @@ type ErrHandlerFn = unsafe extern "C" fn(c_int, *const c_char, *const c_char, *m
 
 /// CVODE's `CVEwtFn` and ERKStep's `ARKEwtFn`: error weights of a state.
 type EwtFn = unsafe extern "C" fn(sys::N_Vector, sys::N_Vector, *mut c_void) -> c_int;
+
+/// CVODES' `CVSensRhsFn`: every sensitivity right-hand side at once.
+type SensRhsFn = unsafe extern "C" fn(
+    c_int,
+    f64,
+    sys::N_Vector,
+    sys::N_Vector,
+    *mut sys::N_Vector,
+    *mut sys::N_Vector,
+    *mut c_void,
+    sys::N_Vector,
+    sys::N_Vector,
+) -> c_int;
 
 /// A getter of a `long` counter (`CVodeGetNumSteps`, `ERKStepGetNumRhsEvals`, …).
 type LongGetter = unsafe extern "C" fn(*mut c_void, *mut c_long) -> c_int;
@@ -373,6 +387,25 @@ trait Engine: Sized {
     /// The quadratures at the time the last [`Engine::evolve`] returned, into `q`; only called
     /// when [`Engine::quadrature_init`] returned true.
     fn quadratures(&self, q: &mut Vector) -> Call;
+
+    /// Integrates the forward sensitivities from `s0` with `fs` (CVODES' `CVodeSensInit`,
+    /// staggered corrector), with error weights scaled by `scales` (`CVodeSetSensParams`'
+    /// `pbar`, `CVodeSensEEtolerances`) and in the error test. `y` is the template of vectors
+    /// a solver needs. `Ok(false)`: the engine has none.
+    ///
+    /// # Safety
+    /// See the trait's.
+    unsafe fn sensitivity_init(
+        &mut self,
+        ctx: &Context,
+        y: &Vector,
+        s0: &[Vector],
+        fs: SensRhsFn,
+        scales: &mut [f64],
+    ) -> Result<bool, FailureKind>;
+    /// The sensitivities at the time the last [`Engine::evolve`] returned, into `s`; only
+    /// called when [`Engine::sensitivity_init`] returned true.
+    fn sensitivities(&self, s: &mut [Vector]) -> Call;
 }
 
 /// An [`Engine`] over a [`Problem`] and its [`Events`], with the logic they share: the
@@ -383,6 +416,8 @@ struct Driver<'a, En, P, E> {
     y: Vector,
     /// The quadratures at `t`, when the problem has some and the engine integrates them.
     quad: Option<Vector>,
+    /// The sensitivities at `t`, likewise; empty when there are none.
+    sens: Vec<Vector>,
     data: UserData<'a, P, E>,
     ctx: Context,
     t: f64,
@@ -438,6 +473,14 @@ impl<'a, En: Engine, P: Problem, E: Events> Driver<'a, En, P, E> {
             .then(|| Vector::new(&vec![0.0; n_quad], &ctx, En::rust_vector(options)))
             .transpose()
             .map_err(null)?;
+        let sens = (0..problem.sensitivity_count())
+            .map(|j| {
+                let mut s0 = vec![0.0; initial.len()];
+                problem.initial_sensitivity(j, &mut s0);
+                Vector::new(&s0, &ctx, En::rust_vector(options))
+            })
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(null)?;
         // SAFETY: the trampoline for P, E, whose user data will be `data`.
         let engine = unsafe { En::create(&ctx, &y, rhs_trampoline::<P, E>, options) }
             .map_err(|kind| setup_failure(kind, data.get().message.take()))?;
@@ -445,6 +488,7 @@ impl<'a, En: Engine, P: Problem, E: Events> Driver<'a, En, P, E> {
             engine,
             y,
             quad,
+            sens,
             data,
             ctx,
             t: 0.0,
@@ -494,6 +538,14 @@ impl<'a, En: Engine, P: Problem, E: Events> Driver<'a, En, P, E> {
                 self.quad = None;
             }
         }
+        if !self.sens.is_empty() {
+            let mut scales: Vec<f64> = (0..self.sens.len()).map(|j| problem.sensitivity_scale(j)).collect();
+            let fs = sensitivity_trampoline::<P, E>;
+            // SAFETY: the trampoline for P, E, as above.
+            if !unsafe { e.sensitivity_init(&self.ctx, &self.y, &self.sens, fs, &mut scales)? } {
+                self.sens.clear();
+            }
+        }
         Ok(())
     }
 
@@ -501,6 +553,9 @@ impl<'a, En: Engine, P: Problem, E: Events> Driver<'a, En, P, E> {
     fn read_extras(&mut self) -> Call {
         if let Some(q) = self.quad.as_mut() {
             self.engine.quadratures(q)?;
+        }
+        if !self.sens.is_empty() {
+            self.engine.sensitivities(&mut self.sens)?;
         }
         Ok(())
     }
@@ -569,6 +624,10 @@ impl<En: Engine, P: Problem, E: Events> Integrator for Driver<'_, En, P, E> {
 
     fn quadratures(&self) -> Option<&[f64]> {
         self.quad.as_ref().map(Vector::as_slice)
+    }
+
+    fn sensitivity(&self, j: usize) -> Option<&[f64]> {
+        self.sens.get(j).map(Vector::as_slice)
     }
 }
 

@@ -5,7 +5,7 @@ use super::callbacks::{band_jacobian, dense_jacobian, linear_system, projection}
 use super::flags::{cvls_setup, cvode_return, cvode_setup, Return};
 use super::{
     freed, got, linsys, non_null, Call, Context, Engine, ErrHandlerFn, EwtFn, LongGetter, Memory, Null, RhsFn, RootFn,
-    Vector,
+    SensRhsFn, Vector,
 };
 use crate::solver::band::BandLu;
 use crate::solver::{Events, FailureKind, Method, Options, Problem, Stats};
@@ -66,6 +66,8 @@ pub(super) struct Cvode {
     // Freed in this order: the memory before the solvers it uses.
     mem: Memory,
     nonlinear: Option<NonlinearSolver>,
+    /// Adams' fixed-point iteration for the sensitivities; BDF's Newton one is CVODES' own.
+    nonlinear_sens: Option<NonlinearSolver>,
     linear: Option<LinearSolver>,
     matrix: Option<Matrix>,
 }
@@ -115,7 +117,7 @@ impl Engine for Cvode {
         };
         // SAFETY: a live context; CVodeFree frees what CVodeCreate made.
         let mem = unsafe { Memory::new(sys::CVodeCreate(lmm, ctx.0), sys::CVodeFree, "CVodeCreate") }.map_err(null)?;
-        Ok(Cvode { mem, nonlinear: None, linear: None, matrix: None })
+        Ok(Cvode { mem, nonlinear: None, nonlinear_sens: None, linear: None, matrix: None })
     }
 
     unsafe fn init(&mut self, y: &Vector, rhs: RhsFn) -> Call {
@@ -307,6 +309,53 @@ impl Engine for Cvode {
         // SAFETY: live memory with quadratures.
         check("CVodeSetQuadErrCon", unsafe { sys::CVodeSetQuadErrCon(mem, 1) })?;
         Ok(true)
+    }
+
+    unsafe fn sensitivity_init(
+        &mut self,
+        ctx: &Context,
+        y: &Vector,
+        s0: &[Vector],
+        fs: SensRhsFn,
+        scales: &mut [f64],
+    ) -> Result<bool, FailureKind> {
+        let mem = self.mem();
+        let count = c_int::try_from(s0.len()).map_err(|_| cvode_setup("CVodeSensInit", sys::CV_ILL_INPUT))?;
+        let mut vectors: Vec<sys::N_Vector> = s0.iter().map(|v| v.0).collect();
+        // Staggered: the state's Newton iteration converges first and the sensitivities, linear
+        // in s, reuse its matrix.
+        // SAFETY: live memory; an array of `count` live vectors, which CVODES copies.
+        let code = unsafe { sys::CVodeSensInit(mem, count, sys::CV_STAGGERED, Some(fs), vectors.as_mut_ptr()) };
+        check("CVodeSensInit", code)?;
+        // SAFETY: live memory with sensitivities; CVODES copies one scale per sensitivity and
+        // reads neither p (no difference quotients) nor plist.
+        let code =
+            unsafe { sys::CVodeSetSensParams(mem, std::ptr::null_mut(), scales.as_mut_ptr(), std::ptr::null_mut()) };
+        check("CVodeSetSensParams", code)?;
+        // SAFETY: live memory with sensitivities.
+        check("CVodeSensEEtolerances", unsafe { sys::CVodeSensEEtolerances(mem) })?;
+        // SAFETY: live memory with sensitivities.
+        check("CVodeSetSensErrCon", unsafe { sys::CVodeSetSensErrCon(mem, 1) })?;
+        if self.linear.is_none() {
+            // Adams iterates without a linear solver: the sensitivities get a fixed point too.
+            // SAFETY: a live context and template vector, which outlive the solver.
+            let nls = non_null("SUNNonlinSol_FixedPointSens", unsafe {
+                sys::SUNNonlinSol_FixedPointSens(count, y.0, 0, ctx.0)
+            })
+            .map_err(null)?;
+            self.nonlinear_sens = Some(NonlinearSolver(nls));
+            // SAFETY: live memory and a solver that outlives it.
+            check("CVodeSetNonlinearSolverSensStg", unsafe { sys::CVodeSetNonlinearSolverSensStg(mem, nls) })?;
+        }
+        Ok(true)
+    }
+
+    fn sensitivities(&self, s: &mut [Vector]) -> Call {
+        let mut t = 0.0;
+        let mut vectors: Vec<sys::N_Vector> = s.iter().map(|v| v.0).collect();
+        // SAFETY: live memory with one sensitivity per vector (the trait's contract); CVODES
+        // writes only t and the vectors' buffers, which nothing else borrows (`&mut`).
+        check("CVodeGetSens", unsafe { sys::CVodeGetSens(self.mem(), &mut t, vectors.as_mut_ptr()) })
     }
 
     fn quadratures(&self, q: &mut Vector) -> Call {

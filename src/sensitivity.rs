@@ -1,0 +1,614 @@
+//! Forward sensitivities of a run with respect to the physical parameters: ∂X/∂θ by CVODES'
+//! forward sensitivity analysis, and from it the sensitivities of the centroids, of sorting
+//! progress and its times t_p, of the final centroids and separation, with elasticities.
+//!
+//! # The chain of derivatives
+//! θ enters the semi-discrete equation only through K and P, which set the face coefficients
+//! 2A and A·tanh Δ of the fitted flux (docs/model.md §8), and through the initial state X̄.
+//! The flux is linear in its face coefficients, so ∂f/∂θ is the right-hand side of the
+//! operator whose face coefficients are their derivatives ([`FiniteVolume::derivative`]), and
+//! the sensitivity s = ∂X/∂θ obeys ṡ = J s + ∂f/∂θ with J the exact tridiagonal Jacobian,
+//! from s(0) = ∂X̄/∂θ. CVODES integrates it with the state (staggered corrector, the
+//! sensitivities in the error test with weights scaled by |θ|, see
+//! [`Problem::sensitivity_scale`]: a relative change of θ is resolved as finely as X).
+//!
+//! Everything from θ to K, P, c(z), the size ratio, the centroids and the discrete steady
+//! state is differentiated in forward mode by dual numbers (num-dual) through the same code
+//! that computes the values ([`Physics::coefficients_of`], [`centroids`], [`steady_x`]); the
+//! steady constant C, defined by Σ W_i X∞(z_i; C, K) = X̄ Σ W_i, by the implicit function
+//! theorem. A progress time obeys p(X(t_p), θ) = level, so dt_p/dθ = −(∂p/∂θ)/(∂p/∂τ) at t_p,
+//! with ∂p/∂θ total (z_A(0) and z_A(∞) move with θ) and ∂p/∂τ from f at the root. The final
+//! quantities are taken at the run's stop, which moves with θ when it is an event: their
+//! derivatives add Q̇·dτ_stop/dθ (dt_p/dθ for a progress stop; for the steady-state stop, the
+//! same rule on max_i |X_i − X∞_i| at the cell attaining it).
+//!
+//! The grid is held fixed: on a clustered grid, whose cells follow the steady interface z*
+//! and so θ, these are the sensitivities of the discrete problem on the scene's own grid.
+
+use crate::discretise::FiniteVolume;
+use crate::model::{centroids, discrete_constant, steady_x, Centroids, Inputs, Physics};
+use crate::scene::{Scene, SceneError};
+use crate::simulate::simulate_extended;
+use crate::solver::{BandSink, Integrator, Method, Observer, Problem, RhsError};
+use crate::{Error, Solution, StopReason};
+use ndarray::{Array1, Array2};
+use num_dual::Dual64;
+use serde::{Deserialize, Serialize};
+use std::cell::RefCell;
+use std::fmt;
+use std::str::FromStr;
+
+/// A parameter of the physics that sensitivities can be taken with respect to, named by its
+/// scene key. Adding one takes a variant, its key in [`Parameter::key`] and [`Parameter::ALL`],
+/// and the input it seeds in [`Parameter::seeded`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+#[non_exhaustive]
+pub enum Parameter {
+    /// `slope_deg`, φ in degrees.
+    SlopeDeg,
+    /// `restitution`, e.
+    Restitution,
+    /// `alpha`, α.
+    Alpha,
+    /// `size_ratio`, r_A/r_B.
+    SizeRatio,
+    /// `mass_ratio`, m_A/m_B.
+    MassRatio,
+    /// `depth_ratio`, h/r_AB.
+    DepthRatio,
+    /// `max_concentration`, c_M.
+    MaxConcentration,
+    /// `mean_x`, X̄.
+    MeanX,
+}
+
+impl Parameter {
+    /// Every parameter, in the order the CLI lists them.
+    pub const ALL: [Parameter; 8] = [
+        Parameter::SlopeDeg,
+        Parameter::Restitution,
+        Parameter::Alpha,
+        Parameter::SizeRatio,
+        Parameter::MassRatio,
+        Parameter::DepthRatio,
+        Parameter::MaxConcentration,
+        Parameter::MeanX,
+    ];
+
+    /// The scene key.
+    pub fn key(self) -> &'static str {
+        match self {
+            Parameter::SlopeDeg => "slope_deg",
+            Parameter::Restitution => "restitution",
+            Parameter::Alpha => "alpha",
+            Parameter::SizeRatio => "size_ratio",
+            Parameter::MassRatio => "mass_ratio",
+            Parameter::DepthRatio => "depth_ratio",
+            Parameter::MaxConcentration => "max_concentration",
+            Parameter::MeanX => "mean_x",
+        }
+    }
+
+    /// The parameter's value in `physics`.
+    pub fn value(self, physics: &Physics) -> f64 {
+        let x = physics.inputs();
+        *self.field(&x)
+    }
+
+    /// The inputs of `physics` as dual numbers whose derivative part is d/dθ for this θ.
+    pub fn seeded(self, physics: &Physics) -> Inputs<Dual64> {
+        let x = physics.inputs();
+        let mut seeded = Inputs {
+            slope_deg: Dual64::from(x.slope_deg),
+            restitution: Dual64::from(x.restitution),
+            max_concentration: Dual64::from(x.max_concentration),
+            alpha: Dual64::from(x.alpha),
+            size_ratio: Dual64::from(x.size_ratio),
+            mass_ratio: Dual64::from(x.mass_ratio),
+            depth_ratio: Dual64::from(x.depth_ratio),
+            mean_x: Dual64::from(x.mean_x),
+        };
+        self.field_mut(&mut seeded).eps = 1.0;
+        seeded
+    }
+
+    fn field<D>(self, x: &Inputs<D>) -> &D {
+        match self {
+            Parameter::SlopeDeg => &x.slope_deg,
+            Parameter::Restitution => &x.restitution,
+            Parameter::Alpha => &x.alpha,
+            Parameter::SizeRatio => &x.size_ratio,
+            Parameter::MassRatio => &x.mass_ratio,
+            Parameter::DepthRatio => &x.depth_ratio,
+            Parameter::MaxConcentration => &x.max_concentration,
+            Parameter::MeanX => &x.mean_x,
+        }
+    }
+
+    fn field_mut<D>(self, x: &mut Inputs<D>) -> &mut D {
+        match self {
+            Parameter::SlopeDeg => &mut x.slope_deg,
+            Parameter::Restitution => &mut x.restitution,
+            Parameter::Alpha => &mut x.alpha,
+            Parameter::SizeRatio => &mut x.size_ratio,
+            Parameter::MassRatio => &mut x.mass_ratio,
+            Parameter::DepthRatio => &mut x.depth_ratio,
+            Parameter::MaxConcentration => &mut x.max_concentration,
+            Parameter::MeanX => &mut x.mean_x,
+        }
+    }
+
+    /// The allowed keys, comma-separated, for messages.
+    pub fn allowed() -> String {
+        Parameter::ALL.map(Parameter::key).join(", ")
+    }
+}
+
+impl fmt::Display for Parameter {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.key())
+    }
+}
+
+/// A key that names no [`Parameter`].
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown parameter `{0}`: allowed {allowed}", allowed = Parameter::allowed())]
+pub struct UnknownParameter(pub String);
+
+impl FromStr for Parameter {
+    type Err = UnknownParameter;
+
+    fn from_str(key: &str) -> Result<Self, Self::Err> {
+        Parameter::ALL.into_iter().find(|p| p.key() == key).ok_or_else(|| UnknownParameter(key.to_string()))
+    }
+}
+
+/// A scalar result Q of a run with its derivatives dQ/dθ_j, one per parameter of
+/// [`Sensitivities::params`], and its elasticities ∂ln Q/∂ln θ_j = (θ_j/Q)·dQ/dθ_j: `None`
+/// where θ_j = 0 (mean_x = 0, say) or Q = 0, where a relative change is undefined.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Derivatives {
+    /// Q.
+    pub value: f64,
+    /// dQ/dθ_j.
+    pub derivative: Vec<f64>,
+    /// ∂ln Q/∂ln θ_j.
+    pub elasticity: Vec<Option<f64>>,
+}
+
+impl Derivatives {
+    fn new(value: f64, derivative: Vec<f64>, theta: &[f64]) -> Self {
+        let elasticity = derivative
+            .iter()
+            .zip(theta)
+            .map(|(d, &t)| Some(t * d / value).filter(|e| t != 0.0 && value != 0.0 && e.is_finite()))
+            .collect();
+        Derivatives { value, derivative, elasticity }
+    }
+}
+
+/// The sensitivities of a progress time t_p.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ProgressSensitivity {
+    /// The level p.
+    pub level: f64,
+    /// t_p and its derivatives.
+    pub tau: Derivatives,
+}
+
+/// What [`sensitivity`] computed: the run and its sensitivities.
+#[derive(Debug, Clone)]
+pub struct Sensitivities {
+    /// The run itself, as [`crate::simulate`] gives it.
+    pub solution: Solution,
+    /// The parameters θ_j, in the order of every per-parameter list below.
+    pub params: Vec<Parameter>,
+    /// Their values.
+    pub values: Vec<f64>,
+    /// The output times (the rows of `dx`, `dz_a`, `dz_b`, `dprogress`), the stop included.
+    pub tau: Array1<f64>,
+    /// Per parameter, ∂X/∂θ_j: `tau.len()` × cells (the columns of [`Solution::z`]).
+    pub dx: Vec<Array2<f64>>,
+    /// dz_A/dθ_j at each output time: `tau.len()` × params.
+    pub dz_a: Array2<f64>,
+    /// dz_B/dθ_j, as `dz_a`.
+    pub dz_b: Array2<f64>,
+    /// dp/dθ_j, total (z_A(0) and z_A(∞) move with θ), as `dz_a`; `None` when nothing sorts.
+    pub dprogress: Option<Array2<f64>>,
+    /// dt_p/dθ_j for each progress level reached, in the order of [`Solution::progress`].
+    pub t_progress: Vec<ProgressSensitivity>,
+    /// z_A at the stop.
+    pub final_z_a: Derivatives,
+    /// z_B at the stop.
+    pub final_z_b: Derivatives,
+    /// z_A − z_B at the stop.
+    pub final_separation: Derivatives,
+}
+
+impl Sensitivities {
+    /// The sensitivities of t_p at `level`, if the run reached it (levels matched as in
+    /// [`Solution::time_to_progress`]).
+    pub fn time_to_progress(&self, level: f64) -> Option<&Derivatives> {
+        let close = |l: f64| (l - level).abs() <= 4.0 * f64::EPSILON * level.abs();
+        self.t_progress.iter().find(|p| close(p.level)).map(|p| &p.tau)
+    }
+}
+
+/// Runs `scene` with the forward sensitivities of X with respect to `params`. The scene's
+/// method must be one of CVODE's: `erk` and `explicit-fixed` have no sensitivities. A solver
+/// failure is [`Error::Solver`] with the run's partial solution, as for [`crate::simulate`].
+pub fn sensitivity(scene: &Scene, params: &[Parameter]) -> Result<Sensitivities, Error> {
+    if matches!(scene.solver.method, Method::Erk | Method::ExplicitFixed) {
+        return Err(Error::Scene(SceneError::Range {
+            field: "solver.method",
+            value: format!("{:?}", scene.solver.method.name()),
+            allowed: "one of CVODE's methods (bdf-band, bdf-band-sundials, bdf-band-dq, bdf-dense, adams): erk and \
+                      explicit-fixed have no sensitivities"
+                .into(),
+        }));
+    }
+    let mut collector = Collector::default();
+    let solution = simulate_extended(scene, |scene, _, op| Sensitive::new(&scene.physics, op, params), &mut collector)?;
+    Ok(Derive::new(&solution, params).all(collector.records, solution))
+}
+
+/// The scene's operator with the forward sensitivity equations of its parameters.
+struct Sensitive {
+    op: FiniteVolume,
+    /// Per parameter, the operator whose right-hand side is ∂f/∂θ_j.
+    derivatives: Vec<FiniteVolume>,
+    /// ∂X̄/∂θ_j, the initial sensitivity of every cell.
+    initial: Vec<f64>,
+    /// |θ_j|, or 1 where θ_j = 0.
+    scales: Vec<f64>,
+    /// J at the state of the last sensitivity right-hand side.
+    band: RefCell<Tridiagonal>,
+}
+
+impl Sensitive {
+    fn new(physics: &Physics, op: &FiniteVolume, params: &[Parameter]) -> Self {
+        let (mut derivatives, mut initial, mut scales) = (Vec::new(), Vec::new(), Vec::new());
+        for &param in params {
+            let inputs = param.seeded(physics);
+            let co = physics.coefficients_of(&inputs);
+            derivatives.push(op.derivative(physics, co.k, co.p));
+            initial.push(inputs.mean_x.eps);
+            let value = param.value(physics).abs();
+            scales.push(if value > 0.0 { value } else { 1.0 });
+        }
+        let band = RefCell::new(Tridiagonal::new(op.len()));
+        Sensitive { op: op.clone(), derivatives, initial, scales, band }
+    }
+}
+
+impl Problem for Sensitive {
+    fn len(&self) -> usize {
+        self.op.len()
+    }
+    fn initial_state(&self) -> Vec<f64> {
+        self.op.initial_state()
+    }
+    fn bandwidths(&self) -> (usize, usize) {
+        self.op.bandwidths()
+    }
+    fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<(), RhsError> {
+        self.op.rhs(t, y, dy)
+    }
+    fn jacobian<S: BandSink>(&self, t: f64, y: &[f64], jac: &mut S) {
+        self.op.jacobian(t, y, jac)
+    }
+    fn has_projection(&self) -> bool {
+        self.op.has_projection()
+    }
+    fn project(&self, y: &mut [f64]) -> bool {
+        self.op.project(y)
+    }
+    fn sensitivity_count(&self) -> usize {
+        self.derivatives.len()
+    }
+    fn initial_sensitivity(&self, j: usize, s0: &mut [f64]) {
+        s0.fill(self.initial[j]);
+    }
+    fn sensitivity_scale(&self, j: usize) -> f64 {
+        self.scales[j]
+    }
+    fn sensitivity_rhs(
+        &self,
+        t: f64,
+        y: &[f64],
+        _ydot: &[f64],
+        s: &[&[f64]],
+        sdot: &mut [&mut [f64]],
+    ) -> Result<(), RhsError> {
+        // One Jacobian for all the parameters; SUNDIALS calls back one at a time, so the
+        // borrow is never contended.
+        let mut band = self.band.borrow_mut();
+        self.op.jacobian(t, y, &mut *band);
+        for ((derivative, s), sdot) in self.derivatives.iter().zip(s).zip(sdot.iter_mut()) {
+            derivative.rhs(t, y, sdot)?;
+            band.mul_add(s, sdot);
+        }
+        Ok(())
+    }
+}
+
+/// A tridiagonal matrix, filled through [`BandSink`].
+struct Tridiagonal {
+    lower: Vec<f64>,
+    diagonal: Vec<f64>,
+    upper: Vec<f64>,
+}
+
+impl Tridiagonal {
+    fn new(n: usize) -> Self {
+        Tridiagonal { lower: vec![0.0; n], diagonal: vec![0.0; n], upper: vec![0.0; n] }
+    }
+
+    /// out += A·s.
+    fn mul_add(&self, s: &[f64], out: &mut [f64]) {
+        let n = s.len();
+        for i in 0..n {
+            let mut v = self.diagonal[i] * s[i];
+            if i > 0 {
+                v += self.lower[i] * s[i - 1];
+            }
+            if i + 1 < n {
+                v += self.upper[i] * s[i + 1];
+            }
+            out[i] += v;
+        }
+    }
+}
+
+impl BandSink for Tridiagonal {
+    fn set(&mut self, i: usize, j: usize, value: f64) {
+        if j + 1 == i {
+            self.lower[i] = value;
+        } else if i == j {
+            self.diagonal[i] = value;
+        } else if i + 1 == j {
+            self.upper[i] = value;
+        }
+    }
+}
+
+/// The state and sensitivities at one output or event.
+struct Record {
+    t: f64,
+    x: Vec<f64>,
+    s: Vec<Vec<f64>>,
+    output: bool,
+}
+
+/// Records every time the run reports, outputs and events.
+#[derive(Default)]
+struct Collector {
+    records: Vec<Record>,
+    pending_output: bool,
+}
+
+impl Observer for Collector {
+    fn output(&mut self, _t: f64, _x: &[f64]) {
+        self.pending_output = true;
+    }
+
+    fn reached(&mut self, integ: &dyn Integrator) {
+        let s = (0..).map_while(|j| integ.sensitivity(j).map(<[f64]>::to_vec)).collect();
+        let output = std::mem::take(&mut self.pending_output);
+        self.records.push(Record { t: integ.time(), x: integ.state().to_vec(), s, output });
+    }
+}
+
+/// One parameter's dual-number view of the scene: the coefficients, c(z) and r_A/r_B with
+/// their derivatives, and the reference centroids of progress.
+struct Seeded {
+    inputs: Inputs<Dual64>,
+    conc: Vec<Dual64>,
+    /// z_A(0) and z_A(∞) with their derivatives.
+    z_a0: Dual64,
+    z_a_inf: Dual64,
+    /// X∞ with its derivatives.
+    steady: Vec<Dual64>,
+}
+
+/// Derives every result from the records of a run.
+struct Derive {
+    z: Vec<f64>,
+    widths: Vec<f64>,
+    steady_state: Vec<f64>,
+    stop: StopReason,
+    params: Vec<Parameter>,
+    op: FiniteVolume,
+    seeded: Vec<Seeded>,
+    /// c(z) and r_A/r_B without derivatives, for rates in τ.
+    conc: Vec<Dual64>,
+    size_ratio: Dual64,
+}
+
+/// Dual numbers of values with their tangents.
+fn duals(x: &[f64], dx: &[f64]) -> Vec<Dual64> {
+    x.iter().zip(dx).map(|(&x, &d)| Dual64::new(x, d)).collect()
+}
+
+impl Derive {
+    fn new(solution: &Solution, params: &[Parameter]) -> Self {
+        let scene = &solution.scene;
+        let physics = &scene.physics;
+        let co = solution.coefficients;
+        let op = FiniteVolume::new(physics, &co, scene.grid());
+        let z = solution.z.as_slice().unwrap_or(&[]);
+        let widths = solution.widths.as_slice().unwrap_or(&[]);
+        let c_inf = discrete_constant(co.k, physics.mean_x, z, op.weights());
+        let total: f64 = op.weights().iter().sum();
+        // Σ W_i X∞(z_i; C, K) − X̄ Σ W_i, whose zero defines C.
+        let mass = |c: Dual64, k: Dual64, mean: Dual64| {
+            z.iter().zip(op.weights()).map(|(&z, &w)| steady_x(c, k, z) * w).sum::<Dual64>() - mean * total
+        };
+        let mass_c = mass(Dual64::new(c_inf, 1.0), Dual64::from(co.k), Dual64::from(physics.mean_x)).eps;
+        let seeded = params
+            .iter()
+            .map(|param| {
+                let inputs = param.seeded(physics);
+                let cd = physics.coefficients_of(&inputs);
+                let conc: Vec<Dual64> = z.iter().map(|&z| physics.concentration(cd.c, z)).collect();
+                // The implicit function theorem on mass(C(θ), K(θ), X̄(θ)) = 0.
+                let dc = -mass(Dual64::from(c_inf), cd.k, inputs.mean_x).eps / mass_c;
+                let steady: Vec<Dual64> = z.iter().map(|&z| steady_x(Dual64::new(c_inf, dc), cd.k, z)).collect();
+                let x0 = vec![inputs.mean_x; z.len()];
+                let z_a0 = centroids(&x0, z, widths, &conc, inputs.size_ratio).z_a;
+                let z_a_inf = centroids(&steady, z, widths, &conc, inputs.size_ratio).z_a;
+                Seeded { inputs, conc, z_a0, z_a_inf, steady }
+            })
+            .collect();
+        let conc = solution.concentration.iter().map(|&c| Dual64::from(c)).collect();
+        let size_ratio = Dual64::from(physics.size_ratio);
+        Derive {
+            z: z.to_vec(),
+            widths: widths.to_vec(),
+            steady_state: solution.steady_state.to_vec(),
+            stop: solution.stop,
+            params: params.to_vec(),
+            op,
+            seeded,
+            conc,
+            size_ratio,
+        }
+    }
+
+    fn grid(&self) -> (&[f64], &[f64]) {
+        (&self.z, &self.widths)
+    }
+
+    /// The centroids with their derivatives along θ_j at a record.
+    fn centroids(&self, j: usize, r: &Record) -> Centroids<Dual64> {
+        let (z, widths) = self.grid();
+        let s = &self.seeded[j];
+        centroids(&duals(&r.x, &r.s[j]), z, widths, &s.conc, s.inputs.size_ratio)
+    }
+
+    /// The centroids with their rates dz/dτ at a record.
+    fn rates(&self, r: &Record) -> Centroids<Dual64> {
+        let (z, widths) = self.grid();
+        let mut f = vec![0.0; r.x.len()];
+        // A state CVODE accepted is finite, so its right-hand side is too.
+        let _ = self.op.rhs(r.t, &r.x, &mut f);
+        centroids(&duals(&r.x, &f), z, widths, &self.conc, self.size_ratio)
+    }
+
+    /// p with its derivative along θ_j, from z_A with its; `None` when nothing sorts.
+    fn progress(&self, j: usize, z_a: Dual64) -> Option<Dual64> {
+        let s = &self.seeded[j];
+        let span = s.z_a_inf - s.z_a0;
+        (span.re.abs() > 1e-12).then(|| (z_a - s.z_a0) / span)
+    }
+
+    /// dt_p/dθ_j at the record of t_p.
+    fn progress_time(&self, r: &Record) -> Vec<f64> {
+        let rate = self.rates(r).z_a.eps;
+        (0..self.params.len())
+            .map(|j| {
+                let s = &self.seeded[j];
+                let dp = self.progress(j, self.centroids(j, r).z_a).map_or(f64::NAN, |p| p.eps);
+                -dp / (rate / (s.z_a_inf.re - s.z_a0.re))
+            })
+            .collect()
+    }
+
+    /// dτ_stop/dθ_j: the stop moves with θ when it is an event.
+    fn stop_time(&self, stop: &Record, t_progress: &[ProgressSensitivity]) -> Vec<f64> {
+        let m = self.params.len();
+        match self.stop {
+            StopReason::Progress { level } => {
+                t_progress.iter().find(|p| p.level == level).map_or_else(|| vec![0.0; m], |p| p.tau.derivative.clone())
+            }
+            StopReason::SteadyState { .. } => {
+                // max_i |X_i − X∞_i| = tolerance at the cell attaining the maximum.
+                let (i, _) =
+                    stop.x.iter().zip(&self.steady_state).enumerate().fold((0, -1.0), |(bi, bd), (i, (x, xs))| {
+                        if (x - xs).abs() > bd {
+                            (i, (x - xs).abs())
+                        } else {
+                            (bi, bd)
+                        }
+                    });
+                let mut f = vec![0.0; stop.x.len()];
+                let _ = self.op.rhs(stop.t, &stop.x, &mut f);
+                // The sign of X_i − X∞_i cancels between ∂/∂θ and ∂/∂τ.
+                (0..m).map(|j| -(stop.s[j][i] - self.seeded[j].steady[i].eps) / f[i]).collect()
+            }
+            _ => vec![0.0; m],
+        }
+    }
+
+    fn all(self, mut records: Vec<Record>, solution: Solution) -> Sensitivities {
+        let m = self.params.len();
+        let theta: Vec<f64> = self.params.iter().map(|p| p.value(&solution.scene.physics)).collect();
+        if records.is_empty() {
+            // The run started at the steady state and never stepped.
+            let x = solution.final_state.to_vec();
+            let s = self.seeded.iter().map(|s| vec![s.inputs.mean_x.eps; x.len()]).collect();
+            records.push(Record { t: solution.tau_end, x, s, output: true });
+        }
+        let outputs: Vec<&Record> = records.iter().filter(|r| r.output).collect();
+        let n = solution.z.len();
+        let tau = Array1::from_iter(outputs.iter().map(|r| r.t));
+        let dx = (0..m)
+            .map(|j| {
+                let rows = outputs.iter().flat_map(|r| r.s[j].iter().copied()).collect();
+                Array2::from_shape_vec((outputs.len(), n), rows)
+                    .unwrap_or_else(|_| unreachable!("one row of n cells per output"))
+            })
+            .collect();
+        let (mut dz_a, mut dz_b) = (Array2::zeros((outputs.len(), m)), Array2::zeros((outputs.len(), m)));
+        let mut dprogress = Array2::zeros((outputs.len(), m));
+        let mut sorts = true;
+        for (k, r) in outputs.iter().enumerate() {
+            for j in 0..m {
+                let c = self.centroids(j, r);
+                dz_a[[k, j]] = c.z_a.eps;
+                dz_b[[k, j]] = c.z_b.eps;
+                match self.progress(j, c.z_a) {
+                    Some(p) => dprogress[[k, j]] = p.eps,
+                    None => sorts = false,
+                }
+            }
+        }
+        let t_progress: Vec<ProgressSensitivity> = solution
+            .progress
+            .iter()
+            .filter_map(|p| {
+                let r = records.iter().find(|r| r.t == p.tau)?;
+                Some(ProgressSensitivity {
+                    level: p.level,
+                    tau: Derivatives::new(p.tau, self.progress_time(r), &theta),
+                })
+            })
+            .collect();
+        let stop = records.last().unwrap_or_else(|| unreachable!("a record was pushed above"));
+        let moves = self.stop_time(stop, &t_progress);
+        let rates = self.rates(stop);
+        let finals: Vec<Centroids<Dual64>> = (0..m).map(|j| self.centroids(j, stop)).collect();
+        let total = |q: fn(&Centroids<Dual64>) -> Dual64| {
+            let derivative = (0..m).map(|j| q(&finals[j]).eps + q(&rates).eps * moves[j]).collect();
+            Derivatives::new(q(&rates).re, derivative, &theta)
+        };
+        let final_z_a = total(|c| c.z_a);
+        let final_z_b = total(|c| c.z_b);
+        let final_separation = total(|c| c.z_a - c.z_b);
+        Sensitivities {
+            params: self.params.clone(),
+            values: theta,
+            tau,
+            dx,
+            dz_a,
+            dz_b,
+            dprogress: sorts.then_some(dprogress),
+            t_progress,
+            final_z_a,
+            final_z_b,
+            final_separation,
+            solution,
+        }
+    }
+}

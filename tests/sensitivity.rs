@@ -1,0 +1,151 @@
+//! Forward sensitivities (`grainsort::sensitivity`) against central finite differences of whole
+//! runs, for every parameter, on a dry and a wet scene: the progress times t_0.5 and t_0.95, the
+//! final centroids and separation, and a profile entry ∂X/∂θ.
+
+use grainsort::{sensitivity, simulate, CoefficientSet, Model, Parameter, Scene, Sensitivities, Solution, StopReason};
+
+/// N = 60, τ to 3000 (past 99 % at 25°), tight tolerances so that the differences resolve.
+fn scene(model: Model, slope: f64, mean_x: f64) -> Scene {
+    let mut s = Scene::default();
+    s.physics.model = model;
+    s.physics.slope_deg = slope;
+    s.physics.mean_x = mean_x;
+    s.grid.cells = 60;
+    s.time.end = 3000.0;
+    s.time.output_count = Some(30);
+    s.solver.rtol = 1e-10;
+    s.solver.atol = 1e-13;
+    s
+}
+
+/// The quantities compared, from a plain run.
+fn quantities(sol: &Solution, entry: (usize, usize)) -> Vec<(&'static str, f64)> {
+    let last = sol.centroids.last().unwrap();
+    vec![
+        ("t_0.5", sol.time_to_progress(0.5).unwrap()),
+        ("t_0.95", sol.time_to_progress(0.95).unwrap()),
+        ("final z_a", last.z_a),
+        ("final z_b", last.z_b),
+        ("final separation", last.z_a - last.z_b),
+        ("X entry", sol.x[entry]),
+    ]
+}
+
+/// The same quantities' derivatives along parameter j.
+fn derivatives(sens: &Sensitivities, j: usize, entry: (usize, usize)) -> Vec<f64> {
+    vec![
+        sens.time_to_progress(0.5).unwrap().derivative[j],
+        sens.time_to_progress(0.95).unwrap().derivative[j],
+        sens.final_z_a.derivative[j],
+        sens.final_z_b.derivative[j],
+        sens.final_separation.derivative[j],
+        sens.dx[j][entry],
+    ]
+}
+
+fn set(scene: &Scene, p: Parameter, v: f64) -> Scene {
+    let mut s = scene.clone();
+    let ph = &mut s.physics;
+    match p {
+        Parameter::SlopeDeg => ph.slope_deg = v,
+        Parameter::Restitution => ph.restitution = v,
+        Parameter::Alpha => ph.alpha = v,
+        Parameter::SizeRatio => ph.size_ratio = v,
+        Parameter::MassRatio => ph.mass_ratio = v,
+        Parameter::DepthRatio => ph.depth_ratio = v,
+        Parameter::MaxConcentration => ph.max_concentration = v,
+        Parameter::MeanX => ph.mean_x = v,
+        _ => unreachable!(),
+    }
+    s
+}
+
+fn check(scene: &Scene, entry: (usize, usize)) {
+    let sens = sensitivity(scene, &Parameter::ALL).unwrap();
+    assert_eq!(sens.tau.len(), sens.solution.centroids.len());
+    let base = quantities(&sens.solution, entry);
+    let mut worst = 0.0f64;
+    for (j, &p) in Parameter::ALL.iter().enumerate() {
+        let v = p.value(&scene.physics);
+        let h = if v == 0.0 { 1e-5 } else { 1e-5 * v.abs() };
+        let plus = quantities(&simulate(&set(scene, p, v + h)).unwrap(), entry);
+        let minus = quantities(&simulate(&set(scene, p, v - h)).unwrap(), entry);
+        for (k, d) in derivatives(&sens, j, entry).into_iter().enumerate() {
+            let fd = (plus[k].1 - minus[k].1) / (2.0 * h);
+            // Relative to the larger of the two, with a floor for quantities that barely move:
+            // a change of θ by its own size moving Q by 1e-6 of Q.
+            let floor = 1e-6 * base[k].1.abs() / v.abs().max(1.0);
+            let err = (d - fd).abs() / (fd.abs().max(d.abs()) + floor);
+            worst = worst.max(err);
+            println!("{p:>18} {:>16}: sensitivity {d:+.6e}, finite difference {fd:+.6e}, rel {err:.1e}", base[k].0);
+            assert!(err < 1e-3, "{p}, {}: sensitivity {d:e} vs finite difference {fd:e}", base[k].0);
+        }
+    }
+    println!("worst relative difference {worst:.2e}");
+}
+
+#[test]
+fn dry_sensitivities_match_finite_differences() {
+    check(&scene(Model::Dry, 25.0, 0.0), (10, 45));
+}
+
+/// The full closure, where c_M enters K (with the simplified one it only sets c, which
+/// cancels from the centroids: every derivative along it is zero).
+#[test]
+fn wet_sensitivities_with_the_full_closure_match_finite_differences() {
+    let mut s = scene(Model::Wet, 22.0, 0.1);
+    s.physics.coefficients = CoefficientSet::Full;
+    check(&s, (10, 40));
+}
+
+/// Stopped at 90 % progress, the final centroids are taken at t_0.9, which moves with θ.
+#[test]
+fn final_centroids_at_a_progress_stop_include_the_moving_stop() {
+    let mut s = scene(Model::Dry, 25.0, 0.0);
+    s.time.stop_at_progress = Some(0.9);
+    let sens = sensitivity(&s, &[Parameter::SlopeDeg, Parameter::SizeRatio]).unwrap();
+    assert_eq!(sens.solution.stop, StopReason::Progress { level: 0.9 });
+    for (j, p) in sens.params.iter().enumerate() {
+        let v = p.value(&s.physics);
+        let h = 1e-5 * v;
+        let run = |v| {
+            let mut t = s.clone();
+            match p {
+                Parameter::SlopeDeg => t.physics.slope_deg = v,
+                _ => t.physics.size_ratio = v,
+            }
+            let last = *simulate(&t).unwrap().centroids.last().unwrap();
+            (last.z_a, last.z_a - last.z_b)
+        };
+        let (plus, minus) = (run(v + h), run(v - h));
+        for (name, d, fd) in [
+            ("z_a", sens.final_z_a.derivative[j], (plus.0 - minus.0) / (2.0 * h)),
+            ("separation", sens.final_separation.derivative[j], (plus.1 - minus.1) / (2.0 * h)),
+        ] {
+            println!("{p} {name}: sensitivity {d:+.6e}, finite difference {fd:+.6e}");
+            assert!((d - fd).abs() < 1e-3 * fd.abs(), "{p}, final {name}: {d:e} vs {fd:e}");
+        }
+    }
+}
+
+#[test]
+fn elasticities_are_undefined_at_zero() {
+    let sens = sensitivity(&scene(Model::Dry, 25.0, 0.0), &[Parameter::SlopeDeg, Parameter::MeanX]).unwrap();
+    let t95 = sens.time_to_progress(0.95).unwrap();
+    let e = t95.elasticity[0].unwrap();
+    assert!((e - 25.0 * t95.derivative[0] / t95.value).abs() < 1e-12 * e.abs());
+    assert_eq!(t95.elasticity[1], None, "X̄ = 0");
+    assert!(t95.derivative[1].is_finite());
+}
+
+#[test]
+fn methods_without_sensitivities_are_refused() {
+    let mut s = scene(Model::Dry, 25.0, 0.0);
+    s.solver.method = grainsort::Method::Erk;
+    let e = sensitivity(&s, &[Parameter::SlopeDeg]).unwrap_err().to_string();
+    assert!(e.contains("solver.method") && e.contains("erk"), "{e}");
+    assert_eq!(
+        "slope".parse::<Parameter>().unwrap_err().to_string(),
+        format!("unknown parameter `slope`: allowed {}", Parameter::allowed())
+    );
+}
