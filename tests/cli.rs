@@ -162,3 +162,28 @@ fn default_scene_counters_match_the_snapshot() {
     let expected: Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
     assert_eq!(stats, expected, "solver counters changed; see {}", path.display());
 }
+
+#[test]
+fn sensitivity_writes_its_files_and_refuses_unknown_parameters() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    let ran = grainsort(&["sensitivity", "-q", "--params", "slope_deg,mean_x", "--out", out, "--set", "grid.cells=50"]);
+    assert!(ran.status.success(), "{}", String::from_utf8_lossy(&ran.stderr));
+    let json: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("sensitivity.json")).unwrap()).unwrap();
+    assert_eq!(json["params"], serde_json::json!(["slope_deg", "mean_x"]));
+    let t95 = &json["t_progress"]["0.95"];
+    assert!(t95["slope_deg"]["derivative"].as_f64().unwrap() < 0.0, "steeper sorts faster: {t95}");
+    assert!(t95["mean_x"]["elasticity"].is_null(), "X̄ = 0 has no elasticity: {t95}");
+    assert!(json["final_separation"]["slope_deg"]["elasticity"].is_f64());
+    assert!(json["final_centroids"]["z_a"]["mean_x"]["derivative"].is_f64());
+    let csv = std::fs::read_to_string(dir.path().join("sensitivity.csv")).unwrap();
+    assert_eq!(csv.lines().next(), Some("tau,z,param,dx"));
+    assert_eq!(csv.lines().count(), 1 + 2 * 61 * 50, "two parameters, 61 outputs, 50 cells");
+    assert!(dir.path().join("tornado.svg").exists() && dir.path().join("summary.json").exists());
+
+    let bad = grainsort(&["sensitivity", "--params", "slope_deg,slope", "--out", out]);
+    assert_eq!(bad.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(err.contains("`slope`") && err.contains("restitution, alpha") && err.lines().count() == 1, "{err}");
+}

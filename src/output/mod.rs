@@ -6,10 +6,12 @@
 pub mod plot;
 
 mod compare;
+mod sensitivity;
 
 pub use compare::write_compare;
 #[cfg(feature = "plots")]
 pub use plot::plot_dir;
+pub use sensitivity::write_sensitivity;
 
 use crate::model::Coefficients;
 use crate::scene::{ProfileOutput, Scene};

@@ -410,3 +410,62 @@ pub fn plot_dir(dir: &Path, title: &str, log_tau: bool) -> io::Result<Vec<PathBu
     }
     Ok(written)
 }
+
+/// One panel of a tornado chart: bars (label, value), drawn largest |value| on top.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TornadoPanel {
+    /// Panel caption.
+    pub title: String,
+    /// The bars.
+    pub bars: Vec<(String, f64)>,
+}
+
+/// A tornado chart: the panels side by side, each a horizontal bar per label around zero.
+pub fn tornado(path: &Path, title: &str, panels: &[TornadoPanel]) -> io::Result<()> {
+    let root = SVGBackend::new(path, (WIDTH, HEIGHT)).into_drawing_area();
+    root.fill(&WHITE).map_err(plot_error)?;
+    let root = root.titled(title, ("sans-serif", 22)).map_err(plot_error)?;
+    let areas = root.split_evenly((1, panels.len().max(1)));
+    for (panel, area) in panels.iter().zip(&areas) {
+        let mut bars = panel.bars.clone();
+        bars.sort_by(|a, b| a.1.abs().total_cmp(&b.1.abs()));
+        let reach = bars.iter().fold(0.0f64, |m, b| m.max(b.1.abs())).max(1e-12) * 1.1;
+        let rows = bars.len().max(1) as f64;
+        let mut chart = ChartBuilder::on(area)
+            .caption(&panel.title, ("sans-serif", 17))
+            .margin(15)
+            .x_label_area_size(45)
+            .y_label_area_size(130)
+            .build_cartesian_2d(-reach..reach, -0.5..rows - 0.5)
+            .map_err(plot_error)?;
+        let names: Vec<String> = bars.iter().map(|b| b.0.clone()).collect();
+        // Bar k is centred on y = k, where its label goes.
+        let label = |y: &f64| {
+            if (y - y.round()).abs() > 1e-9 || *y < 0.0 {
+                return String::new();
+            }
+            names.get(y.round() as usize).cloned().unwrap_or_default()
+        };
+        chart
+            .configure_mesh()
+            .disable_y_mesh()
+            .y_labels(bars.len() + 1)
+            .x_labels(7)
+            .y_label_formatter(&label)
+            .x_desc("elasticity ∂ln Q/∂ln θ")
+            .axis_desc_style(("sans-serif", 15))
+            .label_style(("sans-serif", 14))
+            .draw()
+            .map_err(plot_error)?;
+        chart
+            .draw_series(bars.iter().enumerate().map(|(k, &(_, v))| {
+                // Red where Q grows with θ, blue where it falls.
+                let fill = if v >= 0.0 { RGBColor(0xc0, 0x39, 0x2b) } else { RGBColor(0x29, 0x80, 0xb9) };
+                Rectangle::new([(0.0, k as f64 - 0.35), (v, k as f64 + 0.35)], fill.filled())
+            }))
+            .map_err(plot_error)?;
+        let axis = PathElement::new(vec![(0.0, -0.5), (0.0, rows - 0.5)], BLACK);
+        chart.draw_series(std::iter::once(axis)).map_err(plot_error)?;
+    }
+    root.present().map_err(plot_error)
+}

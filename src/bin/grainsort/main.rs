@@ -2,6 +2,7 @@
 
 mod compare;
 mod progress;
+mod sensitivity;
 mod stress;
 mod sweep;
 
@@ -29,6 +30,9 @@ enum Command {
     Run(SceneArgs),
     /// Write the closed-form steady state only, with no time integration.
     Steady(SceneArgs),
+    /// Run a scene with the sensitivities of its results to physical parameters; write the
+    /// run, sensitivity.json, sensitivity.csv and the tornado chart tornado.svg.
+    Sensitivity(sensitivity::SensitivityArgs),
     /// Run a scene with several methods; compare steps, work, wall time and error.
     Compare(compare::CompareArgs),
     /// Run the stability grid (slopes 10°–40°, extreme ratios, long horizons) in parallel; write stress.csv and stress.svg.
@@ -87,6 +91,7 @@ fn main() -> ExitCode {
         Command::Run(a) => (a, false),
         Command::Steady(a) => (a, true),
         Command::Compare(a) => return compare::run(a, cli.quiet),
+        Command::Sensitivity(a) => return sensitivity::run(a),
         Command::Stress(a) => return stress::main(a, cli.quiet),
         Command::Sweep(a) => return sweep::sweep(a, cli.quiet),
         Command::Merge(a) => return sweep::merge(a),
