@@ -149,3 +149,33 @@ fn methods_without_sensitivities_are_refused() {
         format!("unknown parameter `slope`: allowed {}", Parameter::allowed())
     );
 }
+
+/// Every CVODE method integrates the sensitivities, on grainsort's vector and on Debian's (the
+/// same steps there), Adams with its fixed-point iteration, to the same answer.
+#[test]
+fn every_cvode_method_gives_the_same_sensitivities() {
+    let mut s = scene(Model::Dry, 25.0, 0.0);
+    s.grid.cells = 40;
+    s.solver.rtol = 1e-8;
+    s.solver.atol = 1e-11;
+    let run = |method| {
+        let mut t = s.clone();
+        t.solver.method = method;
+        sensitivity(&t, &[Parameter::SlopeDeg, Parameter::MeanX]).unwrap()
+    };
+    use grainsort::Method;
+    let reference = run(Method::BdfBand);
+    for method in [Method::BdfBandSundials, Method::BdfBandDq, Method::BdfDense, Method::Adams] {
+        let other = run(method);
+        if method == Method::BdfBandSundials {
+            assert_eq!(other.solution.stats.steps, reference.solution.stats.steps);
+        }
+        for j in 0..2 {
+            let (a, b) = (reference.time_to_progress(0.95).unwrap(), other.time_to_progress(0.95).unwrap());
+            let rel = (a.derivative[j] / b.derivative[j] - 1.0).abs();
+            assert!(rel < 1e-4, "{method}: dt_0.95/dθ_{j} = {} vs {}", b.derivative[j], a.derivative[j]);
+            let rel = (reference.final_separation.derivative[j] / other.final_separation.derivative[j] - 1.0).abs();
+            assert!(rel < 1e-4, "{method}: final separation, parameter {j}");
+        }
+    }
+}
