@@ -37,12 +37,14 @@ pub fn run(args: &SensitivityArgs) -> ExitCode {
             let width = params.iter().map(|p| p.key().len()).max().unwrap_or(0);
             println!("{:width$}  dt_0.95/dθ    elasticity  d(z_A − z_B)/dθ  elasticity", "θ");
             let t95 = sens.time_to_progress(0.95);
+            // "—" where t_0.95 was not reached or an elasticity is undefined (θ = 0).
             let show = |e: Option<f64>| e.map_or("—".to_string(), |e| format!("{e:+.4}"));
             for (j, p) in params.iter().enumerate() {
-                let (d, e) = t95.map_or((f64::NAN, None), |t| (t.derivative[j], t.elasticity[j]));
+                let d = t95.map_or("—".to_string(), |t| format!("{:+.4e}", t.derivative[j]));
+                let e = t95.and_then(|t| t.elasticity[j]);
                 let sep = &sens.final_separation;
                 println!(
-                    "{:width$}  {d:+.4e}  {:>10}  {:+.4e}      {:>10}",
+                    "{:width$}  {d:>10}  {:>10}  {:+.4e}      {:>10}",
                     p.key(),
                     show(e),
                     sep.derivative[j],
