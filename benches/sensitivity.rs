@@ -1,7 +1,10 @@
 //! The cost of forward sensitivities: `grainsort::sensitivity` with two parameters (and, for
 //! scale, one and all eight) against a plain `simulate` of the same scene, side by side in one
-//! run. Runs alternate between the runners, so machine load affects all alike; each figure is
-//! the fastest wall time of whole calls over the rounds.
+//! run. Runs alternate between the runners, so machine load affects all alike; the wall figure is
+//! the fastest whole call over the rounds. On a loaded machine a longer call is preempted more
+//! often, which biases wall ratios upwards, so the process's CPU time (user + system, from
+//! /proc/self/stat in Linux's 100 Hz ticks) per call is given too, over at least a second of
+//! CPU per runner.
 //!
 //! `cargo bench --bench sensitivity`; figures are recorded in docs/benchmarks/sensitivity.md.
 
@@ -23,12 +26,22 @@ fn scene(slope_deg: f64, cells: usize) -> Scene {
     s
 }
 
+/// CPU seconds of this process so far: utime + stime of /proc/self/stat, in ticks of 1/100 s.
+fn cpu_seconds() -> f64 {
+    let stat = std::fs::read_to_string("/proc/self/stat").expect("Linux's /proc/self/stat");
+    // The fields after the parenthesised command name; utime and stime are the 14th and 15th.
+    let rest = &stat[stat.rfind(')').expect("a command name") + 2..];
+    let fields: Vec<&str> = rest.split_whitespace().collect();
+    let ticks = |k: usize| fields[k - 3].parse::<f64>().expect("a tick count");
+    (ticks(14) + ticks(15)) / 100.0
+}
+
 fn main() {
     let two = [Parameter::SlopeDeg, Parameter::Restitution];
     let runners: [(&str, &[Parameter]); 4] =
         [("plain run", &[]), ("1 parameter", &two[..1]), ("2 parameters", &two), ("8 parameters", &Parameter::ALL)];
-    println!("| scene | runner | fastest wall time | steps | ratio to the plain run |");
-    println!("|---|---|---|---|---|");
+    println!("| scene | runner | fastest wall time | wall ratio | CPU time per call | CPU ratio | steps |");
+    println!("|---|---|---|---|---|---|---|");
     for (slope, cells, rounds) in CASES {
         let s = scene(slope, cells);
         let mut best = [f64::INFINITY; 4];
@@ -45,12 +58,27 @@ fn main() {
                 steps[k] = stats.steps;
             }
         }
+        let mut cpu = [0.0; 4];
+        for (k, (_, params)) in runners.iter().enumerate() {
+            let (start, mut calls) = (cpu_seconds(), 0);
+            while calls == 0 || cpu_seconds() - start < 1.0 {
+                if params.is_empty() {
+                    simulate(&s).expect("the scene runs");
+                } else {
+                    sensitivity(&s, params).expect("the scene runs");
+                }
+                calls += 1;
+            }
+            cpu[k] = (cpu_seconds() - start) / calls as f64;
+        }
         for (k, (name, _)) in runners.iter().enumerate() {
             println!(
-                "| {slope}°, N = {cells} | {name} | {:.2} ms | {} | {:.2} |",
+                "| {slope}°, N = {cells} | {name} | {:.2} ms | {:.2} | {:.2} ms | {:.2} | {} |",
                 best[k] * 1e3,
-                steps[k],
-                best[k] / best[0]
+                best[k] / best[0],
+                cpu[k] * 1e3,
+                cpu[k] / cpu[0],
+                steps[k]
             );
         }
     }
