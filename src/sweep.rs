@@ -11,13 +11,29 @@
 //! Each scene of a sweep is identified by [`Point::key`], a hash of its resolved scene, so
 //! that an interrupted sweep resumes by skipping the keys already in its results, and
 //! shards run on different machines merge without duplicates.
+//!
+//! [`run`] computes points in parallel and [`Record::new`] turns each result into the line
+//! `results.jsonl` holds, without touching a file: `output` keeps the files.
+//!
+//! ```
+//! use grainsort::sweep::{self, Record, Sweep};
+//!
+//! let sweep = Sweep::from_toml("[base]\ngrid.cells = 20\ntime.end = 50.0\n[axes]\nslope_deg = [24.0, 26.0]")?;
+//! let points = sweep.expand()?;
+//! let records: Vec<Record> = sweep::run(&points, |point, result| Record::new(point, &result));
+//! assert!(records.iter().all(|r| r.is_ok()));
+//! assert_eq!(records[1].parameters["slope_deg"], 26.0);
+//! # Ok::<(), grainsort::sweep::SweepError>(())
+//! ```
 
 use crate::model::interface_width;
 use crate::scene::{one_line, set_dotted, Scene, SceneError};
 use crate::solver::Stats;
-use crate::{CentroidRow, Error, Solution};
+use crate::{simulate, CentroidRow, Error, Solution};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use std::collections::{BTreeMap, HashSet};
+use std::borrow::Borrow;
+use std::collections::{BTreeMap, HashMap, HashSet};
 
 /// Why a sweep file was refused. Each message is one line naming the table or axis.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -50,8 +66,11 @@ pub enum SweepError {
         source: SceneError,
     },
     /// A `--shard K/N` that is not one.
-    #[error("shard `{0}`: expected K/N with 1 ≤ K ≤ N")]
+    #[error("shard `{0}`: expected K/N with 1 ≤ K ≤ N, or auto in a SLURM array job")]
     Shard(String),
+    /// `--shard auto` outside a SLURM array job, or with an array it cannot split evenly.
+    #[error("--shard auto: {0}")]
+    Slurm(String),
 }
 
 /// One parameter axis: a scene key and the values it takes.
@@ -272,6 +291,51 @@ impl Shard {
     pub fn contains(&self, point: &Point) -> bool {
         point.index % self.n == self.k - 1
     }
+
+    /// The shard of this task of a SLURM job array, from the variables SLURM sets in each
+    /// task (`var` reads one, e.g. `|v| std::env::var(v).ok()`): task `SLURM_ARRAY_TASK_ID`
+    /// of the array `SLURM_ARRAY_TASK_MIN`–`SLURM_ARRAY_TASK_MAX` in steps of
+    /// `SLURM_ARRAY_TASK_STEP` (1 when unset) is shard (ID − MIN)/STEP + 1 of
+    /// (MAX − MIN)/STEP + 1, so `--array=1-16` gives K = ID of N = 16, as `--shard ID/16`.
+    /// Without MIN and MAX, `SLURM_ARRAY_TASK_COUNT` gives N and MIN is taken as 1 when
+    /// ID ≥ 1, else 0. An array given as a list (`--array=1,4,9`) is refused unless it is
+    /// such a range, since its tasks would not cover every scene.
+    pub fn from_slurm(var: impl Fn(&str) -> Option<String>) -> Result<Shard, SweepError> {
+        let bad = |why: String| SweepError::Slurm(why);
+        let number = |name: &str| -> Result<Option<usize>, SweepError> {
+            match var(name) {
+                None => Ok(None),
+                Some(v) => {
+                    v.trim().parse().map(Some).map_err(|_| bad(format!("{name} = {v:?} is not a non-negative integer")))
+                }
+            }
+        };
+        let Some(id) = number("SLURM_ARRAY_TASK_ID")? else {
+            return Err(bad("SLURM_ARRAY_TASK_ID is not set: not a SLURM array job (use --shard K/N)".into()));
+        };
+        let step = number("SLURM_ARRAY_TASK_STEP")?.unwrap_or(1).max(1);
+        let count = number("SLURM_ARRAY_TASK_COUNT")?;
+        let (min, n) = match (number("SLURM_ARRAY_TASK_MIN")?, number("SLURM_ARRAY_TASK_MAX")?, count) {
+            (Some(min), Some(max), _) if min <= id && id <= max => (min, (max - min) / step + 1),
+            (Some(min), Some(max), _) => {
+                return Err(bad(format!("SLURM_ARRAY_TASK_ID = {id} is outside {min}-{max}")));
+            }
+            (_, _, Some(count)) if count >= 1 => (usize::from(id >= 1), count),
+            _ => {
+                return Err(bad(
+                    "SLURM_ARRAY_TASK_MIN/MAX or SLURM_ARRAY_TASK_COUNT is not set: not a SLURM array job".into()
+                ))
+            }
+        };
+        if (id - min) % step != 0 || count.is_some_and(|c| c != n) || (id - min) / step >= n {
+            return Err(bad(format!(
+                "the array (task {id}, from {min} in steps of {step}, {} tasks) is not a plain range: \
+                 use --array=1-N, or --shard K/N",
+                count.unwrap_or(n)
+            )));
+        }
+        Ok(Shard { k: (id - min) / step + 1, n })
+    }
 }
 
 /// One line of `results.jsonl`: what a sweep scene gave.
@@ -283,6 +347,11 @@ pub struct Record {
     pub index: usize,
     /// The axis values, in the order of the axes.
     pub parameters: serde_json::Map<String, serde_json::Value>,
+    /// The scene's files, relative to the sweep directory: `runs/` and [`run_name`] (the
+    /// key instead of the name in records written before names); `None` when no files were
+    /// written, as by [`Record::new`].
+    #[serde(default)]
+    pub run_dir: Option<String>,
     /// "ok", or "solver-failure" (then `failure` says why and the rest is partial).
     pub status: String,
     /// "end-time", "progress" or "steady-state"; `None` after a failure.
@@ -305,6 +374,11 @@ pub struct Record {
     pub stats: Stats,
     /// Integration wall time, seconds.
     pub wall_seconds: f64,
+    /// When the scene finished, RFC 3339 in UTC (`2026-12-15T09:44:39.520Z`): of two records
+    /// of one scene, joins keep the one that finished last. `None` in records written before
+    /// this field, which count as older than any other.
+    #[serde(default)]
+    pub finished: Option<String>,
     /// The solver failure, if any.
     pub failure: Option<String>,
     /// Warnings about the physics or the request.
@@ -324,7 +398,8 @@ impl Record {
             key: point.key.clone(),
             index: point.index,
             parameters: point.parameters.clone(),
-            status: if failure.is_none() { "ok" } else { "solver-failure" }.into(),
+            run_dir: None,
+            status: if failure.is_none() { OK } else { SOLVER_FAILURE }.into(),
             stop_reason,
             tau_end: solution.tau_end,
             t_progress: solution.t_progress(),
@@ -335,36 +410,161 @@ impl Record {
             conservation_error: solution.conservation_error,
             stats: solution.stats,
             wall_seconds: solution.wall_seconds,
+            finished: Some(
+                jiff::Timestamp::now()
+                    .round(jiff::Unit::Millisecond)
+                    .unwrap_or_else(|_| jiff::Timestamp::now())
+                    .to_string(),
+            ),
             failure,
             warnings: solution.warnings.iter().map(|w| w.to_string()).collect(),
         }
     }
+
+    /// Whether the scene ran to its stop without a solver failure.
+    pub fn is_ok(&self) -> bool {
+        self.status == OK
+    }
+
+    /// Whether this record finished after `other` (see [`Record::finished`]); a time that
+    /// does not parse counts as none.
+    pub fn is_newer(&self, other: &Record) -> bool {
+        let at = |r: &Record| r.finished.as_deref().and_then(|t| t.parse::<jiff::Timestamp>().ok());
+        at(self) > at(other)
+    }
 }
 
-/// Parses `results.jsonl` text. A last line without its newline is an interrupted write and
-/// is ignored; the returned length is that of the complete lines.
-pub fn parse_records(text: &str) -> Result<(Vec<Record>, usize), String> {
+/// [`Record::status`] of a scene that ran to its stop.
+pub const OK: &str = "ok";
+/// [`Record::status`] of a scene that ended with a solver failure.
+pub const SOLVER_FAILURE: &str = "solver-failure";
+
+/// Longest [`run_name`], in bytes: far below the 255 of common file systems, so that the
+/// path of a file in it stays short too.
+pub const MAX_RUN_NAME: usize = 120;
+
+/// The name of a scene's folder: its index, zero-padded to the digits of `total` (at least
+/// 4), and its axis values, `0007-slope_deg=20.0,size_ratio=1.3`. Characters other than
+/// ASCII letters, digits and `._=,+-` become `_`, so the name has no `/` and needs no
+/// quoting; a name longer than [`MAX_RUN_NAME`] is cut and ends with the key, which keeps it
+/// unique. Two different scenes can still share a name (two sweeps into one directory);
+/// `output` then appends the key to the later one.
+pub fn run_name(point: &Point, total: usize) -> String {
+    let width = total.saturating_sub(1).to_string().len().max(4);
+    let values: Vec<String> = point
+        .parameters
+        .iter()
+        .map(|(k, v)| match v {
+            serde_json::Value::String(s) => format!("{k}={s}"),
+            v => format!("{k}={v}"),
+        })
+        .collect();
+    let name = format!("{:0width$}-{}", point.index, values.join(","));
+    let mut name: String =
+        name.chars().map(|c| if c.is_ascii_alphanumeric() || "._=,+-".contains(c) { c } else { '_' }).collect();
+    if name.len() > MAX_RUN_NAME {
+        name.truncate(MAX_RUN_NAME - point.key.len() - 1);
+        name.push('-');
+        name.push_str(&point.key);
+    }
+    name
+}
+
+/// Computes `points` in parallel on rayon's current thread pool (run it inside
+/// `ThreadPoolBuilder::build()?.install` to choose the number of threads). `each` receives
+/// every point with its result as soon as that is computed, on the thread that computed it,
+/// so it can store or report it at once; what it returns comes back in the order of `points`.
+pub fn run<P, T>(points: &[P], each: impl Fn(&Point, Result<Solution, Error>) -> T + Sync) -> Vec<T>
+where
+    P: Borrow<Point> + Sync,
+    T: Send,
+{
+    points
+        .par_iter()
+        .map(|p| {
+            let p = p.borrow();
+            each(p, simulate(&p.scene))
+        })
+        .collect()
+}
+
+/// A line of `results.jsonl` that is not a record.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Damaged {
+    /// Line number, from 1.
+    pub line: usize,
+    /// Why it is not a record; "cut short" for a last line without its newline.
+    pub why: String,
+}
+
+/// The contents of a `results.jsonl`.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Parsed {
+    /// The records, in the order of the file (a scene can occur twice: see [`join`]).
+    pub records: Vec<Record>,
+    /// Complete lines that are not records.
+    pub damaged: Vec<Damaged>,
+    /// A last line without its newline: a write that was interrupted (the process was
+    /// killed, or the disk filled) and never finished. Its scene is not done.
+    pub cut: Option<Damaged>,
+    /// Length in bytes of the complete lines, up to the cut line.
+    pub complete: usize,
+}
+
+/// Parses `results.jsonl` text. Every complete line is a record or damaged; a record must
+/// keep its files in a folder of `runs/`.
+pub fn parse_records(text: &str) -> Parsed {
     let complete = text.rfind('\n').map_or(0, |i| i + 1);
-    let records = text[..complete]
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty())
-        .map(|(i, l)| serde_json::from_str(l).map_err(|e| format!("line {}: {e}", i + 1)))
-        .collect::<Result<_, _>>()?;
-    Ok((records, complete))
+    let mut parsed = Parsed { complete, ..Parsed::default() };
+    for (i, line) in text[..complete].lines().enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let record = serde_json::from_str::<Record>(line).map_err(|e| e.to_string()).and_then(|r| match &r.run_dir {
+            Some(d) if !is_run_dir(d) => Err(format!("run_dir {d:?} is not runs/NAME")),
+            _ => Ok(r),
+        });
+        match record {
+            Ok(r) => parsed.records.push(r),
+            Err(why) => parsed.damaged.push(Damaged { line: i + 1, why }),
+        }
+    }
+    if complete < text.len() {
+        parsed.cut = Some(Damaged { line: text[..complete].lines().count() + 1, why: "cut short".into() });
+    }
+    parsed
 }
 
-/// The points not yet in `done`.
-pub fn remaining<'a>(points: &'a [Point], done: &[Record]) -> Vec<&'a Point> {
-    let keys: HashSet<&str> = done.iter().map(|r| r.key.as_str()).collect();
+/// `runs/NAME` with one plain component, so that a record cannot point outside its sweep.
+fn is_run_dir(dir: &str) -> bool {
+    dir.strip_prefix("runs/").is_some_and(|name| {
+        !name.is_empty() && name != "." && name != ".." && name.chars().all(|c| c != '/' && c != '\\' && c != '\0')
+    })
+}
+
+/// The points not yet in `done`; with `retry_failed`, also those whose record is a failure.
+pub fn remaining<'a>(points: &'a [Point], done: &[Record], retry_failed: bool) -> Vec<&'a Point> {
+    let keys: HashSet<&str> = done.iter().filter(|r| !retry_failed || r.is_ok()).map(|r| r.key.as_str()).collect();
     points.iter().filter(|p| !keys.contains(p.key.as_str())).collect()
 }
 
-/// The union of record sets by key, the first of duplicates kept, in product order.
-pub fn merge(sets: impl IntoIterator<Item = Vec<Record>>) -> Vec<Record> {
-    let mut seen = HashSet::new();
-    let mut all: Vec<Record> = sets.into_iter().flatten().filter(|r| seen.insert(r.key.clone())).collect();
-    all.sort_by_key(|r| r.index);
+/// The union of record sets, one record per key: the newest (see [`Record::is_newer`]), and
+/// of equally new ones (copies of one record, as two merges of one shard give) the first. Each comes with the position of its set; they are in product order
+/// (index, then key, since sets from different sweeps can share indices).
+pub fn join(sets: impl IntoIterator<Item = Vec<Record>>) -> Vec<(usize, Record)> {
+    let mut by_key: HashMap<String, (usize, Record)> = HashMap::new();
+    for (set, records) in sets.into_iter().enumerate() {
+        for r in records {
+            match by_key.get(&r.key) {
+                Some((_, kept)) if !r.is_newer(kept) => {}
+                _ => {
+                    by_key.insert(r.key.clone(), (set, r));
+                }
+            }
+        }
+    }
+    let mut all: Vec<(usize, Record)> = by_key.into_values().collect();
+    all.sort_by(|(_, a), (_, b)| a.index.cmp(&b.index).then_with(|| a.key.cmp(&b.key)));
     all
 }
 
@@ -464,13 +664,13 @@ mod tests {
         }
     }
 
-    #[test]
-    fn an_interrupted_last_line_is_ignored() {
-        let r = Record {
-            key: "k".into(),
-            index: 3,
+    fn record(key: &str, index: usize, finished: Option<&str>) -> Record {
+        Record {
+            key: key.into(),
+            index,
             parameters: serde_json::Map::new(),
-            status: "ok".into(),
+            run_dir: Some(format!("runs/{index:04}-x")),
+            status: OK.into(),
             stop_reason: Some("end-time".into()),
             tau_end: 1.0,
             t_progress: BTreeMap::new(),
@@ -481,13 +681,140 @@ mod tests {
             conservation_error: 0.0,
             stats: Stats::default(),
             wall_seconds: 0.0,
+            finished: finished.map(String::from),
             failure: None,
             warnings: vec![],
-        };
+        }
+    }
+
+    #[test]
+    fn an_interrupted_last_line_is_cut_and_a_bad_line_damaged() {
+        let r = record("k", 3, Some("2026-12-15T09:44:39.52Z"));
         let line = serde_json::to_string(&r).unwrap() + "\n";
-        let text = format!("{line}{}", &line[..10]);
-        let (records, len) = parse_records(&text).unwrap();
-        assert_eq!((records, len), (vec![r], line.len()));
-        assert!(parse_records("{\n").unwrap_err().starts_with("line 1"));
+        let parsed = parse_records(&format!("{line}{}", &line[..10]));
+        assert_eq!((parsed.records, parsed.complete), (vec![r.clone()], line.len()));
+        assert_eq!(parsed.cut, Some(Damaged { line: 2, why: "cut short".into() }));
+        assert!(parsed.damaged.is_empty());
+
+        let outside = line.replace("runs/0003-x", "runs/../../etc");
+        let parsed = parse_records(&format!("{{\n{line}\n{outside}"));
+        assert_eq!(parsed.records, vec![r]);
+        let lines: Vec<usize> = parsed.damaged.iter().map(|d| d.line).collect();
+        assert_eq!(lines, [1, 4], "{:?}", parsed.damaged);
+        assert!(parsed.damaged[1].why.contains("not runs/NAME"));
+        assert_eq!(parsed.cut, None);
+    }
+
+    /// A record written before `run_dir` and `finished` existed still reads, as the oldest.
+    #[test]
+    fn old_records_read_and_lose_to_timed_ones() {
+        let mut old = serde_json::to_value(record("k", 0, None)).unwrap();
+        old.as_object_mut().unwrap().remove("run_dir");
+        old.as_object_mut().unwrap().remove("finished");
+        let parsed = parse_records(&format!("{old}\n"));
+        assert_eq!(parsed.records.len(), 1);
+        let old = &parsed.records[0];
+        assert_eq!((old.run_dir.as_deref(), old.finished.as_deref()), (None, None));
+        let new = record("k", 0, Some("2020-01-01T00:00:00Z"));
+        assert!(new.is_newer(old) && !old.is_newer(&new) && !new.is_newer(&new));
+    }
+
+    /// The newest record of a scene wins whatever set it is in; of equally new ones, the first.
+    #[test]
+    fn a_join_keeps_the_newest_record_of_each_scene() {
+        let t = |s: &str| Some(format!("2026-12-15T10:00:{s}Z"));
+        let a = vec![record("x", 1, t("05").as_deref()), record("y", 0, t("01").as_deref())];
+        let b = vec![record("x", 1, t("03").as_deref()), record("y", 0, t("01").as_deref())];
+        let c = vec![record("z", 0, None), record("x", 1, t("04.999").as_deref())];
+        let joined = join([a, b, c]);
+        let got: Vec<(usize, &str, Option<&str>)> =
+            joined.iter().map(|(s, r)| (*s, r.key.as_str(), r.finished.as_deref())).collect();
+        let (f1, f5) = (t("01"), t("05"));
+        assert_eq!(got, [(0, "y", f1.as_deref()), (2, "z", None), (0, "x", f5.as_deref())]);
+    }
+
+    #[test]
+    fn failed_scenes_are_rerun_only_when_asked() {
+        let s = Sweep::from_toml("[axes]\nslope_deg = [20.0, 21.0, 22.0]").unwrap();
+        let p = s.expand().unwrap();
+        let mut failed = record(&p[1].key, 1, None);
+        failed.status = SOLVER_FAILURE.into();
+        let done = [record(&p[0].key, 0, None), failed];
+        let left = |retry| remaining(&p, &done, retry).iter().map(|p| p.index).collect::<Vec<_>>();
+        assert_eq!((left(false), left(true)), (vec![2], vec![1, 2]));
+    }
+
+    #[test]
+    fn run_names_are_readable_plain_and_bounded() {
+        let s = Sweep::from_toml(
+            "[base]\nmodel = \"wet\"\n[axes]\nslope_deg = [20.0, 21.5]\nsize_ratio = [1.3]\n\"time.outputs\" = [[1.0, 2.0]]",
+        )
+        .unwrap();
+        let p = s.expand().unwrap();
+        assert_eq!(run_name(&p[1], 2), "0001-slope_deg=21.5,size_ratio=1.3,time.outputs=_1.0,2.0_");
+        assert_eq!(run_name(&p[1], 123_456), "000001-slope_deg=21.5,size_ratio=1.3,time.outputs=_1.0,2.0_");
+        let mut odd = p[0].clone();
+        odd.parameters.insert("label".into(), serde_json::json!("a/../b c:*"));
+        assert!(run_name(&odd, 2).ends_with(",label=a_.._b_c__"), "{}", run_name(&odd, 2));
+        let long = format!(
+            "[axes]\n\"time.outputs\" = [[{}]]",
+            (1..60).map(|k| format!("{k}.0")).collect::<Vec<_>>().join(",")
+        );
+        let p = Sweep::from_toml(&long).unwrap().expand().unwrap();
+        let name = run_name(&p[0], 1);
+        assert_eq!(name.len(), MAX_RUN_NAME);
+        assert!(name.starts_with("0000-time.outputs=_1.0,2.0,") && name.ends_with(&format!("-{}", p[0].key)), "{name}");
+    }
+
+    /// `--shard auto` picks the shard `--shard K/N` names for the same task.
+    #[test]
+    fn slurm_array_variables_give_the_shard() {
+        let env = |vars: &'static [(&'static str, &'static str)]| {
+            move |name: &str| vars.iter().find(|(k, _)| *k == name).map(|(_, v)| v.to_string())
+        };
+        let shard = |vars| Shard::from_slurm(env(vars));
+        let s = |k, n| Ok(Shard { k, n });
+        assert_eq!(
+            shard(&[("SLURM_ARRAY_TASK_ID", "3"), ("SLURM_ARRAY_TASK_MIN", "1"), ("SLURM_ARRAY_TASK_MAX", "16")]),
+            s(3, 16)
+        );
+        assert_eq!(
+            shard(&[("SLURM_ARRAY_TASK_ID", "0"), ("SLURM_ARRAY_TASK_MIN", "0"), ("SLURM_ARRAY_TASK_MAX", "3")]),
+            s(1, 4)
+        );
+        assert_eq!(shard(&[("SLURM_ARRAY_TASK_ID", "4"), ("SLURM_ARRAY_TASK_COUNT", "4")]), s(4, 4));
+        assert_eq!(shard(&[("SLURM_ARRAY_TASK_ID", "3"), ("SLURM_ARRAY_TASK_COUNT", "4")]), s(3, 4));
+        assert_eq!(
+            shard(&[
+                ("SLURM_ARRAY_TASK_ID", "4"),
+                ("SLURM_ARRAY_TASK_MIN", "0"),
+                ("SLURM_ARRAY_TASK_MAX", "6"),
+                ("SLURM_ARRAY_TASK_STEP", "2"),
+                ("SLURM_ARRAY_TASK_COUNT", "4"),
+            ]),
+            s(3, 4)
+        );
+        for (vars, says) in [
+            (&[][..], "not a SLURM array job"),
+            (&[("SLURM_ARRAY_TASK_ID", "2")][..], "not a SLURM array job"),
+            (&[("SLURM_ARRAY_TASK_ID", "x"), ("SLURM_ARRAY_TASK_COUNT", "4")][..], "not a non-negative integer"),
+            (
+                &[("SLURM_ARRAY_TASK_ID", "9"), ("SLURM_ARRAY_TASK_MIN", "1"), ("SLURM_ARRAY_TASK_MAX", "4")][..],
+                "outside",
+            ),
+            // --array=1,4,9: MIN 1, MAX 9, COUNT 3.
+            (
+                &[
+                    ("SLURM_ARRAY_TASK_ID", "4"),
+                    ("SLURM_ARRAY_TASK_MIN", "1"),
+                    ("SLURM_ARRAY_TASK_MAX", "9"),
+                    ("SLURM_ARRAY_TASK_COUNT", "3"),
+                ][..],
+                "not a plain range",
+            ),
+        ] {
+            let e = Shard::from_slurm(env(vars)).unwrap_err().to_string();
+            assert!(e.contains(says) && !e.contains('\n'), "{vars:?} gave {e}");
+        }
     }
 }

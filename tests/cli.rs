@@ -301,15 +301,15 @@ fn a_run_leaves_no_files_of_the_run_before() {
     let sweep = path.join("sweep");
     assert!(grainsort(&["run", "-q", "--out", sweep.to_str().unwrap()]).status.success());
     assert!(grainsort(&["sweep", file.to_str().unwrap(), "-q", "--out", sweep.to_str().unwrap()]).status.success());
-    assert_eq!(names(&sweep), ["results.jsonl", "runs"]);
+    assert_eq!(names(&sweep), ["grainsort.lock", "results.jsonl", "runs"]);
     // Plots of a sweep stay while they show all its records, and go when new ones come.
     assert!(grainsort(&["plot", sweep.to_str().unwrap()]).status.success());
-    let plotted = ["centroids.svg", "profiles.svg", "results.jsonl", "runs", "sweep.svg"];
+    let plotted = ["centroids.svg", "grainsort.lock", "profiles.svg", "results.jsonl", "runs", "sweep.svg"];
     assert!(grainsort(&["sweep", file.to_str().unwrap(), "-q", "--out", sweep.to_str().unwrap()]).status.success());
     assert_eq!(names(&sweep), plotted);
     std::fs::write(&file, SMALL_SWEEP.replace("[24.0, 26.0]", "[24.0, 25.0, 26.0]")).unwrap();
     assert!(grainsort(&["sweep", file.to_str().unwrap(), "-q", "--out", sweep.to_str().unwrap()]).status.success());
-    assert_eq!(names(&sweep), ["results.jsonl", "runs"]);
+    assert_eq!(names(&sweep), ["grainsort.lock", "results.jsonl", "runs"]);
     let err = error_line(&grainsort(&["run", "-q", "--out", sweep.to_str().unwrap()]), 2);
     assert!(err.contains("results.jsonl"), "{err}");
 }

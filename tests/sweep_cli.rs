@@ -2,7 +2,7 @@
 
 use grainsort::sweep::{parse_records, Record};
 use std::path::Path;
-use std::process::Command;
+use std::process::{Command, Output};
 
 const SWEEP: &str = r#"
 [base]
@@ -17,18 +17,40 @@ slope_deg = [24.0, 25.0, 26.0]
 mass_ratio = { from = 1.0, to = 2.0, count = 2 }
 "#;
 
+fn run(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_grainsort")).args(args).output().unwrap()
+}
+
 fn grainsort(args: &[&str]) -> String {
-    let out = Command::new(env!("CARGO_BIN_EXE_grainsort")).args(args).output().unwrap();
+    let out = run(args);
     let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
     assert!(out.status.success(), "grainsort {args:?}: {stdout}{}", String::from_utf8_lossy(&out.stderr));
     stdout
 }
 
+/// stdout and stderr of a command that must exit with `code`.
+fn exits(code: i32, args: &[&str]) -> (String, String) {
+    let out = run(args);
+    let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert_eq!(out.status.code(), Some(code), "grainsort {args:?}: {stdout}{stderr}");
+    (stdout.into_owned(), stderr.into_owned())
+}
+
+/// The records of a sweep directory as the file has them, every line a record.
+fn raw_records(dir: &Path) -> Vec<Record> {
+    let parsed = parse_records(&std::fs::read_to_string(dir.join("results.jsonl")).unwrap());
+    assert!(parsed.damaged.is_empty() && parsed.cut.is_none(), "{parsed:?}");
+    parsed.records
+}
+
 fn records(dir: &Path) -> Vec<Record> {
-    let (mut r, _) = parse_records(&std::fs::read_to_string(dir.join("results.jsonl")).unwrap()).unwrap();
+    let mut r = raw_records(dir);
     r.sort_by_key(|r| r.index);
-    // Wall time is the only thing that may differ between two runs of one scene.
-    r.iter_mut().for_each(|r| r.wall_seconds = 0.0);
+    // Wall and finishing times are the only things that may differ between two runs of one scene.
+    r.iter_mut().for_each(|r| {
+        r.wall_seconds = 0.0;
+        r.finished = None;
+    });
     r
 }
 
@@ -50,9 +72,221 @@ fn shards_merge_to_the_unsharded_sweep() {
     assert_eq!(all.len(), 6);
     assert!(all.iter().all(|r| r.status == "ok" && r.final_centroids.is_some()), "{all:?}");
     assert_eq!(records(&tmp.path().join("merged")), all);
-    // Every merged scene keeps its files.
+    // Every merged scene keeps its files, in a folder named after its index and parameters.
+    assert_eq!(all[3].run_dir.as_deref(), Some("runs/0003-slope_deg=25.0,mass_ratio=2.0"));
     for r in &all {
-        assert!(tmp.path().join("merged/runs").join(&r.key).join("centroids.csv").is_file());
+        assert!(tmp.path().join("merged").join(r.run_dir.as_ref().unwrap()).join("centroids.csv").is_file());
+    }
+}
+
+/// A merge joins into what `--out` holds: the union, one record per scene, the newest kept.
+#[test]
+fn a_merge_joins_into_its_out_and_keeps_the_newest_record() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("s.toml");
+    std::fs::write(&file, SWEEP).unwrap();
+    let dir = |name: &str| tmp.path().join(name).to_str().unwrap().to_string();
+    let file = file.to_str().unwrap();
+    for k in 1..=3 {
+        grainsort(&["sweep", file, "--shard", &format!("{k}/3"), "--jobs", "1", "--out", &dir(&format!("s{k}"))]);
+    }
+    let stdout = grainsort(&["merge", &dir("s1"), &dir("s2"), &dir("s3"), "--out", &dir("m")]);
+    assert!(stdout.contains("merged 6 scenes into") && stdout.contains("(6 new, 0 replaced)"), "{stdout}");
+    let full = records(&tmp.path().join("m"));
+    // The same shards again: nothing new, and the equally new copies are left out.
+    let stdout = grainsort(&["merge", &dir("s2"), &dir("s3"), "--out", &dir("m")]);
+    assert!(
+        stdout.contains("merged 6 scenes") && stdout.contains("(0 new, 0 replaced, 4 older copies left out)"),
+        "{stdout}"
+    );
+    assert_eq!(records(&tmp.path().join("m")), full);
+
+    // A newer record of scene 1 (as a rerun of its shard gives) replaces the merged one.
+    let s2 = tmp.path().join("s2/results.jsonl");
+    let text = std::fs::read_to_string(&s2).unwrap();
+    let mut newer = raw_records(&tmp.path().join("s2"));
+    newer[0].finished = Some("2099-01-01T00:00:00Z".into());
+    newer[0].tau_end = 123.0;
+    let line = serde_json::to_string(&newer[0]).unwrap();
+    std::fs::write(&s2, text.lines().skip(1).map(|l| format!("{l}\n")).collect::<String>() + &line + "\n").unwrap();
+    let stdout = grainsort(&["merge", &dir("s2"), "--out", &dir("m")]);
+    assert!(
+        stdout.contains("merged 6 scenes") && stdout.contains("(0 new, 1 replaced, 1 older copy left out)"),
+        "{stdout}"
+    );
+    let merged = raw_records(&tmp.path().join("m"));
+    assert_eq!(merged.len(), 6);
+    assert_eq!(merged.iter().filter(|r| r.tau_end == 123.0).map(|r| r.index).collect::<Vec<_>>(), [newer[0].index]);
+    // The older shard record does not win it back.
+    let stdout = grainsort(&["merge", &dir("s1"), &dir("s2"), &dir("s3"), "--out", &dir("m")]);
+    assert!(stdout.contains("(0 new, 0 replaced, 6 older copies left out)"), "{stdout}");
+    assert!(raw_records(&tmp.path().join("m")).iter().any(|r| r.tau_end == 123.0));
+}
+
+/// Damaged and cut lines are reported with file and line, counted, and make merge exit 1.
+#[test]
+fn a_merge_reports_every_record_it_drops() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("s.toml");
+    std::fs::write(&file, SWEEP).unwrap();
+    let dir = |name: &str| tmp.path().join(name).to_str().unwrap().to_string();
+    let file = file.to_str().unwrap();
+    grainsort(&["sweep", file, "--shard", "1/2", "--out", &dir("s1")]);
+    grainsort(&["sweep", file, "--shard", "2/2", "--out", &dir("s2")]);
+    let cut = tmp.path().join("s1/results.jsonl");
+    let text = std::fs::read_to_string(&cut).unwrap();
+    std::fs::write(&cut, &text[..text.len() - 30]).unwrap();
+    let damaged = tmp.path().join("s2/results.jsonl");
+    let text = std::fs::read_to_string(&damaged).unwrap();
+    std::fs::write(&damaged, text.replacen("{\"key\"", "{\"kex\"", 1).replacen("\n", "\nnot json\n", 1)).unwrap();
+    let (stdout, stderr) = exits(1, &["merge", &dir("s1"), &dir("s2"), "--out", &dir("m")]);
+    assert!(
+        stdout.contains("merged 4 scenes into") && stdout.contains("(4 new, 0 replaced); dropped 3 damaged records"),
+        "{stdout}"
+    );
+    for (file, line) in [("s1", 3), ("s2", 1), ("s2", 2)] {
+        let at = format!("{}/results.jsonl line {line}: record dropped", dir(file));
+        assert!(stderr.contains(&at), "{at} in {stderr}");
+    }
+    assert!(stderr.lines().last().unwrap().starts_with("error: 3 damaged records dropped, the first"), "{stderr}");
+    assert_eq!(records(&tmp.path().join("m")).len(), 4);
+}
+
+/// A sweep whose scenes failed exits 1 and says so; a rerun says they failed and
+/// `--retry-failed` runs them again, replacing their records.
+#[test]
+fn failed_scenes_exit_1_and_rerun_when_asked() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("f.toml");
+    std::fs::write(&file, format!("{SWEEP}\"solver.max_steps\" = [5, 100000]\n")).unwrap();
+    let (file, out) = (file.to_str().unwrap(), tmp.path().join("out"));
+    let o = out.to_str().unwrap();
+    let (stdout, stderr) = exits(1, &["sweep", file, "--out", o]);
+    assert!(stdout.contains("6 ok, 6 failed, 0 already done"), "{stdout}");
+    assert!(stderr.contains("6 of 12 scenes ended with a solver failure") && stderr.lines().count() == 1, "{stderr}");
+    assert_eq!(
+        raw_records(&out).iter().filter(|r| r.failure.as_ref().is_some_and(|f| f.contains("CV_TOO_MUCH_WORK"))).count(),
+        6
+    );
+    let (stdout, _) = exits(1, &["sweep", file, "--out", o]);
+    assert!(stdout.contains("0 ok, 0 failed, 12 already done (6 of them failed: --retry-failed"), "{stdout}");
+
+    // A record that says failed (as a wall-time budget can) is run again and replaced.
+    let results = out.join("results.jsonl");
+    let good = raw_records(&out);
+    let ok = good.iter().find(|r| r.is_ok()).unwrap().clone();
+    let mut failed = ok.clone();
+    failed.status = "solver-failure".into();
+    failed.failure = Some("wall budget".into());
+    let text = std::fs::read_to_string(&results).unwrap();
+    let line = serde_json::to_string(&ok).unwrap();
+    std::fs::write(&results, text.replace(&line, &serde_json::to_string(&failed).unwrap())).unwrap();
+    let (stdout, _) = exits(1, &["sweep", file, "--retry-failed", "--out", o]);
+    assert!(stdout.contains("1 ok, 6 failed, 5 already done"), "{stdout}");
+    let after = raw_records(&out);
+    assert_eq!(after.len(), 12, "one record per scene");
+    let again = after.iter().find(|r| r.key == ok.key).unwrap();
+    assert!(again.is_ok() && again.final_centroids == ok.final_centroids && again.finished > ok.finished);
+    let unchanged = |records: &[Record]| {
+        let mut r: Vec<Record> = records.iter().filter(|r| r.is_ok() && r.key != ok.key).cloned().collect();
+        r.sort_by_key(|r| r.index);
+        r
+    };
+    assert_eq!(unchanged(&after), unchanged(&good));
+}
+
+/// `--shard auto` in a SLURM array task picks the scenes of `--shard ID/COUNT`; outside one it
+/// is refused with one line.
+#[test]
+fn shard_auto_reads_the_slurm_array_task() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("s.toml");
+    std::fs::write(&file, SWEEP).unwrap();
+    let dir = |name: &str| tmp.path().join(name).to_str().unwrap().to_string();
+    let file = file.to_str().unwrap();
+    let slurm = |id: &str, out: &str| {
+        Command::new(env!("CARGO_BIN_EXE_grainsort"))
+            .args(["sweep", file, "--shard", "auto", "--out", out])
+            .env("SLURM_ARRAY_TASK_ID", id)
+            .env("SLURM_ARRAY_TASK_MIN", "1")
+            .env("SLURM_ARRAY_TASK_MAX", "4")
+            .output()
+            .unwrap()
+    };
+    for k in 1..=4 {
+        assert!(slurm(&k.to_string(), &dir(&format!("auto{k}"))).status.success());
+        grainsort(&["sweep", file, "--shard", &format!("{k}/4"), "--out", &dir(&format!("fixed{k}"))]);
+        let keys = |d: &str| records(&tmp.path().join(d)).into_iter().map(|r| r.key).collect::<Vec<_>>();
+        assert_eq!(keys(&format!("auto{k}")), keys(&format!("fixed{k}")));
+    }
+    let out = Command::new(env!("CARGO_BIN_EXE_grainsort"))
+        .args(["sweep", file, "--shard", "auto", "--out", &dir("none")])
+        .env_remove("SLURM_ARRAY_TASK_ID")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr.contains("not a SLURM array job") && stderr.lines().count() == 1, "{stderr}");
+}
+
+/// The generated job scripts, run as SLURM would run them (each array task with its
+/// variables, then the merge), give the results of one local sweep.
+#[test]
+fn the_slurm_scripts_reproduce_a_local_sweep() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("s.toml");
+    std::fs::write(&file, SWEEP).unwrap();
+    let dir = |name: &str| tmp.path().join(name).to_str().unwrap().to_string();
+    let file = file.to_str().unwrap();
+    let stdout = grainsort(&[
+        "slurm",
+        file,
+        "--shards",
+        "4",
+        "--out",
+        &dir("big"),
+        "--time",
+        "00:10:00",
+        "--partition",
+        "debug",
+    ]);
+    let array = tmp.path().join("big/slurm/array.sh");
+    let merge = tmp.path().join("big/slurm/merge.sh");
+    assert!(
+        stdout.contains(&format!(
+            "jid=$(sbatch --parsable {}) && sbatch --dependency=afterany:${{jid%%;*}} {}",
+            array.display(),
+            merge.display()
+        )),
+        "{stdout}"
+    );
+    let script = std::fs::read_to_string(&array).unwrap();
+    for line in ["#SBATCH --array=1-4\n", "#SBATCH --time=00:10:00\n", "#SBATCH --partition=debug\n", "--shard auto"] {
+        assert!(script.contains(line), "{line} in {script}");
+    }
+    for k in 1..=4 {
+        let out = Command::new("bash")
+            .arg(&array)
+            .env("SLURM_ARRAY_TASK_ID", k.to_string())
+            .env("SLURM_ARRAY_TASK_MIN", "1")
+            .env("SLURM_ARRAY_TASK_MAX", "4")
+            .env("SLURM_CPUS_PER_TASK", "1")
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    }
+    let out = Command::new("bash").arg(&merge).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    grainsort(&["sweep", file, "--out", &dir("local")]);
+    assert_eq!(records(&tmp.path().join("big")), records(&tmp.path().join("local")));
+
+    for (args, says) in [
+        (vec!["--shards", "7"], "more than the 6 scenes"),
+        (vec!["--shards", "2", "--time", "1h"], "--time \"1h\""),
+        (vec!["--shards", "0"], "--shards"),
+    ] {
+        let (_, stderr) = exits(2, &[&["slurm", file, "--out", &dir("bad")][..], &args].concat());
+        assert!(stderr.contains(says) && stderr.lines().count() == 1, "{args:?}: {stderr}");
     }
 }
 
@@ -74,12 +308,54 @@ fn a_rerun_skips_the_scenes_already_done() {
     let lines: Vec<&str> = full.lines().collect();
     std::fs::write(&results, format!("{}\n{}\n{}", lines[0], lines[1], &lines[2][..20])).unwrap();
     let stdout = grainsort(&["sweep", file, "--out", out]);
-    assert!(stdout.contains("2 already done, 4 to run"), "{stdout}");
+    assert!(stdout.contains("removed line 3 of") && stdout.contains("2 already done, 4 to run"), "{stdout}");
+    assert!(stdout.contains("4 ok, 0 failed, 2 already done"), "{stdout}");
     let text = std::fs::read_to_string(&results).unwrap();
     assert!(text.starts_with(&format!("{}\n{}\n", lines[0], lines[1])), "finished lines are kept as they were");
     let mut before = records(Path::new(out));
+    assert_eq!(before.len(), 6);
     before.dedup_by_key(|r| r.key.clone());
     assert_eq!(before.len(), 6, "each scene once");
+
+    // A damaged line is not guessed at: the sweep names it and writes nothing.
+    let text = std::fs::read_to_string(&results).unwrap();
+    std::fs::write(&results, text.replacen("\n", "\n{\"key\": 1}\n", 1)).unwrap();
+    let (_, stderr) = exits(2, &["sweep", file, "--out", out]);
+    assert!(stderr.contains("results.jsonl line 2: not a record") && stderr.lines().count() == 1, "{stderr}");
+}
+
+/// Two processes on one directory: the second is refused while the first runs, naming it.
+#[test]
+fn a_second_sweep_on_a_directory_in_use_is_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("slow.toml");
+    std::fs::write(&file, "[base]\ngrid.cells = 3000\ntime.end = 1e6\n[axes]\nslope_deg = [12.0, 13.0]\n").unwrap();
+    let out = tmp.path().join("out");
+    let mut first = Command::new(env!("CARGO_BIN_EXE_grainsort"))
+        .args(["sweep", file.to_str().unwrap(), "-q", "--jobs", "1", "--out", out.to_str().unwrap()])
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let lock = out.join("grainsort.lock");
+    let holder = format!("pid {}", first.id());
+    let start = std::time::Instant::now();
+    while !std::fs::read_to_string(&lock).is_ok_and(|t| t.contains(&holder)) {
+        assert!(start.elapsed().as_secs() < 60, "the first sweep never took the lock");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let other = tmp.path().join("other");
+    let (o, other) = (out.to_str().unwrap(), other.to_str().unwrap());
+    for args in [vec!["sweep", file.to_str().unwrap(), "--out", o], vec!["merge", o, "--out", other]] {
+        let (_, stderr) = exits(2, &args);
+        assert!(
+            stderr.contains("is in use by grainsort sweep, ")
+                && stderr.contains(&holder)
+                && stderr.lines().count() == 1,
+            "{stderr}"
+        );
+    }
+    first.kill().unwrap();
+    first.wait().unwrap();
 }
 
 #[test]

@@ -11,7 +11,9 @@ mod results;
 pub use compare::write_compare;
 #[cfg(feature = "plots")]
 pub use plot::plot_dir;
-pub use results::{read_records, run_dir, write_merged, Results, RESULTS};
+pub use results::{
+    read_records, run_dir, write_merged, DirLock, MergeReport, Opened, Results, ResultsError, LOCK, RESULTS,
+};
 
 use crate::model::Coefficients;
 use crate::scene::{ProfileOutput, Scene};

@@ -1019,7 +1019,7 @@ pub fn plot_dir(dir: &Path, title: Option<&str>, log_tau: bool) -> io::Result<Ve
     let runs: Vec<(String, PathBuf)> = if records.is_empty() {
         vec![(String::new(), dir.to_path_buf())]
     } else {
-        records.iter().map(|r| (parameter_label(r.parameters.iter()), run_dir(dir, &r.key))).collect()
+        records.iter().map(|r| (parameter_label(r.parameters.iter()), run_dir(dir, r))).collect()
     };
     let (mut profiles, mut centroids, mut parts) = (Vec::new(), Vec::new(), Vec::new());
     for (label, run) in &runs {

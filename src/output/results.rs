@@ -1,88 +1,375 @@
-//! A sweep's `results.jsonl`: one JSON record per finished scene, and each scene's files in
-//! `runs/`.
+//! A sweep directory: `results.jsonl` with one JSON record per finished scene, each scene's
+//! files in `runs/NAME/`, and `grainsort.lock`.
+//!
+//! One process at a time writes a sweep directory. [`DirLock`] takes an advisory lock
+//! (`flock`) on `grainsort.lock` and writes its pid and host into it; a second sweep or merge
+//! on the same directory is refused with [`ResultsError::Busy`], which names the holder. The
+//! kernel drops the lock when its process ends, however it ends, so a killed sweep leaves no
+//! stale lock behind. The lock file stays: removing it would let a process that had opened
+//! it lock a file nobody else sees.
+//!
+//! Under the lock, each record is appended whole by one `write` of its line to a file opened
+//! with `O_APPEND`. A process killed during that write can leave a last line without its
+//! newline; the next [`Results::open`] removes it (its scene is not done and runs again).
+//! A file rewritten as a whole (after a rerun of failed scenes, or by a merge) is written to
+//! a temporary file in the directory and renamed over `results.jsonl`, so that it is always
+//! either the old file or the new one.
 
-use super::context;
-use crate::sweep::{parse_records, Record};
-use std::fs::{self, File};
-use std::io::{self, BufWriter, Write};
+use super::{context, write_atomic};
+use crate::sweep::{join, parse_records, run_name, Damaged, Parsed, Point, Record};
+use std::collections::{HashMap, HashSet};
+use std::fs::{self, File, OpenOptions, TryLockError};
+use std::io::{self, Read, Write};
 use std::path::{Path, PathBuf};
-
-/// A sweep's `results.jsonl`, opened for appending one line per finished scene.
-#[derive(Debug)]
-pub struct Results {
-    file: std::sync::Mutex<File>,
-}
+use std::sync::Mutex;
 
 /// The name of a sweep's results file.
 pub const RESULTS: &str = "results.jsonl";
+/// The name of a sweep directory's lock file.
+pub const LOCK: &str = "grainsort.lock";
 
-/// The records of `DIR/results.jsonl` (none when it does not exist).
+/// Why a sweep directory cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ResultsError {
+    /// Another process holds the directory's lock.
+    #[error("{} is in use by {holder}; wait for it to finish, or use another directory", dir.display())]
+    Busy {
+        /// The directory.
+        dir: PathBuf,
+        /// What the holder wrote into the lock file: its pid, host, command and start.
+        holder: String,
+    },
+    /// A complete line of a results file is not a record: it was edited or the disk
+    /// damaged it. Nothing is written until it is mended or removed.
+    #[error("{} line {}: not a record ({}); mend or remove that line", path.display(), damaged.line, damaged.why)]
+    Damaged {
+        /// The results file.
+        path: PathBuf,
+        /// The line.
+        damaged: Damaged,
+    },
+    /// Reading, writing or locking failed.
+    #[error(transparent)]
+    Io(#[from] io::Error),
+}
+
+/// The lock of a sweep directory, held until dropped.
+#[derive(Debug)]
+pub struct DirLock {
+    _file: File,
+}
+
+impl DirLock {
+    /// Creates `dir` if needed and locks it for `command` (e.g. "grainsort sweep"), without
+    /// waiting: a directory locked by another process gives [`ResultsError::Busy`].
+    pub fn acquire(dir: &Path, command: &str) -> Result<DirLock, ResultsError> {
+        fs::create_dir_all(dir).map_err(context(dir))?;
+        let path = dir.join(LOCK);
+        let mut file = OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&path)
+            .map_err(context(&path))?;
+        match file.try_lock() {
+            Ok(()) => {}
+            Err(TryLockError::WouldBlock) => {
+                let mut holder = String::new();
+                // The holder writes its name right after locking: an empty file is that moment.
+                let _ = file.read_to_string(&mut holder);
+                let holder = holder.trim();
+                let holder = if holder.is_empty() { "another process" } else { holder };
+                return Err(ResultsError::Busy { dir: dir.to_path_buf(), holder: holder.to_string() });
+            }
+            Err(TryLockError::Error(e)) => {
+                return Err(ResultsError::Io(io::Error::new(
+                    e.kind(),
+                    format!("{}: cannot lock ({e}); does this file system support flock?", path.display()),
+                )))
+            }
+        }
+        let host = gethostname::gethostname();
+        let line = format!(
+            "{command}, pid {} on {}, since {}\n",
+            std::process::id(),
+            host.to_string_lossy(),
+            jiff::Timestamp::now().round(jiff::Unit::Second).unwrap_or_else(|_| jiff::Timestamp::now())
+        );
+        file.set_len(0).and_then(|()| (&file).write_all(line.as_bytes())).map_err(context(&path))?;
+        Ok(DirLock { _file: file })
+    }
+}
+
+/// The text of `path`, empty when there is no such file.
+fn read_text(path: &Path) -> io::Result<String> {
+    match fs::read_to_string(path) {
+        Ok(text) => Ok(text),
+        Err(e) if e.kind() == io::ErrorKind::NotFound => Ok(String::new()),
+        Err(e) => Err(context(path)(e)),
+    }
+}
+
+/// The records of `DIR/results.jsonl`, one per scene (the newest), in product order; none
+/// when it does not exist. A last line cut short is left out; any other line that is not a
+/// record is an error. Takes no lock: a sweep may be appending.
 pub fn read_records(dir: &Path) -> io::Result<Vec<Record>> {
     let path = dir.join(RESULTS);
-    match fs::read_to_string(&path) {
-        Ok(text) => parse_records(&text)
-            .map(|(r, _)| r)
-            .map_err(|e| io::Error::new(io::ErrorKind::InvalidData, format!("{}: {e}", path.display()))),
-        Err(e) if e.kind() == io::ErrorKind::NotFound => Ok(Vec::new()),
-        Err(e) => Err(context(&path)(e)),
+    let parsed = parse_records(&read_text(&path)?);
+    if let Some(damaged) = parsed.damaged.into_iter().next() {
+        let e = ResultsError::Damaged { path, damaged };
+        return Err(io::Error::new(io::ErrorKind::InvalidData, e.to_string()));
     }
+    Ok(join([parsed.records]).into_iter().map(|(_, r)| r).collect())
+}
+
+/// Where the files of `record` are in the sweep directory `dir`.
+pub fn run_dir(dir: &Path, record: &Record) -> PathBuf {
+    match &record.run_dir {
+        Some(d) => dir.join(d),
+        None => dir.join("runs").join(&record.key),
+    }
+}
+
+/// Writes `records` as `dir/results.jsonl`, replacing it whole ([`write_atomic`]).
+fn rewrite(dir: &Path, records: &[Record]) -> io::Result<()> {
+    write_atomic(&dir.join(RESULTS), |w| {
+        for r in records {
+            serde_json::to_writer(&mut *w, r)?;
+            w.write_all(b"\n")?;
+        }
+        Ok(())
+    })
+}
+
+/// A sweep directory opened by [`Results::open`]: locked, with `results.jsonl` open for
+/// appending.
+#[derive(Debug)]
+pub struct Results {
+    dir: PathBuf,
+    state: Mutex<State>,
+    _lock: DirLock,
+}
+
+#[derive(Debug)]
+struct State {
+    file: File,
+    /// Length of the file: what a failed write is cut back to.
+    len: u64,
+    /// Folder names in use, with the key of their scene.
+    names: HashMap<String, String>,
+    /// Keys with a record in the file.
+    keys: HashSet<String>,
+    /// Whether a key now has two records, which [`Results::close`] joins.
+    doubled: bool,
+}
+
+/// What [`Results::open`] found.
+#[derive(Debug)]
+pub struct Opened {
+    /// The records, one per scene.
+    pub records: Vec<Record>,
+    /// The cut last line that was removed.
+    pub cut: Option<Damaged>,
 }
 
 impl Results {
-    /// Opens `DIR/results.jsonl` for appending and returns the records already in it. A last
-    /// line cut short by an interrupted run is removed.
-    pub fn open(dir: &Path) -> io::Result<(Results, Vec<Record>)> {
-        fs::create_dir_all(dir).map_err(context(dir))?;
+    /// Locks the sweep directory `dir` (creating it) and opens its `results.jsonl` for
+    /// appending. A cut last line is removed; a scene with two records (a rerun of a failed
+    /// scene that was killed before it closed) keeps the newer, and the file is rewritten.
+    pub fn open(dir: &Path, command: &str) -> Result<(Results, Opened), ResultsError> {
+        let lock = DirLock::acquire(dir, command)?;
         let path = dir.join(RESULTS);
-        let text = match fs::read_to_string(&path) {
-            Ok(t) => t,
-            Err(e) if e.kind() == io::ErrorKind::NotFound => String::new(),
-            Err(e) => return Err(context(&path)(e)),
-        };
-        let (records, complete) = parse_records(&text)
-            .map_err(|e| io::Error::new(io::ErrorKind::InvalidData, format!("{}: {e}", path.display())))?;
-        let file = fs::OpenOptions::new().create(true).append(true).open(&path).map_err(context(&path))?;
-        file.set_len(complete as u64).map_err(context(&path))?;
-        Ok((Results { file: std::sync::Mutex::new(file) }, records))
+        let text = read_text(&path)?;
+        let Parsed { records, damaged, cut, complete } = parse_records(&text);
+        if let Some(damaged) = damaged.into_iter().next() {
+            return Err(ResultsError::Damaged { path, damaged });
+        }
+        let count = records.len();
+        let records: Vec<Record> = join([records]).into_iter().map(|(_, r)| r).collect();
+        if records.len() < count {
+            rewrite(dir, &records)?;
+        }
+        let file = OpenOptions::new().create(true).append(true).open(&path).map_err(context(&path))?;
+        // Only a cut line follows the complete ones, and after a rewrite there is none.
+        let len = if records.len() < count { file.metadata().map_err(context(&path))?.len() } else { complete as u64 };
+        file.set_len(len).map_err(context(&path))?;
+        let names = records.iter().map(|r| (run_dir_name(r), r.key.clone())).collect();
+        let keys = records.iter().map(|r| r.key.clone()).collect();
+        let state = State { file, len, names, keys, doubled: false };
+        Ok((Results { dir: dir.to_path_buf(), state: Mutex::new(state), _lock: lock }, Opened { records, cut }))
     }
 
-    /// Appends one record as a line, written through at once.
+    fn state(&self) -> std::sync::MutexGuard<'_, State> {
+        self.state.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// The folder for the files of `point` of a sweep of `total` scenes, relative to the
+    /// directory: `runs/` and [`run_name`], with `-KEY` appended when another scene's record
+    /// already has that name.
+    pub fn place(&self, point: &Point, total: usize) -> String {
+        let mut state = self.state();
+        let name = unique_name(&mut state.names, run_name(point, total), &point.key);
+        format!("runs/{name}")
+    }
+
+    /// The directory.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// Appends one record as a line, by one `write`. A write that fails or falls short is
+    /// cut back, so the file never holds part of a line followed by another.
     pub fn append(&self, record: &Record) -> io::Result<()> {
-        let mut line = serde_json::to_string(record)?;
-        line.push('\n');
-        let mut file = self.file.lock().unwrap_or_else(|e| e.into_inner());
-        file.write_all(line.as_bytes())?;
-        file.flush()
+        let mut line = serde_json::to_vec(record)?;
+        line.push(b'\n');
+        let mut state = self.state();
+        let written = match (&state.file).write(&line) {
+            Ok(n) if n == line.len() => Ok(()),
+            Ok(n) => Err(io::Error::new(io::ErrorKind::WriteZero, format!("wrote {n} of {} bytes", line.len()))),
+            Err(e) => Err(e),
+        };
+        let path = self.dir.join(RESULTS);
+        if let Err(e) = written {
+            let len = state.len;
+            // If this fails too, the next open removes the cut line.
+            let _ = state.file.set_len(len);
+            return Err(context(&path)(e));
+        }
+        state.len += line.len() as u64;
+        if !state.keys.insert(record.key.clone()) {
+            state.doubled = true;
+        }
+        Ok(())
+    }
+
+    /// Ends the sweep: a scene that was run again has two records, of which the newer is
+    /// kept, and the file rewritten. Then the lock is released.
+    pub fn close(self) -> io::Result<()> {
+        if self.state().doubled {
+            let records = read_records(&self.dir)?;
+            rewrite(&self.dir, &records)?;
+        }
+        Ok(())
     }
 }
 
-/// Where a sweep keeps the files of the scene with this key.
-pub fn run_dir(dir: &Path, key: &str) -> PathBuf {
-    dir.join("runs").join(key)
+/// The folder name of a record, as [`run_dir`] has it.
+fn run_dir_name(record: &Record) -> String {
+    match record.run_dir.as_deref().and_then(|d| d.strip_prefix("runs/")) {
+        Some(name) => name.to_string(),
+        None => record.key.clone(),
+    }
 }
 
-/// Writes merged records to `OUT/results.jsonl` and copies each scene's files from the
-/// first of `dirs` that has them.
-pub fn write_merged(out: &Path, dirs: &[PathBuf], records: &[Record]) -> io::Result<()> {
-    fs::create_dir_all(out).map_err(context(out))?;
-    let path = out.join(RESULTS);
-    let mut w = BufWriter::new(File::create(&path).map_err(context(&path))?);
-    for r in records {
-        serde_json::to_writer(&mut w, r)?;
-        w.write_all(b"\n")?;
+/// `name`, or `name-KEY` when another key has it; recorded as taken by `key`.
+fn unique_name(names: &mut HashMap<String, String>, name: String, key: &str) -> String {
+    let name = match names.get(&name) {
+        Some(k) if k != key => format!("{name}-{key}"),
+        _ => name,
+    };
+    names.insert(name.clone(), key.to_string());
+    name
+}
+
+/// What a merge did.
+#[derive(Debug, Default)]
+pub struct MergeReport {
+    /// Records in the merged `results.jsonl`.
+    pub scenes: usize,
+    /// Scenes that were not in it before.
+    pub new: usize,
+    /// Scenes whose record was replaced by a newer one.
+    pub replaced: usize,
+    /// Records of the inputs left out because the same scene had a newer record, or the
+    /// same one.
+    pub older: usize,
+    /// Lines of the inputs that were not records, or were cut short, with their files.
+    pub dropped: Vec<(PathBuf, Damaged)>,
+}
+
+/// Joins the sweep directories `dirs` into `out`, which may hold results already: one
+/// record per scene, the newest (see [`join`]), each with its files copied into `out`.
+/// Every directory is locked while this runs, so none may be in use by a sweep. Damaged and
+/// cut lines of the inputs are left out and listed in the report; `out`'s own must be mended
+/// first. `results.jsonl` is replaced whole, after the files, so that an interrupted merge
+/// leaves `out` as it was but for extra folders.
+pub fn write_merged(out: &Path, dirs: &[PathBuf]) -> Result<MergeReport, ResultsError> {
+    let _lock = DirLock::acquire(out, "grainsort merge")?;
+    let out_path = out.join(RESULTS);
+    let existing = parse_records(&read_text(&out_path)?);
+    if let Some(damaged) = existing.damaged.into_iter().next() {
+        return Err(ResultsError::Damaged { path: out_path, damaged });
     }
-    w.flush()?;
-    for r in records {
-        let to = run_dir(out, &r.key);
-        let Some(from) = dirs.iter().map(|d| run_dir(d, &r.key)).find(|d| d.is_dir()) else { continue };
-        if from == to {
+    let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    };
+    // Each input once, and `out` is no input of itself.
+    let mut inputs: Vec<&PathBuf> = Vec::new();
+    for d in dirs {
+        if !same(d, out) && !inputs.iter().any(|i| same(i, d)) {
+            inputs.push(d);
+        }
+    }
+    let _locks = inputs.iter().map(|d| DirLock::acquire(d, "grainsort merge")).collect::<Result<Vec<_>, _>>()?;
+    let mut report = MergeReport::default();
+    let mut sets = vec![existing.records];
+    for d in &inputs {
+        let path = d.join(RESULTS);
+        let parsed = parse_records(&read_text(&path)?);
+        report.dropped.extend(parsed.damaged.into_iter().chain(parsed.cut).map(|damaged| (path.clone(), damaged)));
+        sets.push(parsed.records);
+    }
+    let total: usize = sets.iter().map(Vec::len).sum();
+    let before: HashSet<String> = sets[0].iter().map(|r| r.key.clone()).collect();
+    let joined = join(sets);
+    report.scenes = joined.len();
+    // The existing records keep their folders; the others get theirs, renamed on a clash.
+    let mut names: HashMap<String, String> =
+        joined.iter().filter(|(set, _)| *set == 0).map(|(_, r)| (run_dir_name(r), r.key.clone())).collect();
+    let mut records = Vec::with_capacity(joined.len());
+    for (set, mut r) in joined {
+        if set == 0 {
+            records.push(r);
             continue;
         }
-        fs::create_dir_all(&to).map_err(context(&to))?;
-        for entry in fs::read_dir(&from).map_err(context(&from))? {
-            let entry = entry?;
-            fs::copy(entry.path(), to.join(entry.file_name())).map_err(context(&entry.path()))?;
+        if before.contains(&r.key) {
+            report.replaced += 1;
+        } else {
+            report.new += 1;
+        }
+        let from = run_dir(inputs[set - 1], &r);
+        let name = unique_name(&mut names, run_dir_name(&r), &r.key);
+        r.run_dir = Some(format!("runs/{name}"));
+        if from.is_dir() {
+            copy_run(&from, &run_dir(out, &r))?;
+        } else {
+            r.run_dir = None;
+        }
+        records.push(r);
+    }
+    // A replaced record's own older copy in `out` is not among the older ones of the inputs.
+    report.older = total - report.scenes - report.replaced;
+    rewrite(out, &records)?;
+    Ok(report)
+}
+
+/// Copies the files of the folder `from` to the folder `to`, replacing it: into a temporary
+/// folder beside `to`, which then takes its place.
+fn copy_run(from: &Path, to: &Path) -> io::Result<()> {
+    let parent = to.parent().unwrap_or(Path::new("."));
+    fs::create_dir_all(parent).map_err(context(parent))?;
+    let temp = tempfile::Builder::new().prefix(".partial-").tempdir_in(parent).map_err(context(parent))?;
+    for entry in fs::read_dir(from).map_err(context(from))? {
+        let entry = entry.map_err(context(from))?;
+        if entry.file_type().map_err(context(&entry.path()))?.is_file() {
+            fs::copy(entry.path(), temp.path().join(entry.file_name())).map_err(context(&entry.path()))?;
         }
     }
-    Ok(())
+    match fs::remove_dir_all(to) {
+        Err(e) if e.kind() != io::ErrorKind::NotFound => return Err(context(to)(e)),
+        _ => {}
+    }
+    fs::rename(temp.keep(), to).map_err(context(to))
 }

@@ -8,6 +8,7 @@
 mod print;
 mod compare;
 mod progress;
+mod slurm;
 mod stress;
 mod sweep;
 
@@ -43,8 +44,10 @@ enum Command {
     /// Run a sweep file's scenes in parallel, appending each to DIR/results.jsonl; a rerun
     /// skips the scenes already there.
     Sweep(sweep::SweepArgs),
-    /// Join the results of sweep shards into one directory.
+    /// Join the results of sweep shards into one directory, keeping the newest record of each scene.
     Merge(sweep::MergeArgs),
+    /// Write SLURM job scripts that run a sweep as a job array and merge its shards.
+    Slurm(slurm::SlurmArgs),
     /// Draw the SVG plots of a run or sweep directory from its CSV and JSONL files.
     Plot(PlotArgs),
 }
@@ -111,6 +114,7 @@ fn main() -> ExitCode {
         Command::Stress(a) => stress::main(a, cli.quiet),
         Command::Sweep(a) => sweep::sweep(a, cli.quiet),
         Command::Merge(a) => sweep::merge(a),
+        Command::Slurm(a) => slurm::main(a),
         Command::Plot(a) => plot(a),
     };
     let outcome = match (outcome, print::stdout_error()) {

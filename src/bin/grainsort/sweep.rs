@@ -1,31 +1,36 @@
-//! `grainsort sweep` and `grainsort merge`: the parallel loop, the progress bar and files.
+//! `grainsort sweep` and `grainsort merge`: the sweep directory, the progress bar, and what
+//! they print. The parallel loop is the library's (`grainsort::sweep::run`).
 
 use super::{prepare_out, Exit, Outcome};
 use clap::Args;
 use grainsort::output::{
-    plot_dir, read_records, remove_replaced, run_dir, write_merged, write_run, Contents, Results, PLOTS,
+    plot_dir, remove_replaced, write_merged, write_run, Contents, Results, ResultsError, PLOTS, RESULTS,
 };
 use grainsort::scene::Spacing;
-use grainsort::simulate;
-use grainsort::sweep::{merge as merge_records, remaining, Record, Shard, Sweep};
+use grainsort::sweep::{self, remaining, Point, Record, Shard, Sweep};
+use grainsort::Error;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use rayon::prelude::*;
 use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 #[derive(Args)]
 pub struct SweepArgs {
     /// Sweep file (TOML) with [base] and [axes].
     sweep: PathBuf,
-    /// Run only every N-th scene, starting with the K-th (1 ≤ K ≤ N).
-    #[arg(long, value_name = "K/N")]
-    shard: Option<Shard>,
+    /// Run only every N-th scene, starting with the K-th (1 ≤ K ≤ N); `auto` takes K and N
+    /// from the SLURM array task (SLURM_ARRAY_TASK_ID of SLURM_ARRAY_TASK_MIN–MAX).
+    #[arg(long, value_name = "K/N|auto")]
+    shard: Option<ShardArg>,
     /// Parallel jobs; all cores when absent.
     #[arg(long, short)]
     jobs: Option<usize>,
-    /// Output directory.
+    /// Output directory. One sweep or merge at a time: another one there is refused.
     #[arg(long, default_value = "out")]
     out: PathBuf,
+    /// Run again the scenes whose record is a solver failure, and replace their records.
+    #[arg(long)]
+    retry_failed: bool,
 }
 
 #[derive(Args)]
@@ -33,102 +38,164 @@ pub struct MergeArgs {
     /// Sweep output directories (shards).
     #[arg(required = true)]
     dirs: Vec<PathBuf>,
-    /// Directory for the joined results.
+    /// Directory for the joined results; results already there are joined too.
     #[arg(long)]
     out: PathBuf,
+}
+
+/// `--shard`: K/N, or the SLURM array task's.
+#[derive(Clone, Copy)]
+pub enum ShardArg {
+    Fixed(Shard),
+    Auto,
+}
+
+impl std::str::FromStr for ShardArg {
+    type Err = grainsort::sweep::SweepError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        if s == "auto" {
+            Ok(ShardArg::Auto)
+        } else {
+            s.parse().map(ShardArg::Fixed)
+        }
+    }
 }
 
 fn bad(e: impl std::fmt::Display) -> Exit {
     Exit::BadInput(e.to_string())
 }
 
-/// Exits 1 when a scene ended with a solver failure (its record says so) or its files could not be written.
+/// A directory in use, or with a damaged record, is bad input; anything else a failure.
+fn results_error(e: ResultsError) -> Exit {
+    match e {
+        ResultsError::Busy { .. } | ResultsError::Damaged { .. } => Exit::BadInput(e.to_string()),
+        ResultsError::Io(e) => Exit::Failed(e.to_string()),
+    }
+}
+
+/// The scenes of a sweep file.
+pub fn load(path: &Path) -> Result<Vec<Point>, Exit> {
+    let text = std::fs::read_to_string(path).map_err(|e| bad(format!("cannot read sweep {}: {e}", path.display())))?;
+    Sweep::from_toml(&text).and_then(|s| s.expand()).map_err(bad)
+}
+
+/// How one scene of this run ended.
+enum Done {
+    Ok,
+    Failed,
+    /// Its files or its record could not be written: why.
+    Unwritten(String),
+}
+
+/// Exits 1 when a scene of the shard ended with a solver failure (in this run or an earlier
+/// one) or could not be written, after every other scene was run and written.
 pub fn sweep(args: &SweepArgs, quiet: bool) -> Outcome {
-    let text = match std::fs::read_to_string(&args.sweep) {
-        Ok(t) => t,
-        Err(e) => return Err(bad(format!("cannot read sweep {}: {e}", args.sweep.display()))),
+    let points = load(&args.sweep)?;
+    let shard = match args.shard {
+        None => None,
+        Some(ShardArg::Fixed(s)) => Some(s),
+        Some(ShardArg::Auto) => Some(Shard::from_slurm(|v| std::env::var(v).ok()).map_err(bad)?),
     };
-    let points = match Sweep::from_toml(&text).and_then(|s| s.expand()) {
-        Ok(p) => p,
-        Err(e) => return Err(bad(e)),
-    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(args.jobs.unwrap_or(0))
+        .build()
+        .map_err(|e| bad(format!("cannot start {} jobs: {e}", args.jobs.unwrap_or(0))))?;
     prepare_out(&args.out, Contents::Sweep)?;
-    let (results, done) = match Results::open(&args.out) {
-        Ok(r) => r,
-        Err(e) => return Err(bad(format!("cannot open results: {e}"))),
-    };
-    let mine: Vec<_> = points.iter().filter(|p| args.shard.is_none_or(|s| s.contains(p))).cloned().collect();
-    let todo = remaining(&mine, &done);
-    let strangers = done.iter().filter(|r| !points.iter().any(|p| p.key == r.key)).count();
-    if strangers > 0 {
+    let (results, opened) = Results::open(&args.out, "grainsort sweep").map_err(results_error)?;
+    let results_path = args.out.join(RESULTS);
+    if let Some(cut) = &opened.cut {
         say!(
-            "warning: {strangers} records in {} belong to no scene of this sweep",
-            args.out.join(grainsort::output::RESULTS).display()
+            "note: removed line {} of {}, cut short by an interrupted write; its scene runs again",
+            cut.line,
+            results_path.display()
         );
     }
+    let done = opened.records;
+    let mine: Vec<Point> = points.iter().filter(|p| shard.is_none_or(|s| s.contains(p))).cloned().collect();
+    let todo = remaining(&mine, &done, args.retry_failed);
+    let strangers = done.iter().filter(|r| !points.iter().any(|p| p.key == r.key)).count();
+    if strangers > 0 {
+        say!("warning: {strangers} records in {} belong to no scene of this sweep", results_path.display());
+    }
+    let already = mine.len() - todo.len();
+    // Failed scenes of the shard left as they are.
+    let failed_before =
+        done.iter().filter(|r| !r.is_ok() && !args.retry_failed && mine.iter().any(|p| p.key == r.key)).count();
     say!(
-        "{} scenes in the sweep, {} in this shard, {} already done, {} to run",
+        "{} scenes in the sweep, {} in this shard, {already} already done, {} to run",
         points.len(),
         mine.len(),
-        mine.len() - todo.len(),
         todo.len()
     );
-    let bar = ProgressBar::with_draw_target(
-        Some(todo.len() as u64),
-        if quiet || !std::io::stderr().is_terminal() {
-            ProgressDrawTarget::hidden()
-        } else {
-            ProgressDrawTarget::stderr()
-        },
-    );
+
+    let target = if quiet || !std::io::stderr().is_terminal() {
+        ProgressDrawTarget::hidden()
+    } else {
+        ProgressDrawTarget::stderr()
+    };
+    let bar = ProgressBar::with_draw_target(Some(todo.len() as u64), target);
     // A constant template: the fallback is never needed, and no panic is possible.
     bar.set_style(
-        ProgressStyle::with_template("{bar:40} {pos}/{len} scenes [{elapsed} < {eta}] {msg}")
+        ProgressStyle::with_template("{bar:40} {pos}/{len} scenes, {msg} [{elapsed} < {eta}]")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let pool = match rayon::ThreadPoolBuilder::new().num_threads(args.jobs.unwrap_or(0)).build() {
-        Ok(p) => p,
-        Err(e) => return Err(bad(format!("cannot start {} jobs: {e}", args.jobs.unwrap_or(0)))),
-    };
-    let outcomes: Vec<Result<Record, String>> = pool.install(|| {
-        todo.par_iter()
-            .map(|point| {
-                let result = simulate(&point.scene);
-                let record = Record::new(point, &result);
-                let dir = run_dir(&args.out, &point.key);
-                let written = match &result {
-                    Ok(s) => write_run(&dir, s, None),
-                    Err(grainsort::Error::Solver { failure, partial }) => write_run(&dir, partial, Some(failure)),
-                    Err(e) => unreachable!("sweep points are validated: {e}"),
-                };
-                let appended = written.and_then(|_| results.append(&record));
-                bar.inc(1);
-                if record.status != "ok" {
-                    bar.println(format!(
-                        "scene {} ({}): {}",
-                        point.index,
-                        point.key,
-                        record.failure.as_deref().unwrap_or("")
-                    ));
+    bar.set_message("0 failed");
+    let failed = AtomicUsize::new(0);
+    let total = points.len();
+    let outcomes: Vec<Done> = pool.install(|| {
+        sweep::run(&todo, |point, result| {
+            let place = results.place(point, total);
+            let dir = args.out.join(&place);
+            let done = match &result {
+                Err(Error::Scene(e)) => Done::Unwritten(e.to_string()),
+                Ok(_) | Err(Error::Solver { .. }) => {
+                    let mut record = Record::new(point, &result);
+                    record.run_dir = Some(place);
+                    let written = match &result {
+                        Err(Error::Solver { failure, partial }) => write_run(&dir, partial, Some(failure)),
+                        Ok(s) => write_run(&dir, s, None),
+                        Err(Error::Scene(_)) => Ok(Vec::new()),
+                    };
+                    match written.and_then(|_| results.append(&record)) {
+                        Err(e) => Done::Unwritten(format!("scene {}: {e}", point.index)),
+                        Ok(()) if record.is_ok() => Done::Ok,
+                        Ok(()) => {
+                            let n = failed.fetch_add(1, Ordering::Relaxed) + 1;
+                            bar.set_message(format!("{n} failed"));
+                            // On a terminal only: a failing command prints one line.
+                            bar.println(format!(
+                                "scene {} ({}): {}",
+                                point.index,
+                                dir.display(),
+                                record.failure.as_deref().unwrap_or("failed")
+                            ));
+                            Done::Failed
+                        }
+                    }
                 }
-                appended
-                    .map(|_| record)
-                    .map_err(|e| format!("scene {}: cannot write {}: {e}", point.index, dir.display()))
-            })
-            .collect()
+            };
+            bar.inc(1);
+            done
+        })
     });
     bar.finish_and_clear();
-    // One line for all that failed: how many, and the first.
     let mut failures = Vec::new();
-    let unwritten: Vec<&String> = outcomes.iter().filter_map(|o| o.as_ref().err()).collect();
+    if let Err(e) = results.close() {
+        failures.push(e.to_string());
+    }
+    let ok = outcomes.iter().filter(|o| matches!(o, Done::Ok)).count();
+    let failed = outcomes.iter().filter(|o| matches!(o, Done::Failed)).count();
+    let unwritten: Vec<&String> =
+        outcomes.iter().filter_map(|o| if let Done::Unwritten(e) = o { Some(e) } else { None }).collect();
     if let Some(first) = unwritten.first() {
         failures.push(format!("{} of {} scenes not written ({first})", unwritten.len(), outcomes.len()));
     }
-    let failed = outcomes.iter().filter(|o| o.as_ref().is_ok_and(|r| r.status != "ok")).count();
-    if failed > 0 {
+    if failed + failed_before > 0 {
         failures.push(format!(
-            "{failed} of {} scenes ended with a solver failure (status in results.jsonl)",
-            outcomes.len()
+            "{} of {} scenes ended with a solver failure (status and failure in {})",
+            failed + failed_before,
+            mine.len(),
+            results_path.display()
         ));
     }
     // Plots drawn from the records already there still show them all; new records make them stale.
@@ -137,13 +204,18 @@ pub fn sweep(args: &SweepArgs, quiet: bool) -> Outcome {
     if let Err(e) = remove_replaced(&args.out, Contents::Sweep, &keep) {
         failures.push(e.to_string());
     }
-    say!("wrote {}", args.out.join(grainsort::output::RESULTS).display());
     if points.first().is_some_and(|p| p.scene.output.plots) {
         let log_tau = points[0].scene.time.spacing == Spacing::Log;
         if let Err(Exit::Failed(e) | Exit::BadInput(e)) = super::report_written(plot_dir(&args.out, None, log_tau)) {
             failures.push(e);
         }
     }
+    let retry = if failed_before > 0 {
+        format!(" ({failed_before} of them failed: --retry-failed runs them again)")
+    } else {
+        String::new()
+    };
+    say!("{ok} ok, {failed} failed, {already} already done{retry}; results in {}", results_path.display());
     if failures.is_empty() {
         Ok(())
     } else {
@@ -151,20 +223,53 @@ pub fn sweep(args: &SweepArgs, quiet: bool) -> Outcome {
     }
 }
 
+fn plural(n: usize, word: &str) -> String {
+    format!("{n} {word}{}", if n == 1 { "" } else { "s" })
+}
+
+/// Exits 1 when a line of an input was dropped (damaged, or cut short by an interrupted
+/// write), after writing everything else.
 pub fn merge(args: &MergeArgs) -> Outcome {
-    if let Some(d) = args.dirs.iter().find(|d| !d.join(grainsort::output::RESULTS).is_file()) {
-        return Err(bad(format!(
-            "{} has no {}: not a sweep output directory",
-            d.display(),
-            grainsort::output::RESULTS
-        )));
+    if let Some(d) = args.dirs.iter().find(|d| !d.join(RESULTS).is_file()) {
+        return Err(bad(format!("{} has no {RESULTS}: not a sweep output directory", d.display())));
     }
-    let sets: Result<Vec<Vec<Record>>, _> = args.dirs.iter().map(|d| read_records(d)).collect();
-    let records = sets.map(merge_records).map_err(|e| bad(format!("cannot read results: {e}")))?;
     prepare_out(&args.out, Contents::Sweep)?;
-    write_merged(&args.out, &args.dirs, &records)
-        .and_then(|()| remove_replaced(&args.out, Contents::Sweep, &[]))
-        .map_err(|e| Exit::Failed(format!("cannot write to {}: {e}", args.out.display())))?;
-    say!("merged {} scenes into {}", records.len(), args.out.join(grainsort::output::RESULTS).display());
-    Ok(())
+    let report = write_merged(&args.out, &args.dirs).map_err(results_error)?;
+    let mut failures = Vec::new();
+    if let Err(e) = remove_replaced(&args.out, Contents::Sweep, &[]) {
+        failures.push(e.to_string());
+    }
+    for (path, d) in &report.dropped {
+        eprintln!("warning: {} line {}: record dropped, {}", path.display(), d.line, d.why);
+    }
+    let older = match report.older {
+        0 => String::new(),
+        1 => ", 1 older copy left out".into(),
+        n => format!(", {n} older copies left out"),
+    };
+    let dropped = match report.dropped.len() {
+        0 => String::new(),
+        n => format!("; dropped {}", plural(n, "damaged record")),
+    };
+    say!(
+        "merged {} into {} ({} new, {} replaced{older}){dropped}",
+        plural(report.scenes, "scene"),
+        args.out.join(RESULTS).display(),
+        report.new,
+        report.replaced
+    );
+    if let Some((path, d)) = report.dropped.first() {
+        failures.push(format!(
+            "{} dropped, the first {} line {} ({}): run its sweep again to redo the scene",
+            plural(report.dropped.len(), "damaged record"),
+            path.display(),
+            d.line,
+            d.why
+        ));
+    }
+    if failures.is_empty() {
+        Ok(())
+    } else {
+        Err(Exit::Failed(failures.join("; ")))
+    }
 }

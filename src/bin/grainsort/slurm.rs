@@ -1,0 +1,191 @@
+//! `grainsort slurm`: job scripts that run a sweep as a SLURM job array, one shard per task
+//! in its own directory, and then merge the shards.
+
+use super::{Exit, Outcome};
+use clap::Args;
+use grainsort::output::write_atomic;
+use std::path::{Path, PathBuf};
+
+#[derive(Args)]
+pub struct SlurmArgs {
+    /// Sweep file (TOML) with [base] and [axes].
+    sweep: PathBuf,
+    /// Array tasks, one shard of the sweep each.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    shards: u32,
+    /// Directory of the sweep: shards in DIR/shards/K, the merged results in DIR, the
+    /// scripts and logs in DIR/slurm.
+    #[arg(long)]
+    out: PathBuf,
+    /// Wall-time limit of each task, [D-]HH:MM:SS.
+    #[arg(long, default_value = "01:00:00")]
+    time: String,
+    /// Cores of each task, which runs that many scenes at once.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=4096))]
+    cpus_per_task: u32,
+    /// Partition to submit to; the cluster's default when absent.
+    #[arg(long)]
+    partition: Option<String>,
+    /// Run again the scenes whose record is a solver failure (`sweep --retry-failed`).
+    #[arg(long)]
+    retry_failed: bool,
+}
+
+/// `[D-]HH:MM:SS`, as `--time` takes it.
+fn valid_time(t: &str) -> bool {
+    let (days, hms) = match t.split_once('-') {
+        Some((d, rest)) => (Some(d), rest),
+        None => (None, t),
+    };
+    let parts: Vec<&str> = hms.split(':').collect();
+    let digits = |s: &str, max: u32| !s.is_empty() && s.len() <= 2 && s.parse::<u32>().is_ok_and(|v| v <= max);
+    days.is_none_or(|d| !d.is_empty() && d.len() <= 3 && d.bytes().all(|b| b.is_ascii_digit()))
+        && parts.len() == 3
+        && !parts[0].is_empty()
+        && parts[0].len() <= 3
+        && parts[0].parse::<u32>().is_ok()
+        && digits(parts[1], 59)
+        && digits(parts[2], 59)
+}
+
+/// A path for a `#SBATCH` line, which has no quoting: plain characters only.
+fn sbatch_path(path: &Path) -> Result<String, Exit> {
+    let text = path.to_str().filter(|t| !t.chars().any(|c| c.is_whitespace() || c == '%' || c == '"' || c == '\''));
+    text.map(str::to_string).ok_or_else(|| {
+        Exit::BadInput(format!(
+            "--out {}: a path with spaces, quotes or % cannot go into #SBATCH lines; choose another",
+            path.display()
+        ))
+    })
+}
+
+fn quote(s: &str) -> Result<String, Exit> {
+    shlex::try_quote(s)
+        .map(|q| q.into_owned())
+        .map_err(|_| Exit::BadInput(format!("{s:?} cannot be quoted for a shell")))
+}
+
+fn absolute(path: &Path) -> Result<PathBuf, Exit> {
+    std::path::absolute(path).map_err(|e| Exit::BadInput(format!("{}: {e}", path.display())))
+}
+
+pub fn main(args: &SlurmArgs) -> Outcome {
+    if !valid_time(&args.time) {
+        return Err(Exit::BadInput(format!("--time {:?}: expected [D-]HH:MM:SS, e.g. 02:30:00", args.time)));
+    }
+    if let Some(p) = args
+        .partition
+        .as_deref()
+        .filter(|p| p.is_empty() || !p.chars().all(|c| c.is_ascii_alphanumeric() || "_-.,".contains(c)))
+    {
+        return Err(Exit::BadInput(format!("--partition {p:?}: expected a partition name")));
+    }
+    let points = super::sweep::load(&args.sweep)?;
+    if args.shards as usize > points.len() {
+        return Err(Exit::BadInput(format!(
+            "--shards {} is more than the {} scenes of {}: some tasks would have nothing to do",
+            args.shards,
+            points.len(),
+            args.sweep.display()
+        )));
+    }
+    let exe = std::env::current_exe().map_err(|e| Exit::Failed(format!("cannot find the grainsort binary: {e}")))?;
+    let sweep = absolute(&args.sweep)?;
+    let out = absolute(&args.out)?;
+    let scripts = out.join("slurm");
+    let logs = sbatch_path(&scripts.join("logs"))?;
+    std::fs::create_dir_all(scripts.join("logs"))
+        .map_err(|e| Exit::BadInput(format!("cannot use --out: {}: {e}", scripts.display())))?;
+    let name = args.sweep.file_stem().map_or("sweep".into(), |s| s.to_string_lossy().into_owned());
+    let name: String =
+        name.chars().map(|c| if c.is_ascii_alphanumeric() || "_-.".contains(c) { c } else { '_' }).collect();
+    let partition = args.partition.as_ref().map(|p| format!("#SBATCH --partition={p}\n")).unwrap_or_default();
+    let grainsort = quote(&exe.to_string_lossy())?;
+    let (sweep_q, out_q) = (quote(&sweep.to_string_lossy())?, quote(&out.to_string_lossy())?);
+    let retry = if args.retry_failed { " --retry-failed" } else { "" };
+    let header = format!(
+        "#!/bin/bash\n# Written by `grainsort slurm` (grainsort {}) for {}.\n",
+        env!("CARGO_PKG_VERSION"),
+        sweep.display()
+    );
+    let array = format!(
+        "{header}\
+# One shard of the sweep per array task, each in its own directory: a task that is requeued,\n\
+# preempted or submitted again resumes its shard, skipping the scenes already done there.\n\
+#SBATCH --job-name=gs-{name}\n\
+#SBATCH --array=1-{shards}\n\
+#SBATCH --ntasks=1\n\
+#SBATCH --cpus-per-task={cpus}\n\
+#SBATCH --time={time}\n\
+{partition}\
+#SBATCH --requeue\n\
+#SBATCH --open-mode=append\n\
+#SBATCH --output={logs}/array-%A_%a.out\n\
+exec {grainsort} --quiet sweep {sweep_q} --shard auto --jobs \"${{SLURM_CPUS_PER_TASK:-1}}\"{retry} \\\n\
+    --out {out_q}/shards/\"$SLURM_ARRAY_TASK_ID\"\n",
+        shards = args.shards,
+        cpus = args.cpus_per_task,
+        time = args.time,
+    );
+    let merge = format!(
+        "{header}\
+# Joins the shards into the sweep directory, after the array (afterany: also when a task\n\
+# failed or ran out of time, so that what was computed is joined; a second submission of\n\
+# both scripts completes the rest, and the merge keeps the newest record of each scene).\n\
+#SBATCH --job-name=gs-{name}-merge\n\
+#SBATCH --ntasks=1\n\
+#SBATCH --cpus-per-task=1\n\
+#SBATCH --time={time}\n\
+{partition}\
+#SBATCH --open-mode=append\n\
+#SBATCH --output={logs}/merge-%j.out\n\
+shards=()\n\
+for f in {out_q}/shards/*/results.jsonl; do\n    [ -e \"$f\" ] && shards+=(\"${{f%/results.jsonl}}\")\n\
+done\n\
+if [ ${{#shards[@]}} -eq 0 ]; then\n    echo \"error: no shard has results in {out}/shards\" >&2\n    exit 1\n\
+fi\n\
+exec {grainsort} --quiet merge \"${{shards[@]}}\" --out {out_q}\n",
+        time = args.time,
+        out = out.display(),
+    );
+    let mut written = Vec::new();
+    for (file, text) in [("array.sh", &array), ("merge.sh", &merge)] {
+        let path = scripts.join(file);
+        write_atomic(&path, |w| w.write_all(text.as_bytes())).map_err(|e| Exit::Failed(e.to_string()))?;
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o755))
+                .map_err(|e| Exit::Failed(format!("{}: {e}", path.display())))?;
+        }
+        written.push(path);
+    }
+    let [array, merge] = [&written[0], &written[1]].map(|p| quote(&p.to_string_lossy()));
+    let (array, merge) = (array?, merge?);
+    say!(
+        "wrote {}, {} ({} scenes in {} shards of {} scenes or fewer)",
+        written[0].display(),
+        written[1].display(),
+        points.len(),
+        args.shards,
+        points.len().div_ceil(args.shards as usize)
+    );
+    say!("submit with:");
+    say!("jid=$(sbatch --parsable {array}) && sbatch --dependency=afterany:${{jid%%;*}} {merge}");
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::valid_time;
+
+    #[test]
+    fn times_are_slurm_times() {
+        for t in ["01:00:00", "1:00:00", "100:00:00", "2-12:00:00"] {
+            assert!(valid_time(t), "{t}");
+        }
+        for t in ["", "1:00", "60", "01:60:00", "01:00:61", "x-01:00:00", "-01:00:00", "01:00:00:00", "1 :00:00"] {
+            assert!(!valid_time(t), "{t}");
+        }
+    }
+}
