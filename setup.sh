@@ -2,6 +2,7 @@
 # One-command set-up on Debian 12: installs what the build needs if it is missing, then
 #   ./setup.sh run [grainsort args]   builds and runs the main job (default: `run` on the embedded scene)
 #   ./setup.sh test                   checks formatting, lints and docs, then runs the whole test suite
+#                                     and, as root, scripts/slurm-check.sh on a local SLURM
 set -euo pipefail
 cd "$(dirname "$0")"
 
@@ -31,7 +32,13 @@ case "$mode" in
         cargo fmt --all --check
         cargo clippy --all-targets --quiet -- -D warnings
         RUSTDOCFLAGS="-D warnings" cargo doc --no-deps --quiet
-        exec cargo test "$@"
+        cargo test "$@"
+        # The SLURM job scripts on a real single-node SLURM (about two minutes), as root only.
+        if [ $# -eq 0 ] && [ "$(id -u)" -eq 0 ]; then
+            GRAINSORT=target/debug/grainsort scripts/slurm-check.sh
+        elif [ $# -eq 0 ]; then
+            echo "setup: scripts/slurm-check.sh skipped: it needs root (sudo scripts/slurm-check.sh)" >&2
+        fi
         ;;
     *)
         echo "usage: ./setup.sh run [grainsort args] | ./setup.sh test" >&2
