@@ -9,12 +9,20 @@
 #      both scripts submitted again: complete, nothing doubled, equal to the local sweep.
 #   3. The daemons it started are stopped by pid, and the temporary directory removed.
 #
+# `scripts/slurm-check.sh --bench [SWEEP.toml]` instead times a sweep (default: the 10 000 scenes
+# of benches/sweep/sweep.toml) as 4 array tasks of one core each plus the merge, against one
+# local `grainsort sweep --jobs 2`, for docs/benchmarks/sweep.md.
+#
 # Needs root: it installs packages and runs slurmctld and slurmd, which run jobs as any user.
 # GRAINSORT=path/to/grainsort to use a built binary; else it builds the debug one.
 # Exits 0 only when every check holds; the closing line is then `slurm-check: 2 passed, 0 failed`.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 started=$(date +%s)
+bench=""
+if [ "${1:-}" = --bench ]; then
+    bench=$(realpath "${2:-benches/sweep/sweep.toml}")
+fi
 fail() {
     echo "slurm-check: FAILED: $*" >&2
     exit 1
@@ -110,6 +118,26 @@ for _ in $(seq 100); do
 done
 sinfo -h -N -o '%T' | grep -q -E '^idle' ||
     fail "the node did not come up: $(tail -3 "$tmp/slurmctld.log" "$tmp/slurmd.log")"
+
+if [ -n "$bench" ]; then
+    echo "slurm-check: load average $(cut -d' ' -f1-3 /proc/loadavg) before"
+    t0=$(date +%s.%N)
+    "$GRAINSORT" -q sweep "$bench" --jobs 2 --out "$tmp/bench-local" >/dev/null || fail "the local sweep failed"
+    t1=$(date +%s.%N)
+    "$GRAINSORT" slurm "$bench" --shards 4 --out "$tmp/bench" --time 01:00:00 --partition check >/dev/null
+    array=$(sbatch --parsable "$tmp/bench/slurm/array.sh")
+    merge=$(sbatch --parsable --dependency=afterany:"${array%%;*}" "$tmp/bench/slurm/merge.sh")
+    while [ -n "$(squeue -h -j "${array%%;*},${merge%%;*}" -o %i)" ]; do sleep 0.2; done
+    t2=$(date +%s.%N)
+    n=$(wc -l <"$tmp/bench-local/results.jsonl")
+    [ "$(jq -r .key "$tmp/bench/results.jsonl" | sort -u | wc -l)" -eq "$n" ] || fail "the SLURM sweep is incomplete"
+    merged=$(grep -h -o 'merged .*' "$tmp"/bench/slurm/logs/merge-*.out || true)
+    echo "slurm-check: load average $(cut -d' ' -f1-3 /proc/loadavg) after; $merged"
+    awk -v n="$n" -v a="$t0" -v b="$t1" -v c="$t2" 'BEGIN {
+        printf "slurm-check: %d scenes: one process --jobs 2 %.1f s (%.0f scenes/s); 4 SLURM tasks + merge %.1f s (%.0f scenes/s), ratio %.2f\n",
+            n, b - a, n / (b - a), c - b, n / (c - b), (c - b) / (b - a) }'
+    exit 0
+fi
 
 # 24 scenes of about a second each.
 cat >"$tmp/check.toml" <<'EOF'

@@ -10,6 +10,7 @@ use grainsort::scene::Spacing;
 use grainsort::sweep::{self, remaining, Point, Record, Shard, Sweep};
 use grainsort::Error;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use std::collections::HashSet;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -113,14 +114,16 @@ pub fn sweep(args: &SweepArgs, quiet: bool) -> Outcome {
     let done = opened.records;
     let mine: Vec<Point> = points.iter().filter(|p| shard.is_none_or(|s| s.contains(p))).cloned().collect();
     let todo = remaining(&mine, &done, args.retry_failed);
-    let strangers = done.iter().filter(|r| !points.iter().any(|p| p.key == r.key)).count();
+    let all: HashSet<&str> = points.iter().map(|p| p.key.as_str()).collect();
+    let strangers = done.iter().filter(|r| !all.contains(r.key.as_str())).count();
     if strangers > 0 {
         say!("warning: {strangers} records in {} belong to no scene of this sweep", results_path.display());
     }
     let already = mine.len() - todo.len();
     // Failed scenes of the shard left as they are.
+    let ours: HashSet<&str> = mine.iter().map(|p| p.key.as_str()).collect();
     let failed_before =
-        done.iter().filter(|r| !r.is_ok() && !args.retry_failed && mine.iter().any(|p| p.key == r.key)).count();
+        if args.retry_failed { 0 } else { done.iter().filter(|r| !r.is_ok() && ours.contains(r.key.as_str())).count() };
     say!(
         "{} scenes in the sweep, {} in this shard, {already} already done, {} to run",
         points.len(),
