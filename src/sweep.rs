@@ -410,12 +410,8 @@ impl Record {
             conservation_error: solution.conservation_error,
             stats: solution.stats,
             wall_seconds: solution.wall_seconds,
-            finished: Some(
-                jiff::Timestamp::now()
-                    .round(jiff::Unit::Millisecond)
-                    .unwrap_or_else(|_| jiff::Timestamp::now())
-                    .to_string(),
-            ),
+            // Fixed precision, so that the text sorts as the time does.
+            finished: Some(format!("{:.3}", jiff::Timestamp::now())),
             failure,
             warnings: solution.warnings.iter().map(|w| w.to_string()).collect(),
         }
@@ -717,6 +713,17 @@ mod tests {
         assert_eq!((old.run_dir.as_deref(), old.finished.as_deref()), (None, None));
         let new = record("k", 0, Some("2020-01-01T00:00:00Z"));
         assert!(new.is_newer(old) && !old.is_newer(&new) && !new.is_newer(&new));
+    }
+
+    /// Finishing times have a fixed form, so that they also sort as text.
+    #[test]
+    fn finishing_times_are_utc_to_the_millisecond() {
+        let p = Sweep::from_toml("[base]\ngrid.cells = 20\ntime.end = 10.0\n[axes]\nslope_deg = [25.0]").unwrap();
+        let records = run(&p.expand().unwrap(), |point, result| Record::new(point, &result));
+        let t = records[0].finished.clone().unwrap();
+        let digits = |r: std::ops::Range<usize>| t[r].bytes().all(|b| b.is_ascii_digit());
+        assert!(t.len() == 24 && &t[19..20] == "." && digits(20..23) && t.ends_with('Z'), "{t}");
+        assert!(t.parse::<jiff::Timestamp>().is_ok());
     }
 
     /// The newest record of a scene wins whatever set it is in; of equally new ones, the first.

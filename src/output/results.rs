@@ -160,7 +160,7 @@ struct State {
     names: HashMap<String, String>,
     /// Keys with a record in the file.
     keys: HashSet<String>,
-    /// Whether a key now has two records, which [`Results::close`] joins.
+    /// Whether a key now has two records, which [`Results::compact`] joins.
     doubled: bool,
 }
 
@@ -176,7 +176,7 @@ pub struct Opened {
 impl Results {
     /// Locks the sweep directory `dir` (creating it) and opens its `results.jsonl` for
     /// appending. A cut last line is removed; a scene with two records (a rerun of a failed
-    /// scene that was killed before it closed) keeps the newer, and the file is rewritten.
+    /// scene that was killed before [`Results::compact`]) keeps the newer, and the file is rewritten.
     pub fn open(dir: &Path, command: &str) -> Result<(Results, Opened), ResultsError> {
         let lock = DirLock::acquire(dir, command)?;
         let path = dir.join(RESULTS);
@@ -243,12 +243,19 @@ impl Results {
         Ok(())
     }
 
-    /// Ends the sweep: a scene that was run again has two records, of which the newer is
-    /// kept, and the file rewritten. Then the lock is released.
-    pub fn close(self) -> io::Result<()> {
-        if self.state().doubled {
+    /// Leaves one record per scene: a scene that was run again has two, of which the newer
+    /// is kept, and the file is rewritten. Call it when no more records come; dropping the
+    /// `Results` releases the lock.
+    pub fn compact(&self) -> io::Result<()> {
+        let mut state = self.state();
+        if state.doubled {
             let records = read_records(&self.dir)?;
             rewrite(&self.dir, &records)?;
+            // Appends would go to the file that was replaced.
+            let path = self.dir.join(RESULTS);
+            state.file = OpenOptions::new().append(true).open(&path).map_err(context(&path))?;
+            state.len = state.file.metadata().map_err(context(&path))?.len();
+            state.doubled = false;
         }
         Ok(())
     }

@@ -183,7 +183,8 @@ pub fn sweep(args: &SweepArgs, quiet: bool) -> Outcome {
     });
     bar.finish_and_clear();
     let mut failures = Vec::new();
-    if let Err(e) = results.close() {
+    // A scene run again has two records now: one is left, before the plots read them.
+    if let Err(e) = results.compact() {
         failures.push(e.to_string());
     }
     let ok = outcomes.iter().filter(|o| matches!(o, Done::Ok)).count();
@@ -213,6 +214,8 @@ pub fn sweep(args: &SweepArgs, quiet: bool) -> Outcome {
             failures.push(e);
         }
     }
+    // The directory stays locked until its plots are drawn.
+    drop(results);
     let retry = if failed_before > 0 {
         format!(" ({failed_before} of them failed: --retry-failed runs them again)")
     } else {
