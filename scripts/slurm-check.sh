@@ -198,19 +198,24 @@ wait_jobs "$array,$merge"
 same_as_local "$tmp/one"
 echo "slurm-check: 1. array job $array (4 tasks) and merge job $merge: 24 scenes, each once, as the local sweep"
 
-# 2. A task cancelled while it runs, then everything submitted again.
-generate "$tmp/two"
-read -r array merge < <(submit "$tmp/two")
-for _ in $(seq 600); do
-    state=$(squeue -h -j "${array}_2" -o %T 2>/dev/null || true)
-    [ "$state" = RUNNING ] && [ -s "$tmp/two/shards/2/results.jsonl" ] && break
-    sleep 0.1
+# 2. A task cancelled while it runs, then everything submitted again. On an idle machine a
+# task can end between the moment it is seen running and the cancel: then try once more.
+for attempt in 1 2 3; do
+    rm -rf "$tmp/two"
+    generate "$tmp/two"
+    read -r array merge < <(submit "$tmp/two")
+    for _ in $(seq 600); do
+        state=$(squeue -h -j "${array}_2" -o %T 2>/dev/null || true)
+        [ "$state" = RUNNING ] && [ -s "$tmp/two/shards/2/results.jsonl" ] && break
+        sleep 0.05
+    done
+    [ "$state" = RUNNING ] || fail "task ${array}_2 never ran (state: ${state:-gone})"
+    scancel "${array}_2"
+    wait_jobs "$array,$merge"
+    before=$(jq -r .key "$tmp/two/results.jsonl" 2>/dev/null | wc -l)
+    [ "$before" -lt 24 ] && break
+    [ "$attempt" -lt 3 ] || fail "task ${array}_2 ended before it could be cancelled, three times"
 done
-[ "$state" = RUNNING ] || fail "task ${array}_2 never ran (state: ${state:-gone})"
-scancel "${array}_2"
-wait_jobs "$array,$merge"
-before=$(jq -r .key "$tmp/two/results.jsonl" 2>/dev/null | wc -l)
-[ "$before" -lt 24 ] || fail "task ${array}_2 was cancelled too late to miss a scene"
 read -r array2 merge2 < <(submit "$tmp/two")
 wait_jobs "$array2,$merge2"
 same_as_local "$tmp/two"
