@@ -48,9 +48,6 @@ mod callbacks;
 mod flags;
 mod linsys;
 mod multistep;
-// The vector's kernels are being reworked on another branch; their `// SAFETY:` comments
-// are to follow the lint with that work, after which this allowance goes.
-#[allow(clippy::undocumented_unsafe_blocks)]
 mod nvector;
 
 use super::{Advance, Events, Failure, FailureKind, Integrator, Method, Norm, Options, Problem, Stats};

@@ -106,6 +106,7 @@ impl Raw {
     /// `i` is below `len`.
     #[inline(always)]
     unsafe fn get(self, i: usize) -> f64 {
+        // SAFETY: `ptr` points to `len` elements and `i < len` by the contract.
         unsafe { *self.ptr.add(i) }
     }
 
@@ -113,6 +114,7 @@ impl Raw {
     /// `i` is below `len`.
     #[inline(always)]
     unsafe fn set(self, i: usize, value: f64) {
+        // SAFETY: as in `get`; nothing else reads element `i` while it is written.
         unsafe { *self.ptr.add(i) = value }
     }
 
@@ -332,6 +334,7 @@ unsafe fn shell(w: N_Vector, content: impl FnOnce() -> *mut std::ffi::c_void) ->
     }
     // SAFETY: both vectors are live; N_VCopyOps fails only for missing ops tables.
     if unsafe { sys::N_VCopyOps(w, v) } != 0 {
+        // SAFETY: `v` is the shell just made, without content, and nothing else holds it.
         unsafe { sys::N_VFreeEmpty(v) };
         return null_mut();
     }
@@ -346,6 +349,7 @@ unsafe extern "C" fn clone(w: N_Vector) -> N_Vector {
     }
     // SAFETY: `w` is one of ours; the clone gets its own zeroed buffer of the same length.
     let len = unsafe { length(w) };
+    // SAFETY: `w` is live and ours, as `shell` requires.
     unsafe { shell(w, || owned_content(vec![0.0; len].into_boxed_slice())) }
 }
 
@@ -355,6 +359,7 @@ unsafe extern "C" fn clone_empty(w: N_Vector) -> N_Vector {
     }
     // SAFETY: as in `clone`; the new vector has a length but no buffer yet.
     let len = unsafe { length(w) };
+    // SAFETY: `w` is live and ours, as `shell` requires.
     unsafe { shell(w, || Box::into_raw(Box::new(Content { data: null_mut(), len, owned: false })) as *mut _) }
 }
 
@@ -437,7 +442,7 @@ unsafe extern "C" fn get_length(v: N_Vector) -> sys::sunindextype {
 /// As [`map2`].
 #[inline(always)]
 unsafe fn lin(a: f64, x: Raw, b: f64, y: Raw, z: Raw) {
-    // SAFETY (all three branches): per the contract.
+    // SAFETY: all three branches pass `lin`'s own contract, which is `map2`'s, on.
     unsafe {
         if a == b && a.abs() != 1.0 {
             map2(x, y, z, |x, y| a * (x + y))
@@ -519,6 +524,7 @@ unsafe extern "C" fn max_norm(x: N_Vector) -> f64 {
 /// As [`raw`].
 #[inline(always)]
 unsafe fn fold(x: N_Vector, init: f64, f: impl Fn(f64, f64) -> f64) -> f64 {
+    // SAFETY: `x` is one of ours, per the contract.
     let x = unsafe { raw(x) };
     let mut acc = init;
     for i in 0..x.len {
@@ -534,6 +540,7 @@ unsafe fn fold(x: N_Vector, init: f64, f: impl Fn(f64, f64) -> f64) -> f64 {
 /// As [`raw`].
 #[inline(always)]
 unsafe fn weighted_squares(x: N_Vector, w: N_Vector) -> f64 {
+    // SAFETY: both are ours, per the contract.
     let (x, w) = unsafe { (raw(x), raw(w)) };
     // SAFETY: i is below both lengths.
     lane_sum(x.len.min(w.len), |i| unsafe { (x.get(i) * w.get(i)) * (x.get(i) * w.get(i)) })
@@ -662,7 +669,7 @@ fn shortest(v: &[Raw]) -> usize {
 /// # Safety
 /// Our vectors; z may alias x_0 only, as in C.
 unsafe fn combine(c: &[f64], x: &[N_Vector], z: N_Vector) {
-    // SAFETY (all): our vectors; every block is within the shortest vector.
+    // SAFETY: our vectors; every block is within the shortest vector.
     unsafe {
         match (c, x) {
             ([c0], [x0]) => scale(*c0, *x0, z),
