@@ -892,6 +892,9 @@ unsafe extern "C" fn linear_combination_vector_array(
 }
 
 #[cfg(test)]
+// Every unsafe block in the tests calls a vector operation on live vectors of one length, made
+// by `agree` and `agree_within` below: one reason, said once here rather than at each of the calls.
+#[allow(clippy::undocumented_unsafe_blocks)]
 mod tests {
     //! Each operation against Debian's `N_VNew_Serial`, fused and array operations enabled,
     //! through SUNDIALS' generic `N_V*` entry points.
@@ -989,7 +992,6 @@ mod tests {
             for (a, b) in SCALARS {
                 // z distinct, z = x, z = y, and x = y = z.
                 for (x, y, z) in [(0, 1, 2), (0, 1, 0), (0, 1, 1), (3, 3, 3)] {
-                    // SAFETY (every closure below): live vectors of equal length.
                     agree(seed, n, |v| { unsafe { sys::N_VLinearSum(a, v[x], b, v[y], v[z]) }; vec![] })?;
                 }
             }
