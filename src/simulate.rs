@@ -4,7 +4,7 @@
 use crate::discretise::FiniteVolume;
 use crate::model::{centroids, concentrations, discrete_constant, steady_profile, Centroids, Coefficients};
 use crate::scene::{CellSpacing, ProfileOutput, Scene, SceneError};
-use crate::solver::{self, Events, Failure, Integrator, Observer, Problem, Stats, Stop};
+use crate::solver::{self, Events, Failure, Halt, Integrator, Observer, Problem, Stats};
 use crate::{Error, Warning};
 use ndarray::{Array1, Array2};
 use serde::Serialize;
@@ -547,8 +547,8 @@ fn integrate<P: Problem>(
         recorder.last = (integ.time(), integ.state().to_vec());
     }
     let reason = r.map(|stop| match stop {
-        Stop::End => StopReason::EndTime,
-        Stop::Event(k) => sorting.stop_reason(k),
+        Halt::End => StopReason::EndTime,
+        Halt::Event(k) => sorting.stop_reason(k),
     });
     (reason, integ.stats())
 }

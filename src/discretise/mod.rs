@@ -30,9 +30,10 @@ pub struct FiniteVolume {
     weights: Vec<f64>,
     /// 1/W_i.
     inv_weights: Vec<f64>,
-    /// Per interior face: 2A and A·tanh Δ, so that F = −2A(X_R − X_L) − A tanh Δ (1 − 4 X_L X_R).
-    face_a: Vec<f64>,
-    face_t: Vec<f64>,
+    /// Per interior face: 2A (`face_2a`) and A·tanh Δ (`face_a_tanh`), so that
+    /// F = −2A(X_R − X_L) − A tanh Δ (1 − 4 X_L X_R).
+    face_2a: Vec<f64>,
+    face_a_tanh: Vec<f64>,
     mean_x: f64,
 }
 
@@ -41,13 +42,14 @@ impl FiniteVolume {
     pub fn new(physics: &Physics, coefficients: &Coefficients, grid: Grid) -> Self {
         let weights: Vec<f64> =
             grid.widths().iter().zip(grid.centres()).map(|(w, &z)| w * physics.model.weight(z)).collect();
-        let (face_a, face_t) = face_coefficients(physics, &grid, coefficients.k, coefficients.p).into_iter().unzip();
+        let (face_2a, face_a_tanh) =
+            face_coefficients(physics, &grid, coefficients.k, coefficients.p).into_iter().unzip();
         FiniteVolume {
             inv_weights: weights.iter().map(|w| w.recip()).collect(),
             weights,
             grid,
-            face_a,
-            face_t,
+            face_2a,
+            face_a_tanh,
             mean_x: physics.mean_x,
         }
     }
@@ -57,9 +59,9 @@ impl FiniteVolume {
     /// The flux is linear in its face coefficients, so this operator's right-hand side is
     /// ∂f/∂K·dK + ∂f/∂P·dP, the inhomogeneous term of the forward sensitivity equations.
     pub fn derivative(&self, physics: &Physics, k: Dual64, p: Dual64) -> FiniteVolume {
-        let (face_a, face_t) =
+        let (face_2a, face_a_tanh) =
             face_coefficients(physics, &self.grid, k, p).into_iter().map(|(a, t)| (a.eps, t.eps)).unzip();
-        FiniteVolume { face_a, face_t, ..self.clone() }
+        FiniteVolume { face_2a, face_a_tanh, ..self.clone() }
     }
 
     /// The grid.
@@ -70,7 +72,7 @@ impl FiniteVolume {
     /// Per interior face, 2A and A·tanh Δ of F = −2A(X_R − X_L) − A tanh Δ (1 − 4 X_L X_R):
     /// what a reimplementation of the right-hand side needs, such as the C programs of benches/c/.
     pub fn face_coefficients(&self) -> (&[f64], &[f64]) {
-        (&self.face_a, &self.face_t)
+        (&self.face_2a, &self.face_a_tanh)
     }
 
     /// Cell weights W_i = ∫_cell w dz of the conserved sum Σ W_i X_i.
@@ -160,7 +162,7 @@ impl Problem for FiniteVolume {
         // Every interior cell computes the fluxes through both its faces, so each flux is
         // computed twice, but no value is carried from one cell to the next and the loop
         // vectorises. The bed and surface faces carry no flux.
-        let (a, t, w) = (&self.face_a, &self.face_t, &self.inv_weights);
+        let (a, t, w) = (&self.face_2a, &self.face_a_tanh, &self.inv_weights);
         dx[0] = (0.0 - flux(a[0], t[0], x[0], x[1])) * w[0];
         dx[n - 1] = flux(a[n - 2], t[n - 2], x[n - 2], x[n - 1]) * w[n - 1];
         let faces = a.windows(2).zip(t.windows(2));
@@ -183,15 +185,15 @@ impl Problem for FiniteVolume {
             if i > 0 {
                 // Face below, f = i−1: ∂F/∂X_R = −2A + 4A tanh Δ X_L.
                 let f = i - 1;
-                let d_right = -self.face_a[f] + 4.0 * self.face_t[f] * x[i - 1];
-                let d_left = self.face_a[f] + 4.0 * self.face_t[f] * x[i];
+                let d_right = -self.face_2a[f] + 4.0 * self.face_a_tanh[f] * x[i - 1];
+                let d_left = self.face_2a[f] + 4.0 * self.face_a_tanh[f] * x[i];
                 diag += d_right;
                 jac.set(i, i - 1, d_left * self.inv_weights[i]);
             }
             if i + 1 < n {
                 let f = i;
-                let d_left = self.face_a[f] + 4.0 * self.face_t[f] * x[i + 1];
-                let d_right = -self.face_a[f] + 4.0 * self.face_t[f] * x[i];
+                let d_left = self.face_2a[f] + 4.0 * self.face_a_tanh[f] * x[i + 1];
+                let d_right = -self.face_2a[f] + 4.0 * self.face_a_tanh[f] * x[i];
                 diag -= d_left;
                 jac.set(i, i + 1, -d_right * self.inv_weights[i]);
             }

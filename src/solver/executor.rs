@@ -2,9 +2,10 @@
 
 use super::{Advance, Failure, Integrator, Stats};
 
-/// Why [`integrate`] stopped, at [`Integrator::time`].
+/// Why [`integrate`] stopped, at [`Integrator::time`]: the solver's view, which
+/// [`crate::simulate`] turns into the physical [`crate::StopReason`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Stop {
+pub enum Halt {
     /// The last output time was reached.
     End,
     /// A stopping event (its index) crossed zero.
@@ -37,7 +38,7 @@ pub fn integrate(
     ticks: &[f64],
     stops: &[usize],
     observer: &mut dyn Observer,
-) -> Result<Stop, Failure> {
+) -> Result<Halt, Failure> {
     let mut ticks = ticks.iter().copied().peekable();
     for &tout in outputs {
         if tout <= integ.time() {
@@ -61,7 +62,7 @@ pub fn integrate(
                         observer.output(t, integ.state());
                         observer.reached(&*integ);
                         observer.advanced(t, &integ.stats());
-                        return Ok(Stop::Event(k));
+                        return Ok(Halt::Event(k));
                     }
                 }
             }
@@ -77,5 +78,5 @@ pub fn integrate(
         );
         observer.advanced(tout, &stats);
     }
-    Ok(Stop::End)
+    Ok(Halt::End)
 }

@@ -1,6 +1,6 @@
 //! Time integration: the [`Problem`] every integrator solves, the methods, their options
 //! and statistics, and the executor that drives an integrator through output times and
-//! events (roots) to a [`Stop`].
+//! events (roots) to a [`Halt`].
 
 pub mod band;
 mod budget;
@@ -10,7 +10,7 @@ pub(crate) mod cvode;
 mod executor;
 mod explicit;
 
-pub use executor::{integrate, Observer, Stop};
+pub use executor::{integrate, Halt, Observer};
 
 use serde::{Deserialize, Serialize, Serializer};
 use std::fmt;
