@@ -352,8 +352,8 @@ pub struct Record {
     /// written, as by [`Record::new`].
     #[serde(default)]
     pub run_dir: Option<String>,
-    /// "ok", or "solver-failure" (then `failure` says why and the rest is partial).
-    pub status: String,
+    /// How the run ended; when not [`RecordStatus::Ok`], `failure` says why.
+    pub status: RecordStatus,
     /// "end-time", "progress" or "steady-state"; `None` after a failure.
     pub stop_reason: Option<String>,
     /// τ at which the run ended.
@@ -401,7 +401,7 @@ impl Record {
             index: point.index,
             parameters: point.parameters.clone(),
             run_dir: None,
-            status: if failure.is_none() { OK } else { SOLVER_FAILURE }.into(),
+            status: if failure.is_none() { RecordStatus::Ok } else { RecordStatus::SolverFailure },
             stop_reason,
             tau_end: solution.tau_end,
             t_progress: solution.t_progress(),
@@ -424,7 +424,7 @@ impl Record {
             index: point.index,
             parameters: point.parameters.clone(),
             run_dir: None,
-            status: NOT_COMPUTABLE.into(),
+            status: RecordStatus::NotComputable,
             stop_reason: None,
             tau_end: 0.0,
             t_progress: Default::default(),
@@ -443,7 +443,7 @@ impl Record {
 
     /// Whether the scene ran to its stop without a solver failure.
     pub fn is_ok(&self) -> bool {
-        self.status == OK
+        self.status == RecordStatus::Ok
     }
 
     /// Whether this record finished after `other` (see [`Record::finished`]); a time that
@@ -454,12 +454,19 @@ impl Record {
     }
 }
 
-/// [`Record::status`] of a scene that ran to its stop.
-pub const OK: &str = "ok";
-/// [`Record::status`] of a scene that ended with a solver failure.
-pub const SOLVER_FAILURE: &str = "solver-failure";
-/// [`Record::status`] of a scene whose solution was not finite: a failure that a rerun repeats.
-pub const NOT_COMPUTABLE: &str = "not-computable";
+/// How a sweep's scene ended, [`Record::status`]; in `results.jsonl` as "ok", "solver-failure"
+/// or "not-computable".
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+#[non_exhaustive]
+pub enum RecordStatus {
+    /// The scene ran to its stop.
+    Ok,
+    /// A solver failure: the record's figures are those of the partial solution.
+    SolverFailure,
+    /// The solution was not finite: a failure that a rerun repeats, and a record without figures.
+    NotComputable,
+}
 
 /// The time a record is finished, with fixed precision so that the text sorts as the time does.
 fn now() -> Option<String> {
@@ -611,7 +618,7 @@ mod tests {
         let point = Sweep::from_toml("[axes]\nslope_deg = [25.0]").unwrap().expand().unwrap().remove(0);
         let error = Error::Scene(SceneError::not_computable("the solution's z_a is NaN".into(), "the physics"));
         let r = Record::new(&point, &Err(error));
-        assert_eq!((r.status.as_str(), r.is_ok()), (NOT_COMPUTABLE, false));
+        assert_eq!((r.status, r.is_ok()), (RecordStatus::NotComputable, false));
         assert!(r.failure.as_deref().is_some_and(|f| f.contains("z_a is NaN")), "{:?}", r.failure);
         let back: Record = serde_json::from_str(&serde_json::to_string(&r).unwrap()).unwrap();
         assert_eq!(back.key, point.key);
@@ -708,7 +715,7 @@ mod tests {
             index,
             parameters: serde_json::Map::new(),
             run_dir: Some(format!("runs/{index:04}-x")),
-            status: OK.into(),
+            status: RecordStatus::Ok,
             stop_reason: Some("end-time".into()),
             tau_end: 1.0,
             t_progress: BTreeMap::new(),
@@ -787,7 +794,7 @@ mod tests {
         let s = Sweep::from_toml("[axes]\nslope_deg = [20.0, 21.0, 22.0]").unwrap();
         let p = s.expand().unwrap();
         let mut failed = record(&p[1].key, 1, None);
-        failed.status = SOLVER_FAILURE.into();
+        failed.status = RecordStatus::SolverFailure;
         let done = [record(&p[0].key, 0, None), failed];
         let left = |retry| remaining(&p, &done, retry).iter().map(|p| p.index).collect::<Vec<_>>();
         assert_eq!((left(false), left(true)), (vec![2], vec![1, 2]));

@@ -70,7 +70,7 @@ fn shards_merge_to_the_unsharded_sweep() {
     grainsort(&["merge", &dir("s1"), &dir("s2"), "--out", &dir("merged")]);
     let all = records(&tmp.path().join("all"));
     assert_eq!(all.len(), 6);
-    assert!(all.iter().all(|r| r.status == "ok" && r.final_centroids.is_some()), "{all:?}");
+    assert!(all.iter().all(|r| r.is_ok() && r.final_centroids.is_some()), "{all:?}");
     assert_eq!(records(&tmp.path().join("merged")), all);
     // Every merged scene keeps its files, in a folder named after its index and parameters.
     assert_eq!(all[3].run_dir.as_deref(), Some("runs/0003-slope_deg=25.0,mass_ratio=2.0"));
@@ -176,7 +176,7 @@ fn failed_scenes_exit_1_and_rerun_when_asked() {
     let good = raw_records(&out);
     let ok = good.iter().find(|r| r.is_ok()).unwrap().clone();
     let mut failed = ok.clone();
-    failed.status = "solver-failure".into();
+    failed.status = grainsort::sweep::RecordStatus::SolverFailure;
     failed.failure = Some("wall budget".into());
     let text = std::fs::read_to_string(&results).unwrap();
     let line = serde_json::to_string(&ok).unwrap();
