@@ -4,7 +4,7 @@
 use crate::discretise::FiniteVolume;
 use crate::model::{centroids, concentrations, discrete_constant, steady_profile, Centroids, Coefficients};
 use crate::scene::{CellSpacing, ProfileOutput, Scene};
-use crate::solver::{self, Events, Failure, Observer, Problem, Stats, Stop};
+use crate::solver::{self, Events, Failure, Interruptible, Observer, Problem, Stats, Stop};
 use crate::{Error, Warning};
 use ndarray::{Array1, Array2};
 use serde::Serialize;
@@ -399,9 +399,11 @@ pub fn simulate_with(scene: &Scene, observer: &mut dyn Observer) -> Result<Solut
     let mut warnings = scene.physics.warnings(&coefficients);
     warnings.extend(request_warnings(&scene, &sorting));
 
+    let interrupt = observer.interrupt();
+    let problem = Interruptible::new(&sorting.op, interrupt.as_deref());
     let mut recorder = Recorder::new(&scene, &sorting, observer);
     let start = Instant::now();
-    let (result, stats) = integrate(&scene, &sorting, &mut recorder);
+    let (result, stats) = integrate(&scene, &problem, &sorting, &mut recorder);
     let wall_seconds = start.elapsed().as_secs_f64();
     let solution =
         recorder.into_solution(scene, coefficients, result.as_ref().ok().copied(), stats, wall_seconds, warnings);
@@ -411,14 +413,20 @@ pub fn simulate_with(scene: &Scene, observer: &mut dyn Observer) -> Result<Solut
     }
 }
 
-/// Integrates from the initial state to the scene's stop, reporting to `recorder`.
-fn integrate(scene: &Scene, sorting: &Sorting, recorder: &mut Recorder) -> (Result<StopReason, Failure>, Stats) {
+/// Integrates `problem` (the sorting's operator, interruptible) from the initial state to the
+/// scene's stop, reporting to `recorder`.
+fn integrate(
+    scene: &Scene,
+    problem: &Interruptible<FiniteVolume>,
+    sorting: &Sorting,
+    recorder: &mut Recorder,
+) -> (Result<StopReason, Failure>, Stats) {
     let x0 = sorting.op.initial_state();
     if let Some(tolerance) = scene.time.stop_at_steady.filter(|&tol| sorting.distance_to_steady(&x0) <= tol) {
         recorder.output(0.0, &x0);
         return (Ok(StopReason::SteadyState { tolerance }), Stats::default());
     }
-    let mut integ = match solver::integrator(&sorting.op, sorting, &scene.solver) {
+    let mut integ = match solver::integrator(problem, sorting, &scene.solver) {
         Ok(integ) => integ,
         Err(f) => return (Err(f), Stats::default()),
     };

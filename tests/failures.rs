@@ -2,9 +2,12 @@
 
 mod common;
 
-use grainsort::solver::{self, BandSink, FailureKind, Method, Options, Problem, RhsError};
-use grainsort::{simulate, Error};
+use grainsort::scene::ProfileOutput;
+use grainsort::solver::{self, BandSink, FailureKind, Method, Observer, Options, Problem, RhsError};
+use grainsort::{simulate, simulate_with, Error, StopReason};
 use std::cell::Cell;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 
 /// Issue #2, test 9: an exhausted step budget is a typed error that keeps what was computed.
 #[test]
@@ -80,4 +83,48 @@ fn a_panic_in_a_callback_unwinds_through_cvode_as_a_rust_panic() {
     // CVODE was freed during the unwind and a new run still works.
     let y = solve(&Decay { panic_at: None, fail_once: Cell::new(false) });
     assert!((y[0] - (-1.0f64).exp()).abs() < 1e-6);
+}
+
+/// Sets its interrupt flag at the output with this index, as a Ctrl-C handler would from
+/// another thread.
+struct InterruptAt(usize, Arc<AtomicBool>, usize);
+
+impl Observer for InterruptAt {
+    fn output(&mut self, _t: f64, _y: &[f64]) {
+        if self.2 == self.0 {
+            self.1.store(true, Ordering::Relaxed);
+        }
+        self.2 += 1;
+    }
+    fn interrupt(&self) -> Option<Arc<AtomicBool>> {
+        Some(self.1.clone())
+    }
+}
+
+/// Every method stops at the first right-hand side after the interrupt, with a typed failure
+/// and the results up to it; the flag is not a panic, a recoverable error nor a retry.
+#[test]
+fn an_interrupt_ends_every_method_with_its_results_kept() {
+    for method in [Method::BdfBand, Method::BdfBandDq, Method::Adams, Method::Erk, Method::ExplicitFixed] {
+        let mut s = common::scene(25.0, 50, 6000.0);
+        s.time.output_count = Some(10);
+        s.time.spacing = grainsort::scene::Spacing::Linear;
+        s.output.profiles = ProfileOutput::All;
+        s.solver.method = method;
+        let times = s.output_times();
+        let mut observer = InterruptAt(3, Arc::new(AtomicBool::new(false)), 0);
+        let err = simulate_with(&s, &mut observer).unwrap_err();
+        let Error::Solver { failure, partial } = &err else { panic!("{method}: {err}") };
+        assert_eq!(failure.kind, FailureKind::Interrupted, "{method}: {failure:?}");
+        assert_eq!(
+            (failure.flag_name(), failure.code(), failure.message.as_str()),
+            ("INTERRUPTED", None, "interrupted")
+        );
+        assert_eq!(partial.stop, StopReason::SolverFailure);
+        // Outputs 0 … 3, then the state the integrator had reached, before output 4.
+        assert_eq!(partial.tau.as_slice().unwrap()[..4], times[..4], "{method}");
+        assert!(partial.tau.len() <= 5 && partial.tau_end == failure.tau, "{method}: {failure:?}");
+        assert!(failure.tau >= times[3] && failure.tau < times[4], "{method}: {failure:?}");
+        assert!(partial.conservation_error < 1e-12, "{method}: {}", partial.conservation_error);
+    }
 }

@@ -1,6 +1,8 @@
 //! Drives an [`Integrator`] through output times and events to a stop.
 
 use super::{Advance, Failure, Integrator, Stats};
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
 
 /// Why [`integrate`] stopped, at [`Integrator::time`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -19,6 +21,13 @@ pub trait Observer {
     fn event(&mut self, _t: f64, _index: usize) {}
     /// The integrator has advanced to `t`; called at every output and at `ticks`.
     fn advanced(&mut self, _t: f64, _stats: &Stats) {}
+    /// A flag that interrupts the run once set, from any thread (e.g. on Ctrl-C): the run ends
+    /// within one right-hand-side evaluation with a [`super::FailureKind::Interrupted`] failure,
+    /// its results up to then kept ([`super::Interruptible`]). Asked once, before the run.
+    /// Default `None`: not interruptible.
+    fn interrupt(&self) -> Option<Arc<AtomicBool>> {
+        None
+    }
 }
 
 impl Observer for () {}

@@ -12,7 +12,7 @@
 //! budget (`max_seconds`) is checked at each estimate.
 
 use super::budget::Clock;
-use super::{Advance, BandSink, Events, Failure, FailureKind, Integrator, Method, Options, Problem, Stats};
+use super::{Advance, BandSink, Events, Failure, FailureKind, Integrator, Method, Options, Problem, RhsError, Stats};
 
 /// Stability interval of classical RK4 on the real negative axis, h·ρ.
 const RK4_REAL_LIMIT: f64 = 2.785;
@@ -85,9 +85,16 @@ impl<'a, P: Problem, E: Events> ExplicitFixed<'a, P, E> {
     /// k[stage] = f(t, y).
     fn rhs(&mut self, t: f64, y: &[f64], stage: usize) -> Result<(), Failure> {
         self.stats.rhs_evals += 1;
-        self.problem.rhs(t, y, &mut self.k[stage]).map_err(|e| {
-            let message = format!("the right-hand side failed ({e:?}): is ρ growing faster than it is re-estimated?");
-            Failure { kind: FailureKind::ExplicitRhs(e), tau: t, step: self.h, message }
+        self.problem.rhs(t, y, &mut self.k[stage]).map_err(|e| match e {
+            // `self.t` is the time of the state kept: the step's start, or its end once accepted.
+            RhsError::Interrupted => {
+                Failure { kind: FailureKind::Interrupted, tau: self.t, step: self.h, message: "interrupted".into() }
+            }
+            RhsError::NonFinite => {
+                let message =
+                    format!("the right-hand side failed ({e:?}): is ρ growing faster than it is re-estimated?");
+                Failure { kind: FailureKind::ExplicitRhs(e), tau: t, step: self.h, message }
+            }
         })
     }
 

@@ -9,18 +9,23 @@ mod budget;
 pub(crate) mod cvode;
 mod executor;
 mod explicit;
+mod interrupt;
 
 pub use executor::{integrate, Observer, Stop};
+pub use interrupt::Interruptible;
 
 use serde::{Deserialize, Serialize, Serializer};
 use std::fmt;
 use std::time::Duration;
 
-/// A right-hand-side failure that the integrator may recover from with a smaller step.
+/// A right-hand-side failure: one the integrator may recover from with a smaller step, or an
+/// interrupt, which ends the run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum RhsError {
     /// The state held a NaN or an infinity.
     NonFinite,
+    /// The run was interrupted from outside ([`Interruptible`]): not recoverable.
+    Interrupted,
 }
 
 /// Receives the entries of a banded Jacobian, row `i`, column `j`.
@@ -232,7 +237,8 @@ pub struct Stats {
 
 /// What went wrong, typed. The readable flag names and numeric codes are
 /// [`FailureKind::flag_name`] and [`FailureKind::code`]; JSON holds the kind as its
-/// kebab-case name ("cvode", "arkode", "step-budget", "wall-budget", "setup", "explicit-rhs").
+/// kebab-case name ("cvode", "arkode", "step-budget", "wall-budget", "setup", "explicit-rhs",
+/// "interrupted").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 #[non_exhaustive]
 pub enum FailureKind {
@@ -274,6 +280,9 @@ pub enum FailureKind {
     /// The right-hand side failed in `explicit-fixed`, which cannot retry with a smaller
     /// step (`EXPLICIT_RHS_FAIL`).
     ExplicitRhs(RhsError),
+    /// The run was interrupted from outside (`INTERRUPTED`): the flag of
+    /// [`Observer::interrupt`] was set.
+    Interrupted,
 }
 
 impl FailureKind {
@@ -286,6 +295,7 @@ impl FailureKind {
             FailureKind::WallBudget { .. } => "wall-budget",
             FailureKind::Setup { .. } => "setup",
             FailureKind::ExplicitRhs(_) => "explicit-rhs",
+            FailureKind::Interrupted => "interrupted",
         }
     }
 }

@@ -3,7 +3,7 @@
 //! the pointer and on panics).
 
 use super::{linsys, raw_slice_mut, slice, slice_mut};
-use crate::solver::{BandSink, Events, Problem};
+use crate::solver::{BandSink, Events, Problem, RhsError};
 use std::any::Any;
 use std::cell::Cell;
 use std::ffi::{c_char, c_int, c_void, CStr};
@@ -24,12 +24,22 @@ pub(super) struct Callbacks<'a, P, E> {
     pub panic: Cell<Option<Box<dyn Any + Send>>>,
     /// SUNDIALS' last error message, until a failure takes it.
     pub message: Cell<String>,
+    /// Whether the right-hand side reported an interrupt, which the driver turns into its failure.
+    pub interrupted: Cell<bool>,
 }
 
 impl<'a, P, E> Callbacks<'a, P, E> {
     /// Callbacks over state vectors of length `n` and `n_events` event functions.
     pub fn new(problem: &'a P, events: &'a E, n: usize, n_events: usize) -> Self {
-        Callbacks { problem, events, n, n_events, panic: Cell::new(None), message: Cell::new(String::new()) }
+        Callbacks {
+            problem,
+            events,
+            n,
+            n_events,
+            panic: Cell::new(None),
+            message: Cell::new(String::new()),
+            interrupted: Cell::new(false),
+        }
     }
 
     fn panicked(&self) -> bool {
@@ -100,11 +110,15 @@ pub(super) unsafe extern "C" fn rhs_trampoline<P: Problem, E: Events>(
     let body = |cb: &Callbacks<'_, P, E>| {
         // SAFETY: y (read) and ydot (written) are distinct live vectors of length n.
         let (y, dy) = unsafe { (slice(y, cb.n), slice_mut(ydot, cb.n)) };
-        // A recoverable error (1) makes the integrator retry with a smaller step.
-        if cb.problem.rhs(t, y, dy).is_ok() {
-            0
-        } else {
-            1
+        match cb.problem.rhs(t, y, dy) {
+            Ok(()) => 0,
+            // Unrecoverable (−1): CVODE and ERKStep return at once, without retrying.
+            Err(RhsError::Interrupted) => {
+                cb.interrupted.set(true);
+                -1
+            }
+            // A recoverable error (1) makes the integrator retry with a smaller step.
+            Err(RhsError::NonFinite) => 1,
         }
     };
     // SAFETY: SUNDIALS passes back the user data the driver registered.

@@ -55,7 +55,7 @@ pub(super) fn arkode_setup(call: &'static str, code: i32) -> FailureKind {
 impl FailureKind {
     /// The readable flag: SUNDIALS' name for a SUNDIALS flag (`CV_CONV_FAILURE`,
     /// `ARK_TOO_MUCH_WORK`, `CVLS_ILL_INPUT`, …) or grainsort's (`EXPLICIT_TOO_MUCH_WORK`,
-    /// `EXPLICIT_RHS_FAIL`, `WALL_BUDGET_EXCEEDED`). A used-up step budget keeps the name
+    /// `EXPLICIT_RHS_FAIL`, `WALL_BUDGET_EXCEEDED`, `INTERRUPTED`). A used-up step budget keeps the name
     /// of the integrator's own step limit, so files and messages read as before.
     pub fn flag_name(&self) -> &'static str {
         match *self {
@@ -67,19 +67,20 @@ impl FailureKind {
             FailureKind::WallBudget { .. } => "WALL_BUDGET_EXCEEDED",
             FailureKind::Setup { flag, .. } => flag,
             FailureKind::ExplicitRhs(_) => "EXPLICIT_RHS_FAIL",
+            FailureKind::Interrupted => "INTERRUPTED",
         }
     }
 
     /// The numeric SUNDIALS flag: the returned one, or for a used-up step budget the
     /// `*_TOO_MUCH_WORK` its integrator reports it with. `None` for grainsort's own
-    /// failures (wall budget, `explicit-fixed`).
+    /// failures (wall budget, `explicit-fixed`, an interrupt).
     pub fn code(&self) -> Option<i32> {
         match *self {
             FailureKind::Cvode { code } | FailureKind::Arkode { code } | FailureKind::Setup { code, .. } => Some(code),
             FailureKind::StepBudget { method: Method::Erk, .. } => Some(ark::ARK_TOO_MUCH_WORK),
             FailureKind::StepBudget { method: Method::ExplicitFixed, .. } => None,
             FailureKind::StepBudget { .. } => Some(sys::CV_TOO_MUCH_WORK),
-            FailureKind::WallBudget { .. } | FailureKind::ExplicitRhs(_) => None,
+            FailureKind::WallBudget { .. } | FailureKind::ExplicitRhs(_) | FailureKind::Interrupted => None,
         }
     }
 }

@@ -468,6 +468,13 @@ impl<En: Engine, P: Problem, E: Events> Integrator for Driver<'_, En, P, E> {
         if let Some(payload) = self.data.get().panic.take() {
             resume_unwind(payload);
         }
+        // Whatever flag the interrupted right-hand side made the stepping return (CV_RHSFUNC_FAIL,
+        // ARK_RHSFUNC_FAIL, or a linear-solver failure for a difference-quotient Jacobian).
+        if self.data.get().interrupted.get() {
+            let mut failure = self.failure(FailureKind::Interrupted);
+            failure.message = "interrupted".into();
+            return Err(failure);
+        }
         match outcome {
             Return::Reached => Ok(Advance::Reached),
             Return::Root => {
