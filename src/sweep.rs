@@ -93,7 +93,12 @@ pub fn is_sweep(table: &toml::Table) -> bool {
 impl Sweep {
     /// Parses a sweep file; [`Sweep::expand`] validates its scenes.
     pub fn from_toml(text: &str) -> Result<Sweep, SweepError> {
-        let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| SweepError::Syntax(one_line(&e)))?;
+        Sweep::from_table(text.parse().map_err(|e: toml::de::Error| SweepError::Syntax(one_line(&e)))?)
+    }
+
+    /// A sweep from the table of a sweep file, with `base` and `axes`; [`Sweep::expand`]
+    /// validates its scenes.
+    pub fn from_table(mut table: toml::Table) -> Result<Sweep, SweepError> {
         let mut take = |name: &str| match table.remove(name) {
             None => Ok(toml::Table::new()),
             Some(toml::Value::Table(t)) => Ok(t),

@@ -293,6 +293,21 @@ fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<(), Scene
     set_dotted(table, key.trim(), value).map_err(bad)
 }
 
+/// Applies overrides whose values are already typed (a binding's, say) to a scene table, as
+/// `--set key=value` applies its value once read: each dotted key (`grid.cells`) is set,
+/// creating the tables on its way. Nothing is validated until the table becomes a scene
+/// ([`Scene::from_table`]).
+pub fn apply_overrides<'v>(
+    table: &mut toml::Table,
+    overrides: impl IntoIterator<Item = (&'v str, toml::Value)>,
+) -> Result<(), SceneError> {
+    for (key, value) in overrides {
+        let assignment = format!("{key}={value}");
+        set_dotted(table, key, value).map_err(|why| SceneError::Override { assignment, why })?;
+    }
+    Ok(())
+}
+
 /// Sets a dotted key (`grid.cells`) in a scene table, creating intermediate tables.
 pub(crate) fn set_dotted(table: &mut toml::Table, key: &str, value: toml::Value) -> Result<(), String> {
     let mut parts: Vec<&str> = key.split('.').collect();
@@ -332,6 +347,24 @@ mod tests {
             (s.physics.slope_deg, s.grid.cells, s.physics.model, s.domain()),
             (15.0, 800, crate::Model::Wet, [0.2, 0.8])
         );
+    }
+
+    #[test]
+    fn typed_overrides_are_the_text_ones() {
+        let text =
+            ["slope_deg=15".into(), "grid.cells=800".into(), "model=wet".into(), "time.outputs=[1.0, 2.5]".into()];
+        let mut table: toml::Table = DEFAULT_SCENE.parse().unwrap();
+        let typed = [
+            ("slope_deg", toml::Value::Integer(15)),
+            ("grid.cells", toml::Value::Integer(800)),
+            ("model", toml::Value::String("wet".into())),
+            ("time.outputs", toml::Value::Array(vec![1.0.into(), 2.5.into()])),
+        ];
+        apply_overrides(&mut table, typed).unwrap();
+        assert_eq!(Scene::from_table(table).unwrap(), Scene::from_toml(DEFAULT_SCENE, &text).unwrap());
+        let mut table = toml::Table::new();
+        let e = apply_overrides(&mut table, [("model", "dry".into()), ("model.x", 1.into())]).unwrap_err();
+        assert_eq!(e.to_string(), "cannot apply --set model.x=1: `model` is not a table");
     }
 
     #[test]
