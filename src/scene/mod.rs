@@ -167,7 +167,7 @@ const DEFAULT_OUTPUT_COUNT: usize = 60;
 impl Scene {
     /// Parses and validates a scene from TOML text, applying `key=value` overrides first.
     pub fn from_toml(text: &str, overrides: &[String]) -> Result<Scene, SceneError> {
-        let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| SceneError::Syntax(one_line(&e)))?;
+        let mut table = parse_table(text)?;
         for o in overrides {
             apply_override(&mut table, o)?;
         }
@@ -260,6 +260,12 @@ impl Scene {
         *times.last_mut().unwrap() = end;
         times
     }
+}
+
+/// Parses the TOML text of a scene into its table, for [`apply_overrides`] and then
+/// [`Scene::from_table`]; a syntax error is one line.
+pub fn parse_table(text: &str) -> Result<toml::Table, SceneError> {
+    text.parse().map_err(|e: toml::de::Error| SceneError::Syntax(one_line(&e)))
 }
 
 /// Condenses a multi-line parser message to one line.
