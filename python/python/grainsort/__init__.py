@@ -1,0 +1,39 @@
+"""grainsort: vertical sorting of two-grain mixtures in steep collisional flows.
+
+Solves the Larcher-Jenkins kinetic-theory sorting equation (dry, or water-carried with a
+linear concentration profile) by well-balanced finite volumes and SUNDIALS CVODE, as the
+``grainsort`` command line does, and returns NumPy arrays::
+
+    import grainsort
+    run = grainsort.simulate({"slope_deg": 20})
+    run.x            # X at run.tau (rows) x run.z (cells)
+    run.t_progress   # {0.5: ..., 0.9: ..., 0.95: ..., 0.99: ...}
+
+``simulate`` integrates in time, ``steady`` gives the closed-form sorted state, ``sweep``
+runs a parameter study in parallel. Scenes are dicts with the keys of a TOML scene file (see
+the README's table), the path of such a file, or None for the default scene.
+"""
+
+from grainsort._grainsort import (
+    Run,
+    SceneError,
+    SolverError,
+    Steady,
+    __version__,
+    simulate,
+    steady,
+    sundials_version,
+    sweep,
+)
+
+__all__ = [
+    "Run",
+    "SceneError",
+    "SolverError",
+    "Steady",
+    "__version__",
+    "simulate",
+    "steady",
+    "sundials_version",
+    "sweep",
+]

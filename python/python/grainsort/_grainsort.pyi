@@ -1,0 +1,126 @@
+"""Type stubs of grainsort's compiled module (re-exported by the grainsort package)."""
+
+import os
+from typing import Any, Dict, List, Optional, Union
+
+import numpy as np
+import numpy.typing as npt
+
+from grainsort._pandas import Frames
+
+__version__: str
+sundials_version: str
+
+Scene = Union[Dict[str, Any], str, "os.PathLike[str]", None]
+"""A dict with the keys of a TOML scene, the path of a TOML scene file, or None (the default scene)."""
+
+class SceneError(ValueError):
+    """A scene, its overrides or a sweep was refused: the one-line message names the field and its allowed range."""
+
+class SolverError(RuntimeError):
+    """The integrator failed; the attributes say where, and ``run`` keeps what was computed."""
+
+    run: "Run"
+    """Everything computed up to the failure: ``run.tau[-1] == tau``."""
+    flag: str
+    """The readable flag, e.g. ``CV_TOO_MUCH_WORK`` or ``WALL_BUDGET_EXCEEDED``."""
+    kind: str
+    """``cvode``, ``arkode``, ``step-budget``, ``wall-budget``, ``setup``, ``explicit-rhs`` or ``interrupted``."""
+    code: Optional[int]
+    """SUNDIALS' numeric flag, None for grainsort's own failures."""
+    tau: float
+    """The time reached."""
+    step: float
+    """The step size being attempted."""
+    message: str
+    """The integrator's own message, where it gave one."""
+
+class Run:
+    """The result of :func:`simulate`: profiles at the kept output times, centroids, progress times and the summary.
+
+    ``x``, ``c_a`` and ``c_b`` are ``len(tau) x len(z)``: row k is the profile at ``tau[k]``.
+    """
+
+    @property
+    def tau(self) -> npt.NDArray[np.float64]:
+        """τ of each kept profile."""
+    @property
+    def z(self) -> npt.NDArray[np.float64]:
+        """Cell centres z = y/h."""
+    @property
+    def x(self) -> npt.NDArray[np.float64]:
+        """X = (n_A − n_B)/(2n), ``len(tau) x len(z)``."""
+    @property
+    def c_a(self) -> npt.NDArray[np.float64]:
+        """Volume concentration of A, as ``x``."""
+    @property
+    def c_b(self) -> npt.NDArray[np.float64]:
+        """Volume concentration of B, as ``x``."""
+    @property
+    def centroids(self) -> Dict[str, npt.NDArray[np.float64]]:
+        """1-D arrays ``tau``, ``z_a``, ``z_b``, ``progress`` (NaN where undefined) at every output time."""
+    @property
+    def t_progress(self) -> Dict[float, float]:
+        """{level: τ}: the first τ at which sorting progress reached each level watched."""
+    @property
+    def stop_reason(self) -> str:
+        """``end-time``, ``progress``, ``steady-state``, or ``solver-failure`` for a partial run."""
+    @property
+    def stats(self) -> Dict[str, Any]:
+        """The integrator's counters, as in summary.json."""
+    @property
+    def summary(self) -> Dict[str, Any]:
+        """Everything the command line's summary.json holds."""
+    @property
+    def warnings(self) -> List[str]:
+        """Warnings about the physics or the request."""
+    def to_pandas(self) -> Frames:
+        """Tidy DataFrames ``profiles`` (tau, z, x, c_a, c_b) and ``centroids``; ImportError without pandas."""
+
+class Steady:
+    """The result of :func:`steady`: X∞(z) = ½ tanh(C + (K/2) ln(1 − z)) on the scene's grid."""
+
+    @property
+    def z(self) -> npt.NDArray[np.float64]:
+        """Cell centres of the scene's grid."""
+    @property
+    def x(self) -> npt.NDArray[np.float64]:
+        """X∞ at ``z``."""
+    @property
+    def c_a(self) -> npt.NDArray[np.float64]:
+        """c_A at ``z``."""
+    @property
+    def c_b(self) -> npt.NDArray[np.float64]:
+        """c_B at ``z``."""
+    @property
+    def C(self) -> float:
+        """The constant C, from the continuous conservation integral."""
+    @property
+    def interface(self) -> Optional[float]:
+        """The interface height z*, or None when it lies outside the domain."""
+    @property
+    def coefficients(self) -> Dict[str, float]:
+        """The coefficients J, G, c, H, K, P."""
+    @property
+    def centroids(self) -> Dict[str, float]:
+        """The centroids z_a, z_b of the steady profile."""
+    @property
+    def scene(self) -> Dict[str, Any]:
+        """The resolved scene."""
+    @property
+    def warnings(self) -> List[str]:
+        """Warnings about the physics."""
+
+def simulate(scene: Scene = None, *, overrides: Optional[Dict[str, Any]] = None) -> Run:
+    """Run a scene in time; ``overrides`` maps dotted keys to values, as ``--set``."""
+
+def steady(scene: Scene = None, *, overrides: Optional[Dict[str, Any]] = None) -> Steady:
+    """The closed-form steady state of a scene, without time integration."""
+
+def sweep(
+    sweep: Union[Dict[str, Any], str, "os.PathLike[str]"],
+    *,
+    jobs: Optional[int] = None,
+    overrides: Optional[Dict[str, Any]] = None,
+) -> List[Dict[str, Any]]:
+    """Run every scene of a sweep in parallel; one results.jsonl record (a dict) per scene, in product order."""

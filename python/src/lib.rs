@@ -1,0 +1,171 @@
+//! `grainsort._grainsort`, the compiled part of the `grainsort` Python package: `simulate`,
+//! `steady` and `sweep` over the library, with NumPy arrays, the GIL released during every
+//! solve, Ctrl-C honoured, and the library's errors as Python exceptions.
+
+mod convert;
+mod release;
+mod results;
+
+use convert::Refused;
+use grainsort::sweep::{Record, Sweep, SweepError};
+use grainsort::{simulate_with, steady_state, Error, Scene};
+use pyo3::create_exception;
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+use rayon::prelude::*;
+use release::{released, Interrupt};
+use results::{to_python, Run, Steady};
+
+create_exception!(
+    grainsort,
+    SceneError,
+    PyValueError,
+    "A scene, its overrides or a sweep was refused: the one-line message names the field and its allowed range."
+);
+create_exception!(
+    grainsort,
+    SolverError,
+    PyRuntimeError,
+    "The integrator failed. `run` holds everything computed up to the failure (a Run whose `tau[-1]` is `tau`), \
+     `flag` is the readable flag (e.g. CV_TOO_MUCH_WORK), `kind` its kind (e.g. step-budget), `code` SUNDIALS' \
+     numeric flag or None, `tau` the time reached and `step` the step size being attempted."
+);
+
+fn refused(e: Refused) -> PyErr {
+    match e {
+        Refused::Scene(e) => SceneError::new_err(e.to_string()),
+        Refused::Python(e) => e,
+    }
+}
+
+fn scene_of(scene: Option<&Bound<'_, PyAny>>, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Scene> {
+    let table = convert::scene_table(scene, overrides).map_err(refused)?;
+    Scene::from_table(table).map_err(|e| SceneError::new_err(e.to_string()))
+}
+
+/// The Python exception of a library error: SceneError, or SolverError with the partial run.
+fn error(py: Python<'_>, e: Error) -> PyErr {
+    match e {
+        Error::Scene(e) => SceneError::new_err(e.to_string()),
+        Error::Solver { failure, partial } => {
+            let message = format!("solver failed: {failure}");
+            let err = SolverError::new_err(message);
+            let value = err.value(py);
+            let set = || -> PyResult<()> {
+                value.setattr("run", Run::new(py, *partial, Some(&failure))?)?;
+                value.setattr("flag", failure.flag_name())?;
+                value.setattr("kind", failure.kind.name())?;
+                value.setattr("code", failure.code())?;
+                value.setattr("tau", failure.tau)?;
+                value.setattr("step", failure.step)?;
+                value.setattr("message", &failure.message)
+            };
+            match set() {
+                Ok(()) => err,
+                Err(e) => e,
+            }
+        }
+    }
+}
+
+/// Run a scene in time and return its Run.
+///
+/// `scene` is a dict with the keys of a TOML scene (nested dicts for `grid`, `time`,
+/// `solver`, `output`), the path (str or pathlib.Path) of a TOML scene file, or None for the
+/// embedded default scene (scenes/default.toml). `overrides` maps dotted keys to values
+/// (`{"grid.cells": 400, "slope_deg": 15}`) and is applied as the command line's `--set`.
+///
+/// The GIL is released while the run integrates, so runs in several threads proceed in
+/// parallel; Ctrl-C (KeyboardInterrupt) stops a run within about 0.1 s.
+///
+/// Raises SceneError (a ValueError) for a refused scene, SolverError (a RuntimeError,
+/// with the partial run) when the integrator fails, and OSError when a file cannot be read.
+#[pyfunction]
+#[pyo3(signature = (scene=None, *, overrides=None))]
+fn simulate(py: Python<'_>, scene: Option<&Bound<'_, PyAny>>, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Run> {
+    let scene = scene_of(scene, overrides)?;
+    let result = released(py, |flag| simulate_with(&scene, &mut Interrupt(flag.clone())))?;
+    match result {
+        Ok(solution) => Run::new(py, solution, None),
+        Err(e) => Err(error(py, e)),
+    }
+}
+
+/// The closed-form steady state of a scene, without time integration.
+///
+/// `scene` and `overrides` are as for `simulate`. The result has `z`, `x` (X∞), `c_a`, `c_b`
+/// on the scene's grid, the constant `C` of X∞ = ½ tanh(C + (K/2) ln(1 − z)) and the
+/// interface height `interface` (z*, or None when it lies outside the domain).
+#[pyfunction]
+#[pyo3(signature = (scene=None, *, overrides=None))]
+fn steady(py: Python<'_>, scene: Option<&Bound<'_, PyAny>>, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Steady> {
+    let scene = scene_of(scene, overrides)?;
+    match py.detach(|| steady_state(&scene)) {
+        Ok(s) => Steady::new(py, s),
+        Err(e) => Err(error(py, e)),
+    }
+}
+
+/// Run every scene of a parameter sweep, in parallel, and return one dict per scene.
+///
+/// `sweep` is a dict `{"base": {...scene...}, "axes": {"slope_deg": [20.0, 25.0], ...}}` or
+/// the path of a sweep TOML file. `overrides` (dotted keys, as for `simulate`) are applied to
+/// the base scene, so an axis over the same key still varies it. `jobs` is the number of
+/// threads (default: one per core). The dicts are the lines of the command line's
+/// results.jsonl, in the order of the product (the first axis varies slowest); a scene whose
+/// integrator failed has `status` "solver-failure" and its `failure`, and the others still run.
+///
+/// The GIL is released while the scenes run; Ctrl-C stops the sweep within about 0.1 s.
+#[pyfunction]
+#[pyo3(signature = (sweep, *, jobs=None, overrides=None))]
+fn sweep<'py>(
+    py: Python<'py>,
+    sweep: &Bound<'py, PyAny>,
+    jobs: Option<usize>,
+    overrides: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyList>> {
+    let bad = |e: SweepError| SceneError::new_err(e.to_string());
+    let mut parsed = Sweep::from_table(convert::sweep_table(sweep).map_err(refused)?).map_err(bad)?;
+    convert::apply(&mut parsed.base, overrides).map_err(refused)?;
+    let points = parsed.expand().map_err(bad)?;
+    if jobs == Some(0) {
+        return Err(PyValueError::new_err("jobs = 0: give at least one thread, or None for one per core"));
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs.unwrap_or(0))
+        .build()
+        .map_err(|e| PyRuntimeError::new_err(format!("cannot start {} threads: {e}", jobs.unwrap_or(0))))?;
+    let records: Vec<Record> = released(py, |flag| {
+        pool.install(|| {
+            points
+                .par_iter()
+                .map(|point| Record::new(point, &simulate_with(&point.scene, &mut Interrupt(flag.clone()))))
+                .collect()
+        })
+    })?;
+    PyList::new(py, records.iter().map(|r| to_python(py, r)).collect::<PyResult<Vec<_>>>()?)
+}
+
+/// For the tests: panics on the solver's worker thread, as a bug in grainsort would, to show
+/// that a panic reaches Python as a RuntimeError carrying its message.
+#[pyfunction]
+fn _panic_in_solver_thread(py: Python<'_>, message: &str) -> PyResult<()> {
+    released(py, |_| -> () { panic!("{message}") })
+}
+
+/// grainsort's compiled module; the package `grainsort` re-exports it.
+#[pymodule]
+fn _grainsort(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(steady, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep, m)?)?;
+    m.add_function(wrap_pyfunction!(_panic_in_solver_thread, m)?)?;
+    m.add_class::<Run>()?;
+    m.add_class::<Steady>()?;
+    m.add("SceneError", m.py().get_type::<SceneError>())?;
+    m.add("SolverError", m.py().get_type::<SolverError>())?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("sundials_version", grainsort::sundials_version())?;
+    Ok(())
+}

@@ -1,0 +1,74 @@
+"""Errors: SceneError (a ValueError) naming the field, SolverError (a RuntimeError) with the
+partial run, and panics as RuntimeError."""
+
+import pytest
+
+import grainsort
+
+
+@pytest.mark.parametrize(
+    "scene, overrides, names",
+    [
+        ({"restitution": 2.0}, None, ["`restitution`", "(0, 1)"]),
+        ({"slope": 20.0}, None, ["unknown field `slope`"]),
+        ({"grid": {"cells": 1}}, None, ["`grid.cells`"]),
+        ({"grid": {"cells": 1.5}}, None, ["`grid.cells`"]),
+        (None, {"time.end": -1.0}, ["`time.end`"]),
+        (None, {"solver.method": "rk45"}, ["`solver.method`", "bdf-band"]),
+        (None, {"model.x": 1}, ["model.x=1", "`model` is not a table"]),
+        ({"grid": {"cells": None}}, None, ["`grid.cells`", "NoneType"]),
+        ({"grid": {"cells": {1, 2}}}, None, ["`grid.cells`", "set"]),
+        ({1: 2}, None, ["keys are str"]),
+    ],
+)
+def test_a_refused_scene_names_its_field(scene, overrides, names):
+    with pytest.raises(grainsort.SceneError) as e:
+        grainsort.simulate(scene, overrides=overrides)
+    message = str(e.value)
+    for name in names:
+        assert name in message
+    assert "\n" not in message
+    assert isinstance(e.value, ValueError)
+    # steady refuses the same scenes with the same message.
+    with pytest.raises(ValueError, match="^" + message.replace("(", r"\(").replace(")", r"\)").replace("[", r"\[")):
+        grainsort.steady(scene, overrides=overrides)
+
+
+def test_bad_toml_and_missing_files(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("slope_deg = = 3")
+    with pytest.raises(grainsort.SceneError, match="not valid TOML"):
+        grainsort.simulate(bad)
+    with pytest.raises(FileNotFoundError, match="missing.toml"):
+        grainsort.simulate(tmp_path / "missing.toml")
+    with pytest.raises(grainsort.SceneError, match="expected a dict or the path"):
+        grainsort.simulate(3)
+
+
+def test_a_solver_failure_carries_the_partial_run():
+    with pytest.raises(grainsort.SolverError) as e:
+        grainsort.simulate(overrides={"solver.max_steps": 5, "grid.cells": 50})
+    err = e.value
+    assert isinstance(err, RuntimeError)
+    assert (err.flag, err.kind, err.code) == ("CV_TOO_MUCH_WORK", "step-budget", -1)
+    assert err.tau > 0 and err.step > 0
+    assert "CV_TOO_MUCH_WORK" in str(err) and "τ =" in str(err)
+    run = err.run
+    assert run.stop_reason == "solver-failure"
+    assert run.tau[-1] == err.tau and run.x.shape == (run.tau.size, 50)
+    assert run.stats["steps"] == 5
+    assert run.summary["failure"]["flag"] == "CV_TOO_MUCH_WORK" and run.summary["failure"]["tau"] == err.tau
+
+
+def test_a_wall_budget_is_a_solver_error_too():
+    with pytest.raises(RuntimeError) as e:
+        grainsort.simulate(overrides={"slope_deg": 12.0, "grid.cells": 2000, "time.end": 1e9, "solver.max_seconds": 0.05})
+    assert e.value.flag == "WALL_BUDGET_EXCEEDED" and e.value.code is None
+    assert e.value.run.tau[-1] == e.value.tau
+
+
+def test_a_panic_arrives_as_runtime_error():
+    with pytest.raises(RuntimeError, match="grainsort panicked: on purpose"):
+        grainsort._grainsort._panic_in_solver_thread("on purpose")
+    # The module still works afterwards.
+    assert grainsort.simulate(overrides={"grid.cells": 10}).z.size == 10

@@ -1,0 +1,100 @@
+"""The GIL is released during every solve, and Ctrl-C interrupts a long run promptly."""
+
+import os
+import signal
+import threading
+import time
+
+import pytest
+
+import grainsort
+
+# 10°, N = 20 000 to the steady state: minutes of work, bounded by a wall budget should the
+# interrupt fail.
+LONG = {
+    "slope_deg": 10.0,
+    "grid.cells": 20000,
+    "time.end": 1e15,
+    "time.spacing": "log",
+    "time.stop_at_steady": 1e-7,
+    "output.profiles": "final",
+    "solver.max_seconds": 60.0,
+}
+
+
+@pytest.fixture
+def default_sigint():
+    """Python's own SIGINT handler (KeyboardInterrupt), whatever the runner installed."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
+@pytest.mark.skipif(threading.current_thread() is not threading.main_thread(), reason="signals need the main thread")
+def test_ctrl_c_interrupts_a_long_run_within_a_tenth_of_a_second(default_sigint):
+    sent = []
+
+    def ctrl_c():
+        sent.append(time.perf_counter())
+        os.kill(os.getpid(), signal.SIGINT)
+
+    timer = threading.Timer(0.3, ctrl_c)
+    start = time.perf_counter()
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        grainsort.simulate(overrides=LONG)
+    caught = time.perf_counter()
+    timer.join()
+    assert sent, f"the run ended after {caught - start:.2f} s, before the signal"
+    assert caught - sent[0] < 0.1, f"KeyboardInterrupt {caught - sent[0]:.3f} s after SIGINT"
+    # The interrupted solve has gone: the next one runs normally.
+    assert grainsort.simulate(overrides={"grid.cells": 20}).stop_reason == "end-time"
+
+
+@pytest.mark.skipif(threading.current_thread() is not threading.main_thread(), reason="signals need the main thread")
+def test_ctrl_c_interrupts_a_sweep(default_sigint):
+    base = {
+        "grid": {"cells": 20000},
+        "time": {"end": 1e15, "spacing": "log", "stop_at_steady": 1e-7},
+        "solver": {"max_seconds": 60.0},
+        "output": {"profiles": "final"},
+    }
+    sweep = {"base": base, "axes": {"slope_deg": [10.0, 11.0, 12.0]}}
+    timer = threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGINT))
+    start = time.perf_counter()
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        grainsort.sweep(sweep, jobs=2)
+    timer.join()
+    assert time.perf_counter() - start < 0.3 + 0.1
+
+
+def test_two_runs_in_two_threads_overlap():
+    # A run of one second (its wall budget) in a thread; while it runs, the main thread runs
+    # Python and a whole second simulation. Were the GIL held, neither could start until the
+    # long run had ended.
+    long = {"slope_deg": 12.0, "grid.cells": 4000, "time.end": 1e9, "solver.max_seconds": 1.0,
+            "output.profiles": "final"}
+    ended = {}
+
+    def background():
+        try:
+            grainsort.simulate(overrides=long)
+        except grainsort.SolverError as e:
+            ended["flag"] = e.flag
+        ended["at"] = time.perf_counter()
+
+    thread = threading.Thread(target=background)
+    thread.start()
+    time.sleep(0.2)
+    beats = 0
+    deadline = time.perf_counter() + 0.1
+    while time.perf_counter() < deadline:
+        beats += 1
+    short = grainsort.simulate(overrides={"grid.cells": 100})
+    short_done = time.perf_counter()
+    assert thread.is_alive(), "the long run ended before the short one"
+    thread.join()
+    assert ended["flag"] == "WALL_BUDGET_EXCEEDED"
+    assert short.stop_reason == "end-time" and short_done < ended["at"]
+    assert beats > 1000, "the main thread ran Python meanwhile"
