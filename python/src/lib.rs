@@ -85,7 +85,7 @@ fn error(py: Python<'_>, e: Error) -> PyErr {
 #[pyo3(signature = (scene=None, *, overrides=None))]
 fn simulate(py: Python<'_>, scene: Option<&Bound<'_, PyAny>>, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Run> {
     let scene = scene_of(scene, overrides)?;
-    let result = released(py, |flag| simulate_with(&scene, &mut Interrupt(flag.clone())))?;
+    let result = released(py, move |flag| simulate_with(&scene, &mut Interrupt(flag)))?;
     match result {
         Ok(solution) => Run::new(py, solution, None),
         Err(e) => Err(error(py, e)),
@@ -136,7 +136,7 @@ fn sweep<'py>(
         .num_threads(jobs.unwrap_or(0))
         .build()
         .map_err(|e| PyRuntimeError::new_err(format!("cannot start {} threads: {e}", jobs.unwrap_or(0))))?;
-    let records: Vec<Record> = released(py, |flag| {
+    let records: Vec<Record> = released(py, move |flag| {
         pool.install(|| {
             points
                 .par_iter()
@@ -151,7 +151,8 @@ fn sweep<'py>(
 /// that a panic reaches Python as a RuntimeError carrying its message.
 #[pyfunction]
 fn _panic_in_solver_thread(py: Python<'_>, message: &str) -> PyResult<()> {
-    released(py, |_| -> () { panic!("{message}") })
+    let message = message.to_owned();
+    released(py, move |_| -> () { panic!("{message}") })
 }
 
 /// grainsort's compiled module; the package `grainsort` re-exports it.

@@ -1,19 +1,24 @@
 //! Solving with the GIL released, while Ctrl-C still works.
 //!
 //! Python runs its signal handlers only in the main thread, and only when that thread holds
-//! the GIL and asks (`PyErr_CheckSignals`). So the solve runs on a scoped worker thread with
-//! the GIL released, and the calling thread waits for it in slices of [`POLL`], taking the
-//! GIL between slices to check for signals. A pending KeyboardInterrupt (or any exception a
-//! signal handler raised) sets the interrupt flag that the library's integrators check at
-//! every right-hand side ([`grainsort::Observer::interrupt`]), so the worker returns within
-//! one evaluation, and the exception is raised in place of the result.
+//! the GIL and asks (`PyErr_CheckSignals`). So the solve runs on a worker thread with the GIL
+//! released, and the calling thread waits for it in slices of [`POLL`], taking the GIL between
+//! slices to check for signals. A pending KeyboardInterrupt (or any exception a signal handler
+//! raised) sets the interrupt flag that the library's integrators check at every right-hand
+//! side ([`grainsort::Observer::interrupt`]), so the worker returns within one evaluation, and
+//! the exception is raised in place of the result.
+//!
+//! Each Python thread has its own worker, started at its first solve and ended with it:
+//! starting a thread per call cost 4 % of the default scene's run (the thread's start and its
+//! cold allocator), a waiting worker under 1 % (measured interleaved, best of 300).
 
 use grainsort::solver::Observer;
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 use std::any::Any;
+use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{channel, RecvTimeoutError};
+use std::sync::mpsc::{channel, RecvTimeoutError, Sender};
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -30,36 +35,61 @@ impl Observer for Interrupt {
     }
 }
 
-/// Runs `work` with the GIL released on a worker thread, giving it the interrupt flag; a
+type Job = Box<dyn FnOnce() + Send>;
+
+thread_local! {
+    /// The jobs queue of this thread's worker, which runs them in turn until the queue is dropped
+    /// with the thread. None when the worker could not be started.
+    static WORKER: Option<Sender<Job>> = {
+        let (jobs, queue) = channel::<Job>();
+        std::thread::Builder::new()
+            .name("grainsort".into())
+            .spawn(move || queue.into_iter().for_each(|job| job()))
+            .ok()
+            .map(|_| jobs)
+    };
+}
+
+/// Runs `work` on this thread's worker with the GIL released, giving it the interrupt flag. A
 /// signal's exception (KeyboardInterrupt) is returned instead of its result, and a panic
 /// becomes a RuntimeError with the panic's message.
-pub fn released<T: Send>(py: Python<'_>, work: impl FnOnce(&Arc<AtomicBool>) -> T + Send) -> PyResult<T> {
+pub fn released<T: Send + 'static>(
+    py: Python<'_>,
+    work: impl FnOnce(Arc<AtomicBool>) -> T + Send + 'static,
+) -> PyResult<T> {
     let flag = Arc::new(AtomicBool::new(false));
-    let (joined, signal) = py.detach(|| {
-        std::thread::scope(|s| {
-            let (done, finished) = channel::<()>();
-            let flag = &flag;
-            let worker = s.spawn(move || {
-                // Dropped on return or unwind alike, which wakes the caller.
-                let _done = done;
-                work(flag)
-            });
-            let mut signal = None;
-            while let Err(RecvTimeoutError::Timeout) = finished.recv_timeout(POLL) {
-                if signal.is_none() {
+    let (done, finished) = channel();
+    let job_flag = flag.clone();
+    // The worker outlives a panic of `work`: it is caught here and sent back.
+    let job: Job = Box::new(move || drop(done.send(catch_unwind(AssertUnwindSafe(|| work(job_flag))))));
+    WORKER
+        .with(|w| w.as_ref().map(|jobs| jobs.send(job).is_ok()))
+        .filter(|&sent| sent)
+        .ok_or_else(|| PyRuntimeError::new_err("grainsort cannot start its solver thread"))?;
+    let (result, signal) = py.detach(move || {
+        let mut signal = None;
+        loop {
+            match finished.recv_timeout(POLL) {
+                Ok(result) => return (Some(result), signal),
+                Err(RecvTimeoutError::Disconnected) => return (None, signal),
+                Err(RecvTimeoutError::Timeout) if signal.is_none() => {
                     if let Err(e) = Python::attach(|py| py.check_signals()) {
                         flag.store(true, Ordering::Relaxed);
                         signal = Some(e);
                     }
                 }
+                Err(RecvTimeoutError::Timeout) => {}
             }
-            (worker.join(), signal)
-        })
+        }
     });
     if let Some(e) = signal {
         return Err(e);
     }
-    joined.map_err(|payload| PyRuntimeError::new_err(format!("grainsort panicked: {}", panic_message(&*payload))))
+    match result {
+        Some(Ok(value)) => Ok(value),
+        Some(Err(payload)) => Err(PyRuntimeError::new_err(format!("grainsort panicked: {}", panic_message(&*payload)))),
+        None => Err(PyRuntimeError::new_err("grainsort's solver thread ended without a result")),
+    }
 }
 
 /// The text of a panic's payload.
