@@ -230,7 +230,7 @@ fn main() {
         // 2. Work against error.
         let resolved = scene.resolved();
         let physics = resolved.physics;
-        let op = FiniteVolume::new(&physics, &physics.coefficients(), resolved.grid());
+        let op = FiniteVolume::new(&physics, &physics.coefficients(), resolved.grid().expect("a valid grid"));
         let data = dir.join(format!("{}-{}.txt", physics.slope_deg, resolved.grid.cells));
         common::write_discretisation(&op, 1e-6, 1e-9, resolved.time.end, &resolved.output_times(), &data);
         let mut args = vec!["peers".to_string(), data.display().to_string(), arg.clone()];

@@ -3,8 +3,8 @@
 //! Vertical sorting (segregation) of two-grain mixtures in steep collisional flows, from
 //! the Larcher–Jenkins kinetic theory in its dry form and in its water-carried form with a
 //! linear concentration profile. The sorting equation is discretised by conservative,
-//! well-balanced finite volumes and integrated by SUNDIALS' CVODE (adaptive BDF with a
-//! banded Jacobian), which keeps slow slopes (10°–20°) and long horizons practical.
+//! well-balanced finite volumes and integrated by SUNDIALS' CVODES (CVODE's adaptive BDF
+//! with a banded Jacobian, in the CVODES library), which keeps slow slopes (10°–20°) and long horizons practical.
 //!
 //! ```
 //! use grainsort::{simulate, steady_state, Scene, StopReason};
@@ -34,7 +34,7 @@
 //!
 //! Modules: [`model`] (coefficients, steady state), [`discretise`] (finite volumes and the
 //! band Jacobian), [`solver`] (the [`solver::Problem`] trait, CVODE and the executor),
-//! [`scene`] (validated configuration), [`sweep`] (parameter studies), [`stress`] (the
+//! [`scene`] (validated configuration), [`mod@sensitivity`] (forward sensitivities), [`sweep`] (parameter studies), [`stress`] (the
 //! stability grid), [`compare`] (one scene with several methods, measured against a tight
 //! reference) and [`output`] (files).
 
@@ -47,6 +47,7 @@ mod error;
 pub mod model;
 pub mod output;
 pub mod scene;
+pub mod sensitivity;
 mod simulate;
 pub mod solver;
 pub mod stress;
@@ -57,6 +58,7 @@ pub use error::Error;
 pub use model::{CoefficientSet, Coefficients, Model, Physics};
 pub use ndarray;
 pub use scene::{CellSpacing, ProfileOutput, Scene, SceneError, Spacing};
+pub use sensitivity::{sensitivity, Parameter, Sensitivities};
 pub use simulate::{
     simulate, simulate_with, steady_state, CentroidRow, ProgressTime, Solution, SteadyState, StopReason,
     PROGRESS_LEVELS,

@@ -7,13 +7,12 @@ mod release;
 mod results;
 
 use convert::Refused;
-use grainsort::sweep::{Record, Sweep, SweepError};
+use grainsort::sweep::{run_with, Record, Sweep, SweepError};
 use grainsort::{simulate_with, steady_state, Error, Scene};
 use pyo3::create_exception;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
-use rayon::prelude::*;
 use release::{released, Interrupt};
 use results::{to_python, Run, Steady};
 
@@ -137,12 +136,7 @@ fn sweep<'py>(
         .build()
         .map_err(|e| PyRuntimeError::new_err(format!("cannot start {} threads: {e}", jobs.unwrap_or(0))))?;
     let records: Vec<Record> = released(py, move |flag| {
-        pool.install(|| {
-            points
-                .par_iter()
-                .map(|point| Record::new(point, &simulate_with(&point.scene, &mut Interrupt(flag.clone()))))
-                .collect()
-        })
+        pool.install(|| run_with(&points, |_| Interrupt(flag.clone()), |point, result| Record::new(point, &result)))
     })?;
     PyList::new(py, records.iter().map(|r| to_python(py, r)).collect::<PyResult<Vec<_>>>()?)
 }

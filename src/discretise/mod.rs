@@ -12,10 +12,15 @@
 
 mod grid;
 
-pub use grid::Grid;
+pub use grid::{Grid, MIN_CELL_WIDTH};
 
-use crate::model::{Coefficients, Physics};
+use crate::model::{Coefficients, Physics, Scalar};
 use crate::solver::{BandSink, Problem, RhsError};
+use num_dual::Dual64;
+
+/// Largest drift of the weighted mean of X from X̄ that the projection leaves alone: 10³ times
+/// what rounding gives (~10⁻¹⁶), and 10³ times below the 10⁻¹⁰ a run is held to.
+pub const MEAN_SLACK: f64 = 1e-13;
 
 /// The semi-discrete sorting equation on a grid.
 #[derive(Debug, Clone)]
@@ -34,24 +39,9 @@ pub struct FiniteVolume {
 impl FiniteVolume {
     /// Builds the operator for the given physics on a grid.
     pub fn new(physics: &Physics, coefficients: &Coefficients, grid: Grid) -> Self {
-        let (k, p) = (coefficients.k, coefficients.p);
-        let phi = |z: f64| -0.5 * k * (1.0 - z).ln();
         let weights: Vec<f64> =
-            (0..grid.len()).map(|i| grid.widths()[i] * physics.model.weight(grid.centres()[i])).collect();
-        let n_faces = grid.len() - 1;
-        let (mut face_a, mut face_t) = (Vec::with_capacity(n_faces), Vec::with_capacity(n_faces));
-        for f in 0..n_faces {
-            let (zl, zr) = (grid.centres()[f], grid.centres()[f + 1]);
-            let zf = grid.faces()[f + 1];
-            let wd = physics.model.weight(zf) * p * (1.0 - zf).sqrt();
-            let delta = phi(zr) - phi(zl);
-            let t = delta.tanh();
-            // Δ/tanh Δ → 1 + Δ²/3 as Δ → 0, where the quotient loses its digits.
-            let fit = if delta.abs() < 1e-5 { 1.0 + delta * delta / 3.0 } else { delta / t };
-            let a = 2.0 * wd / (zr - zl) * fit;
-            face_a.push(2.0 * a);
-            face_t.push(t * a);
-        }
+            grid.widths().iter().zip(grid.centres()).map(|(w, &z)| w * physics.model.weight(z)).collect();
+        let (face_a, face_t) = face_coefficients(physics, &grid, coefficients.k, coefficients.p).into_iter().unzip();
         FiniteVolume {
             inv_weights: weights.iter().map(|w| w.recip()).collect(),
             weights,
@@ -60,6 +50,16 @@ impl FiniteVolume {
             face_t,
             mean_x: physics.mean_x,
         }
+    }
+
+    /// The operator on the same grid whose face coefficients are the derivatives of this one's
+    /// along a change of K and P: `k` and `p` are dual numbers carrying (K, dK) and (P, dP).
+    /// The flux is linear in its face coefficients, so this operator's right-hand side is
+    /// ∂f/∂K·dK + ∂f/∂P·dP, the inhomogeneous term of the forward sensitivity equations.
+    pub fn derivative(&self, physics: &Physics, k: Dual64, p: Dual64) -> FiniteVolume {
+        let (face_a, face_t) =
+            face_coefficients(physics, &self.grid, k, p).into_iter().map(|(a, t)| (a.eps, t.eps)).unzip();
+        FiniteVolume { face_a, face_t, ..self.clone() }
     }
 
     /// The grid.
@@ -98,15 +98,36 @@ impl FiniteVolume {
             excess += w * (*v - c);
             *v = c;
         }
-        let room = |v: f64| if excess > 0.0 { 0.5 - v } else { v + 0.5 };
+        self.share(x, excess);
+        true
+    }
+
+    /// Returns Σ W_i X_i to its initial value X̄ Σ W_i when it has drifted by more than
+    /// [`MEAN_SLACK`], shared as in [`FiniteVolume::project_bounds`]. The scheme conserves to
+    /// rounding, but a Newton solve does only while ε·γ‖J‖ ≪ 1: on horizons many diffusion
+    /// times long, BDF's steps make γ‖J‖ reach 10¹⁶ and the LU loses the conserved mode
+    /// (measured without this: a drift of 1.4e-5 on the default scene with h/r_AB = 10⁻¹⁰, and
+    /// of 0.5 at τ = 1.9·10³⁰).
+    pub fn restore_mean(&self, x: &mut [f64]) -> bool {
+        let drift = self.weighted_mean(x) - self.mean_x;
+        if drift.is_nan() || drift.abs() <= MEAN_SLACK {
+            return false;
+        }
+        self.share(x, -drift * self.weights.iter().sum::<f64>());
+        true
+    }
+
+    /// Adds `mass` to Σ W_i X_i (removes it, if negative), from each cell in proportion to its
+    /// room before the bound it moves towards, so that none passes it.
+    fn share(&self, x: &mut [f64], mass: f64) {
+        let room = |v: f64| if mass > 0.0 { 0.5 - v } else { v + 0.5 };
         let capacity: f64 = x.iter().zip(&self.weights).map(|(&v, w)| w * room(v)).sum();
         if capacity > 0.0 {
-            let scale = excess / capacity;
+            let scale = mass / capacity;
             for v in x.iter_mut() {
                 *v += scale * room(*v);
             }
         }
-        true
     }
 }
 
@@ -183,8 +204,30 @@ impl Problem for FiniteVolume {
     }
 
     fn project(&self, x: &mut [f64]) -> bool {
-        self.project_bounds(x)
+        let bounds = self.project_bounds(x);
+        self.restore_mean(x) || bounds
     }
+}
+
+/// Per interior face, 2A and A·tanh Δ for drift strength `k` and rate `p`, in any [`Scalar`].
+fn face_coefficients<D: Scalar>(physics: &Physics, grid: &Grid, k: D, p: D) -> Vec<(D, D)> {
+    let phi = |z: f64| k * -0.5 * (1.0 - z).ln();
+    // Interior faces: those between two centres.
+    let interior = grid.faces().get(1..).unwrap_or_default();
+    grid.centres()
+        .windows(2)
+        .zip(interior)
+        .map(|(centres, &zf)| {
+            let (zl, zr) = (centres[0], centres[1]);
+            let wd = p * physics.model.weight(zf) * (1.0 - zf).sqrt();
+            let delta = phi(zr) - phi(zl);
+            let t = delta.tanh();
+            // Δ/tanh Δ → 1 + Δ²/3 as Δ → 0, where the quotient loses its digits.
+            let fit = if delta.re().abs() < 1e-5 { delta * delta / 3.0 + 1.0 } else { delta / t };
+            let a = wd * 2.0 / (zr - zl) * fit;
+            (a * 2.0, t * a)
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -262,7 +305,7 @@ mod tests {
             assert!(drift.abs() <= 1e-14 * scale, "Σ W f = {drift} of {scale}");
 
             let k = physics.coefficients().k;
-            let c = discrete_constant(k, physics.mean_x, op.grid().centres(), op.weights());
+            let c = discrete_constant(k, physics.mean_x, op.grid().centres(), op.weights()).unwrap();
             let xs = steady_profile(c, k, op.grid().centres());
             op.rhs(0.0, &xs, &mut dx).unwrap();
             let rate = dx.iter().fold(0.0f64, |m, d| m.max(d.abs()));
@@ -302,6 +345,26 @@ mod tests {
         assert!(x.iter().all(|v| v.abs() <= 0.5));
         assert!((op.weighted_mean(&x) - before).abs() < 1e-17);
         assert!(!op.project_bounds(&mut x), "an admissible state is left alone");
+    }
+
+    #[test]
+    fn projection_restores_a_drifted_mean_within_the_bounds() {
+        let physics = Physics { model: Model::Wet, mean_x: 0.1, ..Physics::default() };
+        let op = operator(physics, 50);
+        let mut x: Vec<f64> = pseudo_random_state(50).iter().map(|v| 0.5 * v).collect();
+        // Shift the state to the mean X̄ = 0.1 exactly, then let it drift by 1e-9.
+        let shift = 0.1 - op.weighted_mean(&x);
+        x.iter_mut().for_each(|v| *v += shift);
+        assert!(!op.restore_mean(&mut x), "a drift of rounding is left alone");
+        x[7] += 1e-9 * op.weights().iter().sum::<f64>() / op.weights()[7];
+        x[3] = 0.5;
+        assert!(op.restore_mean(&mut x));
+        assert!((op.weighted_mean(&x) - 0.1).abs() < 1e-16, "{}", op.weighted_mean(&x));
+        assert!(x.iter().all(|v| v.abs() <= 0.5));
+        // Through `project`, as the integrators call it, both at once.
+        x[9] = 0.5 + 1e-7;
+        assert!(op.project(&mut x));
+        assert!((op.weighted_mean(&x) - 0.1).abs() < 1e-16 && x.iter().all(|v| v.abs() <= 0.5));
     }
 
     #[test]

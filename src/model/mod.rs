@@ -5,10 +5,20 @@ mod observables;
 mod steady;
 
 pub use observables::{centroids, concentrations, interface_width, Centroids};
-pub use steady::{continuous_constant, discrete_constant, interface_height, steady_profile};
+pub use steady::{
+    continuous_constant, discrete_constant, interface_height, steady_profile, steady_rounding, steady_x, NoConstant,
+    MAX_STEADY_ROUNDING,
+};
 
 use crate::Warning;
+use num_dual::DualNum;
 use serde::{Deserialize, Serialize};
+
+/// A scalar the coefficient formulas can be evaluated in: `f64` for values, a dual number of
+/// num-dual (`Dual64`) for values with their derivatives along one direction, from the same code.
+pub trait Scalar: DualNum<Primitive = f64> + Copy {}
+
+impl<D: DualNum<Primitive = f64> + Copy> Scalar for D {}
 
 /// Which form of the sorting equation to solve (docs/model.md §3).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -104,29 +114,180 @@ pub const C_VALID_MIN: f64 = 0.49;
 /// Restitution below which heavier grains rise (simplified coefficients): 4(1+e) = 6.17.
 pub const E_MASS_SIGN_CHANGE: f64 = 6.17 / 4.0 - 1.0;
 
-/// Derived coefficients of a scene (docs/model.md §2), serialised into `summary.json`.
+/// The range of G within which c, H (≤ 10²⁰⁰) and K stay far from overflow and underflow.
+/// Slopes of 0.5°–89.5° give G = 10¹⁶ … 10⁻²¹ for the default grains.
+pub const G_RANGE: [f64; 2] = [1e-100, 1e100];
+
+/// The range of P within which the face coefficients of the finite volumes (∝ P/Δz, with
+/// cells down to 10⁻¹⁴) and the time scales ∝ 1/P stay far from overflow and underflow, and
+/// above the times CVODE can step through (see `scene::MIN_TIME`).
+pub const P_RANGE: [f64; 2] = [1e-100, 1e100];
+
+/// Why the coefficients or the steady state of a [`Physics`] cannot be computed in doubles.
+#[derive(Debug, Clone, PartialEq)]
+pub enum NumericLimit {
+    /// The composition factor 1 + 3X̄(δr + δm) of G is not positive.
+    CompositionFactor(f64),
+    /// G is outside [`G_RANGE`].
+    G(f64),
+    /// P is outside [`P_RANGE`].
+    P(f64),
+    /// A coefficient is not finite (or c not in (0, c_M]).
+    Coefficient {
+        /// Its symbol.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// No steady constant C.
+    NoConstant(NoConstant),
+    /// X∞ carries rounding errors above [`MAX_STEADY_ROUNDING`] near its interface.
+    SteadyRounding {
+        /// The bound of [`steady_rounding`].
+        rounding: f64,
+        /// K.
+        k: f64,
+        /// C.
+        c: f64,
+    },
+}
+
+impl std::fmt::Display for NumericLimit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            NumericLimit::CompositionFactor(v) => {
+                write!(f, "1 + 3 X̄ (δr + δm) = {v:.3e} is not positive, so G would not be")
+            }
+            NumericLimit::G(g) => write!(
+                f,
+                "G = {g:.3e} is outside [{:e}, {:e}], where c, H, K and P stay far from overflow and underflow",
+                G_RANGE[0], G_RANGE[1]
+            ),
+            NumericLimit::P(p) => write!(
+                f,
+                "P = {p:.3e} is outside [{:e}, {:e}], where the rates ∝ P/Δz and the time scales ∝ 1/P stay far \
+                 from overflow and underflow",
+                P_RANGE[0], P_RANGE[1]
+            ),
+            NumericLimit::Coefficient { name, value } => write!(f, "{name} = {value:e} is not a usable number"),
+            NumericLimit::NoConstant(e) => write!(f, "{e}"),
+            NumericLimit::SteadyRounding { rounding, k, c } => write!(
+                f,
+                "K = {k:.3e} and C = {c:.3e} make the steady interface 4(1 − z*)/|K| = {:.1e} thin, and doubles \
+                 round X∞ there by up to {rounding:.1e}, beyond {MAX_STEADY_ROUNDING:e}",
+                // 1 − z* = exp(−2C/K) (docs/model.md §5).
+                4.0 * (-2.0 * c / k).exp() / k.abs()
+            ),
+        }
+    }
+}
+
+impl NumericLimit {
+    /// The scene fields the limited quantity depends on, those most likely to be at fault
+    /// first (top-level keys; `domain` and the two enumerations are not numbers).
+    pub fn fields(&self) -> &'static [&'static str] {
+        match self {
+            NumericLimit::CompositionFactor(_) => &["mean_x", "size_ratio", "mass_ratio"],
+            NumericLimit::G(_) => &["slope_deg", "alpha", "restitution", "mean_x", "size_ratio", "mass_ratio"],
+            NumericLimit::P(_) => {
+                &["depth_ratio", "slope_deg", "alpha", "restitution", "mean_x", "size_ratio", "mass_ratio"]
+            }
+            NumericLimit::Coefficient { .. } => &[
+                "slope_deg",
+                "size_ratio",
+                "mass_ratio",
+                "alpha",
+                "restitution",
+                "max_concentration",
+                "mean_x",
+                "coefficients",
+                "model",
+            ],
+            NumericLimit::NoConstant(_) | NumericLimit::SteadyRounding { .. } => &[
+                "slope_deg",
+                "size_ratio",
+                "mass_ratio",
+                "restitution",
+                "alpha",
+                "mean_x",
+                "domain",
+                "max_concentration",
+                "coefficients",
+                "model",
+            ],
+        }
+    }
+}
+
+/// The coefficients and the continuous steady constant C of a [`Physics`] whose numbers
+/// passed [`Physics::numbers`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Numbers {
+    /// The coefficients, all finite.
+    pub coefficients: Coefficients,
+    /// C of X∞ from the continuous conservation integral (docs/model.md §5).
+    pub constant: f64,
+}
+
+/// Derived coefficients of a scene (docs/model.md §2), serialised into `summary.json`; in
+/// another [`Scalar`] (dual numbers) from [`Physics::coefficients_of`].
 ///
 /// The fields follow Rust's lower-case convention; files name them by their symbols:
 /// `j` → `J`, `g` → `G`, `c` → `c`, `h` → `H`, `k` → `K`, `p` → `P`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Coefficients {
+pub struct Coefficients<T = f64> {
     /// Shear-stress coefficient J.
     #[serde(rename = "J")]
-    pub j: f64,
+    pub j: T,
     /// Concentration function G (from the slope).
     #[serde(rename = "G")]
-    pub g: f64,
+    pub g: T,
     /// Concentration c from inverting G(c); in the wet model this is c_b at the bed.
-    pub c: f64,
+    pub c: T,
     /// H = dG/dc at the concentration the coefficients are evaluated at.
     #[serde(rename = "H")]
-    pub h: f64,
+    pub h: T,
     /// Drift strength K.
     #[serde(rename = "K")]
-    pub k: f64,
+    pub k: T,
     /// Rate P.
     #[serde(rename = "P")]
-    pub p: f64,
+    pub p: T,
+}
+
+/// The numeric inputs of the coefficient formulas (the numeric fields of [`Physics`]) in any
+/// [`Scalar`]: seeding one with a unit derivative gives the coefficients' derivatives with
+/// respect to it ([`Physics::coefficients_of`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Inputs<D> {
+    /// φ in degrees.
+    pub slope_deg: D,
+    /// e.
+    pub restitution: D,
+    /// c_M.
+    pub max_concentration: D,
+    /// α.
+    pub alpha: D,
+    /// r_A/r_B.
+    pub size_ratio: D,
+    /// m_A/m_B.
+    pub mass_ratio: D,
+    /// h/r_AB.
+    pub depth_ratio: D,
+    /// X̄.
+    pub mean_x: D,
+}
+
+impl<D: Scalar> Inputs<D> {
+    /// δr = r_A/r_B − 1.
+    pub fn delta_r(&self) -> D {
+        self.size_ratio - 1.0
+    }
+
+    /// δm = (m_A − m_B)/(m_A + m_B), from the mass ratio.
+    pub fn delta_m(&self) -> D {
+        (self.mass_ratio - 1.0) / (self.mass_ratio + 1.0)
+    }
 }
 
 impl Physics {
@@ -137,16 +298,30 @@ impl Physics {
 
     /// δr = r_A/r_B − 1.
     pub fn delta_r(&self) -> f64 {
-        self.size_ratio - 1.0
+        self.inputs().delta_r()
     }
 
     /// δm = (m_A − m_B)/(m_A + m_B), from the mass ratio.
     pub fn delta_m(&self) -> f64 {
-        (self.mass_ratio - 1.0) / (self.mass_ratio + 1.0)
+        self.inputs().delta_m()
+    }
+
+    /// The numeric inputs of the coefficient formulas.
+    pub fn inputs(&self) -> Inputs<f64> {
+        Inputs {
+            slope_deg: self.slope_deg,
+            restitution: self.restitution,
+            max_concentration: self.max_concentration,
+            alpha: self.alpha,
+            size_ratio: self.size_ratio,
+            mass_ratio: self.mass_ratio,
+            depth_ratio: self.depth_ratio,
+            mean_x: self.mean_x,
+        }
     }
 
     /// Volume concentration c(z) of the mixture, given c from [`Coefficients::c`].
-    pub fn concentration(&self, c: f64, z: f64) -> f64 {
+    pub fn concentration<D: Scalar>(&self, c: D, z: f64) -> D {
         match self.model {
             Model::Dry => c,
             Model::Wet => c * (1.0 - z),
@@ -155,47 +330,97 @@ impl Physics {
 
     /// The concentration the full closure is evaluated at: c itself in the dry model, and the
     /// depth average c_b/2 of the linear profile c_b (1 − z) over the layer in the wet model.
-    fn closure_concentration(&self, c: f64) -> f64 {
+    fn closure_concentration<D: Scalar>(&self, c: D) -> D {
+        c * self.closure_share()
+    }
+
+    /// c_eval/c of [`Physics::closure_concentration`].
+    fn closure_share(&self) -> f64 {
         match self.model {
-            Model::Dry => c,
-            Model::Wet => 0.5 * c,
+            Model::Dry => 1.0,
+            Model::Wet => 0.5,
         }
     }
 
     /// All the coefficients of docs/model.md §2.
     pub fn coefficients(&self) -> Coefficients {
-        let e = self.restitution;
-        let cm = self.max_concentration;
-        let (dr, dm) = (self.delta_r(), self.delta_m());
-        let j = (1.0 + e) / 2.0
-            + std::f64::consts::FRAC_PI_4 * (3.0 * e - 1.0) * (1.0 + e).powi(2) / (24.0 - (1.0 - e) * (11.0 - e));
-        let phi = self.slope_deg.to_radians();
-        let base = 4.0 * j / (5.0 * std::f64::consts::PI.sqrt()) / (1.0 + e)
-            * (15.0 / j * (1.0 - e * e) / self.alpha).cbrt()
+        self.coefficients_of(&self.inputs())
+    }
+
+    /// The coefficients of docs/model.md §2 at `inputs`, with this physics' model and closure:
+    /// with dual numbers, their derivatives too.
+    pub fn coefficients_of<D: Scalar>(&self, inputs: &Inputs<D>) -> Coefficients<D> {
+        use std::f64::consts::{FRAC_PI_4, PI};
+        let num = |v: f64| D::from(v);
+        let e = inputs.restitution;
+        let cm = inputs.max_concentration;
+        let (dr, dm) = (inputs.delta_r(), inputs.delta_m());
+        let j = (e + 1.0) / 2.0
+            + (e * 3.0 - 1.0) * FRAC_PI_4 * (e + 1.0).powi(2) / (num(24.0) - (num(1.0) - e) * (num(11.0) - e));
+        // f64::to_radians, spelled out for any scalar.
+        let phi = inputs.slope_deg * (PI / 180.0);
+        let base = j * 4.0 / (5.0 * PI.sqrt()) / (e + 1.0) * (num(15.0) / j * (num(1.0) - e * e) / inputs.alpha).cbrt()
             / phi.tan();
-        let g = base.powi(9) * (1.0 + 3.0 * self.mean_x * (dr + dm));
-        let c = cm * g / (g + 5.69 * (cm - C_VALID_MIN));
+        let g = base.powi(9) * (inputs.mean_x * 3.0 * (dr + dm) + 1.0);
+        let a = (cm - C_VALID_MIN) * 5.69;
+        let c = cm * g / (g + a);
         let c_eval = self.closure_concentration(c);
-        let h = 5.69 * (cm - C_VALID_MIN) * cm / (cm - c_eval).powi(2);
+        // H = a c_M/(c_M − c_eval)², with c_M − c_eval = c_M ((1 − f) G + a)/(G + a) for c_eval = f c
+        // written out: the difference itself cancels to nothing once G ≫ 1 (c = c_M to rounding
+        // from G ≈ 10¹⁶, at half a degree), while this form holds to G ~ 10¹⁵⁰.
+        let f = self.closure_share();
+        let h = a * ((g + a) / (g * (1.0 - f) + a)).powi(2) / cm;
         let (gamma1, r1, gamma2, r2) = match self.coefficients {
-            CoefficientSet::Simplified => (6.17 * g, -4.35 * g, 2.0, -3.0),
+            CoefficientSet::Simplified => (g * 6.17, g * -4.35, num(2.0), num(-3.0)),
             CoefficientSet::Full => {
-                let q = c_eval * (3.0 - c_eval) / (2.0 - c_eval);
-                let denom = 1.0 + 4.0 * g + 4.0 * c_eval * h;
+                let q = c_eval * (num(3.0) - c_eval) / (num(2.0) - c_eval);
+                let denom = g * 4.0 + 1.0 + c_eval * 4.0 * h;
                 (
-                    179.0 / 29.0 * g + 105.0 / 116.0,
-                    5.0 / 58.0 * (2.0 + q - 12.0 / 5.0 * g) + 2.0 * g * (3.0 + q)
-                        - 12.0 * c_eval * h * (1.0 + 4.0 * g) / denom,
-                    2.0,
-                    -12.0 * c_eval * h / denom,
+                    g * (179.0 / 29.0) + 105.0 / 116.0,
+                    (q + 2.0 - g * (12.0 / 5.0)) * (5.0 / 58.0) + g * 2.0 * (q + 3.0)
+                        - c_eval * 12.0 * h * (g * 4.0 + 1.0) / denom,
+                    num(2.0),
+                    c_eval * -12.0 * h / denom,
                 )
             }
         };
-        let k = (2.0 * (1.0 + e) * g * gamma2 - gamma1) * dm + (2.0 * (1.0 + e) * g * r2 - r1) * dr;
-        let p =
-            self.depth_ratio.recip().powf(1.5) * (std::f64::consts::PI * phi.cos()).sqrt() * (2.0 / (1.0 + e)).sqrt()
-                / (128.0 * g.powf(1.5));
+        let k = ((e + 1.0) * 2.0 * g * gamma2 - gamma1) * dm + ((e + 1.0) * 2.0 * g * r2 - r1) * dr;
+        let p = inputs.depth_ratio.recip().powf(1.5) * (phi.cos() * PI).sqrt() * (num(2.0) / (e + 1.0)).sqrt()
+            / (g.powf(1.5) * 128.0);
         Coefficients { j, g, c, h, k, p }
+    }
+
+    /// The coefficients and the steady constant, if every derived quantity can be computed
+    /// in doubles: G in [`G_RANGE`], P in [`P_RANGE`], c, H and K finite, and the steady
+    /// state X∞ rounded by at most [`MAX_STEADY_ROUNDING`] near its interface. Otherwise the
+    /// first limit reached.
+    pub fn numbers(&self) -> Result<Numbers, NumericLimit> {
+        let factor = 1.0 + 3.0 * self.mean_x * (self.delta_r() + self.delta_m());
+        if !(factor > 0.0 && factor.is_finite()) {
+            return Err(NumericLimit::CompositionFactor(factor));
+        }
+        let co = self.coefficients();
+        if !(co.g >= G_RANGE[0] && co.g <= G_RANGE[1]) {
+            return Err(NumericLimit::G(co.g));
+        }
+        if !(co.p >= P_RANGE[0] && co.p <= P_RANGE[1]) {
+            return Err(NumericLimit::P(co.p));
+        }
+        if !(co.c > 0.0 && co.c <= self.max_concentration) {
+            return Err(NumericLimit::Coefficient { name: "c", value: co.c });
+        }
+        for (name, value) in [("J", co.j), ("H", co.h), ("K", co.k)] {
+            if !value.is_finite() {
+                return Err(NumericLimit::Coefficient { name, value });
+            }
+        }
+        let domain = self.domain();
+        let constant = continuous_constant(self.model, co.k, self.mean_x, domain).map_err(NumericLimit::NoConstant)?;
+        let rounding = steady_rounding(constant, co.k);
+        if rounding.is_nan() || rounding > MAX_STEADY_ROUNDING {
+            return Err(NumericLimit::SteadyRounding { rounding, k: co.k, c: constant });
+        }
+        Ok(Numbers { coefficients: co, constant })
     }
 
     /// Warnings for physics outside the range where the closures hold; the scene still runs.
@@ -291,5 +516,53 @@ mod tests {
         assert!(w.iter().any(|w| w.to_string().contains("c = 0.2768")), "{w:?}");
         let p = Physics { slope_deg: 20.0, ..Physics::default() };
         assert!(p.warnings(&p.coefficients()).is_empty());
+    }
+
+    #[test]
+    fn h_keeps_its_digits_on_slow_slopes() {
+        for (model, phi) in [(Model::Dry, 25.0), (Model::Dry, 15.0), (Model::Wet, 20.0), (Model::Wet, 12.0)] {
+            let p = Physics { model, slope_deg: phi, ..Physics::default() };
+            let co = p.coefficients();
+            let c_eval = p.closure_concentration(co.c);
+            let textbook = 5.69 * (0.586 - 0.49) * 0.586 / (0.586 - c_eval).powi(2);
+            assert_sig(co.h, textbook, 10);
+        }
+        // At half a degree c = c_M in doubles, and H is G²/(a c_M) to leading order.
+        let p = Physics { slope_deg: 0.5, ..Physics::default() };
+        let co = p.coefficients();
+        assert_eq!(co.c, 0.586);
+        assert_sig(co.h, co.g * co.g / (5.69 * 0.096 * 0.586), 12);
+    }
+
+    /// The limits of `Physics::numbers`, each with the quantity that reaches it.
+
+    #[test]
+    fn numbers_name_the_limit_reached() {
+        let at = |f: fn(&mut Physics)| {
+            let mut p = Physics::default();
+            f(&mut p);
+            p.numbers()
+        };
+        assert!(at(|p| p.slope_deg = 3.0).is_ok(), "3° computes");
+        assert!(matches!(at(|p| p.slope_deg = 1.0), Err(NumericLimit::SteadyRounding { .. })));
+        assert!(matches!(at(|p| p.alpha = 1e300), Err(NumericLimit::G(g)) if g == 0.0));
+        assert!(matches!(at(|p| p.alpha = 1e-300), Err(NumericLimit::G(g)) if g.is_infinite()));
+        assert!(matches!(at(|p| p.depth_ratio = 1e300), Err(NumericLimit::P(_))));
+        assert!(matches!(
+            at(|p| {
+                p.size_ratio = 1e6;
+                p.mean_x = -0.3
+            }),
+            Err(NumericLimit::CompositionFactor(_))
+        ));
+        // Identical grains have no interface: only G and P limit them.
+        assert!(at(|p| {
+            p.size_ratio = 1.0;
+            p.slope_deg = 0.01
+        })
+        .is_ok());
+        let ok = at(|p| p.slope_deg = 3.0).unwrap();
+        assert_eq!(ok.coefficients, Physics { slope_deg: 3.0, ..Physics::default() }.coefficients());
+        assert!(ok.constant < -1e8, "C = {}", ok.constant);
     }
 }

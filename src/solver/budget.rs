@@ -91,6 +91,14 @@ impl Integrator for Budget<'_> {
     fn stats(&self) -> Stats {
         self.inner.stats()
     }
+
+    fn quadratures(&self) -> Option<&[f64]> {
+        self.inner.quadratures()
+    }
+
+    fn sensitivity(&self, j: usize) -> Option<&[f64]> {
+        self.inner.sensitivity(j)
+    }
 }
 
 #[cfg(test)]

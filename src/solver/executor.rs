@@ -21,6 +21,10 @@ pub trait Observer {
     fn event(&mut self, _t: f64, _index: usize) {}
     /// The integrator has advanced to `t`; called at every output and at `ticks`.
     fn advanced(&mut self, _t: f64, _stats: &Stats) {}
+    /// Right after each [`Observer::output`] and after the [`Observer::event`]s of one time:
+    /// the integrator positioned there, for what it computes besides the state, such as
+    /// [`Integrator::quadratures`].
+    fn reached(&mut self, _integ: &dyn Integrator) {}
     /// A flag that interrupts the run once set, from any thread (e.g. on Ctrl-C): the run ends
     /// within one right-hand-side evaluation with a [`super::FailureKind::Interrupted`] failure,
     /// its results up to then kept ([`super::Interruptible`]). Asked once, before the run.
@@ -48,6 +52,7 @@ pub fn integrate(
         if tout <= integ.time() {
             if tout == integ.time() {
                 observer.output(tout, integ.state());
+                observer.reached(&*integ);
             }
             continue;
         }
@@ -60,8 +65,10 @@ pub fn integrate(
                 Advance::Event(fired) => {
                     let t = integ.time();
                     fired.iter().for_each(|&k| observer.event(t, k));
+                    observer.reached(&*integ);
                     if let Some(&k) = fired.iter().find(|k| stops.contains(k)) {
                         observer.output(t, integ.state());
+                        observer.reached(&*integ);
                         observer.advanced(t, &integ.stats());
                         return Ok(Stop::Event(k));
                     }
@@ -69,6 +76,7 @@ pub fn integrate(
             }
         }
         observer.output(tout, integ.state());
+        observer.reached(&*integ);
         let stats = integ.stats();
         log::debug!(
             "τ = {tout:.6e}: {} steps, last step {:.3e}, order {}",

@@ -48,4 +48,29 @@ impl<P: Problem> Problem for Interruptible<'_, P> {
     fn project(&self, y: &mut [f64]) -> bool {
         self.problem.project(y)
     }
+    fn quadrature_count(&self) -> usize {
+        self.problem.quadrature_count()
+    }
+    fn quadrature(&self, t: f64, y: &[f64], q: &mut [f64]) -> Result<(), RhsError> {
+        self.problem.quadrature(t, y, q)
+    }
+    fn sensitivity_count(&self) -> usize {
+        self.problem.sensitivity_count()
+    }
+    fn initial_sensitivity(&self, j: usize, s0: &mut [f64]) {
+        self.problem.initial_sensitivity(j, s0)
+    }
+    fn sensitivity_scale(&self, j: usize) -> f64 {
+        self.problem.sensitivity_scale(j)
+    }
+    fn sensitivity_rhs(
+        &self,
+        t: f64,
+        y: &[f64],
+        ydot: &[f64],
+        s: &[&[f64]],
+        sdot: &mut [&mut [f64]],
+    ) -> Result<(), RhsError> {
+        self.problem.sensitivity_rhs(t, y, ydot, s, sdot)
+    }
 }

@@ -59,6 +59,43 @@ pub trait Problem {
     fn project(&self, _y: &mut [f64]) -> bool {
         false
     }
+    /// Number of quadrature integrands q_k(t, y), whose integrals Q_k(t) = ∫₀ᵗ q_k(s, y(s)) ds
+    /// CVODE's methods integrate alongside y (CVODES' quadratures, with error control at the
+    /// run's `rtol` and `atol`); read them with [`Integrator::quadratures`]. Default 0: none.
+    fn quadrature_count(&self) -> usize {
+        0
+    }
+    /// Writes the `quadrature_count()` integrands q(t, y) into `q`. A recoverable error makes
+    /// the integrator retry with a smaller step, as for [`Problem::rhs`].
+    fn quadrature(&self, _t: f64, _y: &[f64], _q: &mut [f64]) -> Result<(), RhsError> {
+        Ok(())
+    }
+    /// Number of parameters θ_j whose forward sensitivities s_j = ∂y/∂θ_j CVODE's methods
+    /// integrate with y (CVODES' staggered corrector, the s_j in the error test); read them
+    /// with [`Integrator::sensitivity`]. Default 0: none.
+    fn sensitivity_count(&self) -> usize {
+        0
+    }
+    /// Writes s_j(0) = ∂y(0)/∂θ_j into `s0`, which holds zeros.
+    fn initial_sensitivity(&self, _j: usize, _s0: &mut [f64]) {}
+    /// A typical size of θ_j, not zero (CVODES' `pbar`): s_j's error weights are those that y
+    /// would have at θ_j·s_j, times θ_j, so that a relative change of θ_j is resolved as
+    /// finely as y itself (`CVodeSensEEtolerances`, with [`Options::norm`]'s weights).
+    fn sensitivity_scale(&self, _j: usize) -> f64 {
+        1.0
+    }
+    /// Writes ṡ_j = (∂f/∂y)(t, y)·s_j + (∂f/∂θ_j)(t, y) into `sdot[j]` for every j, given
+    /// `ydot` = f(t, y). A recoverable error makes the integrator retry with a smaller step.
+    fn sensitivity_rhs(
+        &self,
+        _t: f64,
+        _y: &[f64],
+        _ydot: &[f64],
+        _s: &[&[f64]],
+        _sdot: &mut [&mut [f64]],
+    ) -> Result<(), RhsError> {
+        Ok(())
+    }
 }
 
 /// Scalar functions g_k(t, y) whose zero crossings the integrator locates (CVODE's roots).
@@ -156,6 +193,31 @@ impl fmt::Display for Method {
     }
 }
 
+/// The norm of the local error test.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Norm {
+    /// SUNDIALS' weighted root-mean-square over the N components, with weights
+    /// 1/(rtol·|y_i| + atol): one component's error may reach √N·(rtol·|y_i| + atol).
+    #[default]
+    Rms,
+    /// The same test with the weights √N/(rtol·|y_i| + atol) (`CVodeWFtolerances`,
+    /// `ERKStepWFtolerances`): a weighted RMS ≤ 1 then implies that every component's error is
+    /// at most rtol·|y_i| + atol, so the test bounds the largest one (docs/stability.md,
+    /// "Error norm").
+    Max,
+}
+
+impl Norm {
+    /// The name used in scenes.
+    pub fn name(self) -> &'static str {
+        match self {
+            Norm::Rms => "rms",
+            Norm::Max => "max",
+        }
+    }
+}
+
 /// Integrator settings: the `[solver]` section of a scene.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -177,6 +239,9 @@ pub struct Options {
     pub initial_step: Option<f64>,
     /// BDF stability-limit detection (CVODE's `CVodeSetStabLimDet`). Default false.
     pub stability_limit_detection: bool,
+    /// Norm of the local error test: "rms" (default, SUNDIALS' own) or "max", which bounds
+    /// every cell's error by the tolerances; not for explicit-fixed, which has no error test.
+    pub norm: Norm,
     /// Wall-clock budget in seconds; the run stops with a [`FailureKind::WallBudget`]
     /// failure when it is used up. Any positive value works (a budget beyond
     /// [`Duration::MAX`] is that). `None`: no budget.
@@ -193,6 +258,7 @@ impl Default for Options {
             max_steps: 1_000_000,
             initial_step: None,
             stability_limit_detection: false,
+            norm: Norm::Rms,
             max_seconds: None,
         }
     }
@@ -200,11 +266,16 @@ impl Default for Options {
 
 impl Options {
     /// The largest error in one of `cells` components near `value` that the local error test
-    /// accepts: CVODE bounds the weighted RMS norm of the error by 1, with weights
-    /// 1/(rtol·|y| + atol), so one component alone may reach √N·(rtol·|value| + atol). An output
-    /// interpolated between steps projected onto [−½, ½] can pass a bound by this much.
+    /// accepts. With [`Norm::Rms`] CVODE bounds the weighted RMS norm of the error by 1, with
+    /// weights 1/(rtol·|y| + atol), so one component alone may reach √N·(rtol·|value| + atol);
+    /// with [`Norm::Max`] the weights carry the √N and the bound is rtol·|value| + atol. An
+    /// output interpolated between steps projected onto [−½, ½] can pass a bound by this much.
     pub fn local_error_bound(&self, cells: usize, value: f64) -> f64 {
-        (cells as f64).sqrt() * (self.rtol * value.abs() + self.atol)
+        let spread = match self.norm {
+            Norm::Rms => (cells as f64).sqrt(),
+            Norm::Max => 1.0,
+        };
+        spread * (self.rtol * value.abs() + self.atol)
     }
 }
 
@@ -377,6 +448,19 @@ pub trait Integrator {
     fn state(&self) -> &[f64];
     /// Counters so far.
     fn stats(&self) -> Stats;
+    /// The integrals Q(t) = ∫₀ᵗ q(s, y(s)) ds of the problem's [`Problem::quadrature`]
+    /// integrands at [`Integrator::time`], interpolated at output times and events exactly as
+    /// the state is. `None` when the problem has no quadratures, and for the methods without
+    /// them: `erk` (ARKODE 6.4's ERKStep has no quadrature) and `explicit-fixed`.
+    fn quadratures(&self) -> Option<&[f64]> {
+        None
+    }
+    /// The forward sensitivity s_j = ∂y/∂θ_j of [`Problem::sensitivity_rhs`] at
+    /// [`Integrator::time`], interpolated as the state is. `None` when the problem has fewer
+    /// sensitivities, and for the methods without them: `erk` and `explicit-fixed`.
+    fn sensitivity(&self, _j: usize) -> Option<&[f64]> {
+        None
+    }
 }
 
 /// Builds the integrator for `options.method`, within `options.max_seconds` if given.

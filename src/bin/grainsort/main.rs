@@ -8,6 +8,8 @@
 mod print;
 mod compare;
 mod progress;
+mod sensitivity;
+mod slurm;
 mod stress;
 mod sweep;
 
@@ -36,6 +38,9 @@ enum Command {
     Run(SceneArgs),
     /// Write the closed-form steady state only, with no time integration.
     Steady(SceneArgs),
+    /// Run a scene with the sensitivities of its results to physical parameters; write the
+    /// run, sensitivity.json, sensitivity.csv and the tornado chart tornado.svg.
+    Sensitivity(sensitivity::SensitivityArgs),
     /// Run a scene with several methods; compare steps, work, wall time and error.
     Compare(compare::CompareArgs),
     /// Run the stability grid (slopes 10°–40°, extreme ratios, long horizons) in parallel; write stress.csv and stress.svg.
@@ -43,8 +48,10 @@ enum Command {
     /// Run a sweep file's scenes in parallel, appending each to DIR/results.jsonl; a rerun
     /// skips the scenes already there.
     Sweep(sweep::SweepArgs),
-    /// Join the results of sweep shards into one directory.
+    /// Join the results of sweep shards into one directory, keeping the newest record of each scene.
     Merge(sweep::MergeArgs),
+    /// Write SLURM job scripts that run a sweep as a job array and merge its shards.
+    Slurm(slurm::SlurmArgs),
     /// Draw the SVG plots of a run or sweep directory from its CSV and JSONL files.
     Plot(PlotArgs),
 }
@@ -108,9 +115,11 @@ fn main() -> ExitCode {
         Command::Run(a) => run(a, cli.quiet),
         Command::Steady(a) => steady(a),
         Command::Compare(a) => compare::run(a, cli.quiet),
+        Command::Sensitivity(a) => sensitivity::run(a),
         Command::Stress(a) => stress::main(a, cli.quiet),
         Command::Sweep(a) => sweep::sweep(a, cli.quiet),
         Command::Merge(a) => sweep::merge(a),
+        Command::Slurm(a) => slurm::main(a),
         Command::Plot(a) => plot(a),
     };
     let outcome = match (outcome, print::stdout_error()) {

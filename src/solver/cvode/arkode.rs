@@ -1,5 +1,5 @@
 //! ARKODE's ERKStep (adaptive explicit Runge–Kutta, Dormand–Prince 5(4)) as an
-//! [`Engine`], from the same SUNDIALS library as CVODE.
+//! [`Engine`], from the same SUNDIALS 6.4.1 as CVODES.
 //!
 //! sundials-sys links `libsundials_arkode` but generates no bindings for it, so the few
 //! functions used are declared here, copied from `arkode/arkode_erkstep.h` of SUNDIALS 6.4.1
@@ -8,7 +8,9 @@
 //! signatures as CVODE's, and `ARK_WARNING` equals `CV_WARNING`.
 
 use super::flags::{ark, arkode_return, arkode_setup, Return};
-use super::{got, Call, Context, Engine, ErrHandlerFn, LongGetter, Memory, Null, RhsFn, RootFn, Vector};
+use super::{
+    got, Call, Context, Engine, ErrHandlerFn, EwtFn, LongGetter, Memory, Null, RhsFn, RootFn, SensRhsFn, Vector,
+};
 use crate::solver::{Events, FailureKind, Options, Problem, Stats};
 use std::ffi::{c_int, c_long, c_void};
 use sundials_sys as sys;
@@ -25,6 +27,7 @@ const ARK_NORMAL: c_int = 1;
 extern "C" {
     pub(super) fn ERKStepCreate(f: Option<RhsFn>, t0: f64, y0: sys::N_Vector, sunctx: sys::SUNContext) -> *mut c_void;
     pub(super) fn ERKStepSStolerances(mem: *mut c_void, reltol: f64, abstol: f64) -> c_int;
+    fn ERKStepWFtolerances(mem: *mut c_void, efun: Option<EwtFn>) -> c_int;
     fn ERKStepRootInit(mem: *mut c_void, nrtfn: c_int, g: Option<RootFn>) -> c_int;
     fn ERKStepSetTableNum(mem: *mut c_void, etable: c_int) -> c_int;
     fn ERKStepSetMaxNumSteps(mem: *mut c_void, mxsteps: c_long) -> c_int;
@@ -112,6 +115,11 @@ impl Engine for Erk {
         check("ERKStepSStolerances", unsafe { ERKStepSStolerances(self.mem(), rtol, atol) })
     }
 
+    unsafe fn set_weight_function(&mut self, efun: EwtFn) -> Call {
+        // SAFETY: live memory; ERKStep calls efun with the user data set before.
+        check("ERKStepWFtolerances", unsafe { ERKStepWFtolerances(self.mem(), Some(efun)) })
+    }
+
     fn set_init_step(&mut self, h0: f64) -> Call {
         // SAFETY: live memory.
         check("ERKStepSetInitStep", unsafe { ERKStepSetInitStep(self.mem(), h0) })
@@ -188,5 +196,32 @@ impl Engine for Erk {
             last_order: DORMAND_PRINCE_ORDER,
             ..Stats::default()
         }
+    }
+
+    /// ERKStep in SUNDIALS 6.4 has no quadratures.
+    unsafe fn quadrature_init(&mut self, _: &Vector, _: RhsFn, _: f64, _: f64) -> Result<bool, FailureKind> {
+        Ok(false)
+    }
+
+    /// Never called: [`Erk::quadrature_init`] refuses quadratures.
+    fn quadratures(&self, _: &mut Vector) -> Call {
+        Ok(())
+    }
+
+    /// ERKStep has no sensitivity analysis.
+    unsafe fn sensitivity_init(
+        &mut self,
+        _: &Context,
+        _: &Vector,
+        _: &[Vector],
+        _: SensRhsFn,
+        _: &mut [f64],
+    ) -> Result<bool, FailureKind> {
+        Ok(false)
+    }
+
+    /// Never called: [`Erk::sensitivity_init`] refuses sensitivities.
+    fn sensitivities(&self, _: &mut [Vector]) -> Call {
+        Ok(())
     }
 }

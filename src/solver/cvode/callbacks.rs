@@ -20,6 +20,8 @@ pub(super) struct Callbacks<'a, P, E> {
     n: usize,
     /// Event functions given to root finding: the length of its `gout`.
     n_events: usize,
+    /// rtol and atol, for the weights of the max-norm error test.
+    tolerances: [f64; 2],
     /// The first panic in a callback, until the driver resumes it.
     pub panic: Cell<Option<Box<dyn Any + Send>>>,
     /// SUNDIALS' last error message, until a failure takes it.
@@ -29,13 +31,15 @@ pub(super) struct Callbacks<'a, P, E> {
 }
 
 impl<'a, P, E> Callbacks<'a, P, E> {
-    /// Callbacks over state vectors of length `n` and `n_events` event functions.
-    pub fn new(problem: &'a P, events: &'a E, n: usize, n_events: usize) -> Self {
+    /// Callbacks over state vectors of length `n` and `n_events` event functions, with the
+    /// run's `[rtol, atol]`.
+    pub fn new(problem: &'a P, events: &'a E, n: usize, n_events: usize, tolerances: [f64; 2]) -> Self {
         Callbacks {
             problem,
             events,
             n,
             n_events,
+            tolerances,
             panic: Cell::new(None),
             message: Cell::new(String::new()),
             interrupted: Cell::new(false),
@@ -119,6 +123,97 @@ pub(super) unsafe extern "C" fn rhs_trampoline<P: Problem, E: Events>(
             }
             // A recoverable error (1) makes the integrator retry with a smaller step.
             Err(RhsError::NonFinite) => 1,
+        }
+    };
+    // SAFETY: SUNDIALS passes back the user data the driver registered.
+    unsafe { guard(data, body) }
+}
+
+/// CVODES' `CVQuadRhsFn`: the problem's quadrature integrands q(t, y).
+pub(super) unsafe extern "C" fn quadrature_trampoline<P: Problem, E: Events>(
+    t: f64,
+    y: sys::N_Vector,
+    yqdot: sys::N_Vector,
+    data: *mut c_void,
+) -> c_int {
+    let body = |cb: &Callbacks<'_, P, E>| {
+        // SAFETY: y (read) is a live vector of length n, yqdot (written) a distinct one of the
+        // problem's quadrature count, the length the driver made it.
+        let (y, q) = unsafe { (slice(y, cb.n), slice_mut(yqdot, cb.problem.quadrature_count())) };
+        // As for the right-hand side, 1 makes CVODES retry with a smaller step.
+        if cb.problem.quadrature(t, y, q).is_ok() {
+            0
+        } else {
+            1
+        }
+    };
+    // SAFETY: SUNDIALS passes back the user data the driver registered.
+    unsafe { guard(data, body) }
+}
+
+/// CVODES' `CVSensRhsFn`: all the sensitivity right-hand sides at once.
+#[allow(clippy::too_many_arguments)]
+pub(super) unsafe extern "C" fn sensitivity_trampoline<P: Problem, E: Events>(
+    ns: c_int,
+    t: f64,
+    y: sys::N_Vector,
+    ydot: sys::N_Vector,
+    ys: *mut sys::N_Vector,
+    ysdot: *mut sys::N_Vector,
+    data: *mut c_void,
+    _tmp1: sys::N_Vector,
+    _tmp2: sys::N_Vector,
+) -> c_int {
+    let body = |cb: &Callbacks<'_, P, E>| {
+        let ns = usize::try_from(ns).unwrap_or(0);
+        if ns > 0 && (ys.is_null() || ysdot.is_null()) {
+            return -1;
+        }
+        // SAFETY: y and ydot are live vectors of length n, only read; ys and ysdot are CVODES'
+        // arrays of ns live vectors of length n, those of ysdot written here alone and distinct
+        // from every vector read.
+        let (y, ydot, s, mut sdot) = unsafe {
+            let (ys, ysdot) = if ns == 0 {
+                (&[][..], &[][..])
+            } else {
+                (std::slice::from_raw_parts(ys, ns), std::slice::from_raw_parts(ysdot, ns))
+            };
+            (
+                slice(y, cb.n),
+                slice(ydot, cb.n),
+                ys.iter().map(|&v| slice(v, cb.n)).collect::<Vec<_>>(),
+                ysdot.iter().map(|&v| slice_mut(v, cb.n)).collect::<Vec<_>>(),
+            )
+        };
+        if cb.problem.sensitivity_rhs(t, y, ydot, &s, &mut sdot).is_ok() {
+            0
+        } else {
+            1
+        }
+    };
+    // SAFETY: SUNDIALS passes back the user data the driver registered.
+    unsafe { guard(data, body) }
+}
+
+/// CVODE's `CVEwtFn` and ERKStep's `ARKEwtFn` for [`Norm::Max`](crate::solver::Norm::Max):
+/// w_i = √N/(rtol·|y_i| + atol), so that SUNDIALS' weighted RMS norm of an error e is
+/// (Σ (e_i/(rtol·|y_i| + atol))²)^½, which bounds every |e_i|/(rtol·|y_i| + atol). A weight
+/// that is not finite and positive (a NaN in y) fails the call.
+pub(super) unsafe extern "C" fn max_norm_weights<P: Problem, E: Events>(
+    y: sys::N_Vector,
+    ewt: sys::N_Vector,
+    data: *mut c_void,
+) -> c_int {
+    let body = |cb: &Callbacks<'_, P, E>| {
+        // SAFETY: y (read) and ewt (written) are distinct live vectors of length n.
+        let (y, w) = unsafe { (slice(y, cb.n), slice_mut(ewt, cb.n)) };
+        let [rtol, atol] = cb.tolerances;
+        let spread = (cb.n as f64).sqrt();
+        w.iter_mut().zip(y).for_each(|(w, y)| *w = spread / (rtol * y.abs() + atol));
+        if w.iter().all(|w| w.is_finite() && *w > 0.0) {
+            0
+        } else {
+            -1
         }
     };
     // SAFETY: SUNDIALS passes back the user data the driver registered.
@@ -326,7 +421,7 @@ mod tests {
     #[test]
     fn the_user_data_pointer_outlives_callbacks_panics_and_driver_borrows() {
         let (problem, events) = (3.0f64, ());
-        let data = UserData::new(Callbacks::new(&problem, &events, 3, 0));
+        let data = UserData::new(Callbacks::new(&problem, &events, 3, 0, [1e-6, 1e-9]));
         // What SUNDIALS keeps, and a reference the driver holds across its calls.
         let (kept, held) = (data.as_ptr(), data.get());
         let run = |body: fn(&Callbacks<'_, f64, ()>) -> c_int| {

@@ -2,6 +2,10 @@
 //! ERKStep ([`arkode`]), each an [`Engine`] behind one [`Driver`] that implements
 //! [`Integrator`]. All of grainsort's `unsafe` lives in this module.
 //!
+//! CVODE is linked as CVODES, its superset with quadratures and forward sensitivities
+//! (vendor-notes/): the CVODE calls are the same functions with the same steps, and the
+//! additions are used only when a problem asks for them.
+//!
 //! # Ownership and the order of freeing
 //! Each SUNDIALS handle is a private newtype with `Drop`. A [`Driver`] owns, in the order
 //! they are freed: the integrator memory and the solvers attached to it (the engine, which
@@ -49,8 +53,11 @@ mod multistep;
 #[allow(clippy::undocumented_unsafe_blocks)]
 mod nvector;
 
-use super::{Advance, Events, Failure, FailureKind, Integrator, Method, Options, Problem, Stats};
-use callbacks::{error_handler, rhs_trampoline, root_trampoline, Callbacks, UserData};
+use super::{Advance, Events, Failure, FailureKind, Integrator, Method, Norm, Options, Problem, Stats};
+use callbacks::{
+    error_handler, max_norm_weights, quadrature_trampoline, rhs_trampoline, root_trampoline, sensitivity_trampoline,
+    Callbacks, UserData,
+};
 use flags::Return;
 use std::ffi::{c_char, c_int, c_long, c_void, CStr};
 use std::panic::resume_unwind;
@@ -70,12 +77,29 @@ pub fn sundials_version() -> &'static str {
     CStr::from_bytes_with_nul(sys::SUNDIALS_VERSION).ok().and_then(|s| s.to_str().ok()).unwrap_or("?")
 }
 
-/// CVODE (`CVRhsFn`) and ERKStep (`ARKRhsFn`) right-hand sides.
+/// CVODE (`CVRhsFn`) and ERKStep (`ARKRhsFn`) right-hand sides, and CVODES' quadrature
+/// integrands (`CVQuadRhsFn`, the same signature).
 type RhsFn = unsafe extern "C" fn(f64, sys::N_Vector, sys::N_Vector, *mut c_void) -> c_int;
 /// CVODE (`CVRootFn`) and ERKStep (`ARKRootFn`) event functions.
 type RootFn = unsafe extern "C" fn(f64, sys::N_Vector, *mut f64, *mut c_void) -> c_int;
 /// CVODE (`CVErrHandlerFn`) and ERKStep (`ARKErrHandlerFn`) error handlers.
 type ErrHandlerFn = unsafe extern "C" fn(c_int, *const c_char, *const c_char, *mut c_char, *mut c_void);
+
+/// CVODE's `CVEwtFn` and ERKStep's `ARKEwtFn`: error weights of a state.
+type EwtFn = unsafe extern "C" fn(sys::N_Vector, sys::N_Vector, *mut c_void) -> c_int;
+
+/// CVODES' `CVSensRhsFn`: every sensitivity right-hand side at once.
+type SensRhsFn = unsafe extern "C" fn(
+    c_int,
+    f64,
+    sys::N_Vector,
+    sys::N_Vector,
+    *mut sys::N_Vector,
+    *mut sys::N_Vector,
+    *mut c_void,
+    sys::N_Vector,
+    sys::N_Vector,
+) -> c_int;
 
 /// A getter of a `long` counter (`CVodeGetNumSteps`, `ERKStepGetNumRhsEvals`, …).
 type LongGetter = unsafe extern "C" fn(*mut c_void, *mut c_long) -> c_int;
@@ -309,6 +333,11 @@ trait Engine: Sized {
     unsafe fn set_user_data(&mut self, data: *mut c_void) -> Call;
     /// Scalar relative and absolute tolerances.
     fn set_tolerances(&mut self, rtol: f64, atol: f64) -> Call;
+    /// Error weights from `efun` instead of tolerances (`CVodeWFtolerances`).
+    ///
+    /// # Safety
+    /// See the trait's.
+    unsafe fn set_weight_function(&mut self, efun: EwtFn) -> Call;
     /// The first step size.
     fn set_init_step(&mut self, h0: f64) -> Call;
     /// Root finding on `count` event functions `g` (at most `c_int::MAX`, as SUNDIALS
@@ -348,6 +377,35 @@ trait Engine: Sized {
     fn current_step(&self) -> f64;
     /// The counters (as [`got`] reads them).
     fn stats(&self) -> Stats;
+
+    /// Integrates quadratures from `q0` alongside y with `fq` (CVODES' `CVodeQuadInit`), their
+    /// error in the step's error test at (`rtol`, `atol`). `Ok(false)`: the engine has none.
+    ///
+    /// # Safety
+    /// See the trait's.
+    unsafe fn quadrature_init(&mut self, q0: &Vector, fq: RhsFn, rtol: f64, atol: f64) -> Result<bool, FailureKind>;
+    /// The quadratures at the time the last [`Engine::evolve`] returned, into `q`; only called
+    /// when [`Engine::quadrature_init`] returned true.
+    fn quadratures(&self, q: &mut Vector) -> Call;
+
+    /// Integrates the forward sensitivities from `s0` with `fs` (CVODES' `CVodeSensInit`,
+    /// staggered corrector), with error weights scaled by `scales` (`CVodeSetSensParams`'
+    /// `pbar`, `CVodeSensEEtolerances`) and in the error test. `y` is the template of vectors
+    /// a solver needs. `Ok(false)`: the engine has none.
+    ///
+    /// # Safety
+    /// See the trait's.
+    unsafe fn sensitivity_init(
+        &mut self,
+        ctx: &Context,
+        y: &Vector,
+        s0: &[Vector],
+        fs: SensRhsFn,
+        scales: &mut [f64],
+    ) -> Result<bool, FailureKind>;
+    /// The sensitivities at the time the last [`Engine::evolve`] returned, into `s`; only
+    /// called when [`Engine::sensitivity_init`] returned true.
+    fn sensitivities(&self, s: &mut [Vector]) -> Call;
 }
 
 /// An [`Engine`] over a [`Problem`] and its [`Events`], with the logic they share: the
@@ -356,6 +414,10 @@ struct Driver<'a, En, P, E> {
     // Freed in this order; see the module notes.
     engine: En,
     y: Vector,
+    /// The quadratures at `t`, when the problem has some and the engine integrates them.
+    quad: Option<Vector>,
+    /// The sensitivities at `t`, likewise; empty when there are none.
+    sens: Vec<Vector>,
     data: UserData<'a, P, E>,
     ctx: Context,
     t: f64,
@@ -403,13 +465,37 @@ impl<'a, En: Engine, P: Problem, E: Events> Driver<'a, En, P, E> {
         let ctx = Context::new().map_err(null)?;
         let initial = problem.initial_state();
         let n_events = events.count();
-        let data = UserData::new(Callbacks::new(problem, events, initial.len(), n_events));
+        let tolerances = [options.rtol, options.atol];
+        let data = UserData::new(Callbacks::new(problem, events, initial.len(), n_events, tolerances));
         let y = Vector::new(&initial, &ctx, En::rust_vector(options)).map_err(null)?;
+        let n_quad = problem.quadrature_count();
+        let quad = (n_quad > 0)
+            .then(|| Vector::new(&vec![0.0; n_quad], &ctx, En::rust_vector(options)))
+            .transpose()
+            .map_err(null)?;
+        let sens = (0..problem.sensitivity_count())
+            .map(|j| {
+                let mut s0 = vec![0.0; initial.len()];
+                problem.initial_sensitivity(j, &mut s0);
+                Vector::new(&s0, &ctx, En::rust_vector(options))
+            })
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(null)?;
         // SAFETY: the trampoline for P, E, whose user data will be `data`.
         let engine = unsafe { En::create(&ctx, &y, rhs_trampoline::<P, E>, options) }
             .map_err(|kind| setup_failure(kind, data.get().message.take()))?;
-        let mut driver =
-            Driver { engine, y, data, ctx, t: 0.0, max_steps: options.max_steps, method: options.method, n_events };
+        let mut driver = Driver {
+            engine,
+            y,
+            quad,
+            sens,
+            data,
+            ctx,
+            t: 0.0,
+            max_steps: options.max_steps,
+            method: options.method,
+            n_events,
+        };
         match driver.set_up(problem, events, options) {
             Ok(()) => Ok(driver),
             Err(kind) => Err(setup_failure(kind, driver.data.get().message.take())),
@@ -428,7 +514,11 @@ impl<'a, En: Engine, P: Problem, E: Events> Driver<'a, En, P, E> {
             e.init(&self.y, rhs_trampoline::<P, E>)?;
             e.configure::<P, E>(&self.ctx, &self.y, problem, options)?;
         }
-        e.set_tolerances(options.rtol, options.atol)?;
+        match options.norm {
+            Norm::Rms => e.set_tolerances(options.rtol, options.atol)?,
+            // SAFETY: as above; the weights read the tolerances from the driver's user data.
+            Norm::Max => unsafe { e.set_weight_function(max_norm_weights::<P, E>)? },
+        }
         if let Some(h0) = options.initial_step {
             e.set_init_step(h0)?;
         }
@@ -440,6 +530,32 @@ impl<'a, En: Engine, P: Problem, E: Events> Driver<'a, En, P, E> {
             directions.resize(self.n_events, 0);
             e.set_root_direction(&mut directions)?;
             e.set_no_inactive_root_warn()?;
+        }
+        if let Some(q) = &self.quad {
+            // SAFETY: the trampoline for P, E, as above.
+            let on = unsafe { e.quadrature_init(q, quadrature_trampoline::<P, E>, options.rtol, options.atol)? };
+            if !on {
+                self.quad = None;
+            }
+        }
+        if !self.sens.is_empty() {
+            let mut scales: Vec<f64> = (0..self.sens.len()).map(|j| problem.sensitivity_scale(j)).collect();
+            let fs = sensitivity_trampoline::<P, E>;
+            // SAFETY: the trampoline for P, E, as above.
+            if !unsafe { e.sensitivity_init(&self.ctx, &self.y, &self.sens, fs, &mut scales)? } {
+                self.sens.clear();
+            }
+        }
+        Ok(())
+    }
+
+    /// Reads what the engine integrates besides the state at the time it returned.
+    fn read_extras(&mut self) -> Call {
+        if let Some(q) = self.quad.as_mut() {
+            self.engine.quadratures(q)?;
+        }
+        if !self.sens.is_empty() {
+            self.engine.sensitivities(&mut self.sens)?;
         }
         Ok(())
     }
@@ -467,6 +583,12 @@ impl<En: Engine, P: Problem, E: Events> Integrator for Driver<'_, En, P, E> {
         self.t = t;
         if let Some(payload) = self.data.get().panic.take() {
             resume_unwind(payload);
+        }
+        // After a failure too, the values at the time reached; a getter's own failure then
+        // gives way to the run's.
+        let extras = self.read_extras();
+        if matches!(outcome, Return::Reached | Return::Root) {
+            extras.map_err(|kind| self.failure(kind))?;
         }
         // Whatever flag the interrupted right-hand side made the stepping return (CV_RHSFUNC_FAIL,
         // ARK_RHSFUNC_FAIL, or a linear-solver failure for a difference-quotient Jacobian).
@@ -505,6 +627,14 @@ impl<En: Engine, P: Problem, E: Events> Integrator for Driver<'_, En, P, E> {
 
     fn stats(&self) -> Stats {
         self.engine.stats()
+    }
+
+    fn quadratures(&self) -> Option<&[f64]> {
+        self.quad.as_ref().map(Vector::as_slice)
+    }
+
+    fn sensitivity(&self, j: usize) -> Option<&[f64]> {
+        self.sens.get(j).map(Vector::as_slice)
     }
 }
 
@@ -607,6 +737,26 @@ mod tests {
             assert_eq!(events.len(), 1, "{method}: {events:?}");
             assert!((events[0] - 2.0f64.ln()).abs() < 1e-6, "{method}: event at {}", events[0]);
             assert!(stats.steps > 10 && stats.event_evals > 0, "{method}: {stats:?}");
+        }
+    }
+
+    /// The max norm's weights (√N larger) make every method take more steps for the same
+    /// problem, and reach at least the same accuracy.
+    #[test]
+    fn the_max_norm_tightens_every_methods_test() {
+        for method in [Method::BdfBand, Method::BdfBandSundials, Method::Adams, Method::Erk] {
+            let problem = Decay(None);
+            let steps_and_error = |norm| {
+                let options = Options { norm, rtol: 1e-5, atol: 1e-8, ..options(method) };
+                let mut integ = integrator(&problem, &(), &options).unwrap();
+                integ.advance(2.0).unwrap();
+                let exact = |i: usize| (i + 1) as f64 * (-2.0f64).exp();
+                let error = integ.state().iter().enumerate().fold(0.0f64, |m, (i, y)| m.max((y - exact(i)).abs()));
+                (integ.stats().steps, error)
+            };
+            let (rms, max) = (steps_and_error(Norm::Rms), steps_and_error(Norm::Max));
+            assert!(max.0 > rms.0, "{method}: {} steps with the max norm, {} with rms", max.0, rms.0);
+            assert!(max.1 < 1e-4, "{method}: error {} with the max norm", max.1);
         }
     }
 

@@ -4,7 +4,8 @@
 use super::callbacks::{band_jacobian, dense_jacobian, linear_system, projection};
 use super::flags::{cvls_setup, cvode_return, cvode_setup, Return};
 use super::{
-    freed, got, linsys, non_null, Call, Context, Engine, ErrHandlerFn, LongGetter, Memory, Null, RhsFn, RootFn, Vector,
+    freed, got, linsys, non_null, Call, Context, Engine, ErrHandlerFn, EwtFn, LongGetter, Memory, Null, RhsFn, RootFn,
+    SensRhsFn, Vector,
 };
 use crate::solver::band::BandLu;
 use crate::solver::{Events, FailureKind, Method, Options, Problem, Stats};
@@ -65,6 +66,8 @@ pub(super) struct Cvode {
     // Freed in this order: the memory before the solvers it uses.
     mem: Memory,
     nonlinear: Option<NonlinearSolver>,
+    /// Adams' fixed-point iteration for the sensitivities; BDF's Newton one is CVODES' own.
+    nonlinear_sens: Option<NonlinearSolver>,
     linear: Option<LinearSolver>,
     matrix: Option<Matrix>,
 }
@@ -114,7 +117,7 @@ impl Engine for Cvode {
         };
         // SAFETY: a live context; CVodeFree frees what CVodeCreate made.
         let mem = unsafe { Memory::new(sys::CVodeCreate(lmm, ctx.0), sys::CVodeFree, "CVodeCreate") }.map_err(null)?;
-        Ok(Cvode { mem, nonlinear: None, linear: None, matrix: None })
+        Ok(Cvode { mem, nonlinear: None, nonlinear_sens: None, linear: None, matrix: None })
     }
 
     unsafe fn init(&mut self, y: &Vector, rhs: RhsFn) -> Call {
@@ -135,6 +138,11 @@ impl Engine for Cvode {
     fn set_tolerances(&mut self, rtol: f64, atol: f64) -> Call {
         // SAFETY: live memory.
         check("CVodeSStolerances", unsafe { sys::CVodeSStolerances(self.mem(), rtol, atol) })
+    }
+
+    unsafe fn set_weight_function(&mut self, efun: EwtFn) -> Call {
+        // SAFETY: live memory; CVODE calls efun with the user data set before.
+        check("CVodeWFtolerances", unsafe { sys::CVodeWFtolerances(self.mem(), Some(efun)) })
     }
 
     fn set_init_step(&mut self, h0: f64) -> Call {
@@ -288,5 +296,72 @@ impl Engine for Cvode {
             last_step: got("CVodeGetLastStep", step_code, last_step),
             last_order: u32::try_from(got("CVodeGetLastOrder", order_code, last_order)).unwrap_or(0),
         }
+    }
+
+    unsafe fn quadrature_init(&mut self, q0: &Vector, fq: RhsFn, rtol: f64, atol: f64) -> Result<bool, FailureKind> {
+        let mem = self.mem();
+        // SAFETY: live memory and vector; CVODES copies q0 into vectors of its own.
+        check("CVodeQuadInit", unsafe { sys::CVodeQuadInit(mem, Some(fq), q0.0) })?;
+        // SAFETY: live memory with quadratures.
+        check("CVodeQuadSStolerances", unsafe { sys::CVodeQuadSStolerances(mem, rtol, atol) })?;
+        // In the error test, so that an integral is as accurate as the state; on the default
+        // scene this costs no step (docs/stability.md, "Quadratures").
+        // SAFETY: live memory with quadratures.
+        check("CVodeSetQuadErrCon", unsafe { sys::CVodeSetQuadErrCon(mem, 1) })?;
+        Ok(true)
+    }
+
+    unsafe fn sensitivity_init(
+        &mut self,
+        ctx: &Context,
+        y: &Vector,
+        s0: &[Vector],
+        fs: SensRhsFn,
+        scales: &mut [f64],
+    ) -> Result<bool, FailureKind> {
+        let mem = self.mem();
+        let count = c_int::try_from(s0.len()).map_err(|_| cvode_setup("CVodeSensInit", sys::CV_ILL_INPUT))?;
+        let mut vectors: Vec<sys::N_Vector> = s0.iter().map(|v| v.0).collect();
+        // Staggered: the state's Newton iteration converges first and the sensitivities, linear
+        // in s, reuse its matrix.
+        // SAFETY: live memory; an array of `count` live vectors, which CVODES copies.
+        let code = unsafe { sys::CVodeSensInit(mem, count, sys::CV_STAGGERED, Some(fs), vectors.as_mut_ptr()) };
+        check("CVodeSensInit", code)?;
+        // SAFETY: live memory with sensitivities; CVODES copies one scale per sensitivity and
+        // reads neither p (no difference quotients) nor plist.
+        let code =
+            unsafe { sys::CVodeSetSensParams(mem, std::ptr::null_mut(), scales.as_mut_ptr(), std::ptr::null_mut()) };
+        check("CVodeSetSensParams", code)?;
+        // SAFETY: live memory with sensitivities.
+        check("CVodeSensEEtolerances", unsafe { sys::CVodeSensEEtolerances(mem) })?;
+        // SAFETY: live memory with sensitivities.
+        check("CVodeSetSensErrCon", unsafe { sys::CVodeSetSensErrCon(mem, 1) })?;
+        if self.linear.is_none() {
+            // Adams iterates without a linear solver: the sensitivities get a fixed point too.
+            // SAFETY: a live context and template vector, which outlive the solver.
+            let nls = non_null("SUNNonlinSol_FixedPointSens", unsafe {
+                sys::SUNNonlinSol_FixedPointSens(count, y.0, 0, ctx.0)
+            })
+            .map_err(null)?;
+            self.nonlinear_sens = Some(NonlinearSolver(nls));
+            // SAFETY: live memory and a solver that outlives it.
+            check("CVodeSetNonlinearSolverSensStg", unsafe { sys::CVodeSetNonlinearSolverSensStg(mem, nls) })?;
+        }
+        Ok(true)
+    }
+
+    fn sensitivities(&self, s: &mut [Vector]) -> Call {
+        let mut t = 0.0;
+        let mut vectors: Vec<sys::N_Vector> = s.iter().map(|v| v.0).collect();
+        // SAFETY: live memory with one sensitivity per vector (the trait's contract); CVODES
+        // writes only t and the vectors' buffers, which nothing else borrows (`&mut`).
+        check("CVodeGetSens", unsafe { sys::CVodeGetSens(self.mem(), &mut t, vectors.as_mut_ptr()) })
+    }
+
+    fn quadratures(&self, q: &mut Vector) -> Call {
+        let mut t = 0.0;
+        // SAFETY: live memory with quadratures (the trait's contract); CVODES writes only t
+        // and q's buffer, which nothing else borrows (`&mut`).
+        check("CVodeGetQuad", unsafe { sys::CVodeGetQuad(self.mem(), &mut t, q.0) })
     }
 }

@@ -1,0 +1,85 @@
+//! The cost of forward sensitivities: `grainsort::sensitivity` with two parameters (and, for
+//! scale, one and all eight) against a plain `simulate` of the same scene, side by side in one
+//! run. Runs alternate between the runners, so machine load affects all alike; the wall figure is
+//! the fastest whole call over the rounds. On a loaded machine a longer call is preempted more
+//! often, which biases wall ratios upwards, so the process's CPU time (user + system, from
+//! /proc/self/stat in Linux's 100 Hz ticks) per call is given too, over at least a second of
+//! CPU per runner.
+//!
+//! `cargo bench --bench sensitivity`; figures are recorded in docs/benchmarks/sensitivity.md.
+
+use grainsort::{scene, sensitivity, simulate, Parameter, Scene};
+use std::time::Instant;
+
+/// φ, N, rounds.
+const CASES: [(f64, usize, usize); 2] = [(25.0, 200, 40), (15.0, 1000, 8)];
+
+/// To 99 % progress, 100 log-spaced outputs, as the other benchmarks run their scenes.
+fn scene(slope_deg: f64, cells: usize) -> Scene {
+    let mut s = Scene::default();
+    s.physics.slope_deg = slope_deg;
+    s.grid.cells = cells;
+    s.time.end = 1e9;
+    s.time.stop_at_progress = Some(0.99);
+    s.time.output_count = Some(100);
+    s.time.spacing = scene::Spacing::Log;
+    s
+}
+
+/// CPU seconds of this process so far: utime + stime of /proc/self/stat, in ticks of 1/100 s.
+fn cpu_seconds() -> f64 {
+    let stat = std::fs::read_to_string("/proc/self/stat").expect("Linux's /proc/self/stat");
+    // The fields after the parenthesised command name; utime and stime are the 14th and 15th.
+    let rest = &stat[stat.rfind(')').expect("a command name") + 2..];
+    let fields: Vec<&str> = rest.split_whitespace().collect();
+    let ticks = |k: usize| fields[k - 3].parse::<f64>().expect("a tick count");
+    (ticks(14) + ticks(15)) / 100.0
+}
+
+fn main() {
+    let two = [Parameter::SlopeDeg, Parameter::Restitution];
+    let runners: [(&str, &[Parameter]); 4] =
+        [("plain run", &[]), ("1 parameter", &two[..1]), ("2 parameters", &two), ("8 parameters", &Parameter::ALL)];
+    println!("| scene | runner | fastest wall time | wall ratio | CPU time per call | CPU ratio | steps |");
+    println!("|---|---|---|---|---|---|---|");
+    for (slope, cells, rounds) in CASES {
+        let s = scene(slope, cells);
+        let mut best = [f64::INFINITY; 4];
+        let mut steps = [0u64; 4];
+        for _ in 0..rounds {
+            for (k, (_, params)) in runners.iter().enumerate() {
+                let start = Instant::now();
+                let stats = if params.is_empty() {
+                    simulate(&s).expect("the scene runs").stats
+                } else {
+                    sensitivity(&s, params).expect("the scene runs").solution.stats
+                };
+                best[k] = best[k].min(start.elapsed().as_secs_f64());
+                steps[k] = stats.steps;
+            }
+        }
+        let mut cpu = [0.0; 4];
+        for (k, (_, params)) in runners.iter().enumerate() {
+            let (start, mut calls) = (cpu_seconds(), 0);
+            while calls == 0 || cpu_seconds() - start < 1.0 {
+                if params.is_empty() {
+                    simulate(&s).expect("the scene runs");
+                } else {
+                    sensitivity(&s, params).expect("the scene runs");
+                }
+                calls += 1;
+            }
+            cpu[k] = (cpu_seconds() - start) / calls as f64;
+        }
+        for (k, (name, _)) in runners.iter().enumerate() {
+            println!(
+                "| {slope}°, N = {cells} | {name} | {:.2} ms | {:.2} | {:.2} ms | {:.2} | {} |",
+                best[k] * 1e3,
+                best[k] / best[0],
+                cpu[k] * 1e3,
+                cpu[k] / cpu[0],
+                steps[k]
+            );
+        }
+    }
+}

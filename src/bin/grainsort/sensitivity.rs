@@ -1,0 +1,62 @@
+//! `grainsort sensitivity`: a run with the forward sensitivities of its results with respect
+//! to physical parameters.
+
+use super::{load, prepare_out, print_summary, report_written, Exit, Outcome, SceneArgs};
+use clap::Args;
+use grainsort::output::{write_run, write_sensitivity, Contents};
+use grainsort::{sensitivity, Error, Parameter};
+
+#[derive(Args)]
+pub struct SensitivityArgs {
+    #[command(flatten)]
+    scene: SceneArgs,
+    /// Parameters, comma-separated: slope_deg, restitution, alpha, size_ratio, mass_ratio,
+    /// depth_ratio, max_concentration, mean_x.
+    #[arg(long, value_delimiter = ',', required = true)]
+    params: Vec<String>,
+}
+
+pub fn run(args: &SensitivityArgs) -> Outcome {
+    let params = args
+        .params
+        .iter()
+        .map(|p| p.trim().parse::<Parameter>())
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| Exit::BadInput(format!("--params: {e}")))?;
+    let scene = load(&args.scene)?;
+    let out = &args.scene.out;
+    prepare_out(out, Contents::Single)?;
+    let sens = match sensitivity(&scene, &params) {
+        Ok(sens) => sens,
+        Err(Error::Solver { failure, partial }) => {
+            let written = write_run(out, &partial, Some(&failure));
+            print_summary(&partial, Some(&failure));
+            report_written(written)?;
+            return Err(Exit::Failed(format!(
+                "solver failed: {failure}; outputs up to τ = {:.6e} were written",
+                failure.tau
+            )));
+        }
+        Err(e) => return Err(Exit::BadInput(e.to_string())),
+    };
+    let written = write_sensitivity(out, &sens);
+    print_summary(&sens.solution, None);
+    let width = params.iter().map(|p| p.key().len()).max().unwrap_or(0);
+    say!("{:width$}  dt_0.95/dθ    elasticity  d(z_A − z_B)/dθ  elasticity", "θ");
+    let t95 = sens.time_to_progress(0.95);
+    // "—" where t_0.95 was not reached or an elasticity is undefined (θ = 0).
+    let show = |e: Option<f64>| e.map_or("—".to_string(), |e| format!("{e:+.4}"));
+    for (j, p) in params.iter().enumerate() {
+        let d = t95.map_or("—".to_string(), |t| format!("{:+.4e}", t.derivative[j]));
+        let e = t95.and_then(|t| t.elasticity[j]);
+        let sep = &sens.final_separation;
+        say!(
+            "{:width$}  {d:>10}  {:>10}  {:+.4e}      {:>10}",
+            p.key(),
+            show(e),
+            sep.derivative[j],
+            show(sep.elasticity[j])
+        );
+    }
+    report_written(written)
+}

@@ -1,0 +1,81 @@
+//! The files of `grainsort sensitivity`: `sensitivity.json` (derivatives and elasticities of
+//! the progress times, final centroids and separation), `sensitivity.csv` (∂X/∂θ at every
+//! output) and the tornado chart `tornado.svg`.
+
+use super::{csv_io, run_files, write_json, Contents, OutDir};
+use crate::sensitivity::{Derivatives, Sensitivities};
+use serde_json::{json, Map, Value};
+use std::io;
+use std::path::{Path, PathBuf};
+
+/// `{param: {"derivative": d, "elasticity": e}}` of one quantity.
+fn by_param(sens: &Sensitivities, q: &Derivatives) -> Value {
+    let entries = sens
+        .params
+        .iter()
+        .enumerate()
+        .map(|(j, p)| (p.key().to_string(), json!({"derivative": q.derivative[j], "elasticity": q.elasticity[j]})));
+    Value::Object(entries.collect::<Map<_, _>>())
+}
+
+/// Writes the run's files (as [`super::write_run`]) with `sensitivity.json`, `sensitivity.csv`
+/// and, with plots, `tornado.svg`; returns their paths. Each file is whole or absent.
+pub fn write_sensitivity(dir: &Path, sens: &Sensitivities) -> io::Result<Vec<PathBuf>> {
+    let mut out = OutDir::new(dir, Contents::Single)?;
+    run_files(&mut out, &sens.solution, None);
+    let t_progress: Map<String, Value> =
+        sens.t_progress.iter().map(|p| (p.level.to_string(), by_param(sens, &p.tau))).collect();
+    let record = json!({
+        "params": sens.params.iter().map(|p| p.key()).collect::<Vec<_>>(),
+        "values": sens.values,
+        "t_progress": t_progress,
+        "final_centroids": {"z_a": by_param(sens, &sens.final_z_a), "z_b": by_param(sens, &sens.final_z_b)},
+        "final_separation": by_param(sens, &sens.final_separation),
+    });
+    out.write("sensitivity.json", |w| write_json(w, &record));
+    out.write("sensitivity.csv", |w| {
+        let mut w = csv::Writer::from_writer(w);
+        w.write_record(["tau", "z", "param", "dx"]).map_err(csv_io)?;
+        for (j, p) in sens.params.iter().enumerate() {
+            for (k, &tau) in sens.tau.iter().enumerate() {
+                for (i, &z) in sens.solution.z.iter().enumerate() {
+                    w.serialize((tau, z, p.key(), sens.dx[j][[k, i]])).map_err(csv_io)?;
+                }
+            }
+        }
+        w.flush()
+    });
+    #[cfg(feature = "plots")]
+    {
+        // A parameter whose elasticity is undefined (θ = 0) is named in the caption instead.
+        let panel = |title: &str, q: Option<&Derivatives>| {
+            let (mut bars, mut undefined) = (Vec::new(), Vec::new());
+            for (j, p) in sens.params.iter().enumerate() {
+                match q.and_then(|q| q.elasticity[j]) {
+                    Some(e) => bars.push((p.key().to_string(), e)),
+                    None => undefined.push(p.key()),
+                }
+            }
+            let title = if undefined.is_empty() {
+                title.to_string()
+            } else {
+                format!("{title} ({}: none)", undefined.join(", "))
+            };
+            super::plot::TornadoPanel { title, bars }
+        };
+        let panels = [
+            panel("elasticity of t_0.95", sens.time_to_progress(0.95)),
+            panel("elasticity of the final z_A − z_B", Some(&sens.final_separation)),
+        ];
+        let p = &sens.solution.scene.physics;
+        let model = match p.model {
+            crate::Model::Dry => "dry",
+            crate::Model::Wet => "wet",
+        };
+        let scene =
+            format!("{model} model, φ = {}°, r_A/r_B = {}, m_A/m_B = {}", p.slope_deg, p.size_ratio, p.mass_ratio);
+        let svg = super::plot::tornado("Sensitivities: ∂ln Q / ∂ln θ", &scene, &panels);
+        out.write("tornado.svg", |w| w.write_all(svg?.as_bytes()));
+    }
+    out.finish()
+}
