@@ -1,11 +1,12 @@
 //! The Python package measured side by side in one run, into docs/benchmarks/python.md:
 //!
-//! 1. Call overhead: `grainsort.simulate` from Python against `grainsort::simulate` from Rust on
-//!    the same scenes (the default scene, N = 200, and 15°, N = 1000), the fastest calls of
-//!    interleaved rounds (each round: Rust calls, then a Python process's calls after one
-//!    warm-up call), and, where valgrind is installed, the instructions per call, which the
-//!    load of a shared machine does not change (callgrind: the count of 1 + k calls less that
-//!    of one call, over k).
+//! 1. Call overhead: `grainsort.simulate` from Python against `grainsort::simulate` from Rust
+//!    and against the command line (`grainsort run`) on the same scenes (the default scene,
+//!    N = 200, and 15°, N = 1000), the fastest calls of interleaved rounds (each round: Rust
+//!    calls, then a Python process's calls after one warm-up call, then command-line runs),
+//!    and, where valgrind is installed, the instructions per call, which the load of a shared
+//!    machine does not change (callgrind: the count of 1 + k calls less that of one call,
+//!    over k).
 //! 2. Work against error: grainsort from Python and the peers a Python user would otherwise
 //!    pick (SciPy's `solve_ivp` BDF with `jac_sparsity`, LSODA with `lband = uband = 1`,
 //!    scikit-sundae's CVODE band), all on the fitted-flux discretisation written here by
@@ -32,6 +33,8 @@ use std::time::Instant;
 const ROUNDS: usize = 8;
 const ROUND_SECONDS: f64 = 0.4;
 const MIN_CALLS: usize = 3;
+/// Command-line runs per round, each a process that writes its files.
+const CLI_CALLS: usize = 3;
 /// The environment that makes this binary run a scene `k` times and exit, for callgrind.
 const CALLS_ENV: &str = "PYTHON_BENCH_CALLS";
 const SCENE_ENV: &str = "PYTHON_BENCH_SCENE";
@@ -77,6 +80,25 @@ fn rust_round(scene: &Scene, calls: usize) -> (f64, u64) {
         steps = run.stats.steps;
     }
     (best, steps)
+}
+
+/// The fastest of `calls` runs of the command line, `grainsort run -q` with `overrides` as
+/// `--set`, seconds: the process's start, the run and its files (profiles, centroids, summary,
+/// plots).
+fn cli_round(overrides: &Value, calls: usize, out: &std::path::Path) -> f64 {
+    let mut command = Command::new(env!("CARGO_BIN_EXE_grainsort"));
+    command.args(["run", "-q", "--out"]).arg(out);
+    for (k, v) in overrides.as_object().expect("an object") {
+        command.arg("--set").arg(format!("{k}={v}"));
+    }
+    let mut best = f64::INFINITY;
+    for _ in 0..calls {
+        let start = Instant::now();
+        let status = command.status().expect("grainsort runs");
+        best = best.min(start.elapsed().as_secs_f64());
+        assert!(status.success(), "grainsort run failed: {command:?}");
+    }
+    best
 }
 
 /// A peer's or grainsort's point of the work–error curve.
@@ -177,13 +199,16 @@ fn main() {
     .unwrap();
     let mut overhead_md = format!(
         "## Call overhead\n\n`grainsort.simulate(overrides=…)` from Python against `grainsort::simulate(&scene)` from \
-         Rust on the same scene, rtol 1e-6: the fastest call of each side over {ROUNDS} interleaved rounds (each \
-         round: Rust calls, then a Python process's calls after a warm-up call, about {ROUND_SECONDS} s of each). \
-         The Python time includes converting the scene, handing it to the solver thread, the NumPy arrays and the \
-         summary dict. Instructions per call (valgrind's callgrind, every thread, the count of 1 + k calls less \
-         that of one, over k) do not depend on the machine's load.\n\n\
-         | scene | steps | Rust | Python | overhead | instructions, Rust | instructions, Python | overhead |\n\
-         |---|---|---|---|---|---|---|---|\n",
+         Rust and against the command line (`grainsort run -q --set …`) on the same scene, rtol 1e-6: the fastest \
+         call of each over {ROUNDS} interleaved rounds (each round: Rust calls, then a Python process's calls after \
+         a warm-up call, about {ROUND_SECONDS} s of each, then {CLI_CALLS} command-line runs). The Python time \
+         includes converting the scene, handing it to the solver thread, the NumPy arrays and the summary dict; \
+         the command line's its start and the files it writes (CSV, summary.json, SVG plots). Instructions per \
+         call (valgrind's callgrind, every thread, the count of 1 + k calls less that of one, over k) do not \
+         depend on the machine's load.\n\n\
+         | scene | steps | Rust | Python | Python / Rust | CLI | CLI / Rust | instructions, Rust | instructions, \
+         Python | Python / Rust |\n\
+         |---|---|---|---|---|---|---|---|---|---|\n",
     );
     let mut peers_md = String::from("## Against the Python peers, at equal error\n\n");
     writeln!(
@@ -204,27 +229,32 @@ fn main() {
         // 1. Overhead.
         let (single, _) = rust_round(&scene, 1);
         let calls = ((ROUND_SECONDS / single) as usize).max(MIN_CALLS);
-        let (mut rust, mut py, mut steps) = (f64::INFINITY, f64::INFINITY, 0);
+        let (mut rust, mut py, mut cli, mut steps) = (f64::INFINITY, f64::INFINITY, f64::INFINITY, 0);
+        let cli_out = dir.join("cli");
         for round in 0..ROUNDS {
             let (r, s) = rust_round(&scene, calls);
             let p = python(&["overhead", &arg, &calls.to_string()]);
             let p = &p[0];
             assert_eq!(p["steps"].as_u64(), Some(s), "Python and Rust take the same steps");
-            eprintln!("{name}, round {round}: Rust {r:.5} s, Python {:.5} s", p["seconds"]);
+            let c = cli_round(overrides, CLI_CALLS, &cli_out);
+            eprintln!("{name}, round {round}: Rust {r:.5} s, Python {:.5} s, CLI {c:.5} s", p["seconds"]);
+            cli = cli.min(c);
             rust = rust.min(r);
             py = py.min(p["seconds"].as_f64().expect("seconds"));
             steps = s;
         }
         let counted = instructions_per_call(&arg, if single < 0.02 { 10 } else { 2 });
         let counts = counted.map_or("| — | — | — |".to_string(), |(r, p)| {
-            format!("| {:.1} M | {:.1} M | {:+.1} % |", r / 1e6, p / 1e6, (p / r - 1.0) * 100.0)
+            format!("| {:.1} M | {:.1} M | {:.3} |", r / 1e6, p / 1e6, p / r)
         });
         writeln!(
             overhead_md,
-            "| {name} | {steps} | {:.3} ms | {:.3} ms | {:+.1} % {counts}",
+            "| {name} | {steps} | {:.3} ms | {:.3} ms | {:.3} | {:.3} ms | {:.2} {counts}",
             rust * 1e3,
             py * 1e3,
-            (py / rust - 1.0) * 100.0
+            py / rust,
+            cli * 1e3,
+            cli / rust,
         )
         .unwrap();
         // 2. Work against error.

@@ -58,7 +58,7 @@ pub use error::Error;
 pub use model::{CoefficientSet, Coefficients, Model, Physics};
 pub use ndarray;
 pub use scene::{CellSpacing, ProfileOutput, Scene, SceneError, Spacing};
-pub use sensitivity::{sensitivity, Parameter, Sensitivities};
+pub use sensitivity::{sensitivity, sensitivity_with, Parameter, Sensitivities};
 pub use simulate::{
     simulate, simulate_with, steady_state, CentroidRow, ProgressTime, Solution, SteadyState, StopReason,
     PROGRESS_LEVELS,

@@ -29,7 +29,7 @@ use crate::discretise::FiniteVolume;
 use crate::model::{centroids, steady_x, Centroids, Inputs, Physics};
 use crate::scene::{Scene, SceneError};
 use crate::simulate::{simulate_extended, steady_constant};
-use crate::solver::{BandSink, Integrator, Method, Observer, Problem, RhsError};
+use crate::solver::{BandSink, Integrator, Method, Observer, Problem, RhsError, Stats};
 use crate::{Error, Solution, StopReason};
 use ndarray::{Array1, Array2};
 use num_dual::Dual64;
@@ -37,6 +37,8 @@ use serde::{Deserialize, Serialize};
 use std::cell::RefCell;
 use std::fmt;
 use std::str::FromStr;
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
 
 /// A parameter of the physics that sensitivities can be taken with respect to, named by its
 /// scene key. Adding one takes a variant, its key in [`Parameter::key`] and [`Parameter::ALL`],
@@ -239,6 +241,16 @@ impl Sensitivities {
 /// method must be one of CVODE's: `erk` and `explicit-fixed` have no sensitivities. A solver
 /// failure is [`Error::Solver`] with the run's partial solution, as for [`crate::simulate`].
 pub fn sensitivity(scene: &Scene, params: &[Parameter]) -> Result<Sensitivities, Error> {
+    sensitivity_with(scene, params, &mut ())
+}
+
+/// [`sensitivity`], reporting the run to `observer` as [`crate::simulate_with`] does (its
+/// [`Observer::interrupt`] flag included).
+pub fn sensitivity_with(
+    scene: &Scene,
+    params: &[Parameter],
+    observer: &mut dyn Observer,
+) -> Result<Sensitivities, Error> {
     if matches!(scene.solver.method, Method::Erk | Method::ExplicitFixed) {
         return Err(Error::Scene(SceneError::Range {
             field: "solver.method",
@@ -248,7 +260,7 @@ pub fn sensitivity(scene: &Scene, params: &[Parameter]) -> Result<Sensitivities,
                 .into(),
         }));
     }
-    let mut collector = Collector::default();
+    let mut collector = Collector { records: Vec::new(), pending_output: false, outer: observer };
     let solution = simulate_extended(scene, |scene, _, op| Sensitive::new(&scene.physics, op, params), &mut collector)?;
     Ok(Derive::new(&solution, params)?.all(collector.records, solution))
 }
@@ -381,22 +393,36 @@ struct Record {
     output: bool,
 }
 
-/// Records every time the run reports, outputs and events.
-#[derive(Default)]
-struct Collector {
+/// Records every time the run reports, outputs and events, and passes it all on to `outer`.
+struct Collector<'a> {
     records: Vec<Record>,
     pending_output: bool,
+    outer: &'a mut dyn Observer,
 }
 
-impl Observer for Collector {
-    fn output(&mut self, _t: f64, _x: &[f64]) {
+impl Observer for Collector<'_> {
+    fn output(&mut self, t: f64, x: &[f64]) {
         self.pending_output = true;
+        self.outer.output(t, x);
+    }
+
+    fn event(&mut self, t: f64, index: usize) {
+        self.outer.event(t, index);
+    }
+
+    fn advanced(&mut self, t: f64, stats: &Stats) {
+        self.outer.advanced(t, stats);
     }
 
     fn reached(&mut self, integ: &dyn Integrator) {
         let s = (0..).map_while(|j| integ.sensitivity(j).map(<[f64]>::to_vec)).collect();
         let output = std::mem::take(&mut self.pending_output);
         self.records.push(Record { t: integ.time(), x: integ.state().to_vec(), s, output });
+        self.outer.reached(integ);
+    }
+
+    fn interrupt(&self) -> Option<Arc<AtomicBool>> {
+        self.outer.interrupt()
     }
 }
 

@@ -1,6 +1,6 @@
 //! `grainsort._grainsort`, the compiled part of the `grainsort` Python package: `simulate`,
-//! `steady` and `sweep` over the library, with NumPy arrays, the GIL released during every
-//! solve, Ctrl-C honoured, and the library's errors as Python exceptions.
+//! `steady`, `sweep` and `sensitivity` over the library, with NumPy arrays, the GIL released
+//! during every solve, Ctrl-C honoured, and the library's errors as Python exceptions.
 
 mod convert;
 mod release;
@@ -8,13 +8,13 @@ mod results;
 
 use convert::Refused;
 use grainsort::sweep::{run_with, Record, Sweep, SweepError};
-use grainsort::{simulate_with, steady_state, Error, Scene};
+use grainsort::{sensitivity_with, simulate_with, steady_state, Error, Parameter, Scene};
 use pyo3::create_exception;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use release::{released, Interrupt};
-use results::{to_python, Run, Steady};
+use results::{to_python, Run, Sensitivity, Steady};
 
 create_exception!(
     grainsort,
@@ -113,7 +113,9 @@ fn steady(py: Python<'_>, scene: Option<&Bound<'_, PyAny>>, overrides: Option<&B
 /// the base scene, so an axis over the same key still varies it. `jobs` is the number of
 /// threads (default: one per core). The dicts are the lines of the command line's
 /// results.jsonl, in the order of the product (the first axis varies slowest); a scene whose
-/// integrator failed has `status` "solver-failure" and its `failure`, and the others still run.
+/// integrator failed has `status` "solver-failure" and its `failure`, one found not computable
+/// (a non-finite result) "not-computable", and the others still run. The scenes run in the
+/// library's sweep loop (`grainsort::sweep::run_with`), as the command line's do.
 ///
 /// The GIL is released while the scenes run; Ctrl-C stops the sweep within about 0.1 s.
 #[pyfunction]
@@ -141,6 +143,41 @@ fn sweep<'py>(
     PyList::new(py, records.iter().map(|r| to_python(py, r)).collect::<PyResult<Vec<_>>>()?)
 }
 
+/// Run a scene with the forward sensitivities of its results with respect to `params`.
+///
+/// `scene` and `overrides` are as for `simulate`; `params` lists scene keys of the physics
+/// (`slope_deg`, `restitution`, `alpha`, `size_ratio`, `mass_ratio`, `depth_ratio`,
+/// `max_concentration`, `mean_x`). CVODES integrates ∂X/∂θ with the state (the command
+/// line's `grainsort sensitivity`), so the scene's method must be one of CVODE's, not `erk`
+/// or `explicit-fixed`. The result has the run, ∂X/∂θ as a `len(params) × len(tau) ×
+/// len(z)` array, and the derivatives and elasticities of the progress times and of the final
+/// centroids and separation, as in sensitivity.json.
+///
+/// The GIL is released while the run integrates; Ctrl-C stops it within about 0.1 s. Raises
+/// SceneError for a refused scene or an unknown parameter and SolverError as `simulate` does.
+#[pyfunction]
+#[pyo3(signature = (scene=None, *, params, overrides=None))]
+fn sensitivity(
+    py: Python<'_>,
+    scene: Option<&Bound<'_, PyAny>>,
+    params: Vec<String>,
+    overrides: Option<&Bound<'_, PyDict>>,
+) -> PyResult<Sensitivity> {
+    let params = params
+        .iter()
+        .map(|p| p.parse::<Parameter>())
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| SceneError::new_err(e.to_string()))?;
+    if params.is_empty() {
+        return Err(SceneError::new_err(format!("params is empty: give one or more of {}", Parameter::allowed())));
+    }
+    let scene = scene_of(scene, overrides)?;
+    match released(py, move |flag| sensitivity_with(&scene, &params, &mut Interrupt(flag)))? {
+        Ok(sens) => Sensitivity::new(py, sens),
+        Err(e) => Err(error(py, e)),
+    }
+}
+
 /// For the tests: panics on the solver's worker thread, as a bug in grainsort would, to show
 /// that a panic reaches Python as a RuntimeError carrying its message.
 #[pyfunction]
@@ -155,9 +192,11 @@ fn _grainsort(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(steady, m)?)?;
     m.add_function(wrap_pyfunction!(sweep, m)?)?;
+    m.add_function(wrap_pyfunction!(sensitivity, m)?)?;
     m.add_function(wrap_pyfunction!(_panic_in_solver_thread, m)?)?;
     m.add_class::<Run>()?;
     m.add_class::<Steady>()?;
+    m.add_class::<Sensitivity>()?;
     m.add("SceneError", m.py().get_type::<SceneError>())?;
     m.add("SolverError", m.py().get_type::<SolverError>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

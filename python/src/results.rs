@@ -1,10 +1,11 @@
-//! What the functions return: [`Run`] (a time integration) and [`Steady`] (the closed-form
-//! steady state), each built once from the library's result, its arrays moved into NumPy
-//! without copying.
+//! What the functions return: [`Run`] (a time integration), [`Steady`] (the closed-form
+//! steady state) and [`Sensitivity`] (a run with its forward sensitivities), each built once
+//! from the library's result, its arrays moved into NumPy without copying.
 
-use grainsort::output::Summary;
-use grainsort::{Failure, Solution, SteadyState};
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyUntypedArrayMethods};
+use grainsort::ndarray::{self, Axis};
+use grainsort::output::{sensitivity_record, Summary};
+use grainsort::{Failure, Sensitivities, Solution, SteadyState};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
@@ -178,5 +179,88 @@ impl Steady {
     fn __repr__(&self) -> String {
         let interface = self.interface.map_or("None".to_owned(), |z| z.to_string());
         format!("Steady(C={}, interface={interface})", self.constant)
+    }
+}
+
+/// The result of `grainsort.sensitivity`: the run and the forward sensitivities of its
+/// results with respect to the parameters `params`.
+///
+/// The dicts hold what sensitivity.json holds, `{param: {"derivative": dQ/dθ, "elasticity":
+/// ∂ln Q/∂ln θ}}` per quantity Q, the elasticity None where θ = 0 or Q = 0.
+#[pyclass(frozen, module = "grainsort")]
+pub struct Sensitivity {
+    /// The run itself, as `grainsort.simulate` gives it.
+    #[pyo3(get)]
+    run: Py<Run>,
+    /// The parameters θ_j (scene keys), in the order of every per-parameter axis.
+    #[pyo3(get)]
+    params: Py<PyList>,
+    /// Their values θ_j (1-D float64).
+    #[pyo3(get)]
+    values: Py<PyArray1<f64>>,
+    /// The output times of the sensitivities, the stop included (1-D float64).
+    #[pyo3(get)]
+    tau: Py<PyArray1<f64>>,
+    /// Cell centres z = y/h (1-D float64).
+    #[pyo3(get)]
+    z: Py<PyArray1<f64>>,
+    /// ∂X/∂θ_j: `len(params) × len(tau) × len(z)`.
+    #[pyo3(get)]
+    dx: Py<PyArray3<f64>>,
+    /// dz_A/dθ_j at each output time: `len(tau) × len(params)`.
+    #[pyo3(get)]
+    dz_a: Py<PyArray2<f64>>,
+    /// dz_B/dθ_j, as `dz_a`.
+    #[pyo3(get)]
+    dz_b: Py<PyArray2<f64>>,
+    /// dp/dθ_j of sorting progress (total: z_A(0) and z_A(∞) move with θ), as `dz_a`; None
+    /// when nothing sorts.
+    #[pyo3(get)]
+    dprogress: Option<Py<PyArray2<f64>>>,
+    /// {level: {param: {"derivative", "elasticity"}}} of each progress time t_p reached.
+    #[pyo3(get)]
+    t_progress: Py<PyDict>,
+    /// {"z_a": {param: …}, "z_b": {param: …}}: the centroids at the stop.
+    #[pyo3(get)]
+    final_centroids: Py<PyDict>,
+    /// {param: …}: z_A − z_B at the stop.
+    #[pyo3(get)]
+    final_separation: Py<PyDict>,
+}
+
+impl Sensitivity {
+    /// The Python view of `sens`.
+    pub fn new(py: Python<'_>, sens: Sensitivities) -> PyResult<Sensitivity> {
+        let record = sensitivity_record(&sens);
+        let t_progress = PyDict::new(py);
+        for p in &sens.t_progress {
+            t_progress.set_item(p.level, to_python(py, &record["t_progress"][p.level.to_string()])?)?;
+        }
+        let views: Vec<_> = sens.dx.iter().map(|d| d.view()).collect();
+        let dx = ndarray::stack(Axis(0), &views).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        Ok(Sensitivity {
+            params: PyList::new(py, sens.params.iter().map(|p| p.key()))?.unbind(),
+            values: sens.values.into_pyarray(py).unbind(),
+            tau: sens.tau.into_pyarray(py).unbind(),
+            z: sens.solution.z.clone().into_pyarray(py).unbind(),
+            dx: dx.into_pyarray(py).unbind(),
+            dz_a: sens.dz_a.into_pyarray(py).unbind(),
+            dz_b: sens.dz_b.into_pyarray(py).unbind(),
+            dprogress: sens.dprogress.map(|d| d.into_pyarray(py).unbind()),
+            t_progress: t_progress.unbind(),
+            final_centroids: dict(py, &record["final_centroids"])?,
+            final_separation: dict(py, &record["final_separation"])?,
+            run: Py::new(py, Run::new(py, sens.solution, None)?)?,
+        })
+    }
+}
+
+#[pymethods]
+impl Sensitivity {
+    /// `Sensitivity(params=[…], tau_end=…)`.
+    fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
+        let tau = self.tau.bind(py).readonly();
+        let tau_end = tau.as_slice()?.last().copied().unwrap_or(f64::NAN);
+        Ok(format!("Sensitivity(params={}, tau_end={tau_end})", self.params.bind(py).repr()?))
     }
 }

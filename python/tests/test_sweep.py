@@ -11,7 +11,8 @@ SWEEP = {
 
 
 def strip(record):
-    return {k: v for k, v in record.items() if k != "wall_seconds"}
+    """A record without what differs between two runs of one scene: when and how fast it ran."""
+    return {k: v for k, v in record.items() if k not in ("wall_seconds", "finished")}
 
 
 def test_records_are_the_single_runs_in_product_order():

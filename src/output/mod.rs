@@ -15,7 +15,7 @@ pub use plot::plot_dir;
 pub use results::{
     read_records, run_dir, write_merged, DirLock, MergeReport, Opened, Results, ResultsError, LOCK, RESULTS,
 };
-pub use sensitivity::write_sensitivity;
+pub use sensitivity::{sensitivity_record, write_sensitivity};
 
 use crate::model::Coefficients;
 use crate::scene::{ProfileOutput, Scene};

@@ -18,20 +18,27 @@ fn by_param(sens: &Sensitivities, q: &Derivatives) -> Value {
     Value::Object(entries.collect::<Map<_, _>>())
 }
 
-/// Writes the run's files (as [`super::write_run`]) with `sensitivity.json`, `sensitivity.csv`
-/// and, with plots, `tornado.svg`; returns their paths. Each file is whole or absent.
-pub fn write_sensitivity(dir: &Path, sens: &Sensitivities) -> io::Result<Vec<PathBuf>> {
-    let mut out = OutDir::new(dir, Contents::Single)?;
-    run_files(&mut out, &sens.solution, None);
+/// What `sensitivity.json` holds: `params`, `values`, and `{param: {"derivative", "elasticity"}}`
+/// of each progress time (`t_progress`, by level), of the final centroids (`final_centroids`,
+/// `z_a` and `z_b`) and of the final separation (`final_separation`).
+pub fn sensitivity_record(sens: &Sensitivities) -> Value {
     let t_progress: Map<String, Value> =
         sens.t_progress.iter().map(|p| (p.level.to_string(), by_param(sens, &p.tau))).collect();
-    let record = json!({
+    json!({
         "params": sens.params.iter().map(|p| p.key()).collect::<Vec<_>>(),
         "values": sens.values,
         "t_progress": t_progress,
         "final_centroids": {"z_a": by_param(sens, &sens.final_z_a), "z_b": by_param(sens, &sens.final_z_b)},
         "final_separation": by_param(sens, &sens.final_separation),
-    });
+    })
+}
+
+/// Writes the run's files (as [`super::write_run`]) with `sensitivity.json`, `sensitivity.csv`
+/// and, with plots, `tornado.svg`; returns their paths. Each file is whole or absent.
+pub fn write_sensitivity(dir: &Path, sens: &Sensitivities) -> io::Result<Vec<PathBuf>> {
+    let mut out = OutDir::new(dir, Contents::Single)?;
+    run_files(&mut out, &sens.solution, None);
+    let record = sensitivity_record(sens);
     out.write("sensitivity.json", |w| write_json(w, &record));
     out.write("sensitivity.csv", |w| {
         let mut w = csv::Writer::from_writer(w);

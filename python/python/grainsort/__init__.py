@@ -10,16 +10,19 @@ linear concentration profile) by well-balanced finite volumes and SUNDIALS CVODE
     run.t_progress   # {0.5: ..., 0.9: ..., 0.95: ..., 0.99: ...}
 
 ``simulate`` integrates in time, ``steady`` gives the closed-form sorted state, ``sweep``
-runs a parameter study in parallel. Scenes are dicts with the keys of a TOML scene file (see
+runs a parameter study in parallel, ``sensitivity`` a run with the derivatives of its results
+with respect to the physical parameters. Scenes are dicts with the keys of a TOML scene file (see
 the README's table), the path of such a file, or None for the default scene.
 """
 
 from grainsort._grainsort import (
     Run,
     SceneError,
+    Sensitivity,
     SolverError,
     Steady,
     __version__,
+    sensitivity,
     simulate,
     steady,
     sundials_version,
@@ -29,9 +32,11 @@ from grainsort._grainsort import (
 __all__ = [
     "Run",
     "SceneError",
+    "Sensitivity",
     "SolverError",
     "Steady",
     "__version__",
+    "sensitivity",
     "simulate",
     "steady",
     "sundials_version",

@@ -111,6 +111,53 @@ class Steady:
     def warnings(self) -> List[str]:
         """Warnings about the physics."""
 
+Derivative = Dict[str, Optional[float]]
+"""``{"derivative": dQ/dθ, "elasticity": ∂ln Q/∂ln θ or None}``."""
+
+class Sensitivity:
+    """The result of :func:`sensitivity`: the run and the forward sensitivities of its results.
+
+    Each dict of derivatives maps a parameter to ``{"derivative": …, "elasticity": …}``, as sensitivity.json does;
+    the elasticity is None where θ = 0 or the quantity is 0.
+    """
+
+    @property
+    def run(self) -> Run:
+        """The run itself, as :func:`simulate` gives it."""
+    @property
+    def params(self) -> List[str]:
+        """The parameters θ_j (scene keys), in the order of every per-parameter axis."""
+    @property
+    def values(self) -> npt.NDArray[np.float64]:
+        """Their values θ_j."""
+    @property
+    def tau(self) -> npt.NDArray[np.float64]:
+        """The output times of the sensitivities, the stop included."""
+    @property
+    def z(self) -> npt.NDArray[np.float64]:
+        """Cell centres z = y/h."""
+    @property
+    def dx(self) -> npt.NDArray[np.float64]:
+        """∂X/∂θ_j, ``len(params) x len(tau) x len(z)``."""
+    @property
+    def dz_a(self) -> npt.NDArray[np.float64]:
+        """dz_A/dθ_j at each output time, ``len(tau) x len(params)``."""
+    @property
+    def dz_b(self) -> npt.NDArray[np.float64]:
+        """dz_B/dθ_j, as ``dz_a``."""
+    @property
+    def dprogress(self) -> Optional[npt.NDArray[np.float64]]:
+        """dp/dθ_j of sorting progress (total), as ``dz_a``; None when nothing sorts."""
+    @property
+    def t_progress(self) -> Dict[float, Dict[str, Derivative]]:
+        """{level: {param: derivative}} of each progress time t_p the run reached."""
+    @property
+    def final_centroids(self) -> Dict[str, Dict[str, Derivative]]:
+        """``{"z_a": {param: derivative}, "z_b": {…}}``: the centroids at the stop."""
+    @property
+    def final_separation(self) -> Dict[str, Derivative]:
+        """{param: derivative} of z_A − z_B at the stop."""
+
 def simulate(scene: Scene = None, *, overrides: Optional[Dict[str, Any]] = None) -> Run:
     """Run a scene in time; ``overrides`` maps dotted keys to values, as ``--set``."""
 
@@ -124,3 +171,11 @@ def sweep(
     overrides: Optional[Dict[str, Any]] = None,
 ) -> List[Dict[str, Any]]:
     """Run every scene of a sweep in parallel; one results.jsonl record (a dict) per scene, in product order."""
+
+def sensitivity(
+    scene: Scene = None,
+    *,
+    params: List[str],
+    overrides: Optional[Dict[str, Any]] = None,
+) -> Sensitivity:
+    """Run a scene with the forward sensitivities (CVODES) of its results with respect to ``params``."""
