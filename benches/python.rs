@@ -83,11 +83,11 @@ fn rust_round(scene: &Scene, calls: usize) -> (f64, u64) {
 }
 
 /// The fastest of `calls` runs of the command line, `grainsort run -q` with `overrides` as
-/// `--set`, seconds: the process's start, the run and its files (profiles, centroids, summary,
-/// plots).
+/// `--set`, seconds: the process's start, the run, its files (profiles, centroids, summary)
+/// and the lines it prints.
 fn cli_round(overrides: &Value, calls: usize, out: &std::path::Path) -> f64 {
     let mut command = Command::new(env!("CARGO_BIN_EXE_grainsort"));
-    command.args(["run", "-q", "--out"]).arg(out);
+    command.args(["run", "-q", "--out"]).arg(out).stdout(std::process::Stdio::null());
     for (k, v) in overrides.as_object().expect("an object") {
         command.arg("--set").arg(format!("{k}={v}"));
     }
@@ -203,7 +203,8 @@ fn main() {
          call of each over {ROUNDS} interleaved rounds (each round: Rust calls, then a Python process's calls after \
          a warm-up call, about {ROUND_SECONDS} s of each, then {CLI_CALLS} command-line runs). The Python time \
          includes converting the scene, handing it to the solver thread, the NumPy arrays and the summary dict; \
-         the command line's its start and the files it writes (CSV, summary.json, SVG plots). Instructions per \
+         the command line's its start, the files it writes (profiles.csv, centroids.csv, \
+         summary.json) and the summary it prints. Instructions per \
          call (valgrind's callgrind, every thread, the count of 1 + k calls less that of one, over k) do not \
          depend on the machine's load.\n\n\
          | scene | steps | Rust | Python | Python / Rust | CLI | CLI / Rust | instructions, Rust | instructions, \
