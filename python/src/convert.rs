@@ -9,6 +9,7 @@ use grainsort::scene::{apply_overrides, parse_table, SceneError, DEFAULT_SCENE};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 use std::path::PathBuf;
+use std::sync::OnceLock;
 
 /// Why a Python value could not become a table: a bad value (a `SceneError`) or a file
 /// that could not be read (an `OSError`).
@@ -105,8 +106,10 @@ pub fn scene_table(
     scene: Option<&Bound<'_, PyAny>>,
     overrides: Option<&Bound<'_, PyDict>>,
 ) -> Result<toml::Table, Refused> {
+    // Parsed once: the TOML parse is 0.7 % of the default scene's run.
+    static DEFAULT: OnceLock<Result<toml::Table, SceneError>> = OnceLock::new();
     let mut t = match scene {
-        None => parse_table(DEFAULT_SCENE)?,
+        None => DEFAULT.get_or_init(|| parse_table(DEFAULT_SCENE)).clone()?,
         Some(obj) => document(obj)?,
     };
     apply(&mut t, overrides)?;
