@@ -6,7 +6,7 @@
 //! slices to check for signals. A pending KeyboardInterrupt (or any exception a signal handler
 //! raised) sets the interrupt flag that the library's integrators check at every right-hand
 //! side ([`grainsort::Observer::interrupt`]), so the worker returns within one evaluation, and
-//! the exception is raised in place of the result.
+//! the exception is raised in place of the result without waiting for it.
 //!
 //! Each Python thread has its own worker, started at its first solve and ended with it:
 //! starting a thread per call cost 4 % of the default scene's run (the thread's start and its
@@ -66,25 +66,21 @@ pub fn released<T: Send + 'static>(
         .with(|w| w.as_ref().map(|jobs| jobs.send(job).is_ok()))
         .filter(|&sent| sent)
         .ok_or_else(|| PyRuntimeError::new_err("grainsort cannot start its solver thread"))?;
-    let (result, signal) = py.detach(move || {
-        let mut signal = None;
-        loop {
-            match finished.recv_timeout(POLL) {
-                Ok(result) => return (Some(result), signal),
-                Err(RecvTimeoutError::Disconnected) => return (None, signal),
-                Err(RecvTimeoutError::Timeout) if signal.is_none() => {
-                    if let Err(e) = Python::attach(|py| py.check_signals()) {
-                        flag.store(true, Ordering::Relaxed);
-                        signal = Some(e);
-                    }
+    // The worker's result, or the signal's exception, which is raised at once: the worker
+    // stops at its next right-hand side (a sweep's remaining scenes at their first), and
+    // the thread's next solve waits for it in the queue.
+    let result = py.detach(move || loop {
+        match finished.recv_timeout(POLL) {
+            Ok(result) => return Ok(Some(result)),
+            Err(RecvTimeoutError::Disconnected) => return Ok(None),
+            Err(RecvTimeoutError::Timeout) => {
+                if let Err(e) = Python::attach(|py| py.check_signals()) {
+                    flag.store(true, Ordering::Relaxed);
+                    return Err(e);
                 }
-                Err(RecvTimeoutError::Timeout) => {}
             }
         }
-    });
-    if let Some(e) = signal {
-        return Err(e);
-    }
+    })?;
     match result {
         Some(Ok(value)) => Ok(value),
         Some(Err(payload)) => Err(PyRuntimeError::new_err(format!("grainsort panicked: {}", panic_message(&*payload)))),

@@ -30,8 +30,8 @@ def default_sigint():
     signal.signal(signal.SIGINT, previous)
 
 
-@pytest.mark.skipif(threading.current_thread() is not threading.main_thread(), reason="signals need the main thread")
-def test_ctrl_c_interrupts_a_long_run_within_a_tenth_of_a_second(default_sigint):
+def assert_ctrl_c_interrupts(call):
+    """Ctrl-C 0.3 s into `call` raises KeyboardInterrupt within 0.1 s of the signal."""
     sent = []
 
     def ctrl_c():
@@ -42,16 +42,26 @@ def test_ctrl_c_interrupts_a_long_run_within_a_tenth_of_a_second(default_sigint)
     start = time.perf_counter()
     timer.start()
     with pytest.raises(KeyboardInterrupt):
-        grainsort.simulate(overrides=LONG)
+        call()
     caught = time.perf_counter()
     timer.join()
-    assert sent, f"the run ended after {caught - start:.2f} s, before the signal"
+    assert sent, f"the call ended after {caught - start:.2f} s, before the signal"
     assert caught - sent[0] < 0.1, f"KeyboardInterrupt {caught - sent[0]:.3f} s after SIGINT"
+
+
+MAIN_THREAD = pytest.mark.skipif(
+    threading.current_thread() is not threading.main_thread(), reason="signals need the main thread"
+)
+
+
+@MAIN_THREAD
+def test_ctrl_c_interrupts_a_long_run_within_a_tenth_of_a_second(default_sigint):
+    assert_ctrl_c_interrupts(lambda: grainsort.simulate(overrides=LONG))
     # The interrupted solve has gone: the next one runs normally.
     assert grainsort.simulate(overrides={"grid.cells": 20}).stop_reason == "end-time"
 
 
-@pytest.mark.skipif(threading.current_thread() is not threading.main_thread(), reason="signals need the main thread")
+@MAIN_THREAD
 def test_ctrl_c_interrupts_a_sweep(default_sigint):
     base = {
         "grid": {"cells": 20000},
@@ -60,13 +70,14 @@ def test_ctrl_c_interrupts_a_sweep(default_sigint):
         "output": {"profiles": "final"},
     }
     sweep = {"base": base, "axes": {"slope_deg": [10.0, 11.0, 12.0]}}
-    timer = threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGINT))
-    start = time.perf_counter()
-    timer.start()
-    with pytest.raises(KeyboardInterrupt):
-        grainsort.sweep(sweep, jobs=2)
-    timer.join()
-    assert time.perf_counter() - start < 0.3 + 0.1
+    assert_ctrl_c_interrupts(lambda: grainsort.sweep(sweep, jobs=2))
+
+
+@MAIN_THREAD
+def test_ctrl_c_interrupts_a_sensitivity_run(default_sigint):
+    # 16°: below about 12° the sensitivity right-hand side fails at τ = 0 (a SolverError).
+    overrides = {**LONG, "slope_deg": 16.0}
+    assert_ctrl_c_interrupts(lambda: grainsort.sensitivity(overrides=overrides, params=["slope_deg", "size_ratio"]))
 
 
 def test_two_runs_in_two_threads_overlap():
