@@ -75,7 +75,7 @@ def test_ctrl_c_interrupts_a_sweep(default_sigint):
 
 @MAIN_THREAD
 def test_ctrl_c_interrupts_a_sensitivity_run(default_sigint):
-    # 16°: below about 12° the sensitivity right-hand side fails at τ = 0 (a SolverError).
+    # 16°: at 13° and below the sensitivity right-hand side fails at τ = 0 (a SolverError), a known fault.
     overrides = {**LONG, "slope_deg": 16.0}
     assert_ctrl_c_interrupts(lambda: grainsort.sensitivity(overrides=overrides, params=["slope_deg", "size_ratio"]))
 
