@@ -4,7 +4,7 @@
 use crate::discretise::FiniteVolume;
 use crate::model::{centroids, concentrations, discrete_constant, steady_profile, Centroids, Coefficients};
 use crate::scene::{CellSpacing, ProfileOutput, Scene, SceneError};
-use crate::solver::{self, Events, Failure, Halt, Integrator, Observer, Problem, Stats};
+use crate::solver::{self, Events, Failure, Halt, Integrator, Interruptible, Observer, Problem, Stats};
 use crate::{Error, Warning};
 use ndarray::{Array1, Array2};
 use serde::Serialize;
@@ -500,9 +500,11 @@ fn execute<P: Problem>(
     let mut warnings = scene.physics.warnings(&coefficients);
     warnings.extend(request_warnings(&scene, sorting));
 
+    let interrupt = observer.interrupt();
+    let problem = Interruptible::new(problem, interrupt.as_deref());
     let mut recorder = Recorder::new(&scene, sorting, observer);
     let start = Instant::now();
-    let (result, stats) = integrate(&scene, sorting, problem, &mut recorder);
+    let (result, stats) = integrate(&scene, sorting, &problem, &mut recorder);
     let wall_seconds = start.elapsed().as_secs_f64();
     let solution =
         recorder.into_solution(scene, coefficients, result.as_ref().ok().copied(), stats, wall_seconds, warnings);

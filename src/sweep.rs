@@ -12,7 +12,7 @@
 //! that an interrupted sweep resumes by skipping the keys already in its results, and
 //! shards run on different machines merge without duplicates.
 //!
-//! [`run`] computes points in parallel and [`Record::new`] turns each result into the line
+//! [`run`] computes points in parallel ([`run_with`] with an observer per run) and [`Record::new`] turns each result into the line
 //! `results.jsonl` holds, without touching a file: `output` keeps the files.
 //!
 //! ```
@@ -28,8 +28,8 @@
 
 use crate::model::interface_width;
 use crate::scene::{one_line, set_dotted, Scene, SceneError};
-use crate::solver::Stats;
-use crate::{simulate, CentroidRow, Error, Solution};
+use crate::solver::{Observer, Stats};
+use crate::{simulate_with, CentroidRow, Error, Solution};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::borrow::Borrow;
@@ -112,7 +112,12 @@ pub fn is_sweep(table: &toml::Table) -> bool {
 impl Sweep {
     /// Parses a sweep file; [`Sweep::expand`] validates its scenes.
     pub fn from_toml(text: &str) -> Result<Sweep, SweepError> {
-        let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| SweepError::Syntax(one_line(&e)))?;
+        Sweep::from_table(text.parse().map_err(|e: toml::de::Error| SweepError::Syntax(one_line(&e)))?)
+    }
+
+    /// A sweep from the table of a sweep file, with `base` and `axes`; [`Sweep::expand`]
+    /// validates its scenes.
+    pub fn from_table(mut table: toml::Table) -> Result<Sweep, SweepError> {
         let mut take = |name: &str| match table.remove(name) {
             None => Ok(toml::Table::new()),
             Some(toml::Value::Table(t)) => Ok(t),
@@ -513,11 +518,26 @@ where
     P: Borrow<Point> + Sync,
     T: Send,
 {
+    run_with(points, |_| (), each)
+}
+
+/// [`run`], with each point's run watched by the observer `observer` makes for it, e.g. one
+/// whose [`Observer::interrupt`] flag stops the whole sweep.
+pub fn run_with<P, T, O>(
+    points: &[P],
+    observer: impl Fn(&Point) -> O + Sync,
+    each: impl Fn(&Point, Result<Solution, Error>) -> T + Sync,
+) -> Vec<T>
+where
+    P: Borrow<Point> + Sync,
+    T: Send,
+    O: Observer,
+{
     points
         .par_iter()
         .map(|p| {
             let p = p.borrow();
-            each(p, simulate(&p.scene))
+            each(p, simulate_with(&p.scene, &mut observer(p)))
         })
         .collect()
 }

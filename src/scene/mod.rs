@@ -178,7 +178,7 @@ pub(crate) const DEFAULT_OUTPUT_COUNT: usize = 60;
 impl Scene {
     /// Parses and validates a scene from TOML text, applying `key=value` overrides first.
     pub fn from_toml(text: &str, overrides: &[String]) -> Result<Scene, SceneError> {
-        let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| SceneError::Syntax(one_line(&e)))?;
+        let mut table = parse_table(text)?;
         for o in overrides {
             apply_override(&mut table, o)?;
         }
@@ -289,6 +289,12 @@ impl Scene {
     }
 }
 
+/// Parses the TOML text of a scene into its table, for [`apply_overrides`] and then
+/// [`Scene::from_table`]; a syntax error is one line.
+pub fn parse_table(text: &str) -> Result<toml::Table, SceneError> {
+    text.parse().map_err(|e: toml::de::Error| SceneError::Syntax(one_line(&e)))
+}
+
 /// Condenses a multi-line parser message to one line.
 pub(crate) fn one_line(e: &dyn std::fmt::Display) -> String {
     e.to_string().split_whitespace().collect::<Vec<_>>().join(" ")
@@ -323,6 +329,21 @@ fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<(), Scene
         _ => toml::Value::String(raw.to_string()),
     };
     set_dotted(table, key.trim(), value).map_err(bad)
+}
+
+/// Applies overrides whose values are already typed (a binding's, say) to a scene table, as
+/// `--set key=value` applies its value once read: each dotted key (`grid.cells`) is set,
+/// creating the tables on its way. Nothing is validated until the table becomes a scene
+/// ([`Scene::from_table`]).
+pub fn apply_overrides<'v>(
+    table: &mut toml::Table,
+    overrides: impl IntoIterator<Item = (&'v str, toml::Value)>,
+) -> Result<(), SceneError> {
+    for (key, value) in overrides {
+        let assignment = format!("{key}={value}");
+        set_dotted(table, key, value).map_err(|why| SceneError::Override { assignment, why })?;
+    }
+    Ok(())
 }
 
 /// Sets a dotted key (`grid.cells`) in a scene table, creating intermediate tables.
@@ -364,6 +385,24 @@ mod tests {
             (s.physics.slope_deg, s.grid.cells, s.physics.model, s.domain()),
             (15.0, 800, crate::Model::Wet, [0.2, 0.8])
         );
+    }
+
+    #[test]
+    fn typed_overrides_are_the_text_ones() {
+        let text =
+            ["slope_deg=15".into(), "grid.cells=800".into(), "model=wet".into(), "time.outputs=[1.0, 2.5]".into()];
+        let mut table: toml::Table = DEFAULT_SCENE.parse().unwrap();
+        let typed = [
+            ("slope_deg", toml::Value::Integer(15)),
+            ("grid.cells", toml::Value::Integer(800)),
+            ("model", toml::Value::String("wet".into())),
+            ("time.outputs", toml::Value::Array(vec![1.0.into(), 2.5.into()])),
+        ];
+        apply_overrides(&mut table, typed).unwrap();
+        assert_eq!(Scene::from_table(table).unwrap(), Scene::from_toml(DEFAULT_SCENE, &text).unwrap());
+        let mut table = toml::Table::new();
+        let e = apply_overrides(&mut table, [("model", "dry".into()), ("model.x", 1.into())]).unwrap_err();
+        assert_eq!(e.to_string(), "cannot apply --set model.x=1: `model` is not a table");
     }
 
     #[test]

@@ -1,6 +1,8 @@
 //! Drives an [`Integrator`] through output times and events to a stop.
 
 use super::{Advance, Failure, Integrator, Stats};
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
 
 /// Why [`integrate`] stopped, at [`Integrator::time`]: the solver's view, which
 /// [`crate::simulate`] turns into the physical [`crate::StopReason`].
@@ -24,6 +26,13 @@ pub trait Observer {
     /// the integrator positioned there, for what it computes besides the state, such as
     /// [`Integrator::quadratures`].
     fn reached(&mut self, _integ: &dyn Integrator) {}
+    /// A flag that interrupts the run once set, from any thread (e.g. on Ctrl-C): the run ends
+    /// within one right-hand-side evaluation with a [`super::FailureKind::Interrupted`] failure,
+    /// its results up to then kept ([`super::Interruptible`]). Asked once, before the run.
+    /// Default `None`: not interruptible.
+    fn interrupt(&self) -> Option<Arc<AtomicBool>> {
+        None
+    }
 }
 
 impl Observer for () {}

@@ -587,6 +587,13 @@ impl<En: Engine, P: Problem, E: Events> Integrator for Driver<'_, En, P, E> {
         if matches!(outcome, Return::Reached | Return::Root) {
             extras.map_err(|kind| self.failure(kind))?;
         }
+        // Whatever flag the interrupted right-hand side made the stepping return (CV_RHSFUNC_FAIL,
+        // ARK_RHSFUNC_FAIL, or a linear-solver failure for a difference-quotient Jacobian).
+        if self.data.get().interrupted.get() {
+            let mut failure = self.failure(FailureKind::Interrupted);
+            failure.message = "interrupted".into();
+            return Err(failure);
+        }
         match outcome {
             Return::Reached => Ok(Advance::Reached),
             Return::Root => {

@@ -1,0 +1,266 @@
+//! What the functions return: [`Run`] (a time integration), [`Steady`] (the closed-form
+//! steady state) and [`Sensitivity`] (a run with its forward sensitivities), each built once
+//! from the library's result, its arrays moved into NumPy without copying.
+
+use grainsort::ndarray::{self, Axis};
+use grainsort::output::{sensitivity_record, Summary};
+use grainsort::{Failure, Sensitivities, Solution, SteadyState};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyUntypedArrayMethods};
+use pyo3::exceptions::PyRuntimeError;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+use pythonize::pythonize;
+
+/// A serde value as the Python object of its JSON (dicts, lists, numbers, str, None), so that
+/// dicts read as the files do: pairs are lists, not tuples, and a NaN is None.
+pub fn to_python<'py>(py: Python<'py>, value: &impl serde::Serialize) -> PyResult<Bound<'py, PyAny>> {
+    let json = serde_json::to_value(value).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+    pythonize(py, &json).map_err(PyErr::from)
+}
+
+fn dict<'py>(py: Python<'py>, value: &impl serde::Serialize) -> PyResult<Py<PyDict>> {
+    Ok(to_python(py, value)?.cast_into::<PyDict>()?.unbind())
+}
+
+/// The result of `grainsort.simulate`: profiles at the kept output times, centroids,
+/// progress times and the run's summary.
+///
+/// `x`, `c_a` and `c_b` are `len(tau) × len(z)` arrays: row k is the profile at `tau[k]`,
+/// column i the cell centred at `z[i]`. Which output times keep a profile is the scene's
+/// `output.profiles` ("all", "final" or "none"); the centroids are at every output time.
+#[pyclass(frozen, module = "grainsort")]
+pub struct Run {
+    /// τ of each kept profile (1-D float64).
+    #[pyo3(get)]
+    tau: Py<PyArray1<f64>>,
+    /// Cell centres z = y/h (1-D float64).
+    #[pyo3(get)]
+    z: Py<PyArray1<f64>>,
+    /// X = (n_A − n_B)/(2n), `len(tau) × len(z)`.
+    #[pyo3(get)]
+    x: Py<PyArray2<f64>>,
+    /// Volume concentration of A, as `x`.
+    #[pyo3(get)]
+    c_a: Py<PyArray2<f64>>,
+    /// Volume concentration of B, as `x`.
+    #[pyo3(get)]
+    c_b: Py<PyArray2<f64>>,
+    /// 1-D arrays `tau`, `z_a`, `z_b`, `progress` at every output time (NaN where progress
+    /// is undefined, K = 0); empty when `output.centroids` is false.
+    #[pyo3(get)]
+    centroids: Py<PyDict>,
+    /// {level: τ}: the first τ at which sorting progress reached each level watched.
+    #[pyo3(get)]
+    t_progress: Py<PyDict>,
+    /// "end-time", "progress", "steady-state", or "solver-failure" for a partial run.
+    #[pyo3(get)]
+    stop_reason: String,
+    /// The integrator's counters, as in summary.json.
+    #[pyo3(get)]
+    stats: Py<PyDict>,
+    /// Everything summary.json holds: resolved scene, coefficients, stop reason, progress
+    /// times, counters, conservation error, bounds, wall time, warnings and any failure.
+    #[pyo3(get)]
+    summary: Py<PyDict>,
+    /// Warnings about the physics or the request, one sentence each.
+    #[pyo3(get)]
+    warnings: Py<PyList>,
+}
+
+impl Run {
+    /// The run of `solution`; `failure` ended it early (a partial solution).
+    pub fn new(py: Python<'_>, solution: Solution, failure: Option<&Failure>) -> PyResult<Run> {
+        let summary = dict(py, &Summary::new(&solution, failure))?;
+        let stats = dict(py, &solution.stats)?;
+        let centroids = PyDict::new(py);
+        let c = &solution.centroids;
+        centroids.set_item("tau", c.iter().map(|r| r.tau).collect::<Vec<_>>().into_pyarray(py))?;
+        centroids.set_item("z_a", c.iter().map(|r| r.z_a).collect::<Vec<_>>().into_pyarray(py))?;
+        centroids.set_item("z_b", c.iter().map(|r| r.z_b).collect::<Vec<_>>().into_pyarray(py))?;
+        let progress: Vec<f64> = c.iter().map(|r| r.progress.unwrap_or(f64::NAN)).collect();
+        centroids.set_item("progress", progress.into_pyarray(py))?;
+        let t_progress = PyDict::new(py);
+        for p in &solution.progress {
+            t_progress.set_item(p.level, p.tau)?;
+        }
+        let warnings = PyList::new(py, solution.warnings.iter().map(|w| w.to_string()))?;
+        Ok(Run {
+            stop_reason: solution.stop.kind().to_owned(),
+            tau: solution.tau.into_pyarray(py).unbind(),
+            z: solution.z.into_pyarray(py).unbind(),
+            x: solution.x.into_pyarray(py).unbind(),
+            c_a: solution.c_a.into_pyarray(py).unbind(),
+            c_b: solution.c_b.into_pyarray(py).unbind(),
+            centroids: centroids.unbind(),
+            t_progress: t_progress.unbind(),
+            stats,
+            summary,
+            warnings: warnings.unbind(),
+        })
+    }
+}
+
+#[pymethods]
+impl Run {
+    /// Tidy pandas DataFrames of the run: `profiles` (long format, one row per output time
+    /// and cell: tau, z, x, c_a, c_b) and `centroids` (tau, z_a, z_b, progress).
+    ///
+    /// Needs pandas, which grainsort does not depend on: raises ImportError without it.
+    fn to_pandas<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyAny>> {
+        slf.py().import("grainsort._pandas")?.call_method1("run_frames", (slf,))
+    }
+
+    /// `Run(stop_reason=…, tau_end=…, profiles=rows x cells)`.
+    fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
+        let x = self.x.bind(py);
+        let tau_end = self.summary.bind(py).get_item("tau_end")?.map_or(Ok(f64::NAN), |t| t.extract::<f64>())?;
+        let shape = x.shape();
+        Ok(format!("Run(stop_reason='{}', tau_end={tau_end}, profiles={}x{})", self.stop_reason, shape[0], shape[1]))
+    }
+}
+
+/// The result of `grainsort.steady`: the closed-form steady state
+/// X∞(z) = ½ tanh(C + (K/2) ln(1 − z)) on the scene's grid, with no time integration.
+#[pyclass(frozen, module = "grainsort")]
+pub struct Steady {
+    /// Cell centres of the scene's grid (1-D float64).
+    #[pyo3(get)]
+    z: Py<PyArray1<f64>>,
+    /// X∞ at `z`.
+    #[pyo3(get)]
+    x: Py<PyArray1<f64>>,
+    /// c_A at `z`.
+    #[pyo3(get)]
+    c_a: Py<PyArray1<f64>>,
+    /// c_B at `z`.
+    #[pyo3(get)]
+    c_b: Py<PyArray1<f64>>,
+    /// The constant C, from the continuous conservation integral.
+    #[pyo3(get, name = "C")]
+    constant: f64,
+    /// The interface height z*, where X∞ = 0, or None when it is outside the domain.
+    #[pyo3(get)]
+    interface: Option<f64>,
+    /// The coefficients J, G, c, H, K, P.
+    #[pyo3(get)]
+    coefficients: Py<PyDict>,
+    /// The centroids z_a, z_b of the steady profile.
+    #[pyo3(get)]
+    centroids: Py<PyDict>,
+    /// The resolved scene.
+    #[pyo3(get)]
+    scene: Py<PyDict>,
+    /// Warnings about the physics, one sentence each.
+    #[pyo3(get)]
+    warnings: Py<PyList>,
+}
+
+impl Steady {
+    /// The Python view of `steady`.
+    pub fn new(py: Python<'_>, steady: SteadyState) -> PyResult<Steady> {
+        Ok(Steady {
+            constant: steady.constant,
+            interface: steady.interface,
+            coefficients: dict(py, &steady.coefficients)?,
+            centroids: dict(py, &steady.centroids)?,
+            scene: dict(py, &steady.scene)?,
+            warnings: PyList::new(py, steady.warnings.iter().map(|w| w.to_string()))?.unbind(),
+            z: steady.z.into_pyarray(py).unbind(),
+            x: steady.x.into_pyarray(py).unbind(),
+            c_a: steady.c_a.into_pyarray(py).unbind(),
+            c_b: steady.c_b.into_pyarray(py).unbind(),
+        })
+    }
+}
+
+#[pymethods]
+impl Steady {
+    /// `Steady(C=…, interface=…)`.
+    fn __repr__(&self) -> String {
+        let interface = self.interface.map_or("None".to_owned(), |z| z.to_string());
+        format!("Steady(C={}, interface={interface})", self.constant)
+    }
+}
+
+/// The result of `grainsort.sensitivity`: the run and the forward sensitivities of its
+/// results with respect to the parameters `params`.
+///
+/// The dicts hold what sensitivity.json holds, `{param: {"derivative": dQ/dθ, "elasticity":
+/// ∂ln Q/∂ln θ}}` per quantity Q, the elasticity None where θ = 0 or Q = 0.
+#[pyclass(frozen, module = "grainsort")]
+pub struct Sensitivity {
+    /// The run itself, as `grainsort.simulate` gives it.
+    #[pyo3(get)]
+    run: Py<Run>,
+    /// The parameters θ_j (scene keys), in the order of every per-parameter axis.
+    #[pyo3(get)]
+    params: Py<PyList>,
+    /// Their values θ_j (1-D float64).
+    #[pyo3(get)]
+    values: Py<PyArray1<f64>>,
+    /// The output times of the sensitivities, the stop included (1-D float64).
+    #[pyo3(get)]
+    tau: Py<PyArray1<f64>>,
+    /// Cell centres z = y/h (1-D float64).
+    #[pyo3(get)]
+    z: Py<PyArray1<f64>>,
+    /// ∂X/∂θ_j: `len(params) × len(tau) × len(z)`.
+    #[pyo3(get)]
+    dx: Py<PyArray3<f64>>,
+    /// dz_A/dθ_j at each output time: `len(tau) × len(params)`.
+    #[pyo3(get)]
+    dz_a: Py<PyArray2<f64>>,
+    /// dz_B/dθ_j, as `dz_a`.
+    #[pyo3(get)]
+    dz_b: Py<PyArray2<f64>>,
+    /// dp/dθ_j of sorting progress (total: z_A(0) and z_A(∞) move with θ), as `dz_a`; None
+    /// when nothing sorts.
+    #[pyo3(get)]
+    dprogress: Option<Py<PyArray2<f64>>>,
+    /// {level: {param: {"derivative", "elasticity"}}} of each progress time t_p reached.
+    #[pyo3(get)]
+    t_progress: Py<PyDict>,
+    /// {"z_a": {param: …}, "z_b": {param: …}}: the centroids at the stop.
+    #[pyo3(get)]
+    final_centroids: Py<PyDict>,
+    /// {param: …}: z_A − z_B at the stop.
+    #[pyo3(get)]
+    final_separation: Py<PyDict>,
+}
+
+impl Sensitivity {
+    /// The Python view of `sens`.
+    pub fn new(py: Python<'_>, sens: Sensitivities) -> PyResult<Sensitivity> {
+        let record = sensitivity_record(&sens);
+        let t_progress = PyDict::new(py);
+        for p in &sens.t_progress {
+            t_progress.set_item(p.level, to_python(py, &record["t_progress"][p.level.to_string()])?)?;
+        }
+        let views: Vec<_> = sens.dx.iter().map(|d| d.view()).collect();
+        let dx = ndarray::stack(Axis(0), &views).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        Ok(Sensitivity {
+            params: PyList::new(py, sens.params.iter().map(|p| p.key()))?.unbind(),
+            values: sens.values.into_pyarray(py).unbind(),
+            tau: sens.tau.into_pyarray(py).unbind(),
+            z: sens.solution.z.clone().into_pyarray(py).unbind(),
+            dx: dx.into_pyarray(py).unbind(),
+            dz_a: sens.dz_a.into_pyarray(py).unbind(),
+            dz_b: sens.dz_b.into_pyarray(py).unbind(),
+            dprogress: sens.dprogress.map(|d| d.into_pyarray(py).unbind()),
+            t_progress: t_progress.unbind(),
+            final_centroids: dict(py, &record["final_centroids"])?,
+            final_separation: dict(py, &record["final_separation"])?,
+            run: Py::new(py, Run::new(py, sens.solution, None)?)?,
+        })
+    }
+}
+
+#[pymethods]
+impl Sensitivity {
+    /// `Sensitivity(params=[…], tau_end=…)`.
+    fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
+        let tau = self.tau.bind(py).readonly();
+        let tau_end = tau.as_slice()?.last().copied().unwrap_or(f64::NAN);
+        Ok(format!("Sensitivity(params={}, tau_end={tau_end})", self.params.bind(py).repr()?))
+    }
+}
