@@ -19,7 +19,7 @@ use super::{context, write_atomic};
 use crate::sweep::{join, parse_records, run_name, Damaged, Parsed, Point, Record};
 use std::collections::{HashMap, HashSet};
 use std::fs::{self, File, OpenOptions, TryLockError};
-use std::io::{self, Read, Write};
+use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
@@ -56,7 +56,7 @@ pub enum ResultsError {
 /// The lock of a sweep directory, held until dropped.
 #[derive(Debug)]
 pub struct DirLock {
-    _file: File,
+    file: File,
 }
 
 impl DirLock {
@@ -65,7 +65,7 @@ impl DirLock {
     pub fn acquire(dir: &Path, command: &str) -> Result<DirLock, ResultsError> {
         fs::create_dir_all(dir).map_err(context(dir))?;
         let path = dir.join(LOCK);
-        let mut file = OpenOptions::new()
+        let file = OpenOptions::new()
             .read(true)
             .write(true)
             .create(true)
@@ -75,12 +75,7 @@ impl DirLock {
         match file.try_lock() {
             Ok(()) => {}
             Err(TryLockError::WouldBlock) => {
-                let mut holder = String::new();
-                // The holder writes its name right after locking: an empty file is that moment.
-                let _ = file.read_to_string(&mut holder);
-                let holder = holder.trim();
-                let holder = if holder.is_empty() { "another process" } else { holder };
-                return Err(ResultsError::Busy { dir: dir.to_path_buf(), holder: holder.to_string() });
+                return Err(ResultsError::Busy { dir: dir.to_path_buf(), holder: holder(&path) });
             }
             Err(TryLockError::Error(e)) => {
                 return Err(ResultsError::Io(io::Error::new(
@@ -97,8 +92,29 @@ impl DirLock {
             jiff::Timestamp::now().round(jiff::Unit::Second).unwrap_or_else(|_| jiff::Timestamp::now())
         );
         file.set_len(0).and_then(|()| (&file).write_all(line.as_bytes())).map_err(context(&path))?;
-        Ok(DirLock { _file: file })
+        Ok(DirLock { file })
     }
+}
+
+impl Drop for DirLock {
+    /// Empties the lock file before the lock goes, so that its next holder's details are the only
+    /// ones a refused process can read (a killed holder's stay until then).
+    fn drop(&mut self) {
+        let _ = self.file.set_len(0);
+    }
+}
+
+/// The holder's line of a lock file. The holder writes it right after locking, so a file still
+/// empty, or with a line not yet whole, is read again for up to half a second.
+fn holder(path: &Path) -> String {
+    for _ in 0..50 {
+        match fs::read_to_string(path) {
+            Ok(text) if text.ends_with('\n') => return text.trim().to_string(),
+            Ok(_) => std::thread::sleep(std::time::Duration::from_millis(10)),
+            Err(_) => break,
+        }
+    }
+    "another process".to_string()
 }
 
 /// The text of `path`, empty when there is no such file.
