@@ -34,7 +34,7 @@
 //!
 //! Modules: [`model`] (coefficients, steady state), [`discretise`] (finite volumes and the
 //! band Jacobian), [`solver`] (the [`solver::Problem`] trait, CVODE and the executor),
-//! [`scene`] (validated configuration), [`mod@sensitivity`] (forward sensitivities), [`sweep`] (parameter studies), [`stress`] (the
+//! [`scene`] (validated configuration), [`mod@sensitivity`] (forward sensitivities), [`mod@fit`] (calibration to measurements), [`sweep`] (parameter studies), [`stress`] (the
 //! stability grid), [`compare`] (one scene with several methods, measured against a tight
 //! reference) and [`output`] (files).
 
@@ -44,6 +44,7 @@
 pub mod compare;
 pub mod discretise;
 mod error;
+pub mod fit;
 pub mod model;
 pub mod output;
 pub mod scene;
@@ -55,6 +56,7 @@ pub mod sweep;
 mod warning;
 
 pub use error::Error;
+pub use fit::{fit, FitError, FitOptions, FitProblem, FitResult};
 pub use model::{CoefficientSet, Coefficients, Model, Physics};
 pub use ndarray;
 pub use scene::{CellSpacing, ProfileOutput, Scene, SceneError, Spacing};

@@ -27,7 +27,7 @@
 
 use crate::discretise::FiniteVolume;
 use crate::model::{centroids, steady_x, Centroids, Inputs, Physics};
-use crate::scene::{Scene, SceneError};
+use crate::scene::{self, FieldRange, Scene, SceneError};
 use crate::simulate::{simulate_extended, steady_constant};
 use crate::solver::{BandSink, Integrator, Method, Observer, Problem, RhsError};
 use crate::{Error, Solution, StopReason};
@@ -40,7 +40,8 @@ use std::str::FromStr;
 
 /// A parameter of the physics that sensitivities can be taken with respect to, named by its
 /// scene key. Adding one takes a variant, its key in [`Parameter::key`] and [`Parameter::ALL`],
-/// and the input it seeds in [`Parameter::seeded`].
+/// the input it seeds in [`Parameter::seeded`], its field in [`Parameter::set`] and its range in
+/// [`Parameter::range`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 #[non_exhaustive]
@@ -94,6 +95,33 @@ impl Parameter {
     pub fn value(self, physics: &Physics) -> f64 {
         let x = physics.inputs();
         *self.field(&x)
+    }
+
+    /// Sets the parameter's field of `physics` to `value` (unchecked: validate the scene after).
+    pub fn set(self, physics: &mut Physics, value: f64) {
+        let field = match self {
+            Parameter::SlopeDeg => &mut physics.slope_deg,
+            Parameter::Restitution => &mut physics.restitution,
+            Parameter::Alpha => &mut physics.alpha,
+            Parameter::SizeRatio => &mut physics.size_ratio,
+            Parameter::MassRatio => &mut physics.mass_ratio,
+            Parameter::DepthRatio => &mut physics.depth_ratio,
+            Parameter::MaxConcentration => &mut physics.max_concentration,
+            Parameter::MeanX => &mut physics.mean_x,
+        };
+        *field = value;
+    }
+
+    /// The range scene validation allows for the parameter's field.
+    pub fn range(self) -> FieldRange {
+        match self {
+            Parameter::SlopeDeg => scene::SLOPE_DEG_RANGE,
+            Parameter::Restitution => scene::RESTITUTION_RANGE,
+            Parameter::Alpha | Parameter::MassRatio | Parameter::DepthRatio => scene::POSITIVE,
+            Parameter::SizeRatio => scene::SIZE_RATIO_BOUNDS,
+            Parameter::MaxConcentration => scene::MAX_CONCENTRATION_RANGE,
+            Parameter::MeanX => scene::MEAN_X_RANGE,
+        }
     }
 
     /// The inputs of `physics` as dual numbers whose derivative part is d/dθ for this θ.

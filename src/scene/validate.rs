@@ -122,8 +122,24 @@ fn within(field: &'static str, v: f64, bounds: (Bound<f64>, Bound<f64>)) -> Resu
 }
 
 fn positive(field: &'static str, v: f64) -> Result<(), SceneError> {
-    within(field, v, (Excluded(0.0), Unbounded))
+    within(field, v, POSITIVE)
 }
+
+/// The range of a physical field, as validation checks it.
+pub type FieldRange = (Bound<f64>, Bound<f64>);
+
+/// `alpha`, `mass_ratio` and `depth_ratio`: positive.
+pub const POSITIVE: FieldRange = (Excluded(0.0), Unbounded);
+/// `slope_deg`: (0°, 90°).
+pub const SLOPE_DEG_RANGE: FieldRange = (Excluded(0.0), Excluded(90.0));
+/// `restitution`: (0, 1); e = 1 makes G = 0: elastic grains have no dense collisional layer in this model.
+pub const RESTITUTION_RANGE: FieldRange = (Excluded(0.0), Excluded(1.0));
+/// `max_concentration`: (0.49, 0.7405].
+pub const MAX_CONCENTRATION_RANGE: FieldRange = (Excluded(0.49), Included(0.7405));
+/// `size_ratio`: [`SIZE_RATIO_RANGE`].
+pub const SIZE_RATIO_BOUNDS: FieldRange = (Included(SIZE_RATIO_RANGE[0]), Included(SIZE_RATIO_RANGE[1]));
+/// `mean_x`: |X̄| ≤ ½ − [`MEAN_X_MARGIN`].
+pub const MEAN_X_RANGE: FieldRange = (Included(MEAN_X_MARGIN - 0.5), Included(0.5 - MEAN_X_MARGIN));
 
 impl Scene {
     /// Checks every field, then the quantities derived from several of them; the first
@@ -172,15 +188,14 @@ impl Scene {
 
     fn validate_physics_fields(&self) -> Result<(), SceneError> {
         let p = &self.physics;
-        within("slope_deg", p.slope_deg, (Excluded(0.0), Excluded(90.0)))?;
-        // e = 1 makes G = 0: elastic grains have no dense collisional layer in this model.
-        within("restitution", p.restitution, (Excluded(0.0), Excluded(1.0)))?;
-        within("max_concentration", p.max_concentration, (Excluded(0.49), Included(0.7405)))?;
-        positive("alpha", p.alpha)?;
-        within("size_ratio", p.size_ratio, (Included(SIZE_RATIO_RANGE[0]), Included(SIZE_RATIO_RANGE[1])))?;
-        positive("mass_ratio", p.mass_ratio)?;
-        positive("depth_ratio", p.depth_ratio)?;
-        within("mean_x", p.mean_x, (Included(MEAN_X_MARGIN - 0.5), Included(0.5 - MEAN_X_MARGIN)))?;
+        within("slope_deg", p.slope_deg, SLOPE_DEG_RANGE)?;
+        within("restitution", p.restitution, RESTITUTION_RANGE)?;
+        within("max_concentration", p.max_concentration, MAX_CONCENTRATION_RANGE)?;
+        within("alpha", p.alpha, POSITIVE)?;
+        within("size_ratio", p.size_ratio, SIZE_RATIO_BOUNDS)?;
+        within("mass_ratio", p.mass_ratio, POSITIVE)?;
+        within("depth_ratio", p.depth_ratio, POSITIVE)?;
+        within("mean_x", p.mean_x, MEAN_X_RANGE)?;
         let [zb, zt] = self.domain();
         within("domain", zb, (Included(0.0), Excluded(1.0)))?;
         within("domain", zt, (Excluded(0.0), Included(1.0)))?;
