@@ -10,7 +10,7 @@
 //! datum's height, and held at the outermost cell's value between that centre and the
 //! domain's edge: the cells hold averages, which a line between centres represents to the
 //! scheme's second order. The Jacobian ∂m_i/∂θ_j comes from the forward sensitivities
-//! ([`crate::sensitivity`]) of the same run, so every model evaluation gives residuals and
+//! ([`mod@crate::sensitivity`]) of the same run, so every model evaluation gives residuals and
 //! Jacobian together.
 //!
 //! The minimiser is a projected Levenberg–Marquardt (Marquardt's diagonal scaling, Nielsen's
@@ -31,7 +31,7 @@
 //! and χ²_reduced is then 1 by construction.
 //!
 //! Times are τ. Data in seconds (`t`) need the scene's grain scales to convert; the one place
-//! that will do it is where a data set is turned into [`Observation`]s.
+//! that will do it is where a data set is turned into the values fitted (`observations`).
 
 use crate::model::concentrations;
 use crate::scene::{Scene, SceneError};
@@ -737,8 +737,8 @@ pub fn fit(problem: &FitProblem, options: &FitOptions) -> Result<FitResult, FitE
             changed |= (new / *sigma_s - 1.0).abs() > 1e-3;
             *sigma_s = new;
         }
-        // One unknown σ scales every weight alike and leaves the optimum where it is.
-        if !changed || estimated.iter().filter(|&&e| e).count() < 2 {
+        // One unknown σ for all the data scales every weight alike and leaves the optimum where it is.
+        if !changed || (problem.data.len() == 1 && estimated[0]) {
             break;
         }
     }

@@ -1,14 +1,17 @@
 //! Files: `profiles.csv`, `centroids.csv`, `steady.csv`, `summary.json`, a sweep's
-//! `results.jsonl`, `compare.csv`/`compare.json` of a comparison and the SVG plots.
+//! `results.jsonl`, `compare.csv`/`compare.json` of a comparison, the files of sensitivities and
+//! of fits (and the data files a fit reads) and the SVG plots.
 //! Together with the CLI, the only code that touches the file system.
 
 #[cfg(feature = "plots")]
 pub mod plot;
 
 mod compare;
+mod fit;
 mod sensitivity;
 
 pub use compare::write_compare;
+pub use fit::{read_data, write_fit};
 #[cfg(feature = "plots")]
 pub use plot::plot_dir;
 pub use sensitivity::write_sensitivity;
@@ -94,13 +97,16 @@ impl<'a> Summary<'a> {
 
 /// Files a single result writes at the top of its directory: a run, a steady state, a
 /// comparison or a stress grid.
-const SINGLE: [&str; 11] = [
+const SINGLE: [&str; 14] = [
     "profiles.csv",
     "centroids.csv",
     "summary.json",
     "sensitivity.json",
     "sensitivity.csv",
     "tornado.svg",
+    "fit.json",
+    "fitted.toml",
+    "fit.svg",
     "steady.csv",
     "compare.csv",
     "compare.json",

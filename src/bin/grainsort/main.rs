@@ -7,6 +7,7 @@
 #[macro_use]
 mod print;
 mod compare;
+mod fit;
 mod progress;
 mod sensitivity;
 mod stress;
@@ -40,6 +41,9 @@ enum Command {
     /// Run a scene with the sensitivities of its results to physical parameters; write the
     /// run, sensitivity.json, sensitivity.csv and the tornado chart tornado.svg.
     Sensitivity(sensitivity::SensitivityArgs),
+    /// Fit free physical parameters of a scene to measured profiles or centroid histories;
+    /// write fit.json, fitted.toml (the scene with the estimates) and fit.svg.
+    Fit(fit::FitArgs),
     /// Run a scene with several methods; compare steps, work, wall time and error.
     Compare(compare::CompareArgs),
     /// Run the stability grid (slopes 10°–40°, extreme ratios, long horizons) in parallel; write stress.csv and stress.svg.
@@ -113,6 +117,7 @@ fn main() -> ExitCode {
         Command::Steady(a) => steady(a),
         Command::Compare(a) => compare::run(a, cli.quiet),
         Command::Sensitivity(a) => sensitivity::run(a),
+        Command::Fit(a) => fit::run(a),
         Command::Stress(a) => stress::main(a, cli.quiet),
         Command::Sweep(a) => sweep::sweep(a, cli.quiet),
         Command::Merge(a) => sweep::merge(a),

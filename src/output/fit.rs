@@ -1,0 +1,270 @@
+//! The files of `grainsort fit`: the data files it reads (CSV whose header says what they
+//! hold), and `fit.json`, `fitted.toml` and `fit.svg` it writes.
+
+use super::{write_json, Contents, OutDir};
+use crate::fit::{CentroidPoint, DataSet, FitResult, Measurements, ProfilePoint};
+use crate::scene::Scene;
+use serde_json::{json, Map, Value};
+use std::io;
+use std::path::{Path, PathBuf};
+
+/// The columns of a concentration profile file; the last two are optional.
+const PROFILE_COLUMNS: [&str; 5] = ["tau", "z", "c_a", "c_b", "sigma"];
+/// The columns of a centroid history file; the last is optional.
+const CENTROID_COLUMNS: [&str; 4] = ["tau", "z_a", "z_b", "sigma"];
+
+/// What the header of a data file says it holds.
+#[derive(Clone, Copy, PartialEq)]
+enum Kind {
+    Profiles,
+    Centroids,
+}
+
+/// A data file's error: one line naming the file, the line and, where there is one, the column.
+fn bad(path: &Path, line: u64, column: Option<&str>, message: impl std::fmt::Display) -> io::Error {
+    let column = column.map_or(String::new(), |c| format!(", column `{c}`"));
+    io::Error::new(io::ErrorKind::InvalidData, format!("{}, line {line}{column}: {message}", path.display()))
+}
+
+/// The kind of data a header announces, and the position of each of its columns.
+fn kind_of(path: &Path, header: &csv::StringRecord) -> io::Result<(Kind, Vec<Option<usize>>)> {
+    let names: Vec<&str> = header.iter().collect();
+    if let Some(name) = names.iter().find(|&&n| !PROFILE_COLUMNS.contains(&n) && !CENTROID_COLUMNS.contains(&n)) {
+        let message = if *name == "t" {
+            // Times in seconds convert to τ through the scene's grain scales, which scenes do
+            // not have yet: this is where that conversion goes.
+            "times in seconds (`t`) are not supported yet: give the dimensionless time `tau`".to_string()
+        } else {
+            format!(
+                "unknown column: a data file has the columns {} or {} (the last optional)",
+                "tau,z,c_a[,c_b][,sigma]", "tau,z_a,z_b[,sigma]"
+            )
+        };
+        return Err(bad(path, 1, Some(name), message));
+    }
+    let at = |c: &str| names.iter().position(|&n| n == c);
+    let (kind, columns): (Kind, &[&str]) = if at("z_a").is_some() || at("z_b").is_some() {
+        (Kind::Centroids, &CENTROID_COLUMNS)
+    } else {
+        (Kind::Profiles, &PROFILE_COLUMNS)
+    };
+    // tau and the two measured columns are required in either kind.
+    if let Some(missing) = columns[..3].iter().find(|c| at(c).is_none()) {
+        let what = if kind == Kind::Profiles { "tau,z,c_a[,c_b][,sigma]" } else { "tau,z_a,z_b[,sigma]" };
+        return Err(bad(path, 1, Some(missing), format!("missing from the header: expected {what}")));
+    }
+    if let Some(k) = names.iter().enumerate().find_map(|(k, n)| names[..k].contains(n).then_some(k)) {
+        return Err(bad(path, 1, Some(names[k]), "given twice"));
+    }
+    Ok((kind, columns.iter().map(|c| at(c)).collect()))
+}
+
+/// Reads a data file and checks it against `scene` (finite values, times within its horizon,
+/// heights within its domain; [`DataSet::check`]). Errors are one line naming the file, the
+/// line and the column.
+pub fn read_data(path: &Path, scene: &Scene) -> io::Result<DataSet> {
+    let file = std::fs::File::open(path)
+        .map_err(|e| io::Error::new(e.kind(), format!("cannot read {}: {e}", path.display())))?;
+    let mut reader = csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(file);
+    let csv_error = |e: csv::Error| {
+        let line = e.position().map_or(1, |p| p.line());
+        let what = match e.kind() {
+            csv::ErrorKind::UnequalLengths { expected_len, len, .. } => {
+                format!("{len} fields where the header has {expected_len}")
+            }
+            _ => e.to_string(),
+        };
+        bad(path, line, None, what)
+    };
+    let header = reader.headers().map_err(csv_error)?.clone();
+    let (kind, columns) = kind_of(path, &header)?;
+    let names: &[&str] = if kind == Kind::Profiles { &PROFILE_COLUMNS } else { &CENTROID_COLUMNS };
+    let (mut lines, mut values) = (Vec::new(), Vec::new());
+    for record in reader.records() {
+        let record = record.map_err(csv_error)?;
+        let line = record.position().map_or(0, |p| p.line());
+        let row = columns
+            .iter()
+            .zip(names)
+            .map(|(&at, &name)| {
+                let Some(at) = at else { return Ok(None) };
+                let text = record.get(at).unwrap_or("");
+                if text.is_empty() {
+                    return Ok(None);
+                }
+                text.parse::<f64>()
+                    .map(Some)
+                    .map_err(|_| bad(path, line, Some(name), format!("`{text}` is not a number")))
+            })
+            .collect::<io::Result<Vec<Option<f64>>>>()?;
+        // A required value that is empty is named here; an optional one by the check.
+        if let Some(k) = (0..3).find(|&k| row[k].is_none()) {
+            return Err(bad(path, line, Some(names[k]), "empty"));
+        }
+        lines.push(line);
+        values.push(row);
+    }
+    if values.is_empty() {
+        return Err(bad(path, 2, None, "no data rows"));
+    }
+    let v = |r: &[Option<f64>], k: usize| r[k].unwrap_or(f64::NAN);
+    let measurements = match kind {
+        Kind::Profiles => Measurements::Profiles(
+            values
+                .iter()
+                .map(|r| ProfilePoint { tau: v(r, 0), z: v(r, 1), c_a: v(r, 2), c_b: r[3], sigma: r[4] })
+                .collect(),
+        ),
+        Kind::Centroids => Measurements::Centroids(
+            values.iter().map(|r| CentroidPoint { tau: v(r, 0), z_a: v(r, 1), z_b: v(r, 2), sigma: r[3] }).collect(),
+        ),
+    };
+    let data = DataSet { name: path.display().to_string(), measurements };
+    data.check(scene).map_err(|e| bad(path, lines[e.row], Some(e.column), &e.message))?;
+    Ok(data)
+}
+
+/// The scene as TOML text, in the layout scene files have.
+fn scene_toml(scene: &Scene) -> io::Result<String> {
+    toml::to_string(scene).map_err(|e| io::Error::other(format!("cannot write the scene as TOML: {e}")))
+}
+
+/// Writes `fit.json`, `fitted.toml` and, with plots, `fit.svg`; returns their paths. Each file
+/// is whole or absent.
+pub fn write_fit(dir: &Path, result: &FitResult, data: &[DataSet]) -> io::Result<Vec<PathBuf>> {
+    let mut out = OutDir::new(dir, Contents::Single)?;
+    let params: Map<String, Value> = result
+        .params
+        .iter()
+        .map(|e| {
+            let value = json!({
+                "estimate": e.estimate,
+                "std_error": e.std_error,
+                "ci95": e.ci95,
+                "start": e.start,
+                "on_bound": e.on_bound,
+            });
+            (e.param.key().to_string(), value)
+        })
+        .collect();
+    let record = json!({
+        "params": params,
+        "correlation": result.correlation,
+        "residual_rms": result.residual_rms,
+        "chi2_reduced": result.chi2_reduced,
+        "converged": result.converged,
+        "iterations": result.iterations,
+        "evaluations": result.evaluations,
+        "data_points": result.data_points,
+        "noise": result.noise,
+        "warnings": result.warnings.iter().map(ToString::to_string).collect::<Vec<_>>(),
+    });
+    out.write("fit.json", |w| write_json(w, &record));
+    let toml = scene_toml(&result.scene);
+    out.write("fitted.toml", |w| w.write_all(toml?.as_bytes()));
+    #[cfg(feature = "plots")]
+    {
+        let svg = figure(result, data);
+        out.write("fit.svg", |w| w.write_all(svg?.as_bytes()));
+    }
+    #[cfg(not(feature = "plots"))]
+    let _ = data;
+    out.finish()
+}
+
+/// `fit.svg`: a panel per data set, each datum with its ±σ bar (the estimated σ where the data
+/// set gave none) against the fitted model.
+#[cfg(feature = "plots")]
+fn figure(result: &FitResult, data: &[DataSet]) -> io::Result<String> {
+    use super::plot::{fit_figure, ErrorAxis, FitPanel, FitSeries};
+    let model = &result.model;
+    let row = |tau: f64| model.tau.iter().position(|&t| t == tau);
+    let panels: Vec<FitPanel> = data
+        .iter()
+        .zip(&result.noise)
+        .map(|(d, noise)| {
+            let sigma = |given: Option<f64>| given.or(noise.sigma).unwrap_or(0.0);
+            let name = Path::new(&d.name).file_name().map_or(d.name.clone(), |n| n.to_string_lossy().into_owned());
+            match &d.measurements {
+                Measurements::Profiles(points) => {
+                    let mut times: Vec<f64> = points.iter().map(|p| p.tau).collect();
+                    times.sort_by(f64::total_cmp);
+                    times.dedup();
+                    let mut series = Vec::new();
+                    for (k, &tau) in times.iter().enumerate() {
+                        let at: Vec<&ProfilePoint> = points.iter().filter(|p| p.tau == tau).collect();
+                        let curve = |c: &ndarray::Array2<f64>| -> Vec<(f64, f64)> {
+                            row(tau)
+                                .map_or(Vec::new(), |r| c.row(r).iter().zip(&model.z).map(|(&c, &z)| (c, z)).collect())
+                        };
+                        series.push(FitSeries {
+                            label: format!("c_A, τ = {tau}"),
+                            colour: k,
+                            style: 0,
+                            points: at.iter().map(|p| (p.c_a, p.z)).collect(),
+                            errors: at.iter().map(|p| sigma(p.sigma)).collect(),
+                            curve: curve(&model.c_a),
+                        });
+                        if at.iter().any(|p| p.c_b.is_some()) {
+                            let with_b: Vec<&&ProfilePoint> = at.iter().filter(|p| p.c_b.is_some()).collect();
+                            series.push(FitSeries {
+                                label: format!("c_B, τ = {tau}"),
+                                colour: k,
+                                style: 1,
+                                points: with_b.iter().map(|p| (p.c_b.unwrap_or(f64::NAN), p.z)).collect(),
+                                errors: with_b.iter().map(|p| sigma(p.sigma)).collect(),
+                                curve: curve(&model.c_b),
+                            });
+                        }
+                    }
+                    FitPanel {
+                        title: format!("{name}: profiles"),
+                        x_desc: "volume concentration c_A, c_B".into(),
+                        y_desc: "height z = y/h".into(),
+                        errors: ErrorAxis::X,
+                        series,
+                    }
+                }
+                Measurements::Centroids(points) => {
+                    let curve =
+                        |f: fn(&crate::CentroidRow) -> f64| model.centroids.iter().map(|c| (c.tau, f(c))).collect();
+                    let series = vec![
+                        FitSeries {
+                            label: "z_A".into(),
+                            colour: 0,
+                            style: 0,
+                            points: points.iter().map(|p| (p.tau, p.z_a)).collect(),
+                            errors: points.iter().map(|p| sigma(p.sigma)).collect(),
+                            curve: curve(|c| c.z_a),
+                        },
+                        FitSeries {
+                            label: "z_B".into(),
+                            colour: 2,
+                            style: 1,
+                            points: points.iter().map(|p| (p.tau, p.z_b)).collect(),
+                            errors: points.iter().map(|p| sigma(p.sigma)).collect(),
+                            curve: curve(|c| c.z_b),
+                        },
+                    ];
+                    FitPanel {
+                        title: format!("{name}: centroids"),
+                        x_desc: "dimensionless time τ".into(),
+                        y_desc: "centroid height z_A, z_B".into(),
+                        errors: ErrorAxis::Y,
+                        series,
+                    }
+                }
+            }
+        })
+        .collect();
+    let estimates: Vec<String> = result
+        .params
+        .iter()
+        .map(|e| match e.std_error {
+            Some(s) => format!("{} = {:.4} ± {:.2e}", e.param, e.estimate, s),
+            None => format!("{} = {:.4}", e.param, e.estimate),
+        })
+        .collect();
+    let scene = format!("{}; χ²_red = {:.3}, bars ±σ", estimates.join(", "), result.chi2_reduced);
+    fit_figure("Data against the fitted model", &scene, &panels)
+}
