@@ -446,3 +446,79 @@ fn sensitivity_writes_its_files_and_refuses_unknown_parameters() {
     let err = String::from_utf8_lossy(&bad.stderr);
     assert!(err.contains("`slope`") && err.contains("restitution, alpha") && err.lines().count() == 1, "{err}");
 }
+
+#[test]
+fn fit_recovers_a_run_and_writes_its_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    let small = ["--set", "grid.cells=30", "--set", "time.end=2000", "--set", "time.output_count=8"];
+    let (truth, data) = (d("truth"), d("centroids.csv"));
+    let mut args = vec!["run", "-q", "--out", &truth];
+    args.extend(small);
+    assert!(grainsort(&args).status.success());
+    // The run's centroids without their progress column are a centroid history.
+    let run = std::fs::read_to_string(dir.path().join("truth/centroids.csv")).unwrap();
+    let history: Vec<String> = run.lines().map(|l| l.rsplit_once(',').unwrap().0.to_string()).collect();
+    std::fs::write(&data, history.join("\n") + "\n").unwrap();
+    let fitted = d("fit");
+    let mut args = vec!["fit", "--data", &data, "--free", "alpha", "--set", "alpha=1.3", "--out", &fitted];
+    args.extend(small);
+    let out = grainsort(&args);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(names(dir.path().join("fit").as_path()), ["fit.json", "fit.svg", "fitted.toml"]);
+    let json: Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("fit/fit.json")).unwrap()).unwrap();
+    let alpha = &json["params"]["alpha"];
+    assert!((alpha["estimate"].as_f64().unwrap() - 1.0).abs() < 1e-4, "{json}");
+    assert_eq!(alpha["start"].as_f64(), Some(1.3));
+    assert!(alpha["ci95"].as_array().unwrap().len() == 2 && alpha["std_error"].is_f64());
+    assert_eq!(json["data_points"].as_u64(), Some(2 * 9));
+    assert_eq!(json["converged"], Value::Bool(true));
+    assert!(json["warnings"][0].as_str().unwrap().contains("no sigma"), "{json}");
+    assert_eq!(json["correlation"], serde_json::json!([[1.0]]));
+    // fitted.toml is a scene: the run's, with the estimate.
+    let scene = grainsort::Scene::from_toml(&std::fs::read_to_string(dir.path().join("fit/fitted.toml")).unwrap(), &[])
+        .unwrap();
+    assert_eq!(scene.physics.alpha, alpha["estimate"].as_f64().unwrap());
+    assert_eq!(scene.grid.cells, 30);
+    // A run in the same directory removes the fit's files.
+    let mut args = vec!["run", "-q", "--out", &fitted];
+    args.extend(small);
+    assert!(grainsort(&args).status.success());
+    assert!(!dir.path().join("fit/fit.json").exists() && !dir.path().join("fit/fitted.toml").exists());
+}
+
+#[test]
+fn bad_data_files_are_one_line_naming_file_line_and_column() {
+    let dir = tempfile::tempdir().unwrap();
+    let cases = [
+        ("missing.csv", "tau,z\n100,0.5\n", "line 1, column `c_a`"),
+        ("nan.csv", "tau,z,c_a\n100,0.5,0.2\n200,0.5,NaN\n", "line 3, column `c_a`"),
+        ("outside.csv", "tau,z,c_a,c_b\n100,0.5,0.2,0.3\n100,1.5,0.2,0.3\n", "line 3, column `z`"),
+        ("late.csv", "tau,z_a,z_b\n100,0.6,0.4\n7000,0.6,0.4\n", "line 3, column `tau`"),
+        ("text.csv", "tau,z_a,z_b,sigma\n100,0.6,high,0.01\n", "line 2, column `z_b`"),
+        ("seconds.csv", "t,z_a,z_b\n100,0.6,0.4\n", "line 1, column `t`"),
+        ("ragged.csv", "tau,z_a,z_b\n100,0.6\n", "line 2"),
+    ];
+    for (name, text, place) in cases {
+        let path = dir.path().join(name);
+        std::fs::write(&path, text).unwrap();
+        let out = grainsort(&[
+            "fit",
+            "--data",
+            path.to_str().unwrap(),
+            "--free",
+            "alpha",
+            "--out",
+            dir.path().to_str().unwrap(),
+        ]);
+        let err = error_line(&out, 2);
+        assert!(err.contains(&format!("{}, {place}", path.display())), "{name}: {err}");
+    }
+    let out = grainsort(&["fit", "--data", "nowhere.csv", "--free", "alpha"]);
+    assert!(error_line(&out, 2).contains("nowhere.csv"));
+    let path = dir.path().join("late.csv");
+    let out = grainsort(&["fit", "--data", path.to_str().unwrap(), "--free", "alpha,slope"]);
+    assert!(error_line(&out, 2).contains("--free: unknown parameter `slope`"));
+    // Nothing was computed, nothing written.
+    assert!(!dir.path().join("fit.json").exists());
+}
