@@ -4,7 +4,18 @@ use super::{Model, Scalar};
 
 /// X∞ at height z for a given constant C and drift strength K, in any [`Scalar`].
 pub fn steady_x<D: Scalar>(c: D, k: D, z: f64) -> D {
-    (c + k * 0.5 * (1.0 - z).ln()).tanh() * 0.5
+    let a = c + k * 0.5 * (1.0 - z).ln();
+    // A dual number's tanh goes through cosh, which overflows past |a| ≈ 710 and leaves the
+    // derivative NaN (strong sorting at slow slopes gets there). Beyond |a| = 20 the form
+    // sign(a)(1 − e)/(1 + e) with e = exp(−2|a|) gives the same double, ±1, with a finite
+    // derivative; nearer 0 it would lose digits to the cancellation in 1 − e.
+    if a.re().abs() > 20.0 {
+        let sign = a.re().signum();
+        let e = (a * (-2.0 * sign)).exp();
+        (-e + 1.0) / (e + 1.0) * (0.5 * sign)
+    } else {
+        a.tanh() * 0.5
+    }
 }
 
 /// The steady constant C could not be found: the conserved sum did not change sign over
@@ -145,6 +156,24 @@ pub fn steady_profile(c: f64, k: f64, z: &[f64]) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Far from the interface the derivative is ½ sech²(a)·∂a, finite however large |a| is, and the
+    /// value the double tanh gives.
+    #[test]
+    fn steady_x_has_finite_derivatives_far_from_the_interface() {
+        use num_dual::Dual64;
+        for (c, k, z) in [(0.0, -271.6, 0.9975), (0.0, 271.6, 0.9975), (3.0, -10.0, 0.5), (-0.2, -1.0, 0.3)] {
+            let a: f64 = c + k * 0.5 * (1.0f64 - z).ln();
+            let x = steady_x(Dual64::new(c, 1.0), Dual64::from(k), z);
+            assert!((x.re - 0.5 * a.tanh()).abs() <= 1e-16, "a = {a}");
+            let exact = 0.5 / a.cosh().powi(2);
+            assert!(
+                x.eps.is_finite() && (x.eps - exact).abs() <= 1e-12 * exact.max(1e-300),
+                "a = {a}: {} against {exact}",
+                x.eps
+            );
+        }
+    }
 
     /// The check values of docs/model.md §5.
     #[test]
