@@ -8,9 +8,13 @@
 //! The flux is linear in its face coefficients, so ∂f/∂θ is the right-hand side of the
 //! operator whose face coefficients are their derivatives ([`FiniteVolume::derivative`]), and
 //! the sensitivity s = ∂X/∂θ obeys ṡ = J s + ∂f/∂θ with J the exact tridiagonal Jacobian,
-//! from s(0) = ∂X̄/∂θ. CVODES integrates it with the state (staggered corrector, the
-//! sensitivities in the error test with weights scaled by |θ|, see
-//! [`Problem::sensitivity_scale`]: a relative change of θ is resolved as finely as X).
+//! from s(0) = ∂X̄/∂θ. The face coefficients are proportional to P, so f = P·F(X; K) and
+//! X(τ) = Y(Pτ; K, X̄) with Ẏ = F(Y; K): ∂X/∂P = (τ/P)·f(X) without integration. CVODES
+//! therefore integrates at most two sensitivities with the state, s_K = ∂X/∂K and
+//! s_X̄ = ∂X/∂X̄ through the initial state (staggered corrector, in the error test with weights
+//! scaled by |K| and 1, see [`Problem::sensitivity_scale`]: a relative change of K is resolved
+//! as finely as X), and every parameter's is chained from them (`Chain`):
+//! ∂X/∂θ = s_K·dK/dθ + (τ/P)·f·dP/dθ + s_X̄·dX̄/dθ.
 //!
 //! Everything from θ to K, P, c(z), the size ratio, the centroids and the discrete steady
 //! state is differentiated in forward mode by dual numbers (num-dual) through the same code
@@ -277,33 +281,116 @@ pub fn sensitivity(scene: &Scene, params: &[Parameter]) -> Result<Sensitivities,
         }));
     }
     let mut collector = Collector::default();
-    let solution = simulate_extended(scene, |scene, _, op| Sensitive::new(&scene.physics, op, params), &mut collector)?;
-    Ok(Derive::new(&solution, params)?.all(collector.records, solution))
+    let chain = Chain::new(&scene.physics, params);
+    let solution = simulate_extended(scene, |scene, _, op| Sensitive::new(&scene.physics, op, &chain), &mut collector)?;
+    let derive = Derive::new(&solution, params)?;
+    chain.expand(&mut collector.records, &derive.op);
+    Ok(derive.all(collector.records, solution))
 }
 
-/// The scene's operator with the forward sensitivity equations of its parameters.
+/// How every parameter's sensitivity is made from the few that CVODES integrates.
+///
+/// θ acts on the right-hand side only through K and P, and f = P·F(X; K): the face
+/// coefficients are proportional to P. So X(τ; K, P, X̄) = Y(Pτ; K, X̄) with Ẏ = F(Y; K), and
+/// ∂X/∂P = (τ/P)·f(X) needs no integration. Then ∂X/∂θ = s_K·dK/dθ + (τ/P)·f·dP/dθ + s_X̄·dX̄/dθ,
+/// with s_K = ∂X/∂K and s_X̄ = ∂X/∂X̄ (the initial state, at fixed K and P) the only integrated
+/// sensitivities: at most two, whatever the number of parameters, and none for those that act
+/// through P alone (`depth_ratio`).
+struct Chain {
+    /// The integrated sensitivities, in CVODES' order.
+    bases: Vec<Base>,
+    /// Per parameter, dK/dθ, dP/dθ and dX̄/dθ.
+    dk: Vec<f64>,
+    dp: Vec<f64>,
+    dmean: Vec<f64>,
+    k: f64,
+    p: f64,
+}
+
+/// An integrated sensitivity.
+#[derive(Clone, Copy, PartialEq)]
+enum Base {
+    /// ∂X/∂K.
+    K,
+    /// ∂X/∂X̄ through the initial state.
+    MeanX,
+}
+
+impl Chain {
+    fn new(physics: &Physics, params: &[Parameter]) -> Self {
+        let co = physics.coefficients();
+        let (mut dk, mut dp, mut dmean) = (Vec::new(), Vec::new(), Vec::new());
+        for &param in params {
+            let inputs = param.seeded(physics);
+            let cd = physics.coefficients_of(&inputs);
+            dk.push(cd.k.eps);
+            dp.push(cd.p.eps);
+            dmean.push(inputs.mean_x.eps);
+        }
+        let mut bases = Vec::new();
+        if dk.iter().any(|&d| d != 0.0) {
+            bases.push(Base::K);
+        }
+        if dmean.iter().any(|&d| d != 0.0) {
+            bases.push(Base::MeanX);
+        }
+        Chain { bases, dk, dp, dmean, k: co.k, p: co.p }
+    }
+
+    /// Replaces each record's integrated sensitivities by the parameters' own.
+    fn expand(&self, records: &mut [Record], op: &FiniteVolume) {
+        let at = |b: Base| self.bases.iter().position(|&x| x == b);
+        let (k, mean) = (at(Base::K), at(Base::MeanX));
+        let mut f = Vec::new();
+        for r in records {
+            f.resize(r.x.len(), 0.0);
+            // A state CVODE accepted is finite, so its right-hand side is too.
+            let _ = op.rhs(r.t, &r.x, &mut f);
+            let scale = r.t / self.p;
+            let s = (0..self.dk.len())
+                .map(|j| {
+                    (0..r.x.len())
+                        .map(|i| {
+                            let mut v = self.dp[j] * scale * f[i];
+                            if let Some(b) = k {
+                                v += self.dk[j] * r.s[b][i];
+                            }
+                            if let Some(b) = mean {
+                                v += self.dmean[j] * r.s[b][i];
+                            }
+                            v
+                        })
+                        .collect()
+                })
+                .collect();
+            r.s = s;
+        }
+    }
+}
+
+/// The scene's operator with the forward sensitivity equations of a [`Chain`]'s bases.
 struct Sensitive {
     op: FiniteVolume,
-    /// Per parameter, the operator whose right-hand side is ∂f/∂θ_j.
+    /// Per base, the operator whose right-hand side is ∂f/∂θ_j.
     derivatives: Vec<FiniteVolume>,
-    /// ∂X̄/∂θ_j, the initial sensitivity of every cell.
+    /// The initial sensitivity of every cell, per base.
     initial: Vec<f64>,
-    /// |θ_j|, or 1 where θ_j = 0.
+    /// The bases' typical sizes (CVODES' `pbar`).
     scales: Vec<f64>,
     /// J at the state of the last sensitivity right-hand side.
     band: RefCell<Tridiagonal>,
 }
 
 impl Sensitive {
-    fn new(physics: &Physics, op: &FiniteVolume, params: &[Parameter]) -> Self {
+    fn new(physics: &Physics, op: &FiniteVolume, chain: &Chain) -> Self {
         let (mut derivatives, mut initial, mut scales) = (Vec::new(), Vec::new(), Vec::new());
-        for &param in params {
-            let inputs = param.seeded(physics);
-            let co = physics.coefficients_of(&inputs);
-            derivatives.push(op.derivative(physics, co.k, co.p));
-            initial.push(inputs.mean_x.eps);
-            let value = param.value(physics).abs();
-            scales.push(if value > 0.0 { value } else { 1.0 });
+        for &base in &chain.bases {
+            // ∂f/∂K at fixed P; ∂f/∂X̄ = 0 at fixed K and P, X̄ entering through the initial state.
+            let dk = if base == Base::K { 1.0 } else { 0.0 };
+            derivatives.push(op.derivative(physics, Dual64::new(chain.k, dk), Dual64::from(chain.p)));
+            initial.push(if base == Base::MeanX { 1.0 } else { 0.0 });
+            // A relative change of K is resolved as finely as X; X̄ lies in (−½, ½), as X does.
+            scales.push(if base == Base::K && chain.k != 0.0 { chain.k.abs() } else { 1.0 });
         }
         let band = RefCell::new(Tridiagonal::new(op.len()));
         Sensitive { op: op.clone(), derivatives, initial, scales, band }
