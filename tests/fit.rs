@@ -168,3 +168,26 @@ fn an_optimum_past_a_bound_is_reported_on_the_bound() {
     assert!(r.warnings.iter().any(|w| matches!(w, grainsort::fit::FitWarning::OnBound { .. })), "{:?}", r.warnings);
     assert!(r.params[1].on_bound.is_none());
 }
+
+/// α and e enter G together: profiles alone do not tell them apart, and the fit says so.
+#[test]
+fn parameters_the_data_cannot_separate_are_warned_about() {
+    let mut sets = data(1);
+    sets.truncate(1);
+    let mut scene = truth();
+    scene.physics.alpha = 1.2;
+    let problem = FitProblem { scene, data: sets, free: vec![Parameter::Alpha, Parameter::Restitution] };
+    let r = fit(&problem, &FitOptions::default()).unwrap();
+    let c = r.correlation.as_ref().unwrap()[0][1];
+    assert!(c < -0.99, "{c}");
+    assert!(
+        r.warnings
+            .iter()
+            .any(|w| matches!(w, grainsort::fit::FitWarning::Correlated { correlation, .. } if *correlation == c)),
+        "{:?}",
+        r.warnings
+    );
+    for (e, truth) in r.params.iter().zip([1.0, 0.65]) {
+        assert!((e.estimate - truth).abs() < 3.0 * e.std_error.unwrap(), "{e:?}");
+    }
+}
