@@ -182,3 +182,22 @@ fn every_cvode_method_gives_the_same_sensitivities() {
         }
     }
 }
+
+/// At slow slopes the drift across a face near the top reaches thousands (Δ ≈ 5000 at 12°,
+/// N = 200), where tanh's dual part as sinh/cosh is ∞/∞: the derivatives must stay finite
+/// and agree with finite differences there too.
+#[test]
+fn slow_slope_sensitivities_match_finite_differences() {
+    let mut s = scene(Model::Dry, 12.0, 0.0);
+    s.grid.cells = 200;
+    s.time.end = 2e5;
+    let sens = sensitivity(&s, &[Parameter::SlopeDeg, Parameter::SizeRatio]).unwrap();
+    for (j, p) in [Parameter::SlopeDeg, Parameter::SizeRatio].into_iter().enumerate() {
+        let v = p.value(&s.physics);
+        let h = 1e-5 * v;
+        let t95 = |v| simulate(&set(&s, p, v)).unwrap().time_to_progress(0.95).unwrap();
+        let fd = (t95(v + h) - t95(v - h)) / (2.0 * h);
+        let d = sens.time_to_progress(0.95).unwrap().derivative[j];
+        assert!((d / fd - 1.0).abs() < 1e-3, "{p}: dt_0.95/dθ = {d:e}, finite difference {fd:e}");
+    }
+}

@@ -223,13 +223,25 @@ fn face_coefficients<D: Scalar>(physics: &Physics, grid: &Grid, k: D, p: D) -> V
             let (zl, zr) = (centres[0], centres[1]);
             let wd = p * physics.model.weight(zf) * (1.0 - zf).sqrt();
             let delta = phi(zr) - phi(zl);
-            let t = delta.tanh();
+            let t = tanh(delta);
             // Δ/tanh Δ → 1 + Δ²/3 as Δ → 0, where the quotient loses its digits.
             let fit = if delta.re().abs() < 1e-5 { delta * delta / 3.0 + 1.0 } else { delta / t };
             let a = wd * 2.0 / (zr - zl) * fit;
             (a * 2.0, t * a)
         })
         .collect()
+}
+
+/// tanh in any [`Scalar`]. num-dual's is sinh/cosh, whose dual parts are ∞/∞ beyond |Δ| ≈ 710
+/// (faces near the top at slow slopes); past |Δ| = 20, where tanh is ±1 in doubles, the form in
+/// e^(−2|Δ|) gives the same value and a derivative that underflows to 0 instead.
+fn tanh<D: Scalar>(x: D) -> D {
+    if x.re().abs() <= 20.0 {
+        x.tanh()
+    } else {
+        let e = (x * -2.0 * x.re().signum()).exp();
+        (-e + 1.0) / (e + 1.0) * x.re().signum()
+    }
 }
 
 #[cfg(test)]
