@@ -19,7 +19,6 @@ use grainsort::{scene, simulate, solver::Method, Scene};
 use std::cell::RefCell;
 use std::fmt::Write as _;
 use std::path::PathBuf;
-use std::process::Command;
 use std::time::Instant;
 
 struct Case {
@@ -80,26 +79,6 @@ fn timed(run: Option<ProgramRun>, keep: Option<&RefCell<Vec<ProgramRun>>>) -> Op
     Some(figures)
 }
 
-/// The diffsol peer's binary, built on first use with the cargo running this bench.
-fn diffsol_peer() -> Option<PathBuf> {
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    let target = root.join("target/peers-diffsol");
-    let binary = target.join("release/grainsort-diffsol-peer");
-    let status = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
-        .args(["build", "--release", "--quiet", "--manifest-path"])
-        .arg(root.join("benches/peers/diffsol/Cargo.toml"))
-        .arg("--target-dir")
-        .arg(&target)
-        .status();
-    match status {
-        Ok(s) if s.success() && binary.exists() => Some(binary),
-        _ => {
-            eprintln!("diffsol peer did not build (benches/peers/diffsol/): its columns are left out");
-            None
-        }
-    }
-}
-
 fn main() {
     let cases = [
         Case { name: "25°, N = 200, to 99 %", slope_deg: 25.0, cells: 200, to_progress: true, repeats: 21 },
@@ -114,7 +93,7 @@ fn main() {
     if !with_c {
         eprintln!("no CVODE Release build (bash benches/c/build-sundials.sh): the C columns are left out");
     }
-    let peer = diffsol_peer();
+    let peer = common::diffsol_peer();
     let mut modules = String::from(
         "| scene | bdf-band (steps) | bdf-band-sundials (steps) | speed-up | bdf-band without events (steps) |",
     );

@@ -8,20 +8,32 @@
  *   the cell weights W (n), X(0) (n) and the output times (nout).
  * Integrates to tstop with the same outputs, projection and Jacobian as grainsort's
  * bdf-band (but no event functions), and prints
- *   steps fastest-seconds rhs-evals jacobian-evals lu-setups
- * and then X(tstop) on one line. */
+ *   steps fastest-seconds rhs-evals jacobian-evals lu-setups cpu-seconds
+ * (the CPU time of the fastest run), then X(tstop) on one line, then one line per output
+ * time reached, `t X(t)`.
+ *
+ * For the step-count study of benches/equal_error.rs, environment variables change CVODE's
+ * settings from grainsort's: FF_MAXORD (CVodeSetMaxOrd), FF_MAXSTEP (CVodeSetMaxStep),
+ * FF_NLSCOEF (CVodeSetNonlinConvCoef), FF_LSETUP (CVodeSetLSetupFrequency), FF_JACFREQ
+ * (CVodeSetJacEvalFrequency), FF_MAXNLITERS (CVodeSetMaxNonlinIters), FF_ETAMAX
+ * (CVodeSetEtaMax), and FF_MAXNORM=1 the weights sqrt(N)/(rtol|y| + atol) of grainsort's
+ * `solver.norm = "max"`. */
 #include <cvode/cvode.h>
 #include <nvector/nvector_serial.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <sunlinsol/sunlinsol_band.h>
 #include <sunmatrix/sunmatrix_band.h>
+#include <math.h>
 #include <time.h>
 
 typedef struct {
   int n, nout;
   double rtol, atol, tstop;
   double *fa, *ft, *w, *inv_w, *x0, *tout;
+  /* The output times reached and X there (nout rows of n), and how many rows are filled. */
+  double *ts, *xs;
+  int nxs;
 } Data;
 
 static double *read_array(FILE *f, int n) {
@@ -105,6 +117,21 @@ static int project(realtype t, N_Vector ycur, N_Vector corr, realtype eps, N_Vec
   return 0;
 }
 
+/* The value of environment variable `name`, or `fallback`. */
+static double setting(const char *name, double fallback) {
+  const char *v = getenv(name);
+  return v && *v ? atof(v) : fallback;
+}
+
+/* grainsort's max norm: the RMS test with weights sqrt(N)/(rtol|y_i| + atol). */
+static int max_norm_weights(N_Vector y, N_Vector w, void *user) {
+  const Data *d = user;
+  const double *x = N_VGetArrayPointer(y);
+  double *wt = N_VGetArrayPointer(w), scale = sqrt((double)d->n);
+  for (int i = 0; i < d->n; i++) wt[i] = scale / (d->rtol * fabs(x[i]) + d->atol);
+  return 0;
+}
+
 #define CHECK(call)                                                     \
   do {                                                                  \
     if ((call) < 0) { fprintf(stderr, "%s failed\n", #call); exit(1); } \
@@ -125,13 +152,22 @@ static Counters run(Data *d, double *x) {
   SUNLinearSolver LS = SUNLinSol_Band(y, A, ctx);
   if (!y || !mem || !A || !LS) { fprintf(stderr, "allocation failed\n"); exit(1); }
   CHECK(CVodeInit(mem, rhs, 0.0, y));
-  CHECK(CVodeSStolerances(mem, d->rtol, d->atol));
+  if (setting("FF_MAXNORM", 0.0) != 0.0)
+    CHECK(CVodeWFtolerances(mem, max_norm_weights));
+  else
+    CHECK(CVodeSStolerances(mem, d->rtol, d->atol));
   CHECK(CVodeSetUserData(mem, d));
-  CHECK(CVodeSetMaxOrd(mem, 5));
+  CHECK(CVodeSetMaxOrd(mem, (int)setting("FF_MAXORD", 5)));
+  CHECK(CVodeSetMaxStep(mem, setting("FF_MAXSTEP", 0.0)));
+  CHECK(CVodeSetNonlinConvCoef(mem, setting("FF_NLSCOEF", 0.1)));
+  CHECK(CVodeSetLSetupFrequency(mem, (long)setting("FF_LSETUP", 20)));
+  CHECK(CVodeSetMaxNonlinIters(mem, (int)setting("FF_MAXNLITERS", 3)));
+  CHECK(CVodeSetEtaMax(mem, setting("FF_ETAMAX", 10.0)));
   CHECK(CVodeSetStabLimDet(mem, 0));
   CHECK(CVodeSetMaxNumSteps(mem, 1000000));
   CHECK(CVodeSetLinearSolver(mem, LS, A));
   CHECK(CVodeSetJacFn(mem, jac));
+  CHECK(CVodeSetJacEvalFrequency(mem, (long)setting("FF_JACFREQ", 51)));
   CHECK(CVodeSetProjFn(mem, project));
   CHECK(CVodeSetProjErrEst(mem, 0));
   /* The same touts as grainsort. The first sets CVODE's initial step, and so does a stop
@@ -145,9 +181,13 @@ static Counters run(Data *d, double *x) {
     CHECK(CVode(mem, d->tout[k], y, &t, CV_ONE_STEP));
     if (d->tstop < d->tout[d->nout - 1]) CHECK(CVodeSetStopTime(mem, d->tstop));
   }
+  d->nxs = 0;
   for (; k < d->nout && t < d->tstop; k++) {
     if (d->tout[k] <= t) continue;
     CHECK(CVode(mem, d->tout[k], y, &t, CV_NORMAL));
+    for (int i = 0; i < d->n; i++) d->xs[(long)d->nxs * d->n + i] = NV_Ith_S(y, i);
+    d->ts[d->nxs] = t;
+    d->nxs++;
   }
   Counters c;
   long nfels = 0;
@@ -181,20 +221,32 @@ int main(int argc, char **argv) {
   d.tout = read_array(f, d.nout);
   fclose(f);
   d.inv_w = malloc(sizeof(double) * d.n);
+  d.ts = malloc(sizeof(double) * (d.nout > 0 ? d.nout : 1));
+  d.xs = malloc(sizeof(double) * d.n * (d.nout > 0 ? d.nout : 1));
   for (int i = 0; i < d.n; i++) d.inv_w[i] = 1.0 / d.w[i];
   int repeats = atoi(argv[2]);
   if (repeats < 1) repeats = 1;
-  double best = 0.0, *x = malloc(sizeof(double) * d.n);
+  double best = 0.0, best_cpu = 0.0, *x = malloc(sizeof(double) * d.n);
   Counters c;
   for (int r = 0; r < repeats; r++) {
-    struct timespec a, b;
+    struct timespec a, b, ca, cb;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ca);
     clock_gettime(CLOCK_MONOTONIC, &a);
     c = run(&d, x);
     clock_gettime(CLOCK_MONOTONIC, &b);
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &cb);
     double seconds = (b.tv_sec - a.tv_sec) + 1e-9 * (b.tv_nsec - a.tv_nsec);
-    if (r == 0 || seconds < best) best = seconds;
+    if (r == 0 || seconds < best) {
+      best = seconds;
+      best_cpu = (cb.tv_sec - ca.tv_sec) + 1e-9 * (cb.tv_nsec - ca.tv_nsec);
+    }
   }
-  printf("%ld %.9e %ld %ld %ld\n", c.steps, best, c.nfe, c.nje, c.nsetups);
+  printf("%ld %.9e %ld %ld %ld %.9e\n", c.steps, best, c.nfe, c.nje, c.nsetups, best_cpu);
   for (int i = 0; i < d.n; i++) printf("%.17e%c", x[i], i + 1 < d.n ? ' ' : '\n');
+  for (int k = 0; k < d.nxs; k++) {
+    printf("%.17e", d.ts[k]);
+    for (int i = 0; i < d.n; i++) printf(" %.17e", d.xs[(long)k * d.n + i]);
+    printf("\n");
+  }
   return 0;
 }

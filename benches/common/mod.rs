@@ -27,8 +27,8 @@ pub fn write_discretisation(op: &FiniteVolume, rtol: f64, atol: f64, tstop: f64,
 }
 
 /// One call of an outside program: `steps seconds extra…` on its first line (the C program's
-/// extras are right-hand-side evaluations, Jacobians and LU set-ups; the diffsol peer's is its
-/// solve time), X(tstop) on the second.
+/// extras are right-hand-side evaluations, Jacobians, LU set-ups and CPU seconds; the diffsol
+/// peer's its solve time and CPU seconds), X(tstop) on the second, then `t X(t)` per output time.
 #[derive(Debug, Clone)]
 pub struct ProgramRun {
     /// Integration steps.
@@ -39,24 +39,99 @@ pub struct ProgramRun {
     pub extra: Vec<f64>,
     /// X(tstop).
     pub state: Vec<f64>,
+    /// The output times reached, with X at each.
+    pub outputs: Vec<(f64, Vec<f64>)>,
+}
+
+impl ProgramRun {
+    /// The CPU seconds of the fastest repeat, the last of the extras.
+    pub fn cpu_seconds(&self) -> f64 {
+        self.extra.last().copied().unwrap_or(f64::NAN)
+    }
 }
 
 /// Runs `binary` on `data` with `repeats` runs in one process; None (with the reason on
 /// stderr) if it cannot run or fails.
 pub fn run_program(binary: &Path, data: &Path, repeats: usize) -> Option<ProgramRun> {
-    let out = Command::new(binary).arg(data).arg(repeats.to_string()).output().ok()?;
-    if !out.status.success() {
-        eprintln!("{}: {}", binary.display(), String::from_utf8_lossy(&out.stderr));
-        return None;
-    }
-    let text = String::from_utf8_lossy(&out.stdout);
+    run_program_within(Command::new(binary).arg(data).arg(repeats.to_string()), None)
+}
+
+/// [`run_program`] for a prepared command, killed after `timeout` seconds if given.
+pub fn run_program_within(command: &mut Command, timeout: Option<f64>) -> Option<ProgramRun> {
+    let text = output_within(command, timeout)?;
+    let numbers = |line: &str| line.split_whitespace().map(|v| v.parse().ok()).collect::<Option<Vec<f64>>>();
     let mut lines = text.lines();
     let mut head = lines.next()?.split_whitespace();
     let steps = head.next()?.parse().ok()?;
     let seconds = head.next()?.parse().ok()?;
     let extra = head.map(|v| v.parse().ok()).collect::<Option<_>>()?;
-    let state = lines.next()?.split_whitespace().map(|v| v.parse().ok()).collect::<Option<_>>()?;
-    Some(ProgramRun { steps, seconds, extra, state })
+    let state = numbers(lines.next()?)?;
+    let outputs =
+        lines.map(|l| numbers(l).and_then(|v| Some((*v.first()?, v[1..].to_vec())))).collect::<Option<_>>()?;
+    Some(ProgramRun { steps, seconds, extra, state, outputs })
+}
+
+/// The standard output of `command`, or None (with the reason on stderr) if it fails or runs
+/// past `timeout` seconds, when it is killed.
+pub fn output_within(command: &mut Command, timeout: Option<f64>) -> Option<String> {
+    use std::io::Read as _;
+    let mut child = command.stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::piped()).spawn().ok()?;
+    // Read the pipes while waiting: a full pipe would stall the child.
+    let mut stdout = child.stdout.take()?;
+    let mut stderr = child.stderr.take()?;
+    let out = std::thread::spawn(move || {
+        let mut text = String::new();
+        stdout.read_to_string(&mut text).map(|_| text)
+    });
+    let err = std::thread::spawn(move || {
+        let mut text = String::new();
+        stderr.read_to_string(&mut text).map(|_| text)
+    });
+    let start = std::time::Instant::now();
+    let status = loop {
+        if let Some(status) = child.try_wait().ok()? {
+            break Some(status);
+        }
+        if timeout.is_some_and(|t| start.elapsed().as_secs_f64() > t) {
+            child.kill().ok()?;
+            child.wait().ok()?;
+            break None;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    };
+    let (out, err) = (out.join().ok()?.ok()?, err.join().ok()?.unwrap_or_default());
+    match status {
+        Some(s) if s.success() => Some(out),
+        Some(_) => {
+            eprintln!("{:?}: {err}", command.get_program());
+            None
+        }
+        None => {
+            eprintln!("{:?}: killed after {:.0} s", command.get_program(), timeout.unwrap_or(0.0));
+            None
+        }
+    }
+}
+
+/// The diffsol peer's binary, built on first use with the cargo running this bench; None
+/// (with the reason on stderr) if it does not build.
+pub fn diffsol_peer() -> Option<PathBuf> {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let target = root.join("target/peers-diffsol");
+    let binary = target.join("release/grainsort-diffsol-peer");
+    let status = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
+        .args(["build", "--release", "--quiet", "--manifest-path"])
+        .arg(root.join("benches/peers/diffsol/Cargo.toml"))
+        .arg("--target-dir")
+        .arg(&target)
+        .status();
+    match status {
+        Ok(s) if s.success() && binary.exists() => Some(binary),
+        _ => {
+            eprintln!("diffsol peer did not build (benches/peers/diffsol/): its columns are left out");
+            None
+        }
+    }
 }
 
 /// The C program compiled (afresh, it takes a moment) into target/c/: against Debian's library,

@@ -5,8 +5,9 @@
 //! benches/c/fitted_flux.c, written by the bench: `n rtol atol tstop nout`, then 2A and
 //! A tanh(Δ) per interior face (n − 1 each), the cell widths W (n), X(0) (n) and the output
 //! times (nout). Integrates to `tstop` with dense output at the output times before it, as
-//! the C program does, and prints `steps fastest-seconds fastest-solve-seconds` and then
-//! X(tstop) on a second line. The solve time leaves out building the problem.
+//! the C program does, and prints `steps fastest-seconds fastest-solve-seconds cpu-seconds`
+//! (the CPU time of the fastest solve), X(tstop) on a second line and then one line per output
+//! time, `t X(t)`. The solve time leaves out building the problem.
 //!
 //! The right-hand side and J(x)·v repeat the C program's arithmetic. diffsol builds the
 //! Jacobian from J·v: it detects the tridiagonal pattern, colours the columns and factorises
@@ -44,8 +45,9 @@ fn read(path: &str) -> Result<Data, String> {
     Ok(Data { n, rtol, atol, tstop, fa, ft, inv_w, x0, tout })
 }
 
-/// One whole run: steps, the seconds after the problem is built, and X(tstop).
-fn run(d: &Data, t_evals: &[f64]) -> Result<(usize, f64, Vec<f64>), String> {
+/// One whole run: steps, the wall and CPU seconds after the problem is built, and X at each of
+/// `t_evals`.
+fn run(d: &Data, t_evals: &[f64]) -> Result<(usize, f64, f64, Vec<Vec<f64>>), String> {
     let rhs = |x: &[f64], _p: &[f64], _t: f64, dx: &mut [f64]| {
         let mut below = 0.0;
         for i in 0..d.n - 1 {
@@ -72,12 +74,12 @@ fn run(d: &Data, t_evals: &[f64]) -> Result<(usize, f64, Vec<f64>), String> {
         .build()
         .map_err(|e| e.to_string())?;
     problem.ode_options.max_number_timesteps = 1_000_000;
-    let start = Instant::now();
+    let (start, cpu) = (Instant::now(), cpu_time::ProcessTime::now());
     let mut solver = problem.bdf::<FaerSparseLU<f64>>().map_err(|e| e.to_string())?;
     let (ys, _) = solver.solve_dense(t_evals).map_err(|e| e.to_string())?;
-    let last = t_evals.len() - 1;
-    let x = (0..d.n).map(|i| ys.get_index(i, last)).collect();
-    Ok((solver.get_statistics().number_of_steps, start.elapsed().as_secs_f64(), x))
+    let xs = (0..t_evals.len()).map(|k| (0..d.n).map(|i| ys.get_index(i, k)).collect()).collect();
+    let (wall, cpu) = (start.elapsed().as_secs_f64(), cpu.elapsed().as_secs_f64());
+    Ok((solver.get_statistics().number_of_steps, wall, cpu, xs))
 }
 
 fn main() {
@@ -92,16 +94,18 @@ fn main() {
     });
     let mut t_evals: Vec<f64> = d.tout.iter().copied().filter(|&t| t > 0.0 && t < d.tstop).collect();
     t_evals.push(d.tstop);
-    let (mut best, mut best_solve) = ((f64::INFINITY, 0, Vec::new()), f64::INFINITY);
+    let (mut best, mut best_solve) = ((f64::INFINITY, 0, Vec::new()), (f64::INFINITY, 0.0));
     for _ in 0..repeats.max(1) {
         let start = Instant::now();
         let result = run(&d, &t_evals);
         let seconds = start.elapsed().as_secs_f64();
         match result {
-            Ok((steps, solve, x)) => {
-                best_solve = best_solve.min(solve);
+            Ok((steps, solve, cpu, xs)) => {
+                if solve < best_solve.0 {
+                    best_solve = (solve, cpu);
+                }
                 if seconds < best.0 {
-                    best = (seconds, steps, x);
+                    best = (seconds, steps, xs);
                 }
             }
             Err(e) => {
@@ -110,6 +114,10 @@ fn main() {
             }
         }
     }
-    println!("{} {:e} {best_solve:e}", best.1, best.0);
-    println!("{}", best.2.iter().map(|v| format!("{v:e}")).collect::<Vec<_>>().join(" "));
+    let line = |x: &[f64]| x.iter().map(|v| format!("{v:e}")).collect::<Vec<_>>().join(" ");
+    println!("{} {:e} {:e} {:e}", best.1, best.0, best_solve.0, best_solve.1);
+    println!("{}", best.2.last().map_or(String::new(), |x| line(x)));
+    for (t, x) in t_evals.iter().zip(&best.2) {
+        println!("{t:e} {}", line(x));
+    }
 }
