@@ -14,9 +14,10 @@
 //! written by hand at its top), .csv and .svg into docs/benchmarks/. Then the step-count study:
 //! the C program with one of CVODE's settings changed at a time, on the scenes up to N = 1000.
 //!
-//! Environment: `EE_QUICK=1` for a smoke run of about two minutes (grids a quarter the size,
-//! every other tolerance, written to target/ee-quick/); `EE_BUDGET` seconds per run (default
-//! 20, quick 3).
+//! Environment: `EE_QUICK=1` for a smoke run of a few minutes (grids a quarter the size,
+//! every other tolerance, written to target/ee-quick/); `EE_ONLY_GRAINSORT=1` for grainsort's
+//! series and the C program alone (into docs/benchmarks/equal-error-grainsort/); `EE_BUDGET` seconds per run
+//! (default 20, quick 3).
 
 mod common;
 
@@ -59,7 +60,8 @@ impl Case {
 
 #[derive(Clone, Copy, PartialEq, Debug)]
 enum Solver {
-    Grainsort(Norm),
+    /// `bdf-band` with this norm and, if given, `solver.jacobian_steps`.
+    Grainsort(Norm, Option<u64>),
     /// The C program; `true` on the -O2 build.
     C(bool),
     Diffsol,
@@ -68,10 +70,15 @@ enum Solver {
     Study(usize),
 }
 
+/// The step-count study's baseline: CVODE's own defaults, where grainsort's differ
+/// (`solver.jacobian_steps`).
+const BASELINE: &[(&str, f64)] = &[("FF_JACFREQ", 51.0)];
+
 /// The step-count study's variants of the C program: a label and its environment
-/// (benches/c/fitted_flux.c), `FF_MAXSTEP` as a fraction of τ_end. The first is the baseline.
+/// (benches/c/fitted_flux.c) over [`BASELINE`], `FF_MAXSTEP` as a fraction of τ_end. The first
+/// is the baseline.
 const VARIANTS: [(&str, &[(&str, f64)]); 11] = [
-    ("CVODE's defaults (rms norm)", &[]),
+    ("CVODE's defaults (rms norm, a Jacobian kept up to 51 steps)", &[]),
     ("max norm", &[("FF_MAXNORM", 1.0)]),
     ("max order 4", &[("FF_MAXORD", 4.0)]),
     ("max order 3", &[("FF_MAXORD", 3.0)]),
@@ -87,7 +94,8 @@ const VARIANTS: [(&str, &[(&str, f64)]); 11] = [
 impl Solver {
     fn name(self) -> String {
         match self {
-            Solver::Grainsort(norm) => format!("bdf-band ({})", norm.name()),
+            Solver::Grainsort(norm, None) => format!("bdf-band ({})", norm.name()),
+            Solver::Grainsort(norm, Some(k)) => format!("bdf-band ({}, a Jacobian kept up to {k} steps)", norm.name()),
             Solver::C(true) => "C on -O2 CVODE".into(),
             Solver::C(false) => "C on Debian's CVODE".into(),
             Solver::Diffsol => "diffsol BDF (solve)".into(),
@@ -234,9 +242,14 @@ impl Setup {
 
 fn main() {
     let quick = std::env::var_os("EE_QUICK").is_some();
+    let only_grainsort = std::env::var_os("EE_ONLY_GRAINSORT").is_some();
     let budget: f64 =
         std::env::var("EE_BUDGET").ok().and_then(|v| v.parse().ok()).unwrap_or(if quick { 3.0 } else { 20.0 });
-    let out: PathBuf = if quick { "target/ee-quick".into() } else { "docs/benchmarks".into() };
+    let out: PathBuf = match (quick, only_grainsort) {
+        (true, _) => "target/ee-quick".into(),
+        (false, true) => "docs/benchmarks/equal-error-grainsort".into(),
+        (false, false) => "docs/benchmarks".into(),
+    };
     std::fs::create_dir_all(&out).expect("output directory");
     let load_before = load_average();
     let started = Instant::now();
@@ -260,14 +273,20 @@ fn main() {
         .and_then(|text| serde_json::from_str::<serde_json::Value>(&text).ok())
         .unwrap_or_default();
     let version = |name: &str| versions[name].as_str().map(str::to_string);
-    let mut solvers = vec![Solver::Grainsort(Norm::Rms), Solver::Grainsort(Norm::Max)];
+    let mut solvers = vec![
+        Solver::Grainsort(Norm::Rms, None),
+        Solver::Grainsort(Norm::Max, None),
+        Solver::Grainsort(Norm::Rms, Some(51)),
+    ];
     solvers.extend(c.as_ref().map(|c| Solver::C(c.1)));
-    solvers.extend(diffsol.as_ref().map(|_| Solver::Diffsol));
-    if version("scipy").is_some() {
-        solvers.extend([Solver::Python("LSODA"), Solver::Python("BDF")]);
-    }
-    if version("sksundae").is_some() {
-        solvers.push(Solver::Python("CVODE-band"));
+    if !only_grainsort {
+        solvers.extend(diffsol.as_ref().map(|_| Solver::Diffsol));
+        if version("scipy").is_some() {
+            solvers.extend([Solver::Python("LSODA"), Solver::Python("BDF")]);
+        }
+        if version("sksundae").is_some() {
+            solvers.push(Solver::Python("CVODE-band"));
+        }
     }
 
     let mut runs: Vec<Run> = Vec::new();
@@ -293,7 +312,8 @@ fn main() {
         ));
         eprintln!("{}", notes.last().expect("just pushed"));
         // The study on the scenes up to N = 1000.
-        let study = (0..VARIANTS.len()).map(Solver::Study).filter(|_| c.is_some() && case.cells <= 1000);
+        let study =
+            (0..VARIANTS.len()).map(Solver::Study).filter(|_| c.is_some() && case.cells <= 1000 && !only_grainsort);
         for solver in solvers.iter().copied().chain(study) {
             for &rtol in &rtols {
                 let atol = 1e-3 * rtol;
@@ -303,15 +323,16 @@ fn main() {
                 let timeout = 4.0 * budget + 60.0;
                 let repeats = if case.cells > 2000 { 1 } else { 3 };
                 let result = match solver {
-                    Solver::Grainsort(norm) => {
-                        grainsort(&setup.op, &Options { rtol, atol, norm, ..Options::default() }, &outputs)
+                    Solver::Grainsort(norm, jacobian_steps) => {
+                        let options = Options { rtol, atol, norm, jacobian_steps, ..Options::default() };
+                        grainsort(&setup.op, &options, &outputs)
                     }
                     Solver::C(_) | Solver::Study(_) => {
                         let exe = &c.as_ref().expect("a C program").0;
                         let mut command = Command::new(exe);
                         command.arg(&data).arg(repeats.to_string());
                         if let Solver::Study(i) = solver {
-                            for &(name, value) in VARIANTS[i].1 {
+                            for &(name, value) in BASELINE.iter().chain(VARIANTS[i].1) {
                                 let value = if name == "FF_MAXSTEP" { value * case.tend } else { value };
                                 command.env(name, format!("{value:e}"));
                             }
@@ -570,7 +591,7 @@ fn markdown(cases: &[Case], solvers: &[Solver], runs: &[Run], info: &RunInfo) ->
         writeln!(md, "- {n}.").unwrap();
     }
     let ours = |case: usize, cpu: bool, e: f64| {
-        [Norm::Rms, Norm::Max].map(|norm| work_at(&points(runs, case, Solver::Grainsort(norm), false, cpu), e))
+        [Norm::Rms, Norm::Max].map(|norm| work_at(&points(runs, case, Solver::Grainsort(norm, None), false, cpu), e))
     };
     let best = |w: [Work; 2]| match (w[0].value(), w[1].value()) {
         (Some(a), Some(b)) if b < a => w[1],
@@ -631,7 +652,7 @@ fn markdown(cases: &[Case], solvers: &[Solver], runs: &[Run], info: &RunInfo) ->
         type Pair = (f64, f64, f64, Option<(u64, u64)>);
         let pairs: Vec<Pair> = runs
             .iter()
-            .filter(|r| r.case == ci && r.solver == Solver::Grainsort(Norm::Rms) && r.failure.is_none())
+            .filter(|r| r.case == ci && r.solver == Solver::Grainsort(Norm::Rms, None) && r.failure.is_none())
             .filter_map(|r| {
                 let c = runs.iter().find(|c| {
                     c.case == ci && matches!(c.solver, Solver::C(_)) && c.rtol == r.rtol && c.failure.is_none()
@@ -673,7 +694,7 @@ fn markdown(cases: &[Case], solvers: &[Solver], runs: &[Run], info: &RunInfo) ->
             write!(head, " {} |", s.name()).unwrap();
             rule += "---|";
         }
-        for s in solvers.iter().filter(|s| !matches!(s, Solver::Grainsort(_))) {
+        for s in solvers.iter().filter(|s| !matches!(s, Solver::Grainsort(..))) {
             write!(head, " {} / bdf-band |", s.name()).unwrap();
             rule += "---|";
         }
@@ -687,7 +708,7 @@ fn markdown(cases: &[Case], solvers: &[Solver], runs: &[Run], info: &RunInfo) ->
                 let cpu = c.value().map_or(String::new(), |_| format!(" ({})", fmt_work(c)));
                 write!(line, " {}{cpu} |", fmt_work(w)).unwrap();
             }
-            for &s in solvers.iter().filter(|s| !matches!(s, Solver::Grainsort(_))) {
+            for &s in solvers.iter().filter(|s| !matches!(s, Solver::Grainsort(..))) {
                 write!(line, " {} |", fmt_ratio(work_at(&points(runs, ci, s, false, false), e), o)).unwrap();
             }
             writeln!(md, "{line}").unwrap();

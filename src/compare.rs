@@ -59,6 +59,7 @@ pub fn run_method(scene: &Scene, method: Method, max_seconds: Option<f64>) -> Re
     s.solver.method = method;
     s.solver.max_order = s.solver.max_order.filter(|_| !method.fixed_order() && scene.solver.method == method);
     s.solver.stability_limit_detection &= method.is_bdf();
+    s.solver.jacobian_steps = s.solver.jacobian_steps.filter(|_| method.is_bdf());
     s.solver.max_seconds = max_seconds;
     s.output.profiles = ProfileOutput::None;
     s.output.centroids = true;

@@ -201,9 +201,12 @@ fn default_scene_counters_match_the_snapshot() {
     assert!((t99 / 1477.0 - 1.0).abs() < 0.01, "t_0.99 = {t99} (docs/model.md §8: 1477)");
     let steps = s["stats"]["steps"].as_u64().unwrap();
     assert!((130..=520).contains(&steps), "{steps} steps: not within a factor 2 of the independent 260");
-    // A modified Newton method reuses its Jacobian over many steps.
+    // A modified Newton method reuses its iteration matrix over several steps; by default
+    // (solver.jacobian_steps) each new matrix starts from a fresh Jacobian.
     let jacobians = s["stats"]["jacobian_evals"].as_u64().unwrap();
-    assert!(jacobians >= 1 && 20 * jacobians <= steps, "{jacobians} Jacobians for {steps} steps");
+    let setups = s["stats"]["linear_setups"].as_u64().unwrap();
+    assert!(jacobians >= 1 && 3 * setups <= steps, "{setups} setups for {steps} steps");
+    assert!(jacobians <= setups && 10 * jacobians >= 9 * setups, "{jacobians} Jacobians for {setups} setups");
     let mut stats = s["stats"].clone();
     stats.as_object_mut().unwrap().remove("last_step"); // a float; the counters say enough
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/snapshots/default_scene_stats.json");

@@ -15,6 +15,10 @@ fn run(norm: Norm, rtol: f64, atol: f64) -> Solution {
     s.time.output_count = Some(40);
     s.output.profiles = ProfileOutput::Final;
     (s.solver.norm, s.solver.rtol, s.solver.atol) = (norm, rtol, atol);
+    // The Jacobian kept for up to 51 steps, CVODE's default and grainsort's when
+    // docs/stability.md measured this scene: with a fresh one at every setup (the default since)
+    // the RMS run's interface cell strays less, 3.5× the tolerance instead of over 10×.
+    s.solver.jacobian_steps = Some(51);
     simulate(&s).unwrap()
 }
 

@@ -11,7 +11,12 @@ use grainsort::solver::Method;
 use grainsort::{scene, simulate, Scene, Solution};
 
 fn run(slope_deg: f64, cells: usize, method: Method) -> Solution {
+    run_with(slope_deg, cells, method, None)
+}
+
+fn run_with(slope_deg: f64, cells: usize, method: Method, jacobian_steps: Option<u64>) -> Solution {
     let mut s = Scene::default();
+    s.solver.jacobian_steps = jacobian_steps;
     s.physics.slope_deg = slope_deg;
     s.grid.cells = cells;
     s.solver.method = method;
@@ -32,9 +37,10 @@ fn same_steps_and_answer_as_debians_modules() {
         let rel = |x: u64, y: u64| (x as f64 - y as f64).abs() / y as f64;
         assert!(rel(a.steps, b.steps) <= 0.02, "steps {} vs {}", a.steps, b.steps);
         assert!(rel(a.nonlinear_iters, b.nonlinear_iters) <= 0.02);
-        // CVODE's Jacobian-reuse decisions are honoured: J is evaluated about as often.
+        // CVODE's Jacobian decisions are honoured: J is evaluated about as often, and by
+        // default at (nearly) every linear-solver setup, where CVODE's 51 would reuse it.
         assert!(rel(a.jacobian_evals, b.jacobian_evals) <= 0.1, "J evals {} vs {}", a.jacobian_evals, b.jacobian_evals);
-        assert!(a.jacobian_evals * 3 < a.linear_setups, "J reused across setups: {a:?}");
+        assert!(a.jacobian_evals <= a.linear_setups && 10 * a.jacobian_evals >= 9 * a.linear_setups, "{a:?}");
         for p in &ours.progress {
             let (t, u) = (p.tau, debian.time_to_progress(p.level).unwrap());
             assert!((t - u).abs() <= 1e-4 * u, "{}: τ = {t} vs {u}", p.level);
@@ -42,6 +48,19 @@ fn same_steps_and_answer_as_debians_modules() {
         let diff = ours.final_state.iter().zip(&debian.final_state).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
         println!("max |ΔX| at 99 % = {diff:.2e}");
         assert!(diff <= 20.0 * ours.scene.solver.rtol, "final states differ by {diff}");
+    }
+}
+
+#[test]
+fn jacobian_steps_lets_the_linear_system_reuse_its_jacobian() {
+    // `solver.jacobian_steps` reaches CVODE: with 51, CVODE's own default, the Jacobian saved
+    // by our linear-system function serves several setups, on both band solvers alike.
+    for method in [Method::BdfBand, Method::BdfBandSundials] {
+        let kept = run_with(25.0, 200, method, Some(51)).stats;
+        let fresh = run_with(25.0, 200, method, None).stats;
+        println!("{method}: kept {kept:?}\nfresh {fresh:?}");
+        assert!(kept.jacobian_evals * 3 < kept.linear_setups, "J reused across setups: {kept:?}");
+        assert!(fresh.jacobian_evals * 10 >= fresh.linear_setups * 9, "a fresh J at every setup: {fresh:?}");
     }
 }
 

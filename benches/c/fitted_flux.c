@@ -167,7 +167,8 @@ static Counters run(Data *d, double *x) {
   CHECK(CVodeSetMaxNumSteps(mem, 1000000));
   CHECK(CVodeSetLinearSolver(mem, LS, A));
   CHECK(CVodeSetJacFn(mem, jac));
-  CHECK(CVodeSetJacEvalFrequency(mem, (long)setting("FF_JACFREQ", 51)));
+  /* grainsort's default solver.jacobian_steps, DEFAULT_JACOBIAN_STEPS in src/solver/mod.rs. */
+  CHECK(CVodeSetJacEvalFrequency(mem, (long)setting("FF_JACFREQ", 1)));
   CHECK(CVodeSetProjFn(mem, project));
   CHECK(CVodeSetProjErrEst(mem, 0));
   /* The same touts as grainsort. The first sets CVODE's initial step, and so does a stop

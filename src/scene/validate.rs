@@ -296,6 +296,14 @@ impl Scene {
                 format!("false for {} (it applies to BDF)", s.method),
             ));
         }
+        if let Some(k) = s.jacobian_steps {
+            if !s.method.is_bdf() {
+                return Err(range("solver.jacobian_steps", k, format!("unset for {} (it applies to BDF)", s.method)));
+            }
+            if k < 1 {
+                return Err(range("solver.jacobian_steps", k, "an integer ≥ 1"));
+            }
+        }
         if s.norm != crate::solver::Norm::Rms && s.method == crate::solver::Method::ExplicitFixed {
             return Err(range(
                 "solver.norm",
@@ -608,6 +616,8 @@ mod tests {
             (&["time.end=100", "time.outputs=[5e-324]"][..], "time.outputs"),
             (&["time.end=100", "time.outputs=[1e-300]"], "time.outputs"),
             (&["solver.initial_step=1e-300"], "solver.initial_step"),
+            (&["solver.jacobian_steps=0"], "solver.jacobian_steps"),
+            (&["solver.jacobian_steps=5", "solver.method=\"adams\""], "solver.jacobian_steps"),
             (&["time.end=1e-200"], "time.end"),
             (&["time.end=1e-137", "time.spacing=\"log\""], "time.end"),
             (&["depth_ratio=1e-10"], "time.end"),

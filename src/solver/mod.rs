@@ -213,6 +213,13 @@ impl Norm {
     }
 }
 
+/// [`Options::jacobian_steps`] when unset: a fresh Jacobian at every linear-solver setup, where
+/// CVODE's own default keeps one for up to 51 steps. The band Jacobian costs about one
+/// right-hand side, and a stale one slows Newton's convergence on this nonlinear flux, which
+/// CVODE answers with smaller steps: at equal error the fresh Jacobian saves steps and time
+/// (docs/benchmarks/equal-error.md, "Step-count study").
+pub const DEFAULT_JACOBIAN_STEPS: u64 = 1;
+
 /// Integrator settings: the `[solver]` section of a scene.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -236,7 +243,14 @@ pub struct Options {
     pub stability_limit_detection: bool,
     /// Norm of the local error test: "rms" (default, SUNDIALS' own) or "max", which bounds
     /// every cell's error by the tolerances; not for explicit-fixed, which has no error test.
+    /// At equal error neither is the faster everywhere (docs/benchmarks/equal-error.md): "max"
+    /// needs a looser rtol for the same error but takes as many steps, so the default stays
+    /// SUNDIALS' own.
     pub norm: Norm,
+    /// BDF methods: the most steps one Jacobian serves before a linear-solver setup evaluates
+    /// it afresh (CVODE's `CVodeSetJacEvalFrequency`), at least 1. Default (`None`):
+    /// [`DEFAULT_JACOBIAN_STEPS`].
+    pub jacobian_steps: Option<u64>,
     /// Wall-clock budget in seconds; the run stops with a [`FailureKind::WallBudget`]
     /// failure when it is used up. Any positive value works (a budget beyond
     /// [`Duration::MAX`] is that). `None`: no budget.
@@ -254,6 +268,7 @@ impl Default for Options {
             initial_step: None,
             stability_limit_detection: false,
             norm: Norm::Rms,
+            jacobian_steps: None,
             max_seconds: None,
         }
     }

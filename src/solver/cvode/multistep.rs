@@ -8,7 +8,7 @@ use super::{
     SensRhsFn, Vector,
 };
 use crate::solver::band::BandLu;
-use crate::solver::{Events, FailureKind, Method, Options, Problem, Stats};
+use crate::solver::{Events, FailureKind, Method, Options, Problem, Stats, DEFAULT_JACOBIAN_STEPS};
 use std::ffi::{c_int, c_long, c_void};
 use sundials_sys as sys;
 
@@ -228,6 +228,13 @@ impl Engine for Cvode {
             }
             // Refused by `create`.
             Method::Erk | Method::ExplicitFixed => return Err(cvode_setup("CVodeCreate", sys::CV_ILL_INPUT)),
+        }
+        if options.method.is_bdf() {
+            let steps = options.jacobian_steps.unwrap_or(DEFAULT_JACOBIAN_STEPS);
+            let steps =
+                c_long::try_from(steps).map_err(|_| cvode_setup("CVodeSetJacEvalFrequency", sys::CV_ILL_INPUT))?;
+            // SAFETY: live memory with the linear solver attached.
+            check_ls("CVodeSetJacEvalFrequency", unsafe { sys::CVodeSetJacEvalFrequency(mem, steps) })?;
         }
         if problem.has_projection() && options.method != Method::Adams {
             // SAFETY: live memory.
