@@ -111,7 +111,7 @@ impl Reference {
         s.solver.atol = REFERENCE_TOLERANCE;
         s.solver.max_order = None;
         s.solver.max_seconds = None;
-        s.time.end = end;
+        s.time.end = Some(end);
         s.time.outputs = Some(times);
         s.time.output_count = None;
         s.time.stop_at_progress = None;

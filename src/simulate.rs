@@ -498,7 +498,7 @@ fn integrate(scene: &Scene, sorting: &Sorting, recorder: &mut Recorder) -> (Resu
     let r = solver::integrate(
         integ.as_mut(),
         &outputs,
-        &ticks(&outputs, scene.time.end),
+        &ticks(&outputs, scene.expected_end()),
         &sorting.stop_events(scene),
         recorder,
     );

@@ -200,8 +200,8 @@ pub fn evaluate(case: &Case) -> Report {
     let co = scene.physics.coefficients();
     let unit = co.p.recip();
     let first = 1e-3 * unit / co.k.abs().max(1.0);
-    scene.time.end = 1e6 * unit;
-    scene.time.outputs = Some(output_times(first, scene.time.end));
+    scene.time.end = Some(1e6 * unit);
+    scene.time.outputs = Some(output_times(first, 1e6 * unit));
     scene.time.stop_at_steady = Some(MAX_STEADY_STATE_ERROR);
 
     let record = |report: &mut Report, run: Result<Solution, Error>| {
@@ -242,7 +242,7 @@ pub fn evaluate(case: &Case) -> Report {
     report.t_steady = t_steady;
     // A scene that starts steady (K = 0) is still integrated over a sorting time scale.
     report.horizon = HORIZON_FACTOR * if t_steady > 0.0 { t_steady } else { unit };
-    scene.time.end = report.horizon;
+    scene.time.end = Some(report.horizon);
     scene.time.outputs = Some(output_times(first.min(0.01 * report.horizon), report.horizon));
     scene.time.stop_at_steady = None;
     if record(&mut report, simulate(&scene)).is_none() {

@@ -1,14 +1,18 @@
 //! The Larcher–Jenkins sorting model (docs/model.md §2–5): coefficients, the dry and wet
 //! forms of the equation, the observables and the closed-form steady state.
 
+mod grains;
 mod observables;
 mod steady;
+mod transport;
 
+pub use grains::Grains;
 pub use observables::{centroids, concentrations, interface_width, Centroids};
 pub use steady::{
     continuous_constant, discrete_constant, interface_height, steady_profile, steady_rounding, NoConstant,
     MAX_STEADY_ROUNDING,
 };
+pub use transport::{transport, velocity, Transport};
 
 use crate::Warning;
 use serde::{Deserialize, Serialize};
@@ -72,12 +76,22 @@ pub struct Physics {
     pub max_concentration: f64,
     /// Correlation-length coefficient α > 0. Default 1 (an assumption, docs/model.md §1).
     pub alpha: f64,
-    /// Size ratio r_A/r_B in [10⁻⁵⁰, 10⁵⁰] (`scene::SIZE_RATIO_RANGE`). Default 1.1.
+    /// Size ratio r_A/r_B in [10⁻⁵⁰, 10⁵⁰] (`scene::SIZE_RATIO_RANGE`). Default 1.1. With
+    /// `grains`, d_A/d_B ([`Physics::with_grains`]).
     pub size_ratio: f64,
-    /// Mass ratio m_A/m_B > 0. Default 1.
+    /// Mass ratio m_A/m_B > 0. Default 1. With `grains`, ρ_A d_A³/(ρ_B d_B³).
     pub mass_ratio: f64,
-    /// Layer depth h/r_AB > 0, with r_AB = r_A + r_B. Default 10 (an assumption; it only rescales time).
+    /// Layer depth h/r_AB > 0, with r_AB = r_A + r_B. Default 10 (an assumption; it only
+    /// rescales time and the velocity). With `grains`, 2h/(d_A + d_B).
     pub depth_ratio: f64,
+    /// The grains and the layer in SI units, the `[grains]` table (docs/model.md §10). Default
+    /// none: results are dimensionless only. A scene file may not give both `[grains]` and any of
+    /// `size_ratio`, `mass_ratio`, `depth_ratio`; a library user who sets both gets the ratios
+    /// of the grains: [`Physics::with_grains`] (which `Scene::resolved` and every run apply)
+    /// overwrites the three fields.
+    pub grains: Option<Grains>,
+    /// Slip velocity u₀' at the bed in units of √(g r_AB) (docs/model.md §9), finite. Default 0.
+    pub slip_velocity: f64,
     /// Initial uniform X̄, in [−½ + 10⁻⁶, ½ − 10⁻⁶] (`scene::MEAN_X_MARGIN`). Default 0.
     pub mean_x: f64,
     /// "simplified" or "full" closure for Γ1, R1, Γ2, R2. Default "simplified".
@@ -97,6 +111,8 @@ impl Default for Physics {
             size_ratio: 1.1,
             mass_ratio: 1.0,
             depth_ratio: 10.0,
+            grains: None,
+            slip_velocity: 0.0,
             mean_x: 0.0,
             coefficients: CoefficientSet::Simplified,
             domain: None,
@@ -254,6 +270,19 @@ impl Physics {
     /// The domain [z_b, z_t], with the model's default filled in.
     pub fn domain(&self) -> [f64; 2] {
         self.domain.unwrap_or(self.model.default_domain())
+    }
+
+    /// These physics with `size_ratio`, `mass_ratio` and `depth_ratio` those of `grains`, if given.
+    pub fn with_grains(&self) -> Physics {
+        match self.grains {
+            Some(g) => Physics {
+                size_ratio: g.size_ratio(),
+                mass_ratio: g.mass_ratio(),
+                depth_ratio: g.depth_ratio(),
+                ..*self
+            },
+            None => *self,
+        }
     }
 
     /// δr = r_A/r_B − 1.

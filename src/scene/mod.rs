@@ -20,8 +20,9 @@ pub const DEFAULT_SCENE: &str = include_str!("../../scenes/default.toml");
 
 /// One run: physics, grid, times, solver and outputs.
 ///
-/// In TOML the fields of [`Physics`] are the top-level keys and the others are tables
-/// (`[grid]`, `[time]`, `[solver]`, `[output]`). Unknown keys are errors.
+/// In TOML the fields of [`Physics`] are the top-level keys (`[grains]` among them), besides
+/// `accuracy`, and the others are tables (`[grid]`, `[time]`, `[solver]`, `[output]`). Unknown
+/// keys are errors.
 #[derive(Debug, Clone, PartialEq, Serialize, Default)]
 pub struct Scene {
     /// The top-level keys: the mixture, its flow and the domain.
@@ -35,6 +36,11 @@ pub struct Scene {
     pub solver: Options,
     /// `[output]`.
     pub output: OutputSpec,
+    /// The top-level key `accuracy`: the largest estimated relative error wanted of every
+    /// reported t_p and of the final centroids, in (0, 0.1]; `grainsort::verify::refine` (and
+    /// `grainsort run --accuracy`) refines the grid and the tolerance until it is met. Default
+    /// none: the scene is run as given.
+    pub accuracy: Option<f64>,
 }
 
 /// The tables of a scene, deserialised apart from its top-level [`Physics`] keys: serde's
@@ -50,6 +56,9 @@ struct Tables {
 
 /// The keys of a scene that are tables rather than [`Physics`] fields.
 const TABLES: [&str; 4] = ["grid", "time", "solver", "output"];
+
+/// The top-level keys that `[grains]` replaces.
+const RATIOS: [&str; 3] = ["size_ratio", "mass_ratio", "depth_ratio"];
 
 /// `[grid]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -81,14 +90,18 @@ pub enum CellSpacing {
     Clustered,
 }
 
-/// How `output_count` output times are spaced.
+/// How `output_count` output times are spaced. Both span the evolution, which is known
+/// before the run: sorting moves on the time scale T = 1/(P·max(|K|, 1)) (docs/model.md §8),
+/// progress is visible (a few per cent) by 10⁻³ T, and the steady state is reached by about
+/// T (measured from 10° to 40°, dry and wet, in the README's "Output times").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum Spacing {
-    /// end·k/n for k = 1 … n.
-    #[default]
+    /// end·k/n for k = 1 … n; without `time.end`, T·k/n, then as `log` beyond T.
     Linear,
-    /// Geometric from end·10⁻⁴ to end, for runs spanning decades of τ.
+    /// Geometric from the first visible change, 10⁻³ T (or end/100 if earlier), to T or
+    /// `time.end` if earlier; beyond T, five times a decade up to the end. The default.
+    #[default]
     Log,
 }
 
@@ -97,8 +110,9 @@ pub enum Spacing {
 #[serde(deny_unknown_fields, default)]
 pub struct TimeSpec {
     /// Final time τ_end > 0, at most [`MAX_HORIZON`]/P, and with a first output time of at least
-    /// [`MIN_TIME`]. Default 6000, the source's "final" time at 20–30°.
-    pub end: f64,
+    /// [`MIN_TIME`]. Default (`None`): the run ends at the steady state (`stop_at_steady`), within
+    /// [`MAX_HORIZON`]/P at most.
+    pub end: Option<f64>,
     /// Explicit output times in [0, end], 0 or at least [`MIN_TIME`], strictly increasing, at most
     /// [`MAX_OUTPUTS`] of them. Exclusive with `output_count`.
     pub outputs: Option<Vec<f64>>,
@@ -110,7 +124,7 @@ pub struct TimeSpec {
     /// Stop when the sorting progress reaches this value, in (0, 1). Default: no stop.
     pub stop_at_progress: Option<f64>,
     /// Stop at the steady state: when max |X − X∞| falls to this tolerance, in (0, 0.5).
-    /// Default: no stop.
+    /// Default: without `end`, [`Scene::default_steady_tolerance`]; with `end`, no stop.
     pub stop_at_steady: Option<f64>,
 }
 
@@ -137,6 +151,9 @@ pub struct OutputSpec {
     pub centroids: bool,
     /// SVG plots of the written profiles and centroids. Default false.
     pub plots: bool,
+    /// `transport.csv` (q_A, q_B, ū and the distance travelled at every output, docs/model.md
+    /// §9), with the distance integrated by the solver's quadratures. Default true.
+    pub transport: bool,
 }
 
 impl Default for GridSpec {
@@ -148,10 +165,10 @@ impl Default for GridSpec {
 impl Default for TimeSpec {
     fn default() -> Self {
         TimeSpec {
-            end: 6000.0,
+            end: None,
             outputs: None,
             output_count: None,
-            spacing: Spacing::Linear,
+            spacing: Spacing::Log,
             stop_at_progress: None,
             stop_at_steady: None,
         }
@@ -160,7 +177,7 @@ impl Default for TimeSpec {
 
 impl Default for OutputSpec {
     fn default() -> Self {
-        OutputSpec { profiles: ProfileOutput::All, centroids: true, plots: false }
+        OutputSpec { profiles: ProfileOutput::All, centroids: true, plots: false, transport: true }
     }
 }
 
@@ -174,6 +191,21 @@ const STEADY_FIELDS: &str = "slope_deg, restitution, alpha, size_ratio, mass_rat
 
 /// Default number of output times.
 pub(crate) const DEFAULT_OUTPUT_COUNT: usize = 60;
+
+/// The first visible change and the steady state, in units of the evolution time T = 1/(P·max(|K|, 1)):
+/// t_0.5 lies within 0.013–0.06 T and the default steady stop within 0.1–0.5 T on 10°–40°, dry
+/// and wet (README, "Output times"); a uniform grid that misses a 10° interface takes 60 T.
+const FIRST_CHANGE: f64 = 1e-3;
+
+/// Output times a decade beyond T, for runs that go on past it.
+const LATE_PER_DECADE: f64 = 5.0;
+
+/// The default `stop_at_steady` is this many times the largest error the error test admits in
+/// one cell ([`crate::solver::Options::local_error_bound`] at |X| = ½), at most [`MAX_STEADY_STOP`].
+pub const STEADY_STOP_FACTOR: f64 = 10.0;
+
+/// The loosest default `stop_at_steady`.
+pub const MAX_STEADY_STOP: f64 = 1e-3;
 
 impl Scene {
     /// Parses and validates a scene from TOML text, applying `key=value` overrides first.
@@ -200,9 +232,24 @@ impl Scene {
                 tables.insert(name.to_string(), v);
             }
         }
+        if table.contains_key("grains") {
+            if let Some(ratio) = RATIOS.into_iter().find(|k| table.contains_key(*k)) {
+                return Err(SceneError::Conflict {
+                    field: ratio,
+                    other: "grains",
+                    why:
+                        "[grains] gives r_A/r_B = d_A/d_B, m_A/m_B = ρ_A d_A³/(ρ_B d_B³) and h/r_AB = 2h/(d_A + d_B); \
+                          give the ratios or the grains",
+                });
+            }
+        }
+        let accuracy = match table.remove("accuracy") {
+            Some(v) => Some(typed::<Accuracy>(toml::Table::from_iter([("accuracy".to_string(), v)]))?.accuracy),
+            None => None,
+        };
         let physics: Physics = typed(table)?;
         let Tables { grid, time, solver, output } = typed(tables)?;
-        Ok(Scene { physics, grid, time, solver, output })
+        Ok(Scene { physics, grid, time, solver, output, accuracy })
     }
 
     /// The embedded default scene.
@@ -217,10 +264,16 @@ impl Scene {
         self.physics.domain()
     }
 
-    /// The scene with every default that depends on other fields filled in.
+    /// The scene with every default that depends on other fields filled in: the ratios of
+    /// `[grains]` ([`Physics::with_grains`]), the domain, the output count, the steady stop of a
+    /// run without `time.end` and the maximum order.
     pub fn resolved(&self) -> Scene {
         let mut s = self.clone();
+        s.physics = self.physics.with_grains();
         s.physics.domain = Some(self.domain());
+        if s.time.end.is_none() && s.time.stop_at_steady.is_none() {
+            s.time.stop_at_steady = Some(self.default_steady_tolerance());
+        }
         if s.time.outputs.is_none() && s.time.output_count.is_none() {
             s.time.output_count = Some(DEFAULT_OUTPUT_COUNT);
         }
@@ -261,32 +314,91 @@ impl Scene {
             .unwrap_or_else(|| (4.0 * (1.0 - z) / self.physics.coefficients().k.abs()).max(MIN_CLUSTER_WIDTH))
     }
 
-    /// Output times, starting with τ = 0 and ending with τ_end.
+    /// The default `time.stop_at_steady`: [`STEADY_STOP_FACTOR`] × the largest error the
+    /// solver's error test admits in one cell at |X| = ½ ([`crate::solver::Options::local_error_bound`]),
+    /// at most [`MAX_STEADY_STOP`]. It is 7.1e-5 for the default scene (rms norm, N = 200,
+    /// rtol 1e-6, atol 1e-9), and 5e-6 with `solver.norm = "max"`: a state closer to X∞ than
+    /// this is closer than the integration can tell apart.
+    pub fn default_steady_tolerance(&self) -> f64 {
+        (STEADY_STOP_FACTOR * self.solver.local_error_bound(self.grid.cells, 0.5)).min(MAX_STEADY_STOP)
+    }
+
+    /// The time scale of the evolution, T = 1/(P·max(|K|, 1)): the sorting front crosses the
+    /// layer in 1/(P|K|), and the last of the sorting takes of order 1/P (docs/model.md §8).
+    pub fn evolution_time(&self) -> f64 {
+        let co = self.physics.with_grains().coefficients();
+        1.0 / (co.p * co.k.abs().max(1.0))
+    }
+
+    /// The last time a run may reach: `time.end`, or else the safety bound [`MAX_HORIZON`]/P,
+    /// far beyond the steady state at which such a run stops.
+    pub fn horizon(&self) -> f64 {
+        self.time.end.unwrap_or_else(|| MAX_HORIZON / self.physics.with_grains().coefficients().p)
+    }
+
+    /// When the run is expected to end: `time.end`, or else about when it reaches the steady
+    /// state, the evolution time T (for progress bars).
+    pub fn expected_end(&self) -> f64 {
+        self.time.end.unwrap_or_else(|| self.evolution_time()).min(self.horizon())
+    }
+
+    /// Output times, starting with τ = 0 and ending with the [`Scene::horizon`].
     pub fn output_times(&self) -> Vec<f64> {
-        let end = self.time.end;
+        let end = self.horizon();
         let mut times = vec![0.0];
         match (&self.time.outputs, self.time.output_count) {
             (Some(list), _) => times.extend(list.iter().copied().filter(|&t| t > 0.0 && t < end)),
             (None, count) => {
                 let n = count.unwrap_or(DEFAULT_OUTPUT_COUNT);
-                // The last is τ_end exactly, whatever rounding gives.
-                times.extend((1..n).map(|k| match self.time.spacing {
-                    Spacing::Linear => end * k as f64 / n as f64,
-                    Spacing::Log => end * 10f64.powf(-4.0 * (n - k) as f64 / (n - 1) as f64),
+                let top = match self.time.end {
+                    Some(end) if self.time.spacing == Spacing::Linear => end,
+                    _ => self.evolution_time().min(end),
+                };
+                let first = (FIRST_CHANGE * self.evolution_time()).min(0.01 * top);
+                times.extend((1..=n).map(|k| match self.time.spacing {
+                    Spacing::Linear => top * k as f64 / n as f64,
+                    Spacing::Log if n == 1 => top,
+                    Spacing::Log => first * (top / first).powf((k - 1) as f64 / (n - 1) as f64),
                 }));
+                // Rounding must not put the last of them past the end.
+                times.retain(|&t| t < end);
+                let late = late_count(top, end);
+                times.extend((1..=late).map(|k| top * 10f64.powf(k as f64 / LATE_PER_DECADE)).filter(|&t| t < end));
             }
         }
         times.push(end);
         times
     }
 
-    /// The number of [`Scene::output_times`], without making them.
+    /// The number of [`Scene::output_times`].
     pub fn output_time_count(&self) -> usize {
         match &self.time.outputs {
-            Some(list) => 2 + list.iter().filter(|&&t| t > 0.0 && t < self.time.end).count(),
-            None => 1 + self.time.output_count.unwrap_or(DEFAULT_OUTPUT_COUNT),
+            Some(list) => {
+                let end = self.horizon();
+                2 + list.iter().filter(|&&t| t > 0.0 && t < end).count()
+            }
+            None => self.output_times().len(),
         }
     }
+}
+
+/// How many of the late output times, five a decade beyond `top`, lie before `end`: none when
+/// either is not a finite positive number.
+fn late_count(top: f64, end: f64) -> usize {
+    let decades = (end / top).log10();
+    if decades.is_finite() && decades > 0.0 {
+        // At most MAX_HORIZON's ten decades beyond the slowest T, and a few more.
+        (decades * LATE_PER_DECADE).ceil().min(1000.0) as usize
+    } else {
+        0
+    }
+}
+
+/// The `accuracy` key alone, deserialised with its name for errors.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Accuracy {
+    accuracy: f64,
 }
 
 /// Condenses a multi-line parser message to one line.

@@ -9,7 +9,7 @@
 
 use super::{CellSpacing, ProfileOutput, Scene};
 use crate::discretise::{Grid, MIN_CELL_WIDTH};
-use crate::model::{Numbers, NumericLimit, Physics};
+use crate::model::{Grains, Numbers, NumericLimit, Physics};
 use crate::solver::Method;
 use std::ops::Bound::{self, Excluded, Included, Unbounded};
 use std::ops::RangeBounds;
@@ -83,6 +83,16 @@ pub enum SceneError {
         /// The fields it depends on.
         fields: &'static str,
     },
+    /// Two fields that exclude each other were both given.
+    #[error("scene fields `{field}` and `{other}` cannot both be given: {why}")]
+    Conflict {
+        /// The field given first in the scene's order of keys.
+        field: &'static str,
+        /// The field it excludes.
+        other: &'static str,
+        /// Why.
+        why: &'static str,
+    },
     /// A `--set` assignment could not be applied.
     #[error("cannot apply --set {assignment}: {why}")]
     Override {
@@ -130,6 +140,9 @@ impl Scene {
     /// violation is returned.
     pub fn validate(&self) -> Result<(), SceneError> {
         self.validate_physics_fields()?;
+        if let Some(a) = self.accuracy {
+            within("accuracy", a, (Excluded(0.0), Included(0.1)))?;
+        }
         let [zb, zt] = self.domain();
         if !(2..=MAX_CELLS).contains(&self.grid.cells) {
             return Err(range("grid.cells", self.grid.cells, format!("an integer in [2, {MAX_CELLS}]")));
@@ -140,7 +153,9 @@ impl Scene {
         within("grid.cluster_fraction", self.grid.cluster_fraction, (Excluded(0.0), Excluded(1.0)))?;
         self.validate_time()?;
         self.validate_solver()?;
-        self.validate_memory()?;
+        if self.solver.method == Method::BdfDense && self.grid.cells > MAX_DENSE_CELLS {
+            return Err(dense_cells(self.grid.cells));
+        }
         let cells = self.grid.cells as f64;
         if (zt - zb) / cells < MIN_CELL_WIDTH {
             return Err(range(
@@ -154,12 +169,14 @@ impl Scene {
             ));
         }
         // Derived quantities must be usable, whatever combination of valid fields gave them.
-        let numbers = self.physics.numbers().map_err(|limit| blame(&self.physics, &limit))?;
+        let physics = self.physics.with_grains();
+        let numbers = physics.numbers().map_err(|limit| blame(&physics, &limit))?;
         let longest = MAX_HORIZON / numbers.coefficients.p;
-        if self.time.end > longest {
+        let end = self.time.end.unwrap_or(longest);
+        if end > longest {
             return Err(range(
                 "time.end",
-                self.time.end,
+                end,
                 format!(
                     "τ_end ≤ {MAX_HORIZON:e}/P = {longest:.3e} for these physics (P = {:.3e}): the steady state is \
                      reached within a few 1/P, and far beyond it the Newton solves lose the conserved mean in rounding",
@@ -167,6 +184,8 @@ impl Scene {
                 ),
             ));
         }
+        self.validate_first_output()?;
+        self.validate_memory()?;
         self.validate_cluster(&numbers)
     }
 
@@ -177,9 +196,15 @@ impl Scene {
         within("restitution", p.restitution, (Excluded(0.0), Excluded(1.0)))?;
         within("max_concentration", p.max_concentration, (Excluded(0.49), Included(0.7405)))?;
         positive("alpha", p.alpha)?;
-        within("size_ratio", p.size_ratio, (Included(SIZE_RATIO_RANGE[0]), Included(SIZE_RATIO_RANGE[1])))?;
-        positive("mass_ratio", p.mass_ratio)?;
-        positive("depth_ratio", p.depth_ratio)?;
+        match &p.grains {
+            None => {
+                within("size_ratio", p.size_ratio, (Included(SIZE_RATIO_RANGE[0]), Included(SIZE_RATIO_RANGE[1])))?;
+                positive("mass_ratio", p.mass_ratio)?;
+                positive("depth_ratio", p.depth_ratio)?;
+            }
+            Some(g) => validate_grains(g)?,
+        }
+        within("slip_velocity", p.slip_velocity, (Unbounded, Unbounded))?;
         within("mean_x", p.mean_x, (Included(MEAN_X_MARGIN - 0.5), Included(0.5 - MEAN_X_MARGIN)))?;
         let [zb, zt] = self.domain();
         within("domain", zb, (Included(0.0), Excluded(1.0)))?;
@@ -217,7 +242,11 @@ impl Scene {
 
     fn validate_time(&self) -> Result<(), SceneError> {
         let t = &self.time;
-        positive("time.end", t.end)?;
+        if let Some(end) = t.end {
+            positive("time.end", end)?;
+        }
+        // Without an end, listed times may lie anywhere before the horizon, checked with P.
+        let end = t.end.unwrap_or(f64::MAX);
         if t.outputs.is_some() && t.output_count.is_some() {
             return Err(range("time.output_count", t.output_count, "absent when time.outputs is given"));
         }
@@ -230,7 +259,7 @@ impl Scene {
                 });
             }
             for &v in list {
-                within("time.outputs", v, (Included(0.0), Included(t.end)))?;
+                within("time.outputs", v, (Included(0.0), Included(end)))?;
                 if v > 0.0 && v < MIN_TIME {
                     return Err(range("time.outputs", v, format!("0 or times ≥ {MIN_TIME:e}, {TIME_FLOOR}")));
                 }
@@ -242,23 +271,6 @@ impl Scene {
         if let Some(n) = t.output_count {
             if !(1..=MAX_OUTPUTS).contains(&n) {
                 return Err(range("time.output_count", n, format!("an integer in [1, {MAX_OUTPUTS}]")));
-            }
-        }
-        if t.outputs.is_none() {
-            // The earliest of the counted times (Scene::output_times), which are distinct: their
-            // ratios are at least 1 + 10⁻⁶ for up to MAX_OUTPUTS of them.
-            let n = t.output_count.unwrap_or(super::DEFAULT_OUTPUT_COUNT);
-            let first = match t.spacing {
-                super::Spacing::Linear => t.end / n as f64,
-                super::Spacing::Log if n > 1 => t.end * 1e-4,
-                super::Spacing::Log => t.end,
-            };
-            if first < MIN_TIME {
-                return Err(range(
-                    "time.end",
-                    t.end,
-                    format!("values whose first output time ({first:.3e} here) is ≥ {MIN_TIME:e}, {TIME_FLOOR}"),
-                ));
             }
         }
         if let Some(p) = t.stop_at_progress {
@@ -287,7 +299,7 @@ impl Scene {
             return Err(range("solver.max_steps", s.max_steps, "an integer ≥ 1"));
         }
         if let Some(h) = s.initial_step {
-            within("solver.initial_step", h, (Included(MIN_TIME), Included(self.time.end)))?;
+            within("solver.initial_step", h, (Included(MIN_TIME), Included(self.time.end.unwrap_or(f64::MAX))))?;
         }
         if s.stability_limit_detection && !s.method.is_bdf() {
             return Err(range(
@@ -309,19 +321,26 @@ impl Scene {
         Ok(())
     }
 
-    /// What a run holds in memory besides its state: profiles, and the dense matrix.
+    /// The earliest of the counted output times ([`Scene::output_times`]), which are distinct:
+    /// their ratios are at least 1 + 10⁻⁶ for up to [`MAX_OUTPUTS`] of them.
+    fn validate_first_output(&self) -> Result<(), SceneError> {
+        if self.time.outputs.is_some() {
+            return Ok(());
+        }
+        let first = self.output_times().get(1).copied().unwrap_or(0.0);
+        if first >= MIN_TIME {
+            return Ok(());
+        }
+        let allowed = format!("values whose first output time ({first:.3e} here) is ≥ {MIN_TIME:e}, {TIME_FLOOR}");
+        Err(match self.time.end {
+            Some(end) => range("time.end", end, allowed),
+            None => range("time.outputs", "none", format!("listed times: the evolution is too fast for {allowed}")),
+        })
+    }
+
+    /// What a run holds in memory besides its state: the profiles.
     fn validate_memory(&self) -> Result<(), SceneError> {
         let cells = self.grid.cells;
-        if self.solver.method == Method::BdfDense && cells > MAX_DENSE_CELLS {
-            return Err(range(
-                "grid.cells",
-                cells,
-                format!(
-                    "at most {MAX_DENSE_CELLS} with solver.method = \"bdf-dense\", whose N × N matrices take 16 N² bytes \
-                     (the band methods need none)"
-                ),
-            ));
-        }
         let times = self.output_time_count();
         if self.output.profiles == ProfileOutput::All && cells.saturating_mul(times) > MAX_PROFILE_VALUES {
             let list = if self.time.outputs.is_some() { "time.outputs" } else { "time.output_count" };
@@ -338,6 +357,60 @@ impl Scene {
     }
 }
 
+fn dense_cells(cells: usize) -> SceneError {
+    range(
+        "grid.cells",
+        cells,
+        format!(
+            "at most {MAX_DENSE_CELLS} with solver.method = \"bdf-dense\", whose N × N matrices take 16 N² bytes (the \
+             band methods need none)"
+        ),
+    )
+}
+
+/// Each field of `[grains]`, and the ratios they give against the ranges of the ratio fields,
+/// reported on the grain field that sets each ratio, in metres and kg/m³.
+fn validate_grains(g: &Grains) -> Result<(), SceneError> {
+    positive("grains.diameter_a", g.diameter_a)?;
+    positive("grains.diameter_b", g.diameter_b)?;
+    positive("grains.density_a", g.density_a)?;
+    positive("grains.density_b", g.density_b)?;
+    positive("grains.depth", g.depth)?;
+    positive("grains.gravity", g.gravity)?;
+    let [lo, hi] = SIZE_RATIO_RANGE.map(|r| r * g.diameter_b);
+    if !(lo..=hi).contains(&g.diameter_a) {
+        return Err(range(
+            "grains.diameter_a",
+            g.diameter_a,
+            format!(
+                "[{}, {}] m with grains.diameter_b = {} m: r_A/r_B = d_A/d_B within [{:e}, {:e}]",
+                number(lo),
+                number(hi),
+                g.diameter_b,
+                SIZE_RATIO_RANGE[0],
+                SIZE_RATIO_RANGE[1]
+            ),
+        ));
+    }
+    let m = g.mass_ratio();
+    if !(m > 0.0 && m.is_finite()) {
+        return Err(range(
+            "grains.density_a",
+            g.density_a,
+            format!("values in kg/m³ that give a finite positive m_A/m_B = ρ_A d_A³/(ρ_B d_B³), here {m:e}"),
+        ));
+    }
+    let d = g.depth_ratio();
+    if !(d > 0.0 && d.is_finite()) {
+        return Err(range(
+            "grains.depth",
+            g.depth,
+            format!("values in m that give a finite positive h/r_AB = 2h/(d_A + d_B), here {d:e}"),
+        ));
+    }
+    Ok(())
+}
+
 /// Why output times have a floor, for the messages that enforce it.
 const TIME_FLOOR: &str = "below which CVODE's and ARKODE's products of times and steps underflow";
 
@@ -345,12 +418,17 @@ const TIME_FLOOR: &str = "below which CVODE's and ARKODE's products of times and
 /// [`NumericLimit::fields`] that, alone reset to its default, clears every limit, with the
 /// range of that field that works when the others are as given.
 fn blame(physics: &Physics, limit: &NumericLimit) -> SceneError {
-    let default = Physics::default();
-    let fields = limit.fields();
-    let changed = |name: &&str| read(physics, name) != read(&default, name);
+    let grains = |f: &&'static str| match (physics.grains.is_some(), *f) {
+        (true, "size_ratio") => "grains.diameter_a",
+        (true, "mass_ratio") => "grains.density_a",
+        (true, "depth_ratio") => "grains.depth",
+        (_, f) => f,
+    };
+    let fields: Vec<&'static str> = limit.fields().iter().map(grains).collect();
+    let changed = |name: &&str| read(physics, name) != read(&default_of(physics, name), name);
     let clears = |name: &&str| {
         let mut p = *physics;
-        reset(&mut p, name, &default);
+        reset(&mut p, name, &default_of(physics, name));
         p.numbers().is_ok()
     };
     let Some(&field) = fields.iter().find(|f| changed(f) && clears(f)) else {
@@ -363,11 +441,29 @@ fn blame(physics: &Physics, limit: &NumericLimit) -> SceneError {
             ),
         };
     };
+    let default = default_of(physics, field);
     let allowed = match knob(field) {
         Some(k) => format!("{} with the other fields as given", k.working_range(physics, &default)),
         None => format!("values like its default, {}, with the other fields as given", read(&default, field)),
     };
     SceneError::Range { field, value: read(physics, field), allowed: format!("{allowed}; here {limit}") }
+}
+
+/// The physics whose `field` has its default: [`Physics::default`], and for a field of
+/// `[grains]` the physics as given with that field set to give the default ratio (d_A = 1.1 d_B,
+/// ρ_A d_A³ = ρ_B d_B³, h = 10 r_AB with the diameters given).
+fn default_of(physics: &Physics, field: &str) -> Physics {
+    let d = Physics::default();
+    let grains = physics.grains.map(|g| match field {
+        "grains.diameter_a" => g.with_size_ratio(d.size_ratio),
+        "grains.density_a" => g.with_mass_ratio(d.mass_ratio),
+        "grains.depth" => g.with_depth_ratio(d.depth_ratio),
+        _ => g,
+    });
+    match (field.starts_with("grains."), grains) {
+        (true, Some(g)) => Physics { grains: Some(g), ..*physics }.with_grains(),
+        _ => d,
+    }
 }
 
 /// A top-level field, as the scene writes it.
@@ -421,11 +517,33 @@ fn knob(field: &str) -> Option<Knob> {
         ),
         "mass_ratio" => k(|p| p.mass_ratio, |p, v| p.mass_ratio = v, Excluded(0.0), Unbounded, true),
         "depth_ratio" => k(|p| p.depth_ratio, |p, v| p.depth_ratio = v, Excluded(0.0), Unbounded, true),
+        "grains.diameter_a" => {
+            k(|p| grain(p, |g| g.diameter_a), |p, v| set_grain(p, |g| g.diameter_a = v), Excluded(0.0), Unbounded, true)
+        }
+        "grains.density_a" => {
+            k(|p| grain(p, |g| g.density_a), |p, v| set_grain(p, |g| g.density_a = v), Excluded(0.0), Unbounded, true)
+        }
+        "grains.depth" => {
+            k(|p| grain(p, |g| g.depth), |p, v| set_grain(p, |g| g.depth = v), Excluded(0.0), Unbounded, true)
+        }
         "mean_x" => {
             k(|p| p.mean_x, |p, v| p.mean_x = v, Included(MEAN_X_MARGIN - 0.5), Included(0.5 - MEAN_X_MARGIN), false)
         }
         _ => None,
     }
+}
+
+/// A field of `[grains]`; NaN without grains (the grain knobs are only used with them).
+fn grain(p: &Physics, get: impl Fn(&Grains) -> f64) -> f64 {
+    p.grains.as_ref().map_or(f64::NAN, get)
+}
+
+/// Sets a field of `[grains]` and the ratios that follow from the grains.
+fn set_grain(p: &mut Physics, set: impl Fn(&mut Grains)) {
+    if let Some(g) = p.grains.as_mut() {
+        set(g);
+    }
+    *p = p.with_grains();
 }
 
 impl Knob {

@@ -22,7 +22,7 @@ impl Bar {
         // A constant template: the fallback is never needed, and no panic is possible.
         let style = ProgressStyle::with_template("{bar:40} τ = {msg} [{elapsed}]");
         bar.set_style(style.unwrap_or_else(|_| ProgressStyle::default_bar()));
-        Bar { bar, start: Instant::now(), shown: false, quiet, log_end: (1.0 + scene.time.end).ln() }
+        Bar { bar, start: Instant::now(), shown: false, quiet, log_end: (1.0 + scene.expected_end()).ln() }
     }
 
     pub fn finish(&self) {
