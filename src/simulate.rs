@@ -234,8 +234,7 @@ impl Sorting {
         let op = FiniteVolume::new(physics, coefficients, scene.grid()?);
         let z = op.grid().centres();
         let concentration: Vec<f64> = z.iter().map(|&z| physics.concentration(coefficients.c, z)).collect();
-        let c_inf = discrete_constant(coefficients.k, physics.mean_x, z, op.weights())
-            .map_err(|e| SceneError::not_computable(e.to_string(), "the grid and the fields of K"))?;
+        let c_inf = steady_constant(&op, coefficients.k, physics.mean_x)?;
         let steady = steady_profile(c_inf, coefficients.k, z);
         let mut levels: Vec<f64> = PROGRESS_LEVELS.to_vec();
         if let Some(p) = scene.time.stop_at_progress.filter(|p| !levels.contains(p)) {
@@ -291,6 +290,12 @@ impl Sorting {
             None => StopReason::SteadyState { tolerance: self.steady_tolerance.unwrap_or(f64::NAN) },
         }
     }
+}
+
+/// C of the discrete steady state on `op`'s grid (docs/model.md §5, from the discrete sum).
+pub(crate) fn steady_constant(op: &FiniteVolume, k: f64, mean_x: f64) -> Result<f64, SceneError> {
+    discrete_constant(k, mean_x, op.grid().centres(), op.weights())
+        .map_err(|e| SceneError::not_computable(e.to_string(), "the grid and the fields of K"))
 }
 
 impl Events for Sorting {
@@ -458,16 +463,46 @@ pub fn simulate(scene: &Scene) -> Result<Solution, Error> {
 
 /// Runs a scene, reporting outputs and progress to `observer` as they happen.
 pub fn simulate_with(scene: &Scene, observer: &mut dyn Observer) -> Result<Solution, Error> {
+    let (scene, coefficients, sorting) = prepare(scene)?;
+    execute(scene, coefficients, &sorting, &sorting.op, observer)
+}
+
+/// Runs a scene as [`simulate_with`] does, on the problem `extend` makes from the resolved
+/// scene, its coefficients and its operator: a [`Problem`] that is the operator with more
+/// (sensitivities, quadratures), which [`Observer::reached`] can read at every output.
+pub(crate) fn simulate_extended<P: Problem>(
+    scene: &Scene,
+    extend: impl FnOnce(&Scene, &Coefficients, &FiniteVolume) -> P,
+    observer: &mut dyn Observer,
+) -> Result<Solution, Error> {
+    let (scene, coefficients, sorting) = prepare(scene)?;
+    let problem = extend(&scene, &coefficients, &sorting.op);
+    execute(scene, coefficients, &sorting, &problem, observer)
+}
+
+/// The validated, resolved scene, its coefficients and its model on the grid.
+fn prepare(scene: &Scene) -> Result<(Scene, Coefficients, Sorting), Error> {
     scene.validate()?;
     let scene = scene.resolved();
     let coefficients = scene.physics.coefficients();
     let sorting = Sorting::new(&scene, &coefficients)?;
-    let mut warnings = scene.physics.warnings(&coefficients);
-    warnings.extend(request_warnings(&scene, &sorting));
+    Ok((scene, coefficients, sorting))
+}
 
-    let mut recorder = Recorder::new(&scene, &sorting, observer);
+/// Runs a prepared scene on `problem`, which is `sorting`'s operator or extends it.
+fn execute<P: Problem>(
+    scene: Scene,
+    coefficients: Coefficients,
+    sorting: &Sorting,
+    problem: &P,
+    observer: &mut dyn Observer,
+) -> Result<Solution, Error> {
+    let mut warnings = scene.physics.warnings(&coefficients);
+    warnings.extend(request_warnings(&scene, sorting));
+
+    let mut recorder = Recorder::new(&scene, sorting, observer);
     let start = Instant::now();
-    let (result, stats) = integrate(&scene, &sorting, &mut recorder);
+    let (result, stats) = integrate(&scene, sorting, problem, &mut recorder);
     let wall_seconds = start.elapsed().as_secs_f64();
     let solution =
         recorder.into_solution(scene, coefficients, result.as_ref().ok().copied(), stats, wall_seconds, warnings);
@@ -484,13 +519,18 @@ pub fn simulate_with(scene: &Scene, observer: &mut dyn Observer) -> Result<Solut
 }
 
 /// Integrates from the initial state to the scene's stop, reporting to `recorder`.
-fn integrate(scene: &Scene, sorting: &Sorting, recorder: &mut Recorder) -> (Result<StopReason, Failure>, Stats) {
+fn integrate<P: Problem>(
+    scene: &Scene,
+    sorting: &Sorting,
+    problem: &P,
+    recorder: &mut Recorder,
+) -> (Result<StopReason, Failure>, Stats) {
     let x0 = sorting.op.initial_state();
     if let Some(tolerance) = scene.time.stop_at_steady.filter(|&tol| sorting.distance_to_steady(&x0) <= tol) {
         recorder.output(0.0, &x0);
         return (Ok(StopReason::SteadyState { tolerance }), Stats::default());
     }
-    let mut integ = match solver::integrator(&sorting.op, sorting, &scene.solver) {
+    let mut integ = match solver::integrator(problem, sorting, &scene.solver) {
         Ok(integ) => integ,
         Err(f) => return (Err(f), Stats::default()),
     };
@@ -679,7 +719,7 @@ mod tests {
     fn a_non_finite_figure_is_found() {
         let mut scene = Scene::default();
         scene.grid.cells = 20;
-        scene.time.end = 100.0;
+        scene.time.end = Some(100.0);
         let mut sol = simulate(&scene).unwrap();
         assert_eq!(sol.non_finite(), None);
         sol.centroids[3].z_b = f64::NAN;
@@ -696,7 +736,7 @@ mod tests {
         scene.physics.slope_deg = 10.0;
         scene.grid.cells = 300;
         scene.grid.spacing = CellSpacing::Clustered;
-        scene.time.end = 1e15;
+        scene.time.end = Some(1e15);
         scene.time.spacing = crate::scene::Spacing::Log;
         scene.time.stop_at_steady = Some(1e-7);
         scene.output.profiles = ProfileOutput::Final;

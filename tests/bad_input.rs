@@ -28,7 +28,7 @@ fn slow_slopes_and_large_ratios_compute() {
         let mut s = s;
         // A tenth of the sorting time 1/(P|K|), where the front is still moving.
         let co = s.physics.coefficients();
-        s.time.end = 0.1 / (co.p * co.k.abs());
+        s.time.end = Some(0.1 / (co.p * co.k.abs()));
         s.output.profiles = grainsort::ProfileOutput::Final;
         let sol = simulate(&s).unwrap_or_else(|e| panic!("{overrides:?}: {e}"));
         assert_eq!(sol.non_finite(), None, "{overrides:?}");

@@ -35,7 +35,7 @@ fn valid_scene() -> impl Strategy<Value = Scene> {
             s.grid.cells = cells;
             s.grid.spacing = if clustered { CellSpacing::Clustered } else { CellSpacing::Uniform };
             // A short horizon on the scene's own time scale: `horizon` sorting times 1/(P|K|).
-            s.time.end = horizon * time_scale(&s.physics);
+            s.time.end = Some(horizon * time_scale(&s.physics));
             s.time.output_count = Some(8);
             s.time.spacing = Spacing::Log;
             s.solver.rtol = rtol;
@@ -130,7 +130,7 @@ fn any_scene() -> impl Strategy<Value = Scene> {
             s.grid.cells = cells;
             s.grid.spacing = if clustered { CellSpacing::Clustered } else { CellSpacing::Uniform };
             s.grid.cluster_fraction = fraction;
-            s.time.end = 10f64.powf(horizon) * time_scale(&s.physics);
+            s.time.end = Some(10f64.powf(horizon) * time_scale(&s.physics));
             match outputs {
                 Outputs::Count(n, log) => {
                     s.time.output_count = Some(n);
@@ -139,7 +139,7 @@ fn any_scene() -> impl Strategy<Value = Scene> {
                 Outputs::List(mut f) => {
                     f.sort_by(f64::total_cmp);
                     f.dedup();
-                    s.time.outputs = Some(f.iter().map(|f| f * s.time.end).collect());
+                    s.time.outputs = Some(f.iter().map(|f| f * s.horizon()).collect());
                 }
             }
             s.time.stop_at_progress = progress;
@@ -185,7 +185,7 @@ fn check_solution(scene: &Scene, s: &Solution) -> Result<(), TestCaseError> {
     let local = scene.solver.local_error_bound(scene.grid.cells, 0.5);
     let conservation = if scene.solver.method == Method::BdfBandDq { local } else { 1e-10 };
     prop_assert!(s.conservation_error <= conservation, "conservation error {:e}", s.conservation_error);
-    prop_assert!(s.tau_end <= scene.time.end, "τ_end {} past {}", s.tau_end, scene.time.end);
+    prop_assert!(s.tau_end <= scene.horizon(), "τ_end {} past {}", s.tau_end, scene.horizon());
     let bound = match scene.solver.method {
         Method::ExplicitFixed => 0.0,
         Method::Adams | Method::Erk => s.stats.steps as f64 * local,
@@ -235,7 +235,7 @@ impl Tally {
             }
             Err(e @ Error::Solver { .. }) => {
                 let partial = e.partial().expect("a solver error keeps its partial solution");
-                prop_assert!(partial.tau_end <= scene.time.end);
+                prop_assert!(partial.tau_end <= scene.horizon());
                 let flag = e.to_string().split_whitespace().nth(2).unwrap_or("?").to_string();
                 *self.failed.entry(flag).or_default() += 1;
             }
@@ -270,6 +270,7 @@ fn refusal(e: &SceneError) -> String {
         SceneError::Field { field, .. } => format!("field {field}"),
         SceneError::Syntax(_) => "syntax".into(),
         SceneError::Override { .. } => "override".into(),
+        SceneError::Conflict { field, other, .. } => format!("{field} with {other}"),
         SceneError::NotComputable { .. } => "not computable".into(),
     }
 }

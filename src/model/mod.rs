@@ -9,13 +9,20 @@ mod transport;
 pub use grains::Grains;
 pub use observables::{centroids, concentrations, interface_width, Centroids};
 pub use steady::{
-    continuous_constant, discrete_constant, interface_height, steady_profile, steady_rounding, NoConstant,
+    continuous_constant, discrete_constant, interface_height, steady_profile, steady_rounding, steady_x, NoConstant,
     MAX_STEADY_ROUNDING,
 };
 pub use transport::{transport, velocity, Transport};
 
 use crate::Warning;
+use num_dual::DualNum;
 use serde::{Deserialize, Serialize};
+
+/// A scalar the coefficient formulas can be evaluated in: `f64` for values, a dual number of
+/// num-dual (`Dual64`) for values with their derivatives along one direction, from the same code.
+pub trait Scalar: DualNum<Primitive = f64> + Copy {}
+
+impl<D: DualNum<Primitive = f64> + Copy> Scalar for D {}
 
 /// Which form of the sorting equation to solve (docs/model.md §3).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -59,10 +66,7 @@ pub enum CoefficientSet {
 
 /// Physical parameters of a two-grain mixture and its flow (docs/model.md §1): the top-level
 /// keys of a scene. Each default is given with its field; [`Physics::default`] is the table of
-/// docs/model.md §1. Besides each field's range, the quantities derived from them must be
-/// computable in doubles ([`Physics::numbers`]): this bounds the slope from below (about 2.3°
-/// for the default grains, higher for larger size or mass contrasts), and extreme α, h/r_AB
-/// or ratios.
+/// docs/model.md §1.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Physics {
@@ -241,29 +245,65 @@ pub struct Numbers {
     pub constant: f64,
 }
 
-/// Derived coefficients of a scene (docs/model.md §2), serialised into `summary.json`.
+/// Derived coefficients of a scene (docs/model.md §2), serialised into `summary.json`; in
+/// another [`Scalar`] (dual numbers) from [`Physics::coefficients_of`].
 ///
 /// The fields follow Rust's lower-case convention; files name them by their symbols:
 /// `j` → `J`, `g` → `G`, `c` → `c`, `h` → `H`, `k` → `K`, `p` → `P`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Coefficients {
+pub struct Coefficients<T = f64> {
     /// Shear-stress coefficient J.
     #[serde(rename = "J")]
-    pub j: f64,
+    pub j: T,
     /// Concentration function G (from the slope).
     #[serde(rename = "G")]
-    pub g: f64,
+    pub g: T,
     /// Concentration c from inverting G(c); in the wet model this is c_b at the bed.
-    pub c: f64,
+    pub c: T,
     /// H = dG/dc at the concentration the coefficients are evaluated at.
     #[serde(rename = "H")]
-    pub h: f64,
+    pub h: T,
     /// Drift strength K.
     #[serde(rename = "K")]
-    pub k: f64,
+    pub k: T,
     /// Rate P.
     #[serde(rename = "P")]
-    pub p: f64,
+    pub p: T,
+}
+
+/// The numeric inputs of the coefficient formulas (the numeric fields of [`Physics`]) in any
+/// [`Scalar`]: seeding one with a unit derivative gives the coefficients' derivatives with
+/// respect to it ([`Physics::coefficients_of`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Inputs<D> {
+    /// φ in degrees.
+    pub slope_deg: D,
+    /// e.
+    pub restitution: D,
+    /// c_M.
+    pub max_concentration: D,
+    /// α.
+    pub alpha: D,
+    /// r_A/r_B.
+    pub size_ratio: D,
+    /// m_A/m_B.
+    pub mass_ratio: D,
+    /// h/r_AB.
+    pub depth_ratio: D,
+    /// X̄.
+    pub mean_x: D,
+}
+
+impl<D: Scalar> Inputs<D> {
+    /// δr = r_A/r_B − 1.
+    pub fn delta_r(&self) -> D {
+        self.size_ratio - 1.0
+    }
+
+    /// δm = (m_A − m_B)/(m_A + m_B), from the mass ratio.
+    pub fn delta_m(&self) -> D {
+        (self.mass_ratio - 1.0) / (self.mass_ratio + 1.0)
+    }
 }
 
 impl Physics {
@@ -287,16 +327,30 @@ impl Physics {
 
     /// δr = r_A/r_B − 1.
     pub fn delta_r(&self) -> f64 {
-        self.size_ratio - 1.0
+        self.inputs().delta_r()
     }
 
     /// δm = (m_A − m_B)/(m_A + m_B), from the mass ratio.
     pub fn delta_m(&self) -> f64 {
-        (self.mass_ratio - 1.0) / (self.mass_ratio + 1.0)
+        self.inputs().delta_m()
+    }
+
+    /// The numeric inputs of the coefficient formulas.
+    pub fn inputs(&self) -> Inputs<f64> {
+        Inputs {
+            slope_deg: self.slope_deg,
+            restitution: self.restitution,
+            max_concentration: self.max_concentration,
+            alpha: self.alpha,
+            size_ratio: self.size_ratio,
+            mass_ratio: self.mass_ratio,
+            depth_ratio: self.depth_ratio,
+            mean_x: self.mean_x,
+        }
     }
 
     /// Volume concentration c(z) of the mixture, given c from [`Coefficients::c`].
-    pub fn concentration(&self, c: f64, z: f64) -> f64 {
+    pub fn concentration<D: Scalar>(&self, c: D, z: f64) -> D {
         match self.model {
             Model::Dry => c,
             Model::Wet => c * (1.0 - z),
@@ -305,8 +359,8 @@ impl Physics {
 
     /// The concentration the full closure is evaluated at: c itself in the dry model, and the
     /// depth average c_b/2 of the linear profile c_b (1 − z) over the layer in the wet model.
-    fn closure_concentration(&self, c: f64) -> f64 {
-        self.closure_share() * c
+    fn closure_concentration<D: Scalar>(&self, c: D) -> D {
+        c * self.closure_share()
     }
 
     /// c_eval/c of [`Physics::closure_concentration`].
@@ -319,42 +373,49 @@ impl Physics {
 
     /// All the coefficients of docs/model.md §2.
     pub fn coefficients(&self) -> Coefficients {
-        let e = self.restitution;
-        let cm = self.max_concentration;
-        let (dr, dm) = (self.delta_r(), self.delta_m());
-        let j = (1.0 + e) / 2.0
-            + std::f64::consts::FRAC_PI_4 * (3.0 * e - 1.0) * (1.0 + e).powi(2) / (24.0 - (1.0 - e) * (11.0 - e));
-        let phi = self.slope_deg.to_radians();
-        let base = 4.0 * j / (5.0 * std::f64::consts::PI.sqrt()) / (1.0 + e)
-            * (15.0 / j * (1.0 - e * e) / self.alpha).cbrt()
+        self.coefficients_of(&self.inputs())
+    }
+
+    /// The coefficients of docs/model.md §2 at `inputs`, with this physics' model and closure:
+    /// with dual numbers, their derivatives too.
+    pub fn coefficients_of<D: Scalar>(&self, inputs: &Inputs<D>) -> Coefficients<D> {
+        use std::f64::consts::{FRAC_PI_4, PI};
+        let num = |v: f64| D::from(v);
+        let e = inputs.restitution;
+        let cm = inputs.max_concentration;
+        let (dr, dm) = (inputs.delta_r(), inputs.delta_m());
+        let j = (e + 1.0) / 2.0
+            + (e * 3.0 - 1.0) * FRAC_PI_4 * (e + 1.0).powi(2) / (num(24.0) - (num(1.0) - e) * (num(11.0) - e));
+        // f64::to_radians, spelled out for any scalar.
+        let phi = inputs.slope_deg * (PI / 180.0);
+        let base = j * 4.0 / (5.0 * PI.sqrt()) / (e + 1.0) * (num(15.0) / j * (num(1.0) - e * e) / inputs.alpha).cbrt()
             / phi.tan();
-        let g = base.powi(9) * (1.0 + 3.0 * self.mean_x * (dr + dm));
-        let a = 5.69 * (cm - C_VALID_MIN);
+        let g = base.powi(9) * (inputs.mean_x * 3.0 * (dr + dm) + 1.0);
+        let a = (cm - C_VALID_MIN) * 5.69;
         let c = cm * g / (g + a);
         let c_eval = self.closure_concentration(c);
         // H = a c_M/(c_M − c_eval)², with c_M − c_eval = c_M ((1 − f) G + a)/(G + a) for c_eval = f c
         // written out: the difference itself cancels to nothing once G ≫ 1 (c = c_M to rounding
         // from G ≈ 10¹⁶, at half a degree), while this form holds to G ~ 10¹⁵⁰.
         let f = self.closure_share();
-        let h = a * ((g + a) / ((1.0 - f) * g + a)).powi(2) / cm;
+        let h = a * ((g + a) / (g * (1.0 - f) + a)).powi(2) / cm;
         let (gamma1, r1, gamma2, r2) = match self.coefficients {
-            CoefficientSet::Simplified => (6.17 * g, -4.35 * g, 2.0, -3.0),
+            CoefficientSet::Simplified => (g * 6.17, g * -4.35, num(2.0), num(-3.0)),
             CoefficientSet::Full => {
-                let q = c_eval * (3.0 - c_eval) / (2.0 - c_eval);
-                let denom = 1.0 + 4.0 * g + 4.0 * c_eval * h;
+                let q = c_eval * (num(3.0) - c_eval) / (num(2.0) - c_eval);
+                let denom = g * 4.0 + 1.0 + c_eval * 4.0 * h;
                 (
-                    179.0 / 29.0 * g + 105.0 / 116.0,
-                    5.0 / 58.0 * (2.0 + q - 12.0 / 5.0 * g) + 2.0 * g * (3.0 + q)
-                        - 12.0 * c_eval * h * (1.0 + 4.0 * g) / denom,
-                    2.0,
-                    -12.0 * c_eval * h / denom,
+                    g * (179.0 / 29.0) + 105.0 / 116.0,
+                    (q + 2.0 - g * (12.0 / 5.0)) * (5.0 / 58.0) + g * 2.0 * (q + 3.0)
+                        - c_eval * 12.0 * h * (g * 4.0 + 1.0) / denom,
+                    num(2.0),
+                    c_eval * -12.0 * h / denom,
                 )
             }
         };
-        let k = (2.0 * (1.0 + e) * g * gamma2 - gamma1) * dm + (2.0 * (1.0 + e) * g * r2 - r1) * dr;
-        let p =
-            self.depth_ratio.recip().powf(1.5) * (std::f64::consts::PI * phi.cos()).sqrt() * (2.0 / (1.0 + e)).sqrt()
-                / (128.0 * g.powf(1.5));
+        let k = ((e + 1.0) * 2.0 * g * gamma2 - gamma1) * dm + ((e + 1.0) * 2.0 * g * r2 - r1) * dr;
+        let p = inputs.depth_ratio.recip().powf(1.5) * (phi.cos() * PI).sqrt() * (num(2.0) / (e + 1.0)).sqrt()
+            / (g.powf(1.5) * 128.0);
         Coefficients { j, g, c, h, k, p }
     }
 
@@ -477,8 +538,15 @@ mod tests {
         assert_eq!(simple(dry), simple(wet), "the simplified closure does not depend on c");
     }
 
-    /// H = a c_M/(c_M − c)² as docs/model.md §2 writes it, where the difference still has its
-    /// digits (c_M − c ≥ 10⁻⁴ up to 15°), and finite on the slowest slopes the scene accepts.
+    #[test]
+    fn steep_slope_warns_about_concentration() {
+        let p = Physics { slope_deg: 30.0, ..Physics::default() };
+        let w = p.warnings(&p.coefficients());
+        assert!(w.iter().any(|w| w.to_string().contains("c = 0.2768")), "{w:?}");
+        let p = Physics { slope_deg: 20.0, ..Physics::default() };
+        assert!(p.warnings(&p.coefficients()).is_empty());
+    }
+
     #[test]
     fn h_keeps_its_digits_on_slow_slopes() {
         for (model, phi) in [(Model::Dry, 25.0), (Model::Dry, 15.0), (Model::Wet, 20.0), (Model::Wet, 12.0)] {
@@ -496,6 +564,7 @@ mod tests {
     }
 
     /// The limits of `Physics::numbers`, each with the quantity that reaches it.
+
     #[test]
     fn numbers_name_the_limit_reached() {
         let at = |f: fn(&mut Physics)| {
@@ -524,14 +593,5 @@ mod tests {
         let ok = at(|p| p.slope_deg = 3.0).unwrap();
         assert_eq!(ok.coefficients, Physics { slope_deg: 3.0, ..Physics::default() }.coefficients());
         assert!(ok.constant < -1e8, "C = {}", ok.constant);
-    }
-
-    #[test]
-    fn steep_slope_warns_about_concentration() {
-        let p = Physics { slope_deg: 30.0, ..Physics::default() };
-        let w = p.warnings(&p.coefficients());
-        assert!(w.iter().any(|w| w.to_string().contains("c = 0.2768")), "{w:?}");
-        let p = Physics { slope_deg: 20.0, ..Physics::default() };
-        assert!(p.warnings(&p.coefficients()).is_empty());
     }
 }

@@ -1,40 +1,42 @@
 //! Concentrations, centroids and sorting progress (docs/model.md §4).
 
+use super::Scalar;
 use serde::{Deserialize, Serialize};
 
 /// c_A and c_B at one point, from X, the local concentration c(z) and r_A/r_B
-/// (docs/model.md §4, with the sign of the source's Eq. 14a corrected). c_B = c − c_A is
-/// computed as c (1 − 2X)(r_B/r_A)³ / [(1 + 2X) + (1 − 2X)(r_B/r_A)³], the same number
-/// without the cancellation that leaves nothing of it once r_A/r_B ≳ 10⁵.
-pub fn concentrations(x: f64, c: f64, size_ratio: f64) -> (f64, f64) {
-    let a = 1.0 + 2.0 * x;
-    let b = (1.0 - 2.0 * x) * size_ratio.powi(-3);
+/// (docs/model.md §4, with the sign of the source's Eq. 14a corrected); in any [`Scalar`]. c_B = c − c_A
+/// is computed as c (1 − 2X)(r_B/r_A)³ / [(1 + 2X) + (1 − 2X)(r_B/r_A)³], the same number without the
+/// cancellation that leaves nothing of it once r_A/r_B ≳ 10⁵.
+pub fn concentrations<D: Scalar>(x: D, c: D, size_ratio: D) -> (D, D) {
+    let a = x * 2.0 + 1.0;
+    let b = (D::from(1.0) - x * 2.0) * size_ratio.powi(-3);
     (c * a / (a + b), c * b / (a + b))
 }
 
 /// Centroids z_A and z_B of the two fractions.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Centroids {
+pub struct Centroids<T = f64> {
     /// ∫ z c_A dz / ∫ c_A dz.
-    pub z_a: f64,
+    pub z_a: T,
     /// ∫ z c_B dz / ∫ c_B dz.
-    pub z_b: f64,
+    pub z_b: T,
 }
 
 /// Centroids of a cell-averaged profile: `z` are cell centres, `widths` cell widths and
-/// `conc` the mixture concentration at the centres.
-/// A fraction with no mass (possible only past the bounds of X, or with slices of unequal
-/// lengths) has no centroid: NaN.
-pub fn centroids(x: &[f64], z: &[f64], widths: &[f64], conc: &[f64], size_ratio: f64) -> Centroids {
-    let (mut ma, mut mb, mut za, mut zb) = (0.0, 0.0, 0.0, 0.0);
+/// `conc` the mixture concentration at the centres; in any [`Scalar`], so that dual numbers
+/// carry derivatives through X, c and the size ratio. A fraction with no mass (possible only
+/// past the bounds of X, or with slices of unequal lengths) has no centroid: NaN.
+pub fn centroids<D: Scalar>(x: &[D], z: &[f64], widths: &[f64], conc: &[D], size_ratio: D) -> Centroids<D> {
+    let zero = D::from(0.0);
+    let (mut ma, mut mb, mut za, mut zb) = (zero, zero, zero, zero);
     for (((&x, &z), &w), &c) in x.iter().zip(z).zip(widths).zip(conc) {
         let (ca, cb) = concentrations(x, c, size_ratio);
-        ma += w * ca;
-        mb += w * cb;
-        za += w * ca * z;
-        zb += w * cb * z;
+        ma += ca * w;
+        mb += cb * w;
+        za += ca * w * z;
+        zb += cb * w * z;
     }
-    let centroid = |moment: f64, mass: f64| if mass > 0.0 { moment / mass } else { f64::NAN };
+    let centroid = |moment: D, mass: D| if mass.re() > 0.0 { moment / mass } else { D::from(f64::NAN) };
     Centroids { z_a: centroid(za, ma), z_b: centroid(zb, mb) }
 }
 
@@ -78,18 +80,18 @@ mod tests {
     #[test]
     fn a_tiny_fraction_keeps_its_concentration_and_centroid() {
         for r in [1e3, 1e6, 1e15, 1e-6] {
-            let (ca, cb) = concentrations(0.1, 0.5, r);
+            let (ca, cb): (f64, f64) = concentrations(0.1, 0.5, r);
             let expected = (1.0 - 0.2) / (1.0 + 0.2) / (r * r * r);
             assert!((cb / ca / expected - 1.0).abs() < 1e-14, "r = {r}: c_B/c_A = {}", cb / ca);
             assert!(((ca + cb) / 0.5 - 1.0).abs() < 1e-15);
         }
         let z = [0.25, 0.75];
-        let cen = centroids(&[-0.2, 0.2], &z, &[0.5, 0.5], &[0.5, 0.5], 1e6);
+        let cen = centroids(&[-0.2f64, 0.2], &z, &[0.5, 0.5], &[0.5, 0.5], 1e6);
         // A fills nearly all the volume, so c_B ∝ c (1 − 2X)/(1 + 2X) (r_B/r_A)³ to 10⁻¹⁸.
         let (lower, upper) = (1.4 / 0.6, 0.6 / 1.4);
         assert!((cen.z_b - (0.25 * lower + 0.75 * upper) / (lower + upper)).abs() < 1e-14, "{cen:?}");
         // With no A grains anywhere, A has no centroid.
-        assert!(centroids(&[-0.5, -0.5], &z, &[0.5, 0.5], &[0.5, 0.5], 1.1).z_a.is_nan());
+        assert!(centroids(&[-0.5f64, -0.5], &z, &[0.5, 0.5], &[0.5, 0.5], 1.1).z_a.is_nan());
     }
 
     #[test]
@@ -97,7 +99,7 @@ mod tests {
         let n = 10;
         let z: Vec<f64> = (0..n).map(|i| (i as f64 + 0.5) / n as f64).collect();
         let h = vec![0.1; n];
-        let c = vec![0.5; n];
+        let c = vec![0.5f64; n];
         let cen = centroids(&vec![0.0; n], &z, &h, &c, 1.3);
         assert!((cen.z_a - 0.5).abs() < 1e-14 && (cen.z_b - 0.5).abs() < 1e-14);
     }

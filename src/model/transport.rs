@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 
 impl Physics {
     /// V of docs/model.md §9: u' = u₀' + V [1 − (1 − z)^(3/2)] (1 − X δr), in units of √(g r_AB).
-    pub fn velocity_scale(&self, co: &Coefficients) -> f64 {
+    pub fn velocity_factor(&self, co: &Coefficients) -> f64 {
         let e = self.restitution;
         let phi = self.slope_deg.to_radians();
         5.0 * std::f64::consts::PI.sqrt() / (6.0 * co.j)
@@ -16,7 +16,7 @@ impl Physics {
 }
 
 /// The grain velocity u' at height z with composition x (docs/model.md §9): `u0` is u₀', `v`
-/// is V of [`Physics::velocity_scale`] and `delta_r` is δr.
+/// is V of [`Physics::velocity_factor`] and `delta_r` is δr.
 pub fn velocity(u0: f64, v: f64, delta_r: f64, z: f64, x: f64) -> f64 {
     u0 + v * (1.0 - (1.0 - z).powf(1.5)) * (1.0 - x * delta_r)
 }
@@ -62,7 +62,7 @@ mod tests {
     fn velocity_scale_check_values() {
         for (phi, v) in [(15.0, 0.546136), (20.0, 2.90332), (25.0, 11.1398), (30.0, 35.2551)] {
             let p = Physics { slope_deg: phi, ..Physics::default() };
-            assert_sig(p.velocity_scale(&p.coefficients()), v, 6);
+            assert_sig(p.velocity_factor(&p.coefficients()), v, 6);
         }
     }
 
@@ -72,7 +72,7 @@ mod tests {
     fn transport_check_values() {
         let p = Physics::default();
         let co = p.coefficients();
-        let v = p.velocity_scale(&co);
+        let v = p.velocity_factor(&co);
         let n = 20_000;
         let z: Vec<f64> = (0..n).map(|i| (i as f64 + 0.5) / n as f64).collect();
         let widths = vec![1.0 / n as f64; n];

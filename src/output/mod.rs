@@ -6,10 +6,12 @@
 pub mod plot;
 
 mod compare;
+mod sensitivity;
 
 pub use compare::write_compare;
 #[cfg(feature = "plots")]
 pub use plot::plot_dir;
+pub use sensitivity::write_sensitivity;
 
 use crate::model::Coefficients;
 use crate::scene::{ProfileOutput, Scene};
@@ -92,10 +94,13 @@ impl<'a> Summary<'a> {
 
 /// Files a single result writes at the top of its directory: a run, a steady state, a
 /// comparison or a stress grid.
-const SINGLE: [&str; 8] = [
+const SINGLE: [&str; 11] = [
     "profiles.csv",
     "centroids.csv",
     "summary.json",
+    "sensitivity.json",
+    "sensitivity.csv",
+    "tornado.svg",
     "steady.csv",
     "compare.csv",
     "compare.json",
@@ -277,6 +282,12 @@ fn write_centroids(w: &mut dyn Write, solution: &Solution) -> io::Result<()> {
 /// absent; the files of an earlier result in `dir` are removed once any of these is written.
 pub fn write_run(dir: &Path, solution: &Solution, failure: Option<&Failure>) -> io::Result<Vec<PathBuf>> {
     let mut out = OutDir::new(dir, Contents::Single)?;
+    run_files(&mut out, solution, failure);
+    out.finish()
+}
+
+/// The files of a run, `summary.json` last.
+fn run_files(out: &mut OutDir, solution: &Solution, failure: Option<&Failure>) {
     if solution.scene.output.profiles != ProfileOutput::None {
         out.write("profiles.csv", |w| write_profiles(w, solution));
     }
@@ -284,7 +295,6 @@ pub fn write_run(dir: &Path, solution: &Solution, failure: Option<&Failure>) -> 
         out.write("centroids.csv", |w| write_centroids(w, solution));
     }
     out.write("summary.json", |w| write_json(w, &Summary::new(solution, failure)));
-    out.finish()
 }
 
 /// Writes `stress.csv`, one row per scene of a stress run, and returns its path.
@@ -490,7 +500,7 @@ mod tests {
     fn small_run() -> Solution {
         let mut scene = Scene::default();
         scene.grid.cells = 20;
-        scene.time.end = 100.0;
+        scene.time.end = Some(100.0);
         scene.time.output_count = Some(5);
         crate::simulate(&scene).unwrap()
     }

@@ -20,8 +20,8 @@ pub const DEFAULT_SCENE: &str = include_str!("../../scenes/default.toml");
 
 /// One run: physics, grid, times, solver and outputs.
 ///
-/// In TOML the fields of [`Physics`] are the top-level keys (`[grains]` among them), besides
-/// `accuracy`, and the others are tables (`[grid]`, `[time]`, `[solver]`, `[output]`). Unknown
+/// In TOML the fields of [`Physics`] are the top-level keys (`[grains]` among them), and the
+/// others are tables (`[grid]`, `[time]`, `[solver]`, `[output]`). Unknown
 /// keys are errors.
 #[derive(Debug, Clone, PartialEq, Serialize, Default)]
 pub struct Scene {
@@ -36,11 +36,6 @@ pub struct Scene {
     pub solver: Options,
     /// `[output]`.
     pub output: OutputSpec,
-    /// The top-level key `accuracy`: the largest estimated relative error wanted of every
-    /// reported t_p and of the final centroids, in (0, 0.1]; `grainsort::verify::refine` (and
-    /// `grainsort run --accuracy`) refines the grid and the tolerance until it is met. Default
-    /// none: the scene is run as given.
-    pub accuracy: Option<f64>,
 }
 
 /// The tables of a scene, deserialised apart from its top-level [`Physics`] keys: serde's
@@ -90,18 +85,20 @@ pub enum CellSpacing {
     Clustered,
 }
 
-/// How `output_count` output times are spaced. Both span the evolution, which is known
-/// before the run: sorting moves on the time scale T = 1/(P·max(|K|, 1)) (docs/model.md §8),
-/// progress is visible (a few per cent) by 10⁻³ T, and the steady state is reached by about
-/// T (measured from 10° to 40°, dry and wet, in the README's "Output times").
+/// How `output_count` output times are spaced.
+///
+/// Without `time.end` both span the evolution, which is known before the run: sorting moves
+/// on the time scale T = 1/(P·max(|K|, 1)) (docs/model.md §8), progress is visible (a few per
+/// cent) by 10⁻³ T, and the steady state is reached by about T.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum Spacing {
-    /// end·k/n for k = 1 … n; without `time.end`, T·k/n, then as `log` beyond T.
-    Linear,
-    /// Geometric from the first visible change, 10⁻³ T (or end/100 if earlier), to T or
-    /// `time.end` if earlier; beyond T, five times a decade up to the end. The default.
+    /// end·k/n for k = 1 … n; without `time.end`, T·k/n, then five times a decade beyond T up
+    /// to the horizon.
     #[default]
+    Linear,
+    /// Geometric from end·10⁻⁴ to end, for runs spanning decades of τ; without `time.end`, from
+    /// the first visible change, 10⁻³ T, to T, then five times a decade beyond T.
     Log,
 }
 
@@ -110,8 +107,8 @@ pub enum Spacing {
 #[serde(deny_unknown_fields, default)]
 pub struct TimeSpec {
     /// Final time τ_end > 0, at most [`MAX_HORIZON`]/P, and with a first output time of at least
-    /// [`MIN_TIME`]. Default (`None`): the run ends at the steady state (`stop_at_steady`), within
-    /// [`MAX_HORIZON`]/P at most.
+    /// [`MIN_TIME`]. Default 6000, the source's "final" time at 20–30°. `None` (library only, for
+    /// now): the run ends at the steady state (`stop_at_steady`), within [`MAX_HORIZON`]/P at most.
     pub end: Option<f64>,
     /// Explicit output times in [0, end], 0 or at least [`MIN_TIME`], strictly increasing, at most
     /// [`MAX_OUTPUTS`] of them. Exclusive with `output_count`.
@@ -165,10 +162,10 @@ impl Default for GridSpec {
 impl Default for TimeSpec {
     fn default() -> Self {
         TimeSpec {
-            end: None,
+            end: Some(6000.0),
             outputs: None,
             output_count: None,
-            spacing: Spacing::Log,
+            spacing: Spacing::Linear,
             stop_at_progress: None,
             stop_at_steady: None,
         }
@@ -192,9 +189,8 @@ const STEADY_FIELDS: &str = "slope_deg, restitution, alpha, size_ratio, mass_rat
 /// Default number of output times.
 pub(crate) const DEFAULT_OUTPUT_COUNT: usize = 60;
 
-/// The first visible change and the steady state, in units of the evolution time T = 1/(P·max(|K|, 1)):
-/// t_0.5 lies within 0.013–0.06 T and the default steady stop within 0.1–0.5 T on 10°–40°, dry
-/// and wet (README, "Output times"); a uniform grid that misses a 10° interface takes 60 T.
+/// The first visible change, in units of the evolution time T = 1/(P·max(|K|, 1)): the front
+/// sets off on the scale 1/(P|K|), so a few per cent of progress are made by 10⁻³ T.
 const FIRST_CHANGE: f64 = 1e-3;
 
 /// Output times a decade beyond T, for runs that go on past it.
@@ -243,13 +239,9 @@ impl Scene {
                 });
             }
         }
-        let accuracy = match table.remove("accuracy") {
-            Some(v) => Some(typed::<Accuracy>(toml::Table::from_iter([("accuracy".to_string(), v)]))?.accuracy),
-            None => None,
-        };
         let physics: Physics = typed(table)?;
         let Tables { grid, time, solver, output } = typed(tables)?;
-        Ok(Scene { physics, grid, time, solver, output, accuracy })
+        Ok(Scene { physics, grid, time, solver, output })
     }
 
     /// The embedded default scene.
@@ -350,20 +342,28 @@ impl Scene {
             (Some(list), _) => times.extend(list.iter().copied().filter(|&t| t > 0.0 && t < end)),
             (None, count) => {
                 let n = count.unwrap_or(DEFAULT_OUTPUT_COUNT);
-                let top = match self.time.end {
-                    Some(end) if self.time.spacing == Spacing::Linear => end,
-                    _ => self.evolution_time().min(end),
-                };
-                let first = (FIRST_CHANGE * self.evolution_time()).min(0.01 * top);
-                times.extend((1..=n).map(|k| match self.time.spacing {
-                    Spacing::Linear => top * k as f64 / n as f64,
-                    Spacing::Log if n == 1 => top,
-                    Spacing::Log => first * (top / first).powf((k - 1) as f64 / (n - 1) as f64),
-                }));
-                // Rounding must not put the last of them past the end.
-                times.retain(|&t| t < end);
-                let late = late_count(top, end);
-                times.extend((1..=late).map(|k| top * 10f64.powf(k as f64 / LATE_PER_DECADE)).filter(|&t| t < end));
+                match self.time.end {
+                    // The last is τ_end exactly, whatever rounding gives.
+                    Some(end) => times.extend((1..n).map(|k| match self.time.spacing {
+                        Spacing::Linear => end * k as f64 / n as f64,
+                        Spacing::Log => end * 10f64.powf(-4.0 * (n - k) as f64 / (n - 1) as f64),
+                    })),
+                    None => {
+                        let top = self.evolution_time().min(end);
+                        let first = FIRST_CHANGE * top;
+                        times.extend((1..=n).map(|k| match self.time.spacing {
+                            Spacing::Linear => top * k as f64 / n as f64,
+                            Spacing::Log if n == 1 => top,
+                            Spacing::Log => first * (top / first).powf((k - 1) as f64 / (n - 1) as f64),
+                        }));
+                        // Rounding must not put the last of them past the end.
+                        times.retain(|&t| t < end);
+                        let late = late_count(top, end);
+                        times.extend(
+                            (1..=late).map(|k| top * 10f64.powf(k as f64 / LATE_PER_DECADE)).filter(|&t| t < end),
+                        );
+                    }
+                }
             }
         }
         times.push(end);
@@ -392,13 +392,6 @@ fn late_count(top: f64, end: f64) -> usize {
     } else {
         0
     }
-}
-
-/// The `accuracy` key alone, deserialised with its name for errors.
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct Accuracy {
-    accuracy: f64,
 }
 
 /// Condenses a multi-line parser message to one line.

@@ -140,9 +140,6 @@ impl Scene {
     /// violation is returned.
     pub fn validate(&self) -> Result<(), SceneError> {
         self.validate_physics_fields()?;
-        if let Some(a) = self.accuracy {
-            within("accuracy", a, (Excluded(0.0), Included(0.1)))?;
-        }
         let [zb, zt] = self.domain();
         if !(2..=MAX_CELLS).contains(&self.grid.cells) {
             return Err(range("grid.cells", self.grid.cells, format!("an integer in [2, {MAX_CELLS}]")));
@@ -753,7 +750,7 @@ mod tests {
         assert!(set(&["grid.cells=163934"]).is_ok() && set(&["grid.cells=163935"]).is_err(), "163934 × 61 ≤ 10⁷");
         let mut long = Scene::default();
         long.time.outputs = Some((1..=MAX_OUTPUTS + 1).map(|k| k as f64 * 1e-3).collect());
-        long.time.end = 1e4;
+        long.time.end = Some(1e4);
         long.output.profiles = ProfileOutput::None;
         assert!(long.validate().unwrap_err().to_string().contains("`time.outputs`"));
     }

@@ -9,7 +9,7 @@ pub fn scene(slope: f64, cells: usize, end: f64) -> Scene {
     let mut s = Scene::default();
     s.physics.slope_deg = slope;
     s.grid.cells = cells;
-    s.time.end = end;
+    s.time.end = Some(end);
     s.time.output_count = Some(40);
     s.time.spacing = grainsort::scene::Spacing::Log;
     s.output.profiles = ProfileOutput::Final;

@@ -8,6 +8,7 @@
 mod print;
 mod compare;
 mod progress;
+mod sensitivity;
 mod stress;
 mod sweep;
 
@@ -36,6 +37,9 @@ enum Command {
     Run(SceneArgs),
     /// Write the closed-form steady state only, with no time integration.
     Steady(SceneArgs),
+    /// Run a scene with the sensitivities of its results to physical parameters; write the
+    /// run, sensitivity.json, sensitivity.csv and the tornado chart tornado.svg.
+    Sensitivity(sensitivity::SensitivityArgs),
     /// Run a scene with several methods; compare steps, work, wall time and error.
     Compare(compare::CompareArgs),
     /// Run the stability grid (slopes 10°–40°, extreme ratios, long horizons) in parallel; write stress.csv and stress.svg.
@@ -108,6 +112,7 @@ fn main() -> ExitCode {
         Command::Run(a) => run(a, cli.quiet),
         Command::Steady(a) => steady(a),
         Command::Compare(a) => compare::run(a, cli.quiet),
+        Command::Sensitivity(a) => sensitivity::run(a),
         Command::Stress(a) => stress::main(a, cli.quiet),
         Command::Sweep(a) => sweep::sweep(a, cli.quiet),
         Command::Merge(a) => sweep::merge(a),
