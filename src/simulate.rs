@@ -2,9 +2,12 @@
 //! [`Solution`] with its [`StopReason`].
 
 use crate::discretise::FiniteVolume;
-use crate::model::{centroids, concentrations, discrete_constant, steady_profile, Centroids, Coefficients};
+use crate::model::{
+    centroids, concentrations, discrete_constant, steady_profile, transport, velocity, Centroids, Coefficients,
+    Transport,
+};
 use crate::scene::{CellSpacing, ProfileOutput, Scene, SceneError};
-use crate::solver::{self, Events, Failure, Integrator, Observer, Problem, Stats, Stop};
+use crate::solver::{self, BandSink, Events, Failure, Integrator, Observer, Problem, RhsError, Stats, Stop};
 use crate::{Error, Warning};
 use ndarray::{Array1, Array2};
 use serde::Serialize;
@@ -83,6 +86,23 @@ pub struct ProgressTime {
     pub tau: f64,
 }
 
+/// The transport of each fraction at one output time (docs/model.md §9), in units of
+/// h √(g r_AB) and √(g r_AB), and the distance travelled since τ = 0 over r_AB.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
+pub struct TransportRow {
+    /// τ.
+    pub tau: f64,
+    /// q_A = ∫ u' c_A dz.
+    pub q_a: f64,
+    /// q_B = ∫ u' c_B dz.
+    pub q_b: f64,
+    /// ū = ∫ u' c dz / ∫ c dz.
+    pub mean_velocity: f64,
+    /// x' = ∫₀^τ ū dτ, integrated by the solver's quadrature to its tolerances; `None` for the
+    /// methods without quadratures (`erk`, `explicit-fixed`).
+    pub distance: Option<f64>,
+}
+
 /// Everything a run computed.
 ///
 /// Profiles are rows of the 2-D arrays: row k of [`Solution::x`], [`Solution::c_a`] and
@@ -111,6 +131,8 @@ pub struct Solution {
     pub c_b: Array2<f64>,
     /// Centroids at every output time (empty when `output.centroids` is false).
     pub centroids: Vec<CentroidRow>,
+    /// Transport at every output time (empty when `output.transport` is false).
+    pub transport: Vec<TransportRow>,
     /// The progress levels reached, in increasing order of level; see [`Solution::time_to_progress`].
     pub progress: Vec<ProgressTime>,
     /// τ at which the run ended (the failure time for a partial solution).
@@ -212,11 +234,51 @@ impl Solution {
         let size_ratio = self.scene.physics.size_ratio;
         x.iter().zip(&self.concentration).map(|(&x, &c)| concentrations(x, c, size_ratio)).unzip()
     }
+
+    /// The grain velocity u' at the cell centres of a profile of X (docs/model.md §9).
+    pub fn velocities(&self, x: &[f64]) -> Vec<f64> {
+        Velocity::new(&self.scene, &self.coefficients, self.z.as_slice().unwrap_or(&[])).at(x)
+    }
+
+    /// q_A, q_B and ū of a profile of X on this grid (docs/model.md §9).
+    pub fn transport_of(&self, x: &[f64]) -> Transport {
+        let (widths, conc) = (self.widths.as_slice().unwrap_or(&[]), self.concentration.as_slice().unwrap_or(&[]));
+        transport(x, &self.velocities(x), widths, conc, self.scene.physics.size_ratio)
+    }
+
+    /// The distance travelled by `tau_end`, x'(τ_end), when the run integrated it.
+    pub fn distance(&self) -> Option<f64> {
+        self.transport.last().filter(|r| r.tau == self.tau_end).and_then(|r| r.distance)
+    }
+}
+
+/// u' = u₀' + V [1 − (1 − z)^(3/2)] (1 − X δr) on a grid: u₀' and, per cell, V [1 − (1 − z)^(3/2)].
+struct Velocity {
+    slip: f64,
+    delta_r: f64,
+    shear: Vec<f64>,
+}
+
+impl Velocity {
+    fn new(scene: &Scene, coefficients: &Coefficients, z: &[f64]) -> Velocity {
+        let p = &scene.physics;
+        let v = p.velocity_factor(coefficients);
+        Velocity {
+            slip: p.slip_velocity,
+            delta_r: p.delta_r(),
+            shear: z.iter().map(|&z| velocity(0.0, v, 0.0, z, 0.0)).collect(),
+        }
+    }
+
+    fn at(&self, x: &[f64]) -> Vec<f64> {
+        x.iter().zip(&self.shear).map(|(&x, &s)| self.slip + s * (1.0 - x * self.delta_r)).collect()
+    }
 }
 
 /// The sorting model on its grid, with what progress and the steady state need.
 struct Sorting {
     op: FiniteVolume,
+    velocity: Velocity,
     concentration: Vec<f64>,
     size_ratio: f64,
     steady: Vec<f64>,
@@ -241,6 +303,7 @@ impl Sorting {
             levels.push(p);
         }
         let mut sorting = Sorting {
+            velocity: Velocity::new(scene, coefficients, z),
             concentration,
             size_ratio: physics.size_ratio,
             z_a0: 0.0,
@@ -261,6 +324,10 @@ impl Sorting {
     fn centroids(&self, x: &[f64]) -> Centroids {
         let g = self.op.grid();
         centroids(x, g.centres(), g.widths(), &self.concentration, self.size_ratio)
+    }
+
+    fn transport(&self, x: &[f64]) -> Transport {
+        transport(x, &self.velocity.at(x), self.op.grid().widths(), &self.concentration, self.size_ratio)
     }
 
     /// p(τ), or `None` when the steady state does not move z_A (K = 0).
@@ -288,6 +355,47 @@ impl Sorting {
         match self.levels.get(event) {
             Some(&level) => StopReason::Progress { level },
             None => StopReason::SteadyState { tolerance: self.steady_tolerance.unwrap_or(f64::NAN) },
+        }
+    }
+}
+
+/// The sorting model with the distance travelled, x' = ∫ ū dτ (docs/model.md §9), as the
+/// solver's one quadrature: to the solver's accuracy, where a sum over outputs would be only as
+/// good as their spacing.
+struct Travelling<'a>(&'a Sorting);
+
+impl Problem for Travelling<'_> {
+    fn len(&self) -> usize {
+        self.0.op.len()
+    }
+    fn initial_state(&self) -> Vec<f64> {
+        self.0.op.initial_state()
+    }
+    fn bandwidths(&self) -> (usize, usize) {
+        self.0.op.bandwidths()
+    }
+    fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<(), RhsError> {
+        self.0.op.rhs(t, y, dy)
+    }
+    fn jacobian<S: BandSink>(&self, t: f64, y: &[f64], jac: &mut S) {
+        self.0.op.jacobian(t, y, jac)
+    }
+    fn has_projection(&self) -> bool {
+        self.0.op.has_projection()
+    }
+    fn project(&self, y: &mut [f64]) -> bool {
+        self.0.op.project(y)
+    }
+    fn quadrature_count(&self) -> usize {
+        1
+    }
+    fn quadrature(&self, _t: f64, y: &[f64], q: &mut [f64]) -> Result<(), RhsError> {
+        q[0] = self.0.transport(y).mean_velocity;
+        // An iterate far outside [−½, ½] can make ū non-finite: a smaller step is tried.
+        if q[0].is_finite() {
+            Ok(())
+        } else {
+            Err(RhsError::NonFinite)
         }
     }
 }
@@ -374,6 +482,8 @@ struct Recorder<'a> {
     profile_times: Vec<f64>,
     profile_rows: Vec<f64>,
     centroids: Vec<CentroidRow>,
+    want_transport: bool,
+    transport: Vec<TransportRow>,
     t_progress: Vec<ProgressTime>,
     conservation_error: f64,
     x_min: f64,
@@ -395,6 +505,8 @@ impl<'a> Recorder<'a> {
             profile_times: Vec::new(),
             profile_rows: Vec::new(),
             centroids: Vec::new(),
+            want_transport: scene.output.transport,
+            transport: Vec::new(),
             t_progress: Vec::new(),
             conservation_error: 0.0,
             x_min: f64::INFINITY,
@@ -434,6 +546,12 @@ impl Observer for Recorder<'_> {
             let c = self.sorting.centroids(x);
             self.centroids.push(CentroidRow { tau: t, z_a: c.z_a, z_b: c.z_b, progress: self.sorting.progress(c.z_a) });
         }
+        if self.want_transport {
+            let Transport { q_a, q_b, mean_velocity } = self.sorting.transport(x);
+            // The quadrature's value arrives in `reached`, right after.
+            let distance = (t == 0.0).then_some(0.0);
+            self.transport.push(TransportRow { tau: t, q_a, q_b, mean_velocity, distance });
+        }
         self.last = (t, x.to_vec());
         self.outer.output(t, x);
     }
@@ -452,6 +570,11 @@ impl Observer for Recorder<'_> {
     }
 
     fn reached(&mut self, integ: &dyn Integrator) {
+        if let (Some(row), Some(q)) = (self.transport.last_mut(), integ.quadratures()) {
+            if row.tau == integ.time() {
+                row.distance = q.first().copied();
+            }
+        }
         self.outer.reached(integ);
     }
 }
@@ -464,7 +587,11 @@ pub fn simulate(scene: &Scene) -> Result<Solution, Error> {
 /// Runs a scene, reporting outputs and progress to `observer` as they happen.
 pub fn simulate_with(scene: &Scene, observer: &mut dyn Observer) -> Result<Solution, Error> {
     let (scene, coefficients, sorting) = prepare(scene)?;
-    execute(scene, coefficients, &sorting, &sorting.op, observer)
+    if scene.output.transport {
+        execute(scene, coefficients, &sorting, &Travelling(&sorting), observer)
+    } else {
+        execute(scene, coefficients, &sorting, &sorting.op, observer)
+    }
 }
 
 /// Runs a scene as [`simulate_with`] does, on the problem `extend` makes from the resolved
@@ -569,6 +696,7 @@ impl Recorder<'_> {
             mut profile_times,
             mut profile_rows,
             centroids,
+            transport,
             mut t_progress,
             conservation_error,
             x_min,
@@ -609,6 +737,7 @@ impl Recorder<'_> {
             c_a,
             c_b,
             centroids,
+            transport,
             progress: t_progress,
             tau_end,
             steady_state_error: sorting.distance_to_steady(&final_state),

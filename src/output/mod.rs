@@ -1,4 +1,4 @@
-//! Files: `profiles.csv`, `centroids.csv`, `steady.csv`, `summary.json`, a sweep's
+//! Files: `profiles.csv`, `centroids.csv`, `transport.csv`, `steady.csv`, `summary.json`, a sweep's
 //! `results.jsonl`, `compare.csv`/`compare.json` of a comparison and the SVG plots.
 //! Together with the CLI, the only code that touches the file system.
 
@@ -13,7 +13,7 @@ pub use compare::write_compare;
 pub use plot::plot_dir;
 pub use sensitivity::write_sensitivity;
 
-use crate::model::Coefficients;
+use crate::model::{Coefficients, Grains};
 use crate::scene::{ProfileOutput, Scene};
 use crate::solver::{Failure, Stats};
 use crate::sweep::{parse_records, Record};
@@ -41,6 +41,12 @@ pub struct Summary<'a> {
     pub tau_end: f64,
     /// First τ of each progress level reached, keyed by level.
     pub t_progress: BTreeMap<String, f64>,
+    /// The time unit √(r_AB/g) in seconds, with `[grains]` (docs/model.md §10); else null.
+    pub time_scale_seconds: Option<f64>,
+    /// `t_progress` in seconds, with `[grains]`; else null.
+    pub t_progress_seconds: Option<BTreeMap<String, f64>>,
+    /// Transport of each fraction at the end, and the distance travelled (docs/model.md §9).
+    pub transport: TransportSummary,
     /// Integrator counters.
     pub stats: Stats,
     /// Drift of the weighted mean of X (docs/model.md §7), max over output times.
@@ -66,9 +72,57 @@ pub struct Summary<'a> {
     pub failure: Option<Failure>,
 }
 
+/// `summary.json`'s `transport`: q_A, q_B and ū of the final state and the distance x'(τ_end),
+/// dimensionless, and in SI units with `[grains]` (docs/model.md §9–10).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct TransportSummary {
+    /// q_A / (h √(g r_AB)).
+    pub q_a: f64,
+    /// q_B / (h √(g r_AB)).
+    pub q_b: f64,
+    /// ū / √(g r_AB).
+    pub mean_velocity: f64,
+    /// x'(τ_end) = x / r_AB; null when the run did not integrate it (`output.transport = false`,
+    /// or a method without quadratures).
+    pub distance: Option<f64>,
+    /// q_A in m²/s, with `[grains]`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub q_a_m2_per_s: Option<f64>,
+    /// q_B in m²/s, with `[grains]`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub q_b_m2_per_s: Option<f64>,
+    /// ū in m/s, with `[grains]`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mean_velocity_m_per_s: Option<f64>,
+    /// The distance travelled in m, with `[grains]` and a distance.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub distance_m: Option<f64>,
+}
+
+impl TransportSummary {
+    /// The summary of the final state of `solution`.
+    pub fn new(solution: &Solution) -> Self {
+        let t = solution.transport_of(solution.final_state.as_slice().unwrap_or(&[]));
+        let distance = solution.distance();
+        let g = solution.scene.physics.grains;
+        let si = |scale: fn(&Grains) -> f64, v: f64| g.as_ref().map(|g| scale(g) * v);
+        TransportSummary {
+            q_a: t.q_a,
+            q_b: t.q_b,
+            mean_velocity: t.mean_velocity,
+            distance,
+            q_a_m2_per_s: si(Grains::transport_scale, t.q_a),
+            q_b_m2_per_s: si(Grains::transport_scale, t.q_b),
+            mean_velocity_m_per_s: si(Grains::velocity_scale, t.mean_velocity),
+            distance_m: distance.and_then(|d| si(Grains::r_ab, d)),
+        }
+    }
+}
+
 impl<'a> Summary<'a> {
     /// The summary of a run; `failure` is the solver failure that ended a partial solution.
     pub fn new(solution: &'a Solution, failure: Option<&Failure>) -> Self {
+        let seconds = solution.scene.physics.grains.map(|g| g.time_scale());
         Summary {
             grainsort: env!("CARGO_PKG_VERSION"),
             sundials: crate::sundials_version(),
@@ -77,6 +131,9 @@ impl<'a> Summary<'a> {
             stop_reason: solution.stop.kind().into(),
             tau_end: solution.tau_end,
             t_progress: solution.t_progress(),
+            time_scale_seconds: seconds,
+            t_progress_seconds: seconds.map(|s| solution.t_progress().into_iter().map(|(k, t)| (k, t * s)).collect()),
+            transport: TransportSummary::new(solution),
             stats: solution.stats,
             conservation_error: solution.conservation_error,
             x_min: solution.x_min,
@@ -94,9 +151,10 @@ impl<'a> Summary<'a> {
 
 /// Files a single result writes at the top of its directory: a run, a steady state, a
 /// comparison or a stress grid.
-const SINGLE: [&str; 11] = [
+const SINGLE: [&str; 12] = [
     "profiles.csv",
     "centroids.csv",
+    "transport.csv",
     "summary.json",
     "sensitivity.json",
     "sensitivity.csv",
@@ -254,25 +312,50 @@ fn write_json(w: &mut dyn Write, value: &impl Serialize) -> io::Result<()> {
     w.write_all(b"\n")
 }
 
-/// `profiles.csv`: one row per kept profile time and cell.
+/// `profiles.csv`: one row per kept profile time and cell, with u' (docs/model.md §9), and with
+/// `[grains]` t in s and y in m (§10).
 fn write_profiles(w: &mut dyn Write, solution: &Solution) -> io::Result<()> {
     let mut w = csv::Writer::from_writer(w);
-    w.write_record(["tau", "z", "x", "c_a", "c_b"]).map_err(csv_io)?;
+    let grains = solution.scene.physics.grains;
+    let header = ["tau", "z", "x", "c_a", "c_b", "u", "t", "y"];
+    w.write_record(&header[..if grains.is_some() { 8 } else { 6 }]).map_err(csv_io)?;
     for (k, &tau) in solution.tau.iter().enumerate() {
         let (x, c_a, c_b) = (solution.x.row(k), solution.c_a.row(k), solution.c_b.row(k));
+        let u = solution.velocities(&x.to_vec());
         for i in 0..x.len() {
-            w.serialize((tau, solution.z[i], x[i], c_a[i], c_b[i])).map_err(csv_io)?;
+            let row = (tau, solution.z[i], x[i], c_a[i], c_b[i], u[i]);
+            match grains {
+                Some(g) => w.serialize((row, tau * g.time_scale(), solution.z[i] * g.depth)),
+                None => w.serialize(row),
+            }
+            .map_err(csv_io)?;
         }
     }
     w.flush()
 }
 
-/// `centroids.csv`: one row per output time.
+/// `centroids.csv`: one row per output time, with `[grains]` t in s.
 fn write_centroids(w: &mut dyn Write, solution: &Solution) -> io::Result<()> {
     let mut w = csv::Writer::from_writer(w);
-    w.write_record(["tau", "z_a", "z_b", "progress"]).map_err(csv_io)?;
+    let seconds = solution.scene.physics.grains.map(|g| g.time_scale());
+    let header = ["tau", "z_a", "z_b", "progress", "t"];
+    w.write_record(&header[..if seconds.is_some() { 5 } else { 4 }]).map_err(csv_io)?;
     for c in &solution.centroids {
-        w.serialize((c.tau, c.z_a, c.z_b, c.progress)).map_err(csv_io)?;
+        let row = (c.tau, c.z_a, c.z_b, c.progress);
+        match seconds {
+            Some(s) => w.serialize((row, c.tau * s)),
+            None => w.serialize(row),
+        }
+        .map_err(csv_io)?;
+    }
+    w.flush()
+}
+
+/// `transport.csv`: q_A, q_B, ū and the distance travelled at every output time (docs/model.md §9).
+fn write_transport(w: &mut dyn Write, solution: &Solution) -> io::Result<()> {
+    let mut w = csv::Writer::from_writer(w);
+    for row in &solution.transport {
+        w.serialize(row).map_err(csv_io)?;
     }
     w.flush()
 }
@@ -293,6 +376,9 @@ fn run_files(out: &mut OutDir, solution: &Solution, failure: Option<&Failure>) {
     }
     if solution.scene.output.centroids {
         out.write("centroids.csv", |w| write_centroids(w, solution));
+    }
+    if solution.scene.output.transport {
+        out.write("transport.csv", |w| write_transport(w, solution));
     }
     out.write("summary.json", |w| write_json(w, &Summary::new(solution, failure)));
 }

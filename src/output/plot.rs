@@ -572,11 +572,29 @@ struct ProfileCurve {
     c_a: Vec<f64>,
     /// c_B at `z`.
     c_b: Vec<f64>,
+    /// The time of the profile in s and the heights y = z h in m, when the run had `[grains]`.
+    si: Option<(f64, Vec<f64>)>,
 }
 
 impl ProfileCurve {
-    fn total(&self) -> Vec<(f64, f64)> {
-        self.z.iter().zip(self.c_a.iter().zip(&self.c_b)).map(|(&z, (a, b))| (a + b, z)).collect()
+    /// The heights to plot: y in m when `metres`, else z.
+    fn heights(&self, metres: bool) -> &[f64] {
+        match (&self.si, metres) {
+            (Some((_, y)), true) => y,
+            _ => &self.z,
+        }
+    }
+
+    fn total(&self, metres: bool) -> Vec<(f64, f64)> {
+        self.heights(metres).iter().zip(self.c_a.iter().zip(&self.c_b)).map(|(&z, (a, b))| (a + b, z)).collect()
+    }
+
+    /// "τ = …", with the time in seconds when the run had `[grains]`.
+    fn time(&self) -> String {
+        match self.si {
+            Some((t, _)) => format!("τ = {} (t = {} s)", number(self.tau), number(t)),
+            None => format!("τ = {}", number(self.tau)),
+        }
     }
 }
 
@@ -591,45 +609,48 @@ struct CentroidCurve {
     z_a: Vec<f64>,
     /// z_B(τ).
     z_b: Vec<f64>,
+    /// t in s at each τ, when the run had `[grains]`.
+    t: Option<Vec<f64>>,
 }
 
 /// Whether every curve has the same total concentration c(z), to plotting accuracy.
-fn totals_coincide(curves: &[ProfileCurve]) -> bool {
-    let first = curves[0].total();
+fn totals_coincide(curves: &[ProfileCurve], metres: bool) -> bool {
+    let first = curves[0].total(metres);
     let scale = first.iter().fold(0.0f64, |m, p| m.max(p.0.abs())).max(1e-300);
     curves[1..].iter().all(|c| {
-        let t = c.total();
+        let t = c.total(metres);
         t.len() == first.len()
             && t.iter().zip(&first).all(|(a, b)| (a.1 - b.1).abs() <= 1e-9 && (a.0 - b.0).abs() <= 1e-6 * scale)
     })
 }
 
 /// Figure of the final c_A(z), c_B(z) and the total c of each scene (the paper's Figs. 3, 5
-/// and 6, left), with z = y/h upwards.
+/// and 6, left), with z = y/h upwards, or y in metres when every run had `[grains]`.
 fn profiles_svg(heading: Heading, curves: &[ProfileCurve]) -> io::Result<String> {
-    let c_max = curves.iter().flat_map(|c| c.total().into_iter().map(|p| p.0)).fold(0.0, f64::max);
-    let shared_total = curves.len() > 1 && totals_coincide(curves);
+    let metres = curves.iter().all(|c| c.si.is_some());
+    let c_max = curves.iter().flat_map(|c| c.total(metres).into_iter().map(|p| p.0)).fold(0.0, f64::max);
+    let shared_total = curves.len() > 1 && totals_coincide(curves, metres);
     let scenes = curves
         .iter()
         .map(|c| {
-            let a = c.z.iter().zip(&c.c_a).map(|(&z, &v)| (v, z)).collect();
-            let b = c.z.iter().zip(&c.c_b).map(|(&z, &v)| (v, z)).collect();
+            let a = c.heights(metres).iter().zip(&c.c_a).map(|(&z, &v)| (v, z)).collect();
+            let b = c.heights(metres).iter().zip(&c.c_b).map(|(&z, &v)| (v, z)).collect();
             let mut lines = vec![(Dash::Solid, a), (Dash::Dashed, b)];
             if !shared_total || curves.len() > MAX_OVERLAID {
-                lines.push((Dash::Dotted, c.total()));
+                lines.push((Dash::Dotted, c.total(metres)));
             }
             SceneLines { label: c.label.clone(), lines }
         })
         .collect();
-    let shared = if shared_total { vec![(Dash::Dotted, curves[0].total())] } else { Vec::new() };
+    let shared = if shared_total { vec![(Dash::Dotted, curves[0].total(metres))] } else { Vec::new() };
     let total = if shared_total { "total c (all scenes)" } else { "total c" };
     Figure {
         heading,
         axes: Axes {
             x: 0.0..(1.05 * c_max).max(1e-6),
-            y: span(curves.iter().flat_map(|c| c.z.iter().copied())),
+            y: span(curves.iter().flat_map(|c| c.heights(metres).iter().copied())),
             x_desc: "volume concentration c_A, c_B, c",
-            y_desc: "height z = y/h",
+            y_desc: if metres { "height y above the bed, m" } else { "height z = y/h" },
             log_x: false,
             log_y: false,
             zero_left: false,
@@ -644,11 +665,20 @@ fn profiles_svg(heading: Heading, curves: &[ProfileCurve]) -> io::Result<String>
 /// Figure of the centroids z_A(τ) and z_B(τ) of each scene (the paper's Figs. 4, 5 and 6,
 /// right), against τ or log₁₀ τ.
 fn centroids_svg(heading: Heading, curves: &[CentroidCurve], log_tau: bool) -> io::Result<String> {
-    let positive = || curves.iter().flat_map(|c| c.tau.iter().copied().filter(|&t| t > 0.0));
+    // In seconds when every run had `[grains]`.
+    let seconds = curves.iter().all(|c| c.t.is_some());
+    let times = |c: &'_ CentroidCurve| -> Vec<f64> {
+        match (&c.t, seconds) {
+            (Some(t), true) => t.clone(),
+            _ => c.tau.clone(),
+        }
+    };
+    let times: Vec<Vec<f64>> = curves.iter().map(times).collect();
+    let positive = || times.iter().flat_map(|t| t.iter().copied().filter(|&t| t > 0.0));
     let (first, last) = positive().fold((f64::INFINITY, 0.0f64), |(a, b), t| (a.min(t), b.max(t)));
     // On a log axis τ = 0 has no place of its own: a decade before the first output stands
     // for it, as a break, so that every curve starts where its run started.
-    let from_zero = log_tau && first.is_finite() && curves.iter().any(|c| c.tau.first() == Some(&0.0));
+    let from_zero = log_tau && first.is_finite() && times.iter().any(|t| t.first() == Some(&0.0));
     let tau_range = match (log_tau, first.is_finite()) {
         (true, true) => {
             let d = decades(first.log10()..last.log10());
@@ -669,15 +699,16 @@ fn centroids_svg(heading: Heading, curves: &[CentroidCurve], log_tau: bool) -> i
     let keep = |t: f64| !log_tau || t > 0.0 || from_zero;
     let scenes = curves
         .iter()
-        .map(|c| {
+        .zip(&times)
+        .map(|(c, times)| {
             let points = |zs: &[f64]| -> Vec<(f64, f64)> {
-                c.tau.iter().zip(zs).filter(|(&t, _)| keep(t)).map(|(&t, &z)| (x(t), z)).collect()
+                times.iter().zip(zs).filter(|(&t, _)| keep(t)).map(|(&t, &z)| (x(t), z)).collect()
             };
             let (a, b) = (points(&c.z_a), points(&c.z_b));
             let mut lines = Vec::new();
             // The stretch from τ = 0 to the first output is not resolved: dotted.
             for (dash, p) in [(Dash::Solid, a), (Dash::Dashed, b)] {
-                match (from_zero && c.tau.first() == Some(&0.0), p.len()) {
+                match (from_zero && times.first() == Some(&0.0), p.len()) {
                     (true, 2..) => {
                         lines.push((Dash::Dotted, p[..2].to_vec()));
                         lines.push((dash, p[1..].to_vec()));
@@ -689,7 +720,8 @@ fn centroids_svg(heading: Heading, curves: &[CentroidCurve], log_tau: bool) -> i
         })
         .collect();
     let quantities: &[(&str, Dash)] = if from_zero {
-        &[("z_A", Dash::Solid), ("z_B", Dash::Dashed), ("from τ = 0 to the first output", Dash::Dotted)]
+        let dotted = if seconds { "from t = 0 to the first output" } else { "from τ = 0 to the first output" };
+        &[("z_A", Dash::Solid), ("z_B", Dash::Dashed), (dotted, Dash::Dotted)]
     } else {
         &[("z_A", Dash::Solid), ("z_B", Dash::Dashed)]
     };
@@ -698,7 +730,12 @@ fn centroids_svg(heading: Heading, curves: &[CentroidCurve], log_tau: bool) -> i
         axes: Axes {
             x: tau_range.clone(),
             y: span(curves.iter().flat_map(|c| c.z_a.iter().chain(&c.z_b).copied())),
-            x_desc: if log_tau { "dimensionless time τ (log scale)" } else { "dimensionless time τ" },
+            x_desc: match (seconds, log_tau) {
+                (true, true) => "time t, s (log scale)",
+                (true, false) => "time t, s",
+                (false, true) => "dimensionless time τ (log scale)",
+                (false, false) => "dimensionless time τ",
+            },
             y_desc: "centroid height z_A, z_B",
             log_x: log_tau,
             log_y: false,
@@ -960,6 +997,8 @@ fn final_profile(dir: &Path, label: String) -> io::Result<Option<ProfileCurve>> 
         z: f64,
         c_a: f64,
         c_b: f64,
+        t: Option<f64>,
+        y: Option<f64>,
     }
     let Some(rows) = read_csv::<Row>(&dir.join("profiles.csv"))? else { return Ok(None) };
     let tau = rows[rows.len() - 1].tau;
@@ -971,6 +1010,7 @@ fn final_profile(dir: &Path, label: String) -> io::Result<Option<ProfileCurve>> 
         z: rows.iter().map(|r| r.z).collect(),
         c_a: rows.iter().map(|r| r.c_a).collect(),
         c_b: rows.iter().map(|r| r.c_b).collect(),
+        si: rows[0].t.zip(rows.iter().map(|r| r.y).collect()),
     }))
 }
 
@@ -980,6 +1020,7 @@ fn centroid_curve(dir: &Path, label: String) -> io::Result<Option<CentroidCurve>
         tau: f64,
         z_a: f64,
         z_b: f64,
+        t: Option<f64>,
     }
     let Some(rows) = read_csv::<Row>(&dir.join("centroids.csv"))? else { return Ok(None) };
     Ok(Some(CentroidCurve {
@@ -987,6 +1028,7 @@ fn centroid_curve(dir: &Path, label: String) -> io::Result<Option<CentroidCurve>
         tau: rows.iter().map(|r| r.tau).collect(),
         z_a: rows.iter().map(|r| r.z_a).collect(),
         z_b: rows.iter().map(|r| r.z_b).collect(),
+        t: rows.iter().map(|r| r.t).collect(),
     }))
 }
 
@@ -1041,9 +1083,9 @@ pub fn plot_dir(dir: &Path, title: Option<&str>, log_tau: bool) -> io::Result<Ve
         let tau = profiles[0].tau;
         let mut scene = scene.clone();
         if profiles.iter().all(|p| p.tau == tau) {
-            scene.push(format!("τ = {}", number(tau)));
+            scene.push(profiles[0].time());
         } else {
-            profiles.iter_mut().for_each(|p| p.label = with(&p.label, &format!("τ = {}", number(p.tau))));
+            profiles.iter_mut().for_each(|p| p.label = with(&p.label, &p.time()));
         }
         let heading = Heading { what: named("final concentration profiles"), scene: scene.join(", ") };
         out.write("profiles.svg", |w| w.write_all(profiles_svg(heading, &profiles)?.as_bytes()));
@@ -1115,6 +1157,27 @@ mod tests {
         assert_eq!((p.tau, p.z, p.c_a), (5.0, vec![0.5, 1.0], vec![0.3, 0.1]));
     }
 
+    /// With `[grains]` the files carry t (s) and y (m), and the plots use them.
+    #[test]
+    fn runs_in_physical_units_are_plotted_in_seconds_and_metres() {
+        let dir = tempfile::tempdir().unwrap();
+        write(dir.path(), "centroids.csv", "tau,z_a,z_b,progress,t\n0,0.5,0.5,0,0\n10,0.6,0.4,0.5,0.25\n");
+        write(
+            dir.path(),
+            "profiles.csv",
+            "tau,z,x,c_a,c_b,u,t,y\n10,0.25,0,0.2,0.2,1,0.25,0.01\n10,0.75,0,0.3,0.1,2,0.25,0.03\n",
+        );
+        let c = centroid_curve(dir.path(), String::new()).unwrap().unwrap();
+        assert_eq!(c.t, Some(vec![0.0, 0.25]));
+        let p = final_profile(dir.path(), String::new()).unwrap().unwrap();
+        assert_eq!(p.heights(true), [0.01, 0.03]);
+        plot_dir(dir.path(), None, false).unwrap();
+        let read = |name: &str| std::fs::read_to_string(dir.path().join(name)).unwrap();
+        assert!(read("centroids.svg").contains("time t, s"));
+        let profiles = read("profiles.svg");
+        assert!(profiles.contains("height y above the bed, m") && profiles.contains("t = 0.25 s"));
+    }
+
     #[test]
     fn coincident_totals_are_drawn_and_named_once() {
         let curve = |label: &str, c: f64| ProfileCurve {
@@ -1123,6 +1186,7 @@ mod tests {
             z: vec![0.25, 0.75],
             c_a: vec![0.1, 0.2],
             c_b: vec![c - 0.1, c - 0.2],
+            si: None,
         };
         let h = || Heading { what: "w".into(), scene: "s".into() };
         let same = profiles_svg(h(), &[curve("a", 0.5), curve("b", 0.5)]).unwrap();

@@ -275,7 +275,7 @@ impl Scene {
 
     /// The height z* at which the closed-form steady state changes sign, if inside the domain.
     pub fn interface(&self) -> Result<Option<f64>, SceneError> {
-        let physics = &self.physics;
+        let physics = self.physics.with_grains();
         let k = physics.coefficients().k;
         let c = continuous_constant(physics.model, k, physics.mean_x, self.domain())
             .map_err(|e| SceneError::not_computable(e.to_string(), STEADY_FIELDS))?;
@@ -301,9 +301,9 @@ impl Scene {
 
     /// `grid.cluster_width`, or its default for an interface at `z`.
     fn cluster_width(&self, z: f64) -> f64 {
-        self.grid
-            .cluster_width
-            .unwrap_or_else(|| (4.0 * (1.0 - z) / self.physics.coefficients().k.abs()).max(MIN_CLUSTER_WIDTH))
+        self.grid.cluster_width.unwrap_or_else(|| {
+            (4.0 * (1.0 - z) / self.physics.with_grains().coefficients().k.abs()).max(MIN_CLUSTER_WIDTH)
+        })
     }
 
     /// The default `time.stop_at_steady`: [`STEADY_STOP_FACTOR`] × the largest error the

@@ -368,12 +368,18 @@ fn dense_cells(cells: usize) -> SceneError {
 /// Each field of `[grains]`, and the ratios they give against the ranges of the ratio fields,
 /// reported on the grain field that sets each ratio, in metres and kg/m³.
 fn validate_grains(g: &Grains) -> Result<(), SceneError> {
-    positive("grains.diameter_a", g.diameter_a)?;
-    positive("grains.diameter_b", g.diameter_b)?;
-    positive("grains.density_a", g.density_a)?;
-    positive("grains.density_b", g.density_b)?;
-    positive("grains.depth", g.depth)?;
-    positive("grains.gravity", g.gravity)?;
+    for (field, v, unit) in [
+        ("grains.diameter_a", g.diameter_a, "m"),
+        ("grains.diameter_b", g.diameter_b, "m"),
+        ("grains.density_a", g.density_a, "kg/m³"),
+        ("grains.density_b", g.density_b, "kg/m³"),
+        ("grains.depth", g.depth, "m"),
+        ("grains.gravity", g.gravity, "m/s²"),
+    ] {
+        if !(v > 0.0 && v.is_finite()) {
+            return Err(range(field, v, format!("a finite number in (0, ∞) {unit}")));
+        }
+    }
     let [lo, hi] = SIZE_RATIO_RANGE.map(|r| r * g.diameter_b);
     if !(lo..=hi).contains(&g.diameter_a) {
         return Err(range(

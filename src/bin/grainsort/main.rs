@@ -245,12 +245,27 @@ fn print_summary(s: &Solution, failure: Option<&Failure>) {
         None => say!("{} at τ = {:.6e}", s.stop, s.tau_end),
         Some(f) => say!("{}: {f}", s.stop),
     }
+    let seconds = sc.grains.map(|g| g.time_scale());
     if !s.progress.is_empty() {
-        let t: Vec<String> = s.progress.iter().map(|p| format!("t_{} = {:.4e}", p.level, p.tau)).collect();
+        let t: Vec<String> = s
+            .progress
+            .iter()
+            .map(|p| match seconds {
+                Some(unit) => format!("t_{} = {:.4e} ({:.4} s)", p.level, p.tau, p.tau * unit),
+                None => format!("t_{} = {:.4e}", p.level, p.tau),
+            })
+            .collect();
         say!("{}", t.join(", "));
     }
     if let Some(c) = s.centroids.last() {
         say!("centroids z_A = {:.5}, z_B = {:.5}", c.z_a, c.z_b);
+    }
+    let t = grainsort::output::TransportSummary::new(s);
+    let distance = t.distance.map_or("not integrated".into(), |d| format!("{d:.5e}"));
+    say!("transport q_A = {:.5}, q_B = {:.5}, ū = {:.5}, distance x' = {distance}", t.q_a, t.q_b, t.mean_velocity);
+    if let (Some(qa), Some(qb), Some(u)) = (t.q_a_m2_per_s, t.q_b_m2_per_s, t.mean_velocity_m_per_s) {
+        let metres = t.distance_m.map_or(String::new(), |d| format!(", distance {d:.4} m"));
+        say!("  in SI: q_A = {qa:.4e} m²/s, q_B = {qb:.4e} m²/s, ū = {u:.4} m/s{metres}");
     }
     let st = &s.stats;
     say!(
