@@ -101,7 +101,7 @@ fn linear_solve(c: &mut Criterion) {
 
 fn default_scene(c: &mut Criterion) {
     let mut scene = Scene::embedded_default();
-    scene.time.end = 1e5;
+    scene.time.end = Some(1e5);
     scene.time.stop_at_progress = Some(0.99);
     scene.output.profiles = grainsort::scene::ProfileOutput::None;
     c.bench_function("default_scene_to_99_percent", |b| b.iter(|| simulate(black_box(&scene)).unwrap()));
@@ -113,7 +113,7 @@ fn dry_scene(cells: usize, method: Method) -> Scene {
     scene.physics.slope_deg = 15.0;
     scene.grid.cells = cells;
     scene.solver.method = method;
-    scene.time.end = 1e9;
+    scene.time.end = Some(1e9);
     scene.time.stop_at_progress = Some(0.99);
     scene.output.profiles = grainsort::scene::ProfileOutput::None;
     scene

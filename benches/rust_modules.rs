@@ -36,7 +36,7 @@ fn scene(case: &Case, method: Method) -> Scene {
     s.physics.slope_deg = case.slope_deg;
     s.grid.cells = case.cells;
     s.solver.method = method;
-    s.time.end = 1e9;
+    s.time.end = Some(1e9);
     if case.to_progress {
         s.time.stop_at_progress = Some(0.99);
     } else {
@@ -250,7 +250,7 @@ fn to_tau_end(s: &Scene, tau_end: f64, scale: f64) -> Scene {
     let mut t = s.clone();
     t.time.outputs = Some(s.output_times().into_iter().filter(|&v| v > 0.0 && v < tau_end).collect());
     t.time.output_count = None;
-    t.time.end = tau_end;
+    t.time.end = Some(tau_end);
     t.time.stop_at_progress = None;
     t.time.stop_at_steady = None;
     t.solver.method = Method::BdfBand;

@@ -19,7 +19,7 @@ fn scene(slope_deg: f64, cells: usize) -> Scene {
     let mut s = Scene::default();
     s.physics.slope_deg = slope_deg;
     s.grid.cells = cells;
-    s.time.end = 1e9;
+    s.time.end = Some(1e9);
     s.time.stop_at_progress = Some(0.99);
     s.time.output_count = Some(100);
     s.time.spacing = scene::Spacing::Log;

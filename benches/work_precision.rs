@@ -61,12 +61,12 @@ impl Case {
         (s.physics.model, s.physics.slope_deg) = (self.model, self.slope);
         s.grid.cells = self.cells;
         // Log-spaced outputs from τ = 100 (the centroid trajectory) to 10⁶.
-        s.time.end = 1e6;
+        s.time.end = Some(1e6);
         s.time.output_count = Some(100);
         s.time.spacing = Spacing::Log;
         match self.horizon {
             Horizon::Progress => s.time.stop_at_progress = Some(0.99),
-            Horizon::Long(end) => s.time.end = end,
+            Horizon::Long(end) => s.time.end = Some(end),
         }
         s.output.profiles = ProfileOutput::None;
         s.resolved()
@@ -217,7 +217,7 @@ fn spatial_convergence(grids: &[usize], fine: usize) -> Convergence {
         let mut s = Scene::default();
         (s.physics.model, s.physics.slope_deg) = (model, 25.0);
         s.grid.cells = cells;
-        s.time.end = 500.0;
+        s.time.end = Some(500.0);
         s.time.output_count = Some(1);
         s.solver.rtol = 1e-10;
         s.solver.atol = 1e-13;

@@ -10,7 +10,7 @@ fn main() -> Result<(), grainsort::Error> {
         let mut scene = Scene::default();
         scene.physics.slope_deg = slope;
         scene.grid.cells = 400;
-        scene.time.end = 1e8;
+        scene.time.end = Some(1e8);
         scene.time.stop_at_progress = Some(0.99);
         scene.output.profiles = ProfileOutput::None;
         let solution = simulate(&scene)?;
