@@ -60,7 +60,7 @@ pub use ndarray;
 pub use scene::{CellSpacing, ProfileOutput, Scene, SceneError, Spacing};
 pub use sensitivity::{sensitivity, Parameter, Sensitivities};
 pub use simulate::{
-    simulate, simulate_with, steady_state, CentroidRow, ProgressTime, Solution, SteadyState, StopReason,
+    simulate, simulate_with, steady_state, CentroidRow, ProgressTime, Solution, SteadyState, StopReason, TransportRow,
     PROGRESS_LEVELS,
 };
 pub use solver::{Failure, Method, Observer, Options, Stats};

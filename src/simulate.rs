@@ -8,11 +8,15 @@ use crate::model::{
 };
 use crate::scene::{CellSpacing, ProfileOutput, Scene, SceneError};
 use crate::solver::{self, BandSink, Events, Failure, Integrator, Observer, Problem, RhsError, Stats, Stop};
+use crate::warning::MIN_INTERFACE_CELLS;
 use crate::{Error, Warning};
 use ndarray::{Array1, Array2};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::time::Instant;
+
+/// A run that reaches `time.end` below this progress draws [`Warning::SortingIncomplete`].
+pub const INCOMPLETE_PROGRESS: f64 = 0.99;
 
 /// Progress levels always reported in [`Solution::progress`].
 pub const PROGRESS_LEVELS: [f64; 4] = [0.5, 0.9, 0.95, 0.99];
@@ -722,6 +726,19 @@ impl Recorder<'_> {
         // `Solution::non_finite` reports.
         let at = |v: &[f64], i: usize| v.get(i).copied().unwrap_or(f64::NAN);
         let x = Array2::from_shape_fn((profile_times.len(), n), |(r, i)| at(&profile_rows, r * n + i));
+        let interface_cells = sorting.steady.iter().filter(|x| x.abs() < 0.45).count();
+        let mut warnings = warnings;
+        if stop == Some(StopReason::EndTime) {
+            let progress = sorting.progress(sorting.centroids(&final_state).z_a);
+            if let Some(progress) = progress.filter(|&p| p < INCOMPLETE_PROGRESS) {
+                warnings.push(Warning::SortingIncomplete { progress, tau_end });
+            }
+        }
+        // Only a saturated steady state has an interface between two sorted parts to resolve.
+        let saturated = sorting.steady.iter().any(|&x| x < -0.45) && sorting.steady.iter().any(|&x| x > 0.45);
+        if saturated && interface_cells < MIN_INTERFACE_CELLS {
+            warnings.push(Warning::UnresolvedInterface { cells: interface_cells, grid_cells: n });
+        }
         let size_ratio = scene.physics.size_ratio;
         let split = |(r, i): (usize, usize)| concentrations(x[[r, i]], at(&sorting.concentration, i), size_ratio);
         let c_a = Array2::from_shape_fn(x.raw_dim(), |ri| split(ri).0);
@@ -747,7 +764,7 @@ impl Recorder<'_> {
             x_min,
             x_max,
             projection_correction,
-            interface_cells: sorting.steady.iter().filter(|x| x.abs() < 0.45).count(),
+            interface_cells,
             stats,
             wall_seconds,
             warnings,

@@ -42,7 +42,26 @@ pub enum Warning {
     ClusteredWithoutInterface,
     /// Only the final profile is kept; if that is the sorted state, the closed form gives it.
     OnlyFinalProfile,
+    /// The run reached `time.end` before sorting was done.
+    SortingIncomplete {
+        /// The sorting progress at the end.
+        progress: f64,
+        /// τ_end.
+        tau_end: f64,
+    },
+    /// The sorted interface of the discrete steady state spans fewer than
+    /// [`MIN_INTERFACE_CELLS`] cells: the profile and the times near the end are not resolved.
+    UnresolvedInterface {
+        /// Cells across the interface (0.05 < X∞ + ½ < 0.95).
+        cells: usize,
+        /// grid.cells.
+        grid_cells: usize,
+    },
 }
+
+/// Fewer cells than this across the sorted interface draw [`Warning::UnresolvedInterface`]:
+/// with so few, the interface's shape and the late progress times are set by the grid.
+pub const MIN_INTERFACE_CELLS: usize = 8;
 
 impl fmt::Display for Warning {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -76,6 +95,18 @@ impl fmt::Display for Warning {
             Warning::OnlyFinalProfile => f.write_str(
                 "only the final profile is requested: if that is the sorted state, the closed-form steady state \
                  gives it with no time integration",
+            ),
+            Warning::SortingIncomplete { progress, tau_end } => write!(
+                f,
+                "sorting is only {:.1} % done at time.end = {tau_end:e}: set a later time.end (or \
+                 time.stop_at_steady with a long one) for the sorted state",
+                100.0 * progress
+            ),
+            Warning::UnresolvedInterface { cells, grid_cells } => write!(
+                f,
+                "the sorted interface spans {cells} cell(s), fewer than {MIN_INTERFACE_CELLS}: set grid.spacing = \
+                 \"clustered\" or more grid.cells (about {} uniform ones)",
+                grid_cells.saturating_mul(MIN_INTERFACE_CELLS).div_ceil(cells.max(1))
             ),
         }
     }

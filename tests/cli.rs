@@ -61,11 +61,14 @@ fn run_writes_profiles_centroids_and_summary() {
 
     let profiles = std::fs::read_to_string(dir.path().join("profiles.csv")).unwrap();
     let mut lines = profiles.lines();
-    assert_eq!(lines.next(), Some("tau,z,x,c_a,c_b"));
+    assert_eq!(lines.next(), Some("tau,z,x,c_a,c_b,u"));
     assert_eq!(lines.count(), 11 * 200, "200 cells at τ = 0 and 10 output times");
     let centroids = std::fs::read_to_string(dir.path().join("centroids.csv")).unwrap();
     assert!(centroids.starts_with("tau,z_a,z_b,progress\n"));
     assert_eq!(centroids.lines().count(), 12);
+    let transport = std::fs::read_to_string(dir.path().join("transport.csv")).unwrap();
+    assert!(transport.starts_with("tau,q_a,q_b,mean_velocity,distance\n"));
+    assert_eq!(transport.lines().count(), 12);
 
     let s = summary(dir.path());
     assert_eq!(s["stop_reason"], "end-time");
@@ -99,6 +102,11 @@ fn run_writes_profiles_centroids_and_summary() {
     assert!(s["wall_seconds"].as_f64().unwrap() > 0.0);
     assert!(s["steady_state_error"].as_f64().unwrap() < 1e-6);
     assert!(s["warnings"].as_array().unwrap().is_empty());
+    // Sorted by τ = 6000 (docs/model.md §9: ū = 6.59978 in the continuous steady state).
+    let u = s["transport"]["mean_velocity"].as_f64().unwrap();
+    assert!((u / 6.59978 - 1.0).abs() < 1e-3, "ū = {u}");
+    assert!(s["transport"]["distance"].as_f64().unwrap() > 6000.0 * 6.59);
+    assert!(s["time_scale_seconds"].is_null() && s["t_progress_seconds"].is_null());
 }
 
 #[test]
@@ -226,7 +234,7 @@ fn a_closed_stdout_ends_quietly_and_loses_nothing() {
     let run = with_closed_stdout(&["run", "-q", "--out", &dir("run"), "--set", "output.plots=true"]);
     quiet(&run, 0);
     assert!(run.stderr.is_empty());
-    let files = ["centroids.csv", "centroids.svg", "profiles.csv", "profiles.svg", "summary.json"];
+    let files = ["centroids.csv", "centroids.svg", "profiles.csv", "profiles.svg", "summary.json", "transport.csv"];
     assert_eq!(names(&tmp.path().join("run")), files);
     assert_eq!(summary(&tmp.path().join("run"))["stop_reason"], "end-time");
 
@@ -282,11 +290,11 @@ fn a_run_leaves_no_files_of_the_run_before() {
     std::fs::write(path.join("notes.txt"), "mine").unwrap();
     let out = grainsort(&["run", "-q", "--out", d, "--set", "output.profiles=\"none\"", "--set", "slope_deg=24"]);
     assert!(out.status.success());
-    assert_eq!(names(path), ["centroids.csv", "notes.txt", "summary.json"]);
+    assert_eq!(names(path), ["centroids.csv", "notes.txt", "summary.json", "transport.csv"]);
     assert_eq!(summary(path)["scene"]["slope_deg"], 24.0);
     // `plot` draws what is there and nothing from before.
     assert!(grainsort(&["plot", d]).status.success());
-    assert_eq!(names(path), ["centroids.csv", "centroids.svg", "notes.txt", "summary.json"]);
+    assert_eq!(names(path), ["centroids.csv", "centroids.svg", "notes.txt", "summary.json", "transport.csv"]);
     assert!(
         std::fs::read_to_string(path.join("centroids.svg")).unwrap().contains("φ = 24°"),
         "the scene is in the title"
@@ -349,7 +357,7 @@ fn a_full_disk_keeps_every_file_whole_or_absent() {
     let out = with_file_limit(64, &["run", "-q", "--out", d, "--set", "slope_deg=24"]);
     let err = error_line(&out, 1);
     assert!(err.contains("profiles.csv") && err.contains("File too large"), "{err}");
-    assert_eq!(names(path), ["centroids.csv", "summary.json"], "no partial file, no temporary file");
+    assert_eq!(names(path), ["centroids.csv", "summary.json", "transport.csv"], "no partial file, no temporary file");
     assert_eq!(summary(path)["scene"]["slope_deg"], 24.0);
     let centroids = std::fs::read_to_string(path.join("centroids.csv")).unwrap();
     let whole = tmp.path().join("whole");
@@ -361,7 +369,7 @@ fn a_full_disk_keeps_every_file_whole_or_absent() {
     let before = std::fs::read(path.join("summary.json")).unwrap();
     let err = error_line(&with_file_limit(1, &["run", "-q", "--out", d, "--set", "slope_deg=23"]), 1);
     assert!(err.contains("File too large"), "{err}");
-    assert_eq!(names(path), ["centroids.csv", "summary.json"]);
+    assert_eq!(names(path), ["centroids.csv", "summary.json", "transport.csv"]);
     assert_eq!(std::fs::read(path.join("summary.json")).unwrap(), before);
     assert_eq!(std::fs::read_to_string(path.join("centroids.csv")).unwrap(), centroids);
 }

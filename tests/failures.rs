@@ -10,7 +10,8 @@ use std::cell::Cell;
 #[test]
 fn max_steps_gives_a_typed_error_with_partial_results() {
     let mut s = common::scene(25.0, 100, 6000.0);
-    s.time.outputs = Some(vec![1e-5, 1e-4, 1e-3, 1e-2]);
+    // The distance's quadrature is in the error test: the first five steps reach 5e-6.
+    s.time.outputs = Some(vec![1e-6, 1e-5, 1e-4, 1e-3, 1e-2]);
     s.time.output_count = None;
     s.solver.max_steps = 5;
     let err = simulate(&s).unwrap_err();

@@ -93,8 +93,8 @@ pub enum CellSpacing {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum Spacing {
-    /// end·k/n for k = 1 … n; without `time.end`, T·k/n, then five times a decade beyond T up
-    /// to the horizon.
+    /// end·k/n for k = 1 … n. Without `time.end`, whose end is not known before the run, the
+    /// times are those of `log`.
     #[default]
     Linear,
     /// Geometric from end·10⁻⁴ to end, for runs spanning decades of τ; without `time.end`, from
@@ -351,10 +351,9 @@ impl Scene {
                     None => {
                         let top = self.evolution_time().min(end);
                         let first = FIRST_CHANGE * top;
-                        times.extend((1..=n).map(|k| match self.time.spacing {
-                            Spacing::Linear => top * k as f64 / n as f64,
-                            Spacing::Log if n == 1 => top,
-                            Spacing::Log => first * (top / first).powf((k - 1) as f64 / (n - 1) as f64),
+                        times.extend((1..=n).map(|k| match n {
+                            1 => top,
+                            _ => first * (top / first).powf((k - 1) as f64 / (n - 1) as f64),
                         }));
                         // Rounding must not put the last of them past the end.
                         times.retain(|&t| t < end);
