@@ -103,7 +103,8 @@ pub struct TransportRow {
     /// ū = ∫ u' c dz / ∫ c dz.
     pub mean_velocity: f64,
     /// x' = ∫₀^τ ū dτ, integrated by the solver's quadrature to its tolerances; `None` for the
-    /// methods without quadratures (`erk`, `explicit-fixed`).
+    /// methods without quadratures (`erk`, `explicit-fixed`) and in runs with sensitivities
+    /// ([`crate::sensitivity()`]), which integrate no quadrature.
     pub distance: Option<f64>,
 }
 

@@ -50,7 +50,7 @@ pub enum Warning {
         tau_end: f64,
     },
     /// The sorted interface of the discrete steady state spans fewer than
-    /// [`MIN_INTERFACE_CELLS`] cells: the profile and the times near the end are not resolved.
+    /// 8 cells: the profile and the times near the end are not resolved.
     UnresolvedInterface {
         /// Cells across the interface (0.05 < X∞ + ½ < 0.95).
         cells: usize,
