@@ -7,7 +7,9 @@ use crate::model::{
     Transport,
 };
 use crate::scene::{CellSpacing, ProfileOutput, Scene, SceneError};
-use crate::solver::{self, BandSink, Events, Failure, Integrator, Observer, Problem, RhsError, Stats, Stop};
+use crate::solver::{
+    self, BandSink, Events, Failure, Halt, Integrator, Interruptible, Observer, Problem, RhsError, Stats,
+};
 use crate::warning::MIN_INTERFACE_CELLS;
 use crate::{Error, Warning};
 use ndarray::{Array1, Array2};
@@ -632,9 +634,11 @@ fn execute<P: Problem>(
     let mut warnings = scene.physics.warnings(&coefficients);
     warnings.extend(request_warnings(&scene, sorting));
 
+    let interrupt = observer.interrupt();
+    let problem = Interruptible::new(problem, interrupt.as_deref());
     let mut recorder = Recorder::new(&scene, sorting, observer);
     let start = Instant::now();
-    let (result, stats) = integrate(&scene, sorting, problem, &mut recorder);
+    let (result, stats) = integrate(&scene, sorting, &problem, &mut recorder);
     let wall_seconds = start.elapsed().as_secs_f64();
     let solution =
         recorder.into_solution(scene, coefficients, result.as_ref().ok().copied(), stats, wall_seconds, warnings);
@@ -679,8 +683,8 @@ fn integrate<P: Problem>(
         recorder.last = (integ.time(), integ.state().to_vec());
     }
     let reason = r.map(|stop| match stop {
-        Stop::End => StopReason::EndTime,
-        Stop::Event(k) => sorting.stop_reason(k),
+        Halt::End => StopReason::EndTime,
+        Halt::Event(k) => sorting.stop_reason(k),
     });
     (reason, integ.stats())
 }

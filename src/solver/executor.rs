@@ -1,10 +1,13 @@
 //! Drives an [`Integrator`] through output times and events to a stop.
 
 use super::{Advance, Failure, Integrator, Stats};
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
 
-/// Why [`integrate`] stopped, at [`Integrator::time`].
+/// Why [`integrate`] stopped, at [`Integrator::time`]: the solver's view, which
+/// [`crate::simulate`] turns into the physical [`crate::StopReason`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Stop {
+pub enum Halt {
     /// The last output time was reached.
     End,
     /// A stopping event (its index) crossed zero.
@@ -23,6 +26,13 @@ pub trait Observer {
     /// the integrator positioned there, for what it computes besides the state, such as
     /// [`Integrator::quadratures`].
     fn reached(&mut self, _integ: &dyn Integrator) {}
+    /// A flag that interrupts the run once set, from any thread (e.g. on Ctrl-C): the run ends
+    /// within one right-hand-side evaluation with a [`super::FailureKind::Interrupted`] failure,
+    /// its results up to then kept ([`super::Interruptible`]). Asked once, before the run.
+    /// Default `None`: not interruptible.
+    fn interrupt(&self) -> Option<Arc<AtomicBool>> {
+        None
+    }
 }
 
 impl Observer for () {}
@@ -37,7 +47,7 @@ pub fn integrate(
     ticks: &[f64],
     stops: &[usize],
     observer: &mut dyn Observer,
-) -> Result<Stop, Failure> {
+) -> Result<Halt, Failure> {
     let mut ticks = ticks.iter().copied().peekable();
     for &tout in outputs {
         if tout <= integ.time() {
@@ -61,7 +71,7 @@ pub fn integrate(
                         observer.output(t, integ.state());
                         observer.reached(&*integ);
                         observer.advanced(t, &integ.stats());
-                        return Ok(Stop::Event(k));
+                        return Ok(Halt::Event(k));
                     }
                 }
             }
@@ -77,5 +87,5 @@ pub fn integrate(
         );
         observer.advanced(tout, &stats);
     }
-    Ok(Stop::End)
+    Ok(Halt::End)
 }

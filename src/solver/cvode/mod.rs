@@ -48,9 +48,6 @@ mod callbacks;
 mod flags;
 mod linsys;
 mod multistep;
-// The vector's kernels are being reworked on another branch; their `// SAFETY:` comments
-// are to follow the lint with that work, after which this allowance goes.
-#[allow(clippy::undocumented_unsafe_blocks)]
 mod nvector;
 
 use super::{Advance, Events, Failure, FailureKind, Integrator, Method, Norm, Options, Problem, Stats};
@@ -589,6 +586,13 @@ impl<En: Engine, P: Problem, E: Events> Integrator for Driver<'_, En, P, E> {
         let extras = self.read_extras();
         if matches!(outcome, Return::Reached | Return::Root) {
             extras.map_err(|kind| self.failure(kind))?;
+        }
+        // Whatever flag the interrupted right-hand side made the stepping return (CV_RHSFUNC_FAIL,
+        // ARK_RHSFUNC_FAIL, or a linear-solver failure for a difference-quotient Jacobian).
+        if self.data.get().interrupted.get() {
+            let mut failure = self.failure(FailureKind::Interrupted);
+            failure.message = "interrupted".into();
+            return Err(failure);
         }
         match outcome {
             Return::Reached => Ok(Advance::Reached),
