@@ -19,7 +19,7 @@ const ROUNDS: usize = 10;
 fn truth() -> Scene {
     let mut s = Scene::default();
     s.grid.cells = 300;
-    s.time.end = 3000.0;
+    s.time.end = Some(3000.0);
     s
 }
 

@@ -263,7 +263,7 @@ fn main() {
         let physics = resolved.physics;
         let op = FiniteVolume::new(&physics, &physics.coefficients(), resolved.grid().expect("a valid grid"));
         let data = dir.join(format!("{}-{}.txt", physics.slope_deg, resolved.grid.cells));
-        common::write_discretisation(&op, 1e-6, 1e-9, resolved.time.end, &resolved.output_times(), &data);
+        common::write_discretisation(&op, 1e-6, 1e-9, resolved.horizon(), &resolved.output_times(), &data);
         let mut args = vec!["peers".to_string(), data.display().to_string(), arg.clone()];
         args.extend(RTOLS.iter().map(|r| r.to_string()));
         let lines = python(&args.iter().map(String::as_str).collect::<Vec<_>>());

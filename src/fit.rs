@@ -109,7 +109,7 @@ impl DataSet {
     /// in every row or in none. The first problem is returned.
     pub fn check(&self, scene: &Scene) -> Result<(), DataError> {
         let [zb, zt] = scene.domain();
-        let horizon = scene.time.end;
+        let horizon = scene.horizon();
         let fail = |row: usize, column: &'static str, message: String| {
             Err(DataError { name: self.name.clone(), row, column, message })
         };
@@ -435,9 +435,9 @@ fn model_scene(scene: &Scene, obs: &[Observation], extra_outputs: usize) -> Scen
     let mut s = scene.clone();
     let last = obs.iter().map(|o| o.tau).fold(0.0, f64::max);
     if last > 0.0 {
-        s.time.end = last;
+        s.time.end = Some(last);
     }
-    let end = s.time.end;
+    let end = s.horizon();
     let mut times: Vec<f64> = obs.iter().map(|o| o.tau).filter(|&t| t > 0.0 && t < end).collect();
     times.extend((1..extra_outputs).map(|k| end * k as f64 / extra_outputs as f64));
     times.sort_by(f64::total_cmp);

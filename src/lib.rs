@@ -13,7 +13,7 @@
 //! let mut scene = Scene::default();
 //! scene.physics.slope_deg = 20.0;
 //! scene.grid.cells = 100;
-//! scene.time.end = 1e5;
+//! scene.time.end = Some(1e5);
 //! scene.time.stop_at_progress = Some(0.95);
 //!
 //! let solution = simulate(&scene)?;
@@ -62,7 +62,7 @@ pub use ndarray;
 pub use scene::{CellSpacing, ProfileOutput, Scene, SceneError, Spacing};
 pub use sensitivity::{sensitivity, sensitivity_with, Parameter, Sensitivities};
 pub use simulate::{
-    simulate, simulate_with, steady_state, CentroidRow, ProgressTime, Solution, SteadyState, StopReason,
+    simulate, simulate_with, steady_state, CentroidRow, ProgressTime, Solution, SteadyState, StopReason, TransportRow,
     PROGRESS_LEVELS,
 };
 pub use solver::{Failure, Method, Observer, Options, Stats};

@@ -393,7 +393,7 @@ pub struct Record {
 impl Record {
     /// The record of a point's run. A point is a validated scene, but a run can still find its
     /// numbers not computable (a non-finite solution): that record has the status
-    /// [`NOT_COMPUTABLE`], the reason in `failure`, and no figures (zeros, empty progress).
+    /// [`RecordStatus::NotComputable`], the reason in `failure`, and no figures (zeros, empty progress).
     pub fn new(point: &Point, result: &Result<Solution, Error>) -> Record {
         let (solution, stop_reason, failure) = match result {
             Ok(s) => (s, Some(s.stop.kind().to_string()), None),

@@ -10,7 +10,7 @@ fn scene(method: Method, cells: usize) -> Scene {
     let mut s = Scene::default();
     s.physics.slope_deg = 25.0;
     s.grid.cells = cells;
-    s.time.end = 1000.0;
+    s.time.end = Some(1000.0);
     s.time.output_count = Some(10);
     s.solver.method = method;
     s.solver.rtol = 1e-8;
@@ -61,13 +61,13 @@ fn explicit_fixed_steps_follow_the_n_squared_law() {
 #[test]
 fn budget_stops_a_run_with_its_counts_and_partial_results() {
     let mut s = scene(Method::ExplicitFixed, 800);
-    s.time.end = 1e5;
+    s.time.end = Some(1e5);
     s.solver.max_seconds = Some(0.05);
     match simulate(&s) {
         Err(Error::Solver { failure, partial }) => {
             assert!(matches!(failure.kind, FailureKind::WallBudget { .. }), "{failure:?}");
             assert_eq!((failure.flag_name(), failure.code()), ("WALL_BUDGET_EXCEEDED", None));
-            assert!(failure.tau > 0.0 && failure.tau < s.time.end, "stopped at τ = {}", failure.tau);
+            assert!(failure.tau > 0.0 && failure.tau < s.horizon(), "stopped at τ = {}", failure.tau);
             assert_eq!(partial.tau_end, failure.tau);
             assert!(partial.stats.steps > 0, "counts so far are kept");
         }

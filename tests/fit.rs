@@ -11,7 +11,7 @@ use rand_distr::{Distribution, Normal};
 fn truth() -> Scene {
     let mut s = Scene::default();
     s.grid.cells = 40;
-    s.time.end = 3000.0;
+    s.time.end = Some(3000.0);
     s.solver.rtol = 1e-8;
     s.solver.atol = 1e-11;
     s

@@ -10,7 +10,7 @@ fn run(norm: Norm, rtol: f64, atol: f64) -> Solution {
     let mut s = Scene::default();
     s.physics.slope_deg = 10.0;
     s.grid.cells = 1000;
-    s.time.end = 1e5; // 97 % sorted: the interface has just formed
+    s.time.end = Some(1e5); // 97 % sorted: the interface has just formed
     s.time.spacing = scene::Spacing::Log;
     s.time.output_count = Some(40);
     s.output.profiles = ProfileOutput::Final;

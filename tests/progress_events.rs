@@ -8,7 +8,7 @@ use grainsort::{simulate, Scene, StopReason};
 fn a_run_goes_on_past_its_progress_events() {
     let mut scene = Scene::default();
     scene.grid.cells = 2000;
-    scene.time.end = 1e6;
+    scene.time.end = Some(1e6);
     scene.time.spacing = Spacing::Log;
     scene.time.output_count = Some(100);
     let solution = simulate(&scene).unwrap_or_else(|e| panic!("{e}"));

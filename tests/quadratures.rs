@@ -166,7 +166,7 @@ fn a_velocity_quadrature_on_the_default_scene_matches_the_trapezoid_rule() {
     let profile = grid.centres().iter().map(|z| 1.0 - (1.0 - z).powf(1.5)).collect();
     let op = FiniteVolume::new(physics, &physics.coefficients(), grid);
     let travelled = Travelled { op, profile, delta_r: physics.delta_r() };
-    let end = scene.time.end;
+    let end = scene.horizon();
     let outputs: Vec<f64> = (0..=20_000).map(|k| end * k as f64 / 20_000.0).collect();
 
     let mut with = integrator(&travelled, &(), &scene.solver).unwrap();

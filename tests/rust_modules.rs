@@ -20,7 +20,7 @@ fn run_with(slope_deg: f64, cells: usize, method: Method, jacobian_steps: Option
     s.physics.slope_deg = slope_deg;
     s.grid.cells = cells;
     s.solver.method = method;
-    s.time.end = 1e9;
+    s.time.end = Some(1e9);
     s.time.stop_at_progress = Some(0.99);
     s.time.output_count = Some(100);
     s.time.spacing = scene::Spacing::Log;

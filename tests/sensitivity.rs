@@ -11,7 +11,7 @@ fn scene(model: Model, slope: f64, mean_x: f64) -> Scene {
     s.physics.slope_deg = slope;
     s.physics.mean_x = mean_x;
     s.grid.cells = 60;
-    s.time.end = 3000.0;
+    s.time.end = Some(3000.0);
     s.time.output_count = Some(30);
     s.solver.rtol = 1e-10;
     s.solver.atol = 1e-13;
@@ -190,7 +190,7 @@ fn every_cvode_method_gives_the_same_sensitivities() {
 fn slow_slope_sensitivities_match_finite_differences() {
     let mut s = scene(Model::Dry, 12.0, 0.0);
     s.grid.cells = 200;
-    s.time.end = 2e5;
+    s.time.end = Some(2e5);
     let sens = sensitivity(&s, &[Parameter::SlopeDeg, Parameter::SizeRatio]).unwrap();
     for (j, p) in [Parameter::SlopeDeg, Parameter::SizeRatio].into_iter().enumerate() {
         let v = p.value(&s.physics);
