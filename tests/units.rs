@@ -146,8 +146,9 @@ fn distance_is_integrated_to_the_solver_accuracy() {
     s.physics.slip_velocity = 0.75;
     let slipping = simulate(&s).unwrap();
     for (a, b) in plain.transport.iter().zip(&slipping.transport) {
-        // The quadrature's error test sees the larger ū, so the steps differ a little.
-        assert_rel(b.mean_velocity, a.mean_velocity + 0.75, 1e-9, "ū with slip");
+        // The quadrature's error test sees the larger ū, so the steps differ a little, and the
+        // two states agree to the tolerances: ū, an average over the cells, to a tenth of rtol.
+        assert_rel(b.mean_velocity, a.mean_velocity + 0.75, 0.1 * s.solver.rtol, "ū with slip");
         let shift = b.distance.unwrap() - a.distance.unwrap();
         assert!((shift - 0.75 * a.tau).abs() <= 1e-6 * b.distance.unwrap(), "distance shift {shift} at τ = {}", a.tau);
     }
