@@ -45,6 +45,13 @@ pub struct Run {
     /// Volume concentration of B, as `x`.
     #[pyo3(get)]
     c_b: Py<PyArray2<f64>>,
+    /// Grain velocity u' in units of √(g r_AB) (docs/model.md §9), as `x`.
+    #[pyo3(get)]
+    u: Py<PyArray2<f64>>,
+    /// 1-D arrays `tau`, `q_a`, `q_b`, `mean_velocity` and `distance` (NaN where not integrated)
+    /// at every output time, as transport.csv; empty when `output.transport` is false.
+    #[pyo3(get)]
+    transport: Py<PyDict>,
     /// 1-D arrays `tau`, `z_a`, `z_b`, `progress` at every output time (NaN where progress
     /// is undefined, K = 0); empty when `output.centroids` is false.
     #[pyo3(get)]
@@ -84,7 +91,22 @@ impl Run {
             t_progress.set_item(p.level, p.tau)?;
         }
         let warnings = PyList::new(py, solution.warnings.iter().map(|w| w.to_string()))?;
+        let mut u = solution.x.clone();
+        for mut row in u.rows_mut() {
+            let x = row.to_vec();
+            row.assign(&ndarray::Array1::from(solution.velocities(&x)));
+        }
+        let transport = PyDict::new(py);
+        let t = &solution.transport;
+        transport.set_item("tau", t.iter().map(|r| r.tau).collect::<Vec<_>>().into_pyarray(py))?;
+        transport.set_item("q_a", t.iter().map(|r| r.q_a).collect::<Vec<_>>().into_pyarray(py))?;
+        transport.set_item("q_b", t.iter().map(|r| r.q_b).collect::<Vec<_>>().into_pyarray(py))?;
+        transport.set_item("mean_velocity", t.iter().map(|r| r.mean_velocity).collect::<Vec<_>>().into_pyarray(py))?;
+        let distance: Vec<f64> = t.iter().map(|r| r.distance.unwrap_or(f64::NAN)).collect();
+        transport.set_item("distance", distance.into_pyarray(py))?;
         Ok(Run {
+            u: u.into_pyarray(py).unbind(),
+            transport: transport.unbind(),
             stop_reason: solution.stop.kind().to_owned(),
             tau: solution.tau.into_pyarray(py).unbind(),
             z: solution.z.into_pyarray(py).unbind(),

@@ -180,3 +180,20 @@ def test_to_pandas_without_pandas_says_what_to_install(monkeypatch):
     run = grainsort.simulate(overrides={"grid.cells": 10})
     with pytest.raises(ImportError, match="pip install pandas"):
         run.to_pandas()
+
+
+def test_velocity_and_transport_agree_with_each_other_and_the_slip():
+    # q_A + q_B = ∫ u' c dz by the cells' midpoint rule, at every output; the slip velocity adds
+    # u0' to every u' and to ū (docs/model.md §9).
+    run = grainsort.simulate(overrides={"time.output_count": 12})
+    assert run.u.shape == run.x.shape
+    np.testing.assert_array_equal(run.transport["tau"], run.tau)
+    dz = np.diff(run.z).mean()
+    flux = (run.u * (run.c_a + run.c_b)).sum(axis=1) * dz
+    np.testing.assert_allclose(flux, run.transport["q_a"] + run.transport["q_b"], rtol=1e-12)
+    assert np.all(np.diff(run.transport["distance"]) > 0)
+    assert run.transport["distance"][-1] == run.summary["transport"]["distance"]
+    # At τ = 0 the state is the same in both runs, so the shift is exact there.
+    slipping = grainsort.simulate(overrides={"time.output_count": 12, "slip_velocity": 0.75})
+    np.testing.assert_allclose(slipping.u[0] - run.u[0], 0.75, rtol=1e-12)
+    np.testing.assert_allclose(slipping.transport["mean_velocity"] - run.transport["mean_velocity"], 0.75, rtol=1e-6)

@@ -57,6 +57,12 @@ class Run:
     def c_b(self) -> npt.NDArray[np.float64]:
         """Volume concentration of B, as ``x``."""
     @property
+    def u(self) -> npt.NDArray[np.float64]:
+        """Grain velocity u' in units of √(g r_AB), as ``x``."""
+    @property
+    def transport(self) -> Dict[str, npt.NDArray[np.float64]]:
+        """1-D arrays ``tau``, ``q_a``, ``q_b``, ``mean_velocity``, ``distance`` (NaN where not integrated) at every output time."""
+    @property
     def centroids(self) -> Dict[str, npt.NDArray[np.float64]]:
         """1-D arrays ``tau``, ``z_a``, ``z_b``, ``progress`` (NaN where undefined) at every output time."""
     @property
