@@ -7,6 +7,7 @@ mod release;
 mod results;
 
 use convert::Refused;
+use grainsort::fit::{FitError, FitOptions, FitProblem};
 use grainsort::sweep::{run_with, Record, Sweep, SweepError};
 use grainsort::{sensitivity_with, simulate_with, steady_state, Error, Parameter, Scene};
 use pyo3::create_exception;
@@ -178,6 +179,49 @@ fn sensitivity(
     }
 }
 
+/// Fits the `free` parameters of a scene to measurements, as `grainsort fit` does: weighted
+/// least squares by projected Levenberg–Marquardt on the forward sensitivities, within each
+/// parameter's valid range (docs/calibration.md).
+///
+/// `data` lists CSV files (str or pathlib.Path) whose header says what they hold:
+/// `tau,z,c_a` (optional `c_b`, `sigma`) for concentration profiles, `tau,z_a,z_b` (optional
+/// `sigma`) for centroid histories. Returns a dict shaped as fit.json (`params` with each
+/// estimate, std_error, ci95, start and on_bound; `correlation`, `residual_rms`, `chi2_reduced`,
+/// `converged`, `iterations`, `data_points`, `noise`, `warnings`) plus `scene`, the scene with
+/// the estimates. The GIL is released during the fit. Raises SceneError for a refused scene,
+/// an unknown parameter or a bad data file (naming file, line and column), and SolverError when
+/// the model fails at the starting values.
+#[pyfunction]
+#[pyo3(signature = (scene=None, *, data, free, overrides=None))]
+fn fit<'py>(
+    py: Python<'py>,
+    scene: Option<&Bound<'py, PyAny>>,
+    data: Vec<std::path::PathBuf>,
+    free: Vec<String>,
+    overrides: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let free = free
+        .iter()
+        .map(|p| p.parse::<Parameter>())
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| SceneError::new_err(format!("free: {e}")))?;
+    let scene = scene_of(scene, overrides)?;
+    let data = data
+        .iter()
+        .map(|path| grainsort::output::read_data(path, &scene))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| SceneError::new_err(e.to_string()))?;
+    let problem = FitProblem { scene, data, free };
+    let result = match released(py, move |_| grainsort::fit::fit(&problem, &FitOptions::default()))? {
+        Ok(result) => result,
+        Err(FitError::Run(e)) => return Err(error(py, e)),
+        Err(e) => return Err(SceneError::new_err(e.to_string())),
+    };
+    let record = to_python(py, &grainsort::output::fit_record(&result))?;
+    record.set_item("scene", to_python(py, &result.scene)?)?;
+    Ok(record)
+}
+
 /// For the tests: panics on the solver's worker thread, as a bug in grainsort would, to show
 /// that a panic reaches Python as a RuntimeError carrying its message.
 #[pyfunction]
@@ -193,6 +237,7 @@ fn _grainsort(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(steady, m)?)?;
     m.add_function(wrap_pyfunction!(sweep, m)?)?;
     m.add_function(wrap_pyfunction!(sensitivity, m)?)?;
+    m.add_function(wrap_pyfunction!(fit, m)?)?;
     m.add_function(wrap_pyfunction!(_panic_in_solver_thread, m)?)?;
     m.add_class::<Run>()?;
     m.add_class::<Steady>()?;

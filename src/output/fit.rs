@@ -133,6 +133,23 @@ fn scene_toml(scene: &Scene) -> io::Result<String> {
 /// is whole or absent.
 pub fn write_fit(dir: &Path, result: &FitResult, data: &[DataSet]) -> io::Result<Vec<PathBuf>> {
     let mut out = OutDir::new(dir, Contents::Single)?;
+    let record = fit_record(result);
+    out.write("fit.json", |w| write_json(w, &record));
+    let toml = scene_toml(&result.scene);
+    out.write("fitted.toml", |w| w.write_all(toml?.as_bytes()));
+    #[cfg(feature = "plots")]
+    {
+        let svg = figure(result, data);
+        out.write("fit.svg", |w| w.write_all(svg?.as_bytes()));
+    }
+    #[cfg(not(feature = "plots"))]
+    let _ = data;
+    out.finish()
+}
+
+/// What `fit.json` holds: per free parameter its estimate, standard error, 95 % interval, start
+/// and bound, then the correlation matrix, the residuals' figures, convergence and warnings.
+pub fn fit_record(result: &FitResult) -> Value {
     let params: Map<String, Value> = result
         .params
         .iter()
@@ -147,7 +164,7 @@ pub fn write_fit(dir: &Path, result: &FitResult, data: &[DataSet]) -> io::Result
             (e.param.key().to_string(), value)
         })
         .collect();
-    let record = json!({
+    json!({
         "params": params,
         "correlation": result.correlation,
         "residual_rms": result.residual_rms,
@@ -158,18 +175,7 @@ pub fn write_fit(dir: &Path, result: &FitResult, data: &[DataSet]) -> io::Result
         "data_points": result.data_points,
         "noise": result.noise,
         "warnings": result.warnings.iter().map(ToString::to_string).collect::<Vec<_>>(),
-    });
-    out.write("fit.json", |w| write_json(w, &record));
-    let toml = scene_toml(&result.scene);
-    out.write("fitted.toml", |w| w.write_all(toml?.as_bytes()));
-    #[cfg(feature = "plots")]
-    {
-        let svg = figure(result, data);
-        out.write("fit.svg", |w| w.write_all(svg?.as_bytes()));
-    }
-    #[cfg(not(feature = "plots"))]
-    let _ = data;
-    out.finish()
+    })
 }
 
 /// `fit.svg`: a panel per data set, each datum with its ±σ bar (the estimated σ where the data

@@ -12,7 +12,7 @@ mod results;
 mod sensitivity;
 
 pub use compare::write_compare;
-pub use fit::{read_data, write_fit};
+pub use fit::{fit_record, read_data, write_fit};
 #[cfg(feature = "plots")]
 pub use plot::plot_dir;
 pub use results::{

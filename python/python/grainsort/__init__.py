@@ -11,7 +11,8 @@ linear concentration profile) by well-balanced finite volumes and SUNDIALS CVODE
 
 ``simulate`` integrates in time, ``steady`` gives the closed-form sorted state, ``sweep``
 runs a parameter study in parallel, ``sensitivity`` a run with the derivatives of its results
-with respect to the physical parameters. Scenes are dicts with the keys of a TOML scene file (see
+with respect to the physical parameters, ``fit`` calibrates parameters to measured profiles or
+centroid histories. Scenes are dicts with the keys of a TOML scene file (see
 the README's table), the path of such a file, or None for the default scene.
 """
 
@@ -22,6 +23,7 @@ from grainsort._grainsort import (
     SolverError,
     Steady,
     __version__,
+    fit,
     sensitivity,
     simulate,
     steady,
@@ -36,6 +38,7 @@ __all__ = [
     "SolverError",
     "Steady",
     "__version__",
+    "fit",
     "sensitivity",
     "simulate",
     "steady",

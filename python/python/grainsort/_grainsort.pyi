@@ -178,6 +178,15 @@ def sweep(
 ) -> List[Dict[str, Any]]:
     """Run every scene of a sweep in parallel; one results.jsonl record (a dict) per scene, in product order."""
 
+def fit(
+    scene: Scene = None,
+    *,
+    data: List[Union[str, "os.PathLike[str]"]],
+    free: List[str],
+    overrides: Optional[Dict[str, Any]] = None,
+) -> Dict[str, Any]:
+    """Fit the ``free`` parameters to the CSV ``data`` files; a dict shaped as fit.json, plus ``scene``."""
+
 def sensitivity(
     scene: Scene = None,
     *,
