@@ -30,8 +30,8 @@
 //! repeated with these weights until they settle; the result says so ([`Noise::estimated`]),
 //! and χ²_reduced is then 1 by construction.
 //!
-//! Times are τ. Data in seconds (`t`) need the scene's grain scales to convert; the one place
-//! that will do it is where a data set is turned into the values fitted (`observations`).
+//! Times are τ. A data file may give them in seconds (`t`) when the scene gives `[grains]`: the
+//! reader (`output::read_data`) divides them by the time scale √(r_AB/g).
 
 use crate::model::concentrations;
 use crate::scene::{Scene, SceneError};
@@ -670,6 +670,14 @@ pub fn fit(problem: &FitProblem, options: &FitOptions) -> Result<FitResult, FitE
     }
     if let Some(p) = free.iter().enumerate().find_map(|(k, p)| free[..k].contains(p).then_some(p)) {
         return Err(FitError::Free(format!("{p} is given twice")));
+    }
+    // With [grains] the three ratios are derived from the grains on every run, so a fitted
+    // ratio would never reach the model.
+    let derived = [Parameter::SizeRatio, Parameter::MassRatio, Parameter::DepthRatio];
+    if let Some(p) = free.iter().find(|p| problem.scene.physics.grains.is_some() && derived.contains(p)) {
+        return Err(FitError::Free(format!(
+            "{p} follows from the scene's [grains]: fit it in a scene that gives the ratios instead"
+        )));
     }
     problem.scene.validate().map_err(Error::Scene)?;
     for d in &problem.data {

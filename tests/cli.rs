@@ -498,6 +498,52 @@ fn fit_recovers_a_run_and_writes_its_files() {
     assert!(!dir.path().join("fit/fit.json").exists() && !dir.path().join("fit/fitted.toml").exists());
 }
 
+/// With [grains] a data file may give times in seconds: the run's own `t` column, fitted, gives
+/// back the run's α, as its `tau` column does.
+#[test]
+fn fit_reads_times_in_seconds_with_grains() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    let file = d("grains.toml");
+    let grains =
+        "[grains]\ndiameter_a = 0.004\ndiameter_b = 0.0036\ndensity_a = 2650\ndensity_b = 2650\ndepth = 0.04\n";
+    std::fs::write(&file, grains).unwrap();
+    let scene = [&file, "--set", "grid.cells=30", "--set", "time.end=2000", "--set", "time.output_count=8"];
+    let truth = d("truth");
+    let mut args = vec!["run", "-q", "--out", &truth];
+    args.extend(&scene);
+    assert!(grainsort(&args).status.success());
+    let text = std::fs::read_to_string(dir.path().join("truth/centroids.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|&h| h == name).unwrap();
+    let (t, z_a, z_b) = (col("t"), col("z_a"), col("z_b"));
+    let rows: Vec<String> = lines
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            format!("{},{},{}", f[t], f[z_a], f[z_b])
+        })
+        .collect();
+    let data = d("seconds.csv");
+    std::fs::write(&data, format!("t,z_a,z_b\n{}\n", rows.join("\n"))).unwrap();
+    let fitted = d("fit");
+    let mut args = vec!["fit", "--data", &data, "--free", "alpha", "--set", "alpha=1.3", "--out", &fitted];
+    args.extend(&scene);
+    let out = grainsort(&args);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let json: Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("fit/fit.json")).unwrap()).unwrap();
+    assert!((json["params"]["alpha"]["estimate"].as_f64().unwrap() - 1.0).abs() < 1e-4, "{json}");
+    // A ratio that [grains] fixes cannot be fitted: refused, naming it.
+    let mut args = vec!["fit", "--data", &data, "--free", "size_ratio", "--out", &fitted];
+    args.extend(&scene);
+    assert!(error_line(&grainsort(&args), 2).contains("size_ratio follows from the scene's [grains]"));
+    // Both time columns at once is refused, naming `t`.
+    std::fs::write(&data, "tau,t,z_a,z_b\n100,2,0.6,0.4\n").unwrap();
+    let mut args = vec!["fit", "--data", &data, "--free", "alpha", "--out", &fitted];
+    args.extend(&scene);
+    assert!(error_line(&grainsort(&args), 2).contains("line 1, column `t`"));
+}
+
 #[test]
 fn bad_data_files_are_one_line_naming_file_line_and_column() {
     let dir = tempfile::tempdir().unwrap();

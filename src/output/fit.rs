@@ -30,16 +30,11 @@ fn bad(path: &Path, line: u64, column: Option<&str>, message: impl std::fmt::Dis
 fn kind_of(path: &Path, header: &csv::StringRecord) -> io::Result<(Kind, Vec<Option<usize>>)> {
     let names: Vec<&str> = header.iter().collect();
     if let Some(name) = names.iter().find(|&&n| !PROFILE_COLUMNS.contains(&n) && !CENTROID_COLUMNS.contains(&n)) {
-        let message = if *name == "t" {
-            // Times in seconds convert to τ through the scene's grain scales, which scenes do
-            // not have yet: this is where that conversion goes.
-            "times in seconds (`t`) are not supported yet: give the dimensionless time `tau`".to_string()
-        } else {
-            format!(
-                "unknown column: a data file has the columns {} or {} (the last optional)",
-                "tau,z,c_a[,c_b][,sigma]", "tau,z_a,z_b[,sigma]"
-            )
-        };
+        let message = format!(
+            "unknown column: a data file has the columns {} or {} (the last optional; `t` in seconds \
+             for `tau` when the scene gives [grains])",
+            "tau,z,c_a[,c_b][,sigma]", "tau,z_a,z_b[,sigma]"
+        );
         return Err(bad(path, 1, Some(name), message));
     }
     let at = |c: &str| names.iter().position(|&n| n == c);
@@ -76,8 +71,10 @@ pub fn read_data(path: &Path, scene: &Scene) -> io::Result<DataSet> {
         };
         bad(path, line, None, what)
     };
-    let header = reader.headers().map_err(csv_error)?.clone();
+    let (header, seconds) = seconds_as_tau(path, reader.headers().map_err(csv_error)?, scene)?;
     let (kind, columns) = kind_of(path, &header)?;
+    // The time column's name in this file, for the messages.
+    let column = |name: &'static str| if name == "tau" && seconds.is_some() { "t" } else { name };
     let names: &[&str] = if kind == Kind::Profiles { &PROFILE_COLUMNS } else { &CENTROID_COLUMNS };
     let (mut lines, mut values) = (Vec::new(), Vec::new());
     for record in reader.records() {
@@ -94,12 +91,12 @@ pub fn read_data(path: &Path, scene: &Scene) -> io::Result<DataSet> {
                 }
                 text.parse::<f64>()
                     .map(Some)
-                    .map_err(|_| bad(path, line, Some(name), format!("`{text}` is not a number")))
+                    .map_err(|_| bad(path, line, Some(column(name)), format!("`{text}` is not a number")))
             })
             .collect::<io::Result<Vec<Option<f64>>>>()?;
         // A required value that is empty is named here; an optional one by the check.
         if let Some(k) = (0..3).find(|&k| row[k].is_none()) {
-            return Err(bad(path, line, Some(names[k]), "empty"));
+            return Err(bad(path, line, Some(column(names[k])), "empty"));
         }
         lines.push(line);
         values.push(row);
@@ -107,7 +104,9 @@ pub fn read_data(path: &Path, scene: &Scene) -> io::Result<DataSet> {
     if values.is_empty() {
         return Err(bad(path, 2, None, "no data rows"));
     }
-    let v = |r: &[Option<f64>], k: usize| r[k].unwrap_or(f64::NAN);
+    // τ = t/√(r_AB/g) in a file in seconds.
+    let scale = seconds.unwrap_or(1.0);
+    let v = |r: &[Option<f64>], k: usize| r[k].unwrap_or(f64::NAN) / if k == 0 { scale } else { 1.0 };
     let measurements = match kind {
         Kind::Profiles => Measurements::Profiles(
             values
@@ -120,8 +119,30 @@ pub fn read_data(path: &Path, scene: &Scene) -> io::Result<DataSet> {
         ),
     };
     let data = DataSet { name: path.display().to_string(), measurements };
-    data.check(scene).map_err(|e| bad(path, lines[e.row], Some(e.column), &e.message))?;
+    data.check(scene).map_err(|e| bad(path, lines[e.row], Some(column(e.column)), &e.message))?;
     Ok(data)
+}
+
+/// A header with a time column `t` in seconds, renamed `tau`, and the scene's time scale
+/// √(r_AB/g) to divide it by; a header with `tau` as it is. `t` needs the scene's `[grains]`.
+fn seconds_as_tau(
+    path: &Path,
+    header: &csv::StringRecord,
+    scene: &Scene,
+) -> io::Result<(csv::StringRecord, Option<f64>)> {
+    if !header.iter().any(|n| n == "t") {
+        return Ok((header.clone(), None));
+    }
+    if header.iter().any(|n| n == "tau") {
+        return Err(bad(path, 1, Some("t"), "give the time as `tau` or as `t` in seconds, not both"));
+    }
+    let Some(grains) = &scene.physics.grains else {
+        let message = "times in seconds need the scene's [grains], whose time scale √(r_AB/g) converts them to \
+                       τ: give [grains] or the dimensionless time `tau`";
+        return Err(bad(path, 1, Some("t"), message));
+    };
+    let renamed = header.iter().map(|n| if n == "t" { "tau" } else { n }).collect();
+    Ok((renamed, Some(grains.time_scale())))
 }
 
 /// The scene as TOML text, in the layout scene files have.
