@@ -566,7 +566,8 @@ pub struct Parsed {
 }
 
 /// Parses `results.jsonl` text. Every complete line is a record or damaged; a record must
-/// keep its files in a folder of `runs/`.
+/// keep its files in a folder of `runs/`, and its key, the folder of records without
+/// `run_dir`, must be one plain name too.
 pub fn parse_records(text: &str) -> Parsed {
     let complete = text.rfind('\n').map_or(0, |i| i + 1);
     let mut parsed = Parsed { complete, ..Parsed::default() };
@@ -576,6 +577,7 @@ pub fn parse_records(text: &str) -> Parsed {
         }
         let record = serde_json::from_str::<Record>(line).map_err(|e| e.to_string()).and_then(|r| match &r.run_dir {
             Some(d) if !is_run_dir(d) => Err(format!("run_dir {d:?} is not runs/NAME")),
+            _ if !is_run_dir(&format!("runs/{}", r.key)) => Err(format!("key {:?} is not a plain name", r.key)),
             _ => Ok(r),
         });
         match record {
@@ -763,11 +765,18 @@ mod tests {
 
         let outside = line.replace("runs/0003-x", "runs/../../etc");
         let parsed = parse_records(&format!("{{\n{line}\n{outside}"));
-        assert_eq!(parsed.records, vec![r]);
+        assert_eq!(parsed.records, vec![r.clone()]);
         let lines: Vec<usize> = parsed.damaged.iter().map(|d| d.line).collect();
         assert_eq!(lines, [1, 4], "{:?}", parsed.damaged);
         assert!(parsed.damaged[1].why.contains("not runs/NAME"));
         assert_eq!(parsed.cut, None);
+
+        // Without run_dir the key names the folder: it cannot lead outside either.
+        let mut keyed = serde_json::to_value(&r).unwrap();
+        keyed["key"] = "../../etc".into();
+        keyed.as_object_mut().unwrap().remove("run_dir");
+        let parsed = parse_records(&format!("{keyed}\n"));
+        assert!(parsed.records.is_empty() && parsed.damaged[0].why.contains("not a plain name"), "{parsed:?}");
     }
 
     /// A record written before `run_dir` and `finished` existed still reads, as the oldest.
