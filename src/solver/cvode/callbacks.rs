@@ -105,6 +105,23 @@ unsafe fn guard<P, E>(data: *mut c_void, body: impl FnOnce(&Callbacks<'_, P, E>)
     }
 }
 
+impl<P: Problem, E: Events> Callbacks<'_, P, E> {
+    /// SUNDIALS' return value for a right-hand side's result, the same for the state, the
+    /// quadratures and the sensitivities.
+    fn status(&self, result: Result<(), RhsError>) -> c_int {
+        match result {
+            Ok(()) => 0,
+            // Unrecoverable (−1): the integrator returns at once, without retrying.
+            Err(RhsError::Interrupted) => {
+                self.interrupted.set(true);
+                -1
+            }
+            // A recoverable error (1) makes the integrator retry with a smaller step.
+            Err(RhsError::NonFinite) => 1,
+        }
+    }
+}
+
 pub(super) unsafe extern "C" fn rhs_trampoline<P: Problem, E: Events>(
     t: f64,
     y: sys::N_Vector,
@@ -114,16 +131,7 @@ pub(super) unsafe extern "C" fn rhs_trampoline<P: Problem, E: Events>(
     let body = |cb: &Callbacks<'_, P, E>| {
         // SAFETY: y (read) and ydot (written) are distinct live vectors of length n.
         let (y, dy) = unsafe { (slice(y, cb.n), slice_mut(ydot, cb.n)) };
-        match cb.problem.rhs(t, y, dy) {
-            Ok(()) => 0,
-            // Unrecoverable (−1): CVODE and ERKStep return at once, without retrying.
-            Err(RhsError::Interrupted) => {
-                cb.interrupted.set(true);
-                -1
-            }
-            // A recoverable error (1) makes the integrator retry with a smaller step.
-            Err(RhsError::NonFinite) => 1,
-        }
+        cb.status(cb.problem.rhs(t, y, dy))
     };
     // SAFETY: SUNDIALS passes back the user data the driver registered.
     unsafe { guard(data, body) }
@@ -140,12 +148,7 @@ pub(super) unsafe extern "C" fn quadrature_trampoline<P: Problem, E: Events>(
         // SAFETY: y (read) is a live vector of length n, yqdot (written) a distinct one of the
         // problem's quadrature count, the length the driver made it.
         let (y, q) = unsafe { (slice(y, cb.n), slice_mut(yqdot, cb.problem.quadrature_count())) };
-        // As for the right-hand side, 1 makes CVODES retry with a smaller step.
-        if cb.problem.quadrature(t, y, q).is_ok() {
-            0
-        } else {
-            1
-        }
+        cb.status(cb.problem.quadrature(t, y, q))
     };
     // SAFETY: SUNDIALS passes back the user data the driver registered.
     unsafe { guard(data, body) }
@@ -185,11 +188,7 @@ pub(super) unsafe extern "C" fn sensitivity_trampoline<P: Problem, E: Events>(
                 ysdot.iter().map(|&v| slice_mut(v, cb.n)).collect::<Vec<_>>(),
             )
         };
-        if cb.problem.sensitivity_rhs(t, y, ydot, &s, &mut sdot).is_ok() {
-            0
-        } else {
-            1
-        }
+        cb.status(cb.problem.sensitivity_rhs(t, y, ydot, &s, &mut sdot))
     };
     // SAFETY: SUNDIALS passes back the user data the driver registered.
     unsafe { guard(data, body) }
