@@ -72,16 +72,30 @@ impl DirLock {
             .truncate(false)
             .open(&path)
             .map_err(context(&path))?;
-        match file.try_lock() {
-            Ok(()) => {}
-            Err(TryLockError::WouldBlock) => {
-                return Err(ResultsError::Busy { dir: dir.to_path_buf(), holder: holder(&path) });
-            }
-            Err(TryLockError::Error(e)) => {
-                return Err(ResultsError::Io(io::Error::new(
-                    e.kind(),
-                    format!("{}: cannot lock ({e}); does this file system support flock?", path.display()),
-                )))
+        // A holder writes its line right after locking and empties the file before it lets go,
+        // so an empty file or a line not yet whole means a holder that is starting or ending:
+        // try again for up to half a second before refusing without its details.
+        let mut tries = 0;
+        loop {
+            match file.try_lock() {
+                Ok(()) => break,
+                Err(TryLockError::WouldBlock) => match holder(&path) {
+                    Some(holder) => return Err(ResultsError::Busy { dir: dir.to_path_buf(), holder }),
+                    None if tries < 50 => {
+                        tries += 1;
+                        std::thread::sleep(std::time::Duration::from_millis(10));
+                    }
+                    None => {
+                        let holder = "another process".to_string();
+                        return Err(ResultsError::Busy { dir: dir.to_path_buf(), holder });
+                    }
+                },
+                Err(TryLockError::Error(e)) => {
+                    return Err(ResultsError::Io(io::Error::new(
+                        e.kind(),
+                        format!("{}: cannot lock ({e}); does this file system support flock?", path.display()),
+                    )))
+                }
             }
         }
         let host = gethostname::gethostname();
@@ -104,17 +118,9 @@ impl Drop for DirLock {
     }
 }
 
-/// The holder's line of a lock file. The holder writes it right after locking, so a file still
-/// empty, or with a line not yet whole, is read again for up to half a second.
-fn holder(path: &Path) -> String {
-    for _ in 0..50 {
-        match fs::read_to_string(path) {
-            Ok(text) if text.ends_with('\n') => return text.trim().to_string(),
-            Ok(_) => std::thread::sleep(std::time::Duration::from_millis(10)),
-            Err(_) => break,
-        }
-    }
-    "another process".to_string()
+/// The holder's line of a lock file, if it is there whole.
+fn holder(path: &Path) -> Option<String> {
+    fs::read_to_string(path).ok().filter(|text| text.ends_with('\n')).map(|text| text.trim().to_string())
 }
 
 /// The text of `path`, empty when there is no such file.
