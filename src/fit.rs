@@ -900,7 +900,8 @@ mod tests {
 
     #[test]
     fn data_outside_the_scene_is_refused_by_row_and_column() {
-        let scene = Scene::default();
+        let mut scene = Scene::default();
+        scene.time.end = Some(6000.0);
         let point = ProfilePoint { tau: 10.0, z: 0.5, c_a: 0.2, c_b: None, sigma: None };
         let set =
             |points: Vec<ProfilePoint>| DataSet { name: "d.csv".into(), measurements: Measurements::Profiles(points) };

@@ -57,22 +57,25 @@ fn run_writes_profiles_centroids_and_summary() {
     let out = grainsort(&["run", "--quiet", "--out", dir.path().to_str().unwrap(), "--set", "time.output_count=10"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(stdout.contains("reached the end time") && stdout.contains("t_0.99"), "{stdout}");
+    assert!(stdout.contains("reached the steady state") && stdout.contains("t_0.99"), "{stdout}");
+    // Without time.end: 10 times from 10⁻³ T to T = 1/(P|K|) = 7178 (docs/model.md §8), of
+    // which 8 come before the steady stop at τ ≈ 2700, and the stop itself.
 
     let profiles = std::fs::read_to_string(dir.path().join("profiles.csv")).unwrap();
     let mut lines = profiles.lines();
     assert_eq!(lines.next(), Some("tau,z,x,c_a,c_b,u"));
-    assert_eq!(lines.count(), 11 * 200, "200 cells at τ = 0 and 10 output times");
+    assert_eq!(lines.count(), 10 * 200, "200 cells at τ = 0, 8 output times and the stop");
     let centroids = std::fs::read_to_string(dir.path().join("centroids.csv")).unwrap();
     assert!(centroids.starts_with("tau,z_a,z_b,progress\n"));
-    assert_eq!(centroids.lines().count(), 12);
+    assert_eq!(centroids.lines().count(), 11);
     let transport = std::fs::read_to_string(dir.path().join("transport.csv")).unwrap();
     assert!(transport.starts_with("tau,q_a,q_b,mean_velocity,distance\n"));
-    assert_eq!(transport.lines().count(), 12);
+    assert_eq!(transport.lines().count(), 11);
 
     let s = summary(dir.path());
-    assert_eq!(s["stop_reason"], "end-time");
-    assert_eq!(s["tau_end"], 6000.0);
+    assert_eq!(s["stop_reason"], "steady-state");
+    let end = s["tau_end"].as_f64().unwrap();
+    assert!((2000.0..3500.0).contains(&end), "τ_end = {end}: the steady stop, between T/4 and T/2");
     assert_eq!(s["scene"]["grid"]["cells"], 200);
     assert_eq!(s["scene"]["domain"], serde_json::json!([0.0, 1.0]));
     let k = s["coefficients"]["K"].as_f64().unwrap();
@@ -100,12 +103,16 @@ fn run_writes_profiles_centroids_and_summary() {
         assert!(s["stats"][key].is_number(), "stats.{key} missing");
     }
     assert!(s["wall_seconds"].as_f64().unwrap() > 0.0);
-    assert!(s["steady_state_error"].as_f64().unwrap() < 1e-6);
+    let tolerance = s["scene"]["time"]["stop_at_steady"].as_f64().unwrap();
+    assert!((tolerance - 7.085e-5).abs() < 1e-8, "the default tied to the tolerances: {tolerance}");
+    assert!(s["steady_state_error"].as_f64().unwrap() <= tolerance);
     assert!(s["warnings"].as_array().unwrap().is_empty());
-    // Sorted by τ = 6000 (docs/model.md §9: ū = 6.59978 in the continuous steady state).
+    // Sorted at the stop (docs/model.md §9: ū = 6.59978 in the continuous steady state), and
+    // ū changes little while it sorts.
     let u = s["transport"]["mean_velocity"].as_f64().unwrap();
     assert!((u / 6.59978 - 1.0).abs() < 1e-3, "ū = {u}");
-    assert!(s["transport"]["distance"].as_f64().unwrap() > 6000.0 * 6.59);
+    let distance = s["transport"]["distance"].as_f64().unwrap();
+    assert!((distance / (end * u) - 1.0).abs() < 0.02, "x' = {distance} after τ = {end}");
     assert!(s["time_scale_seconds"].is_null() && s["t_progress_seconds"].is_null());
 }
 
@@ -203,8 +210,8 @@ fn default_scene_counters_match_the_snapshot() {
     assert!(out.status.success());
     let s = summary(dir.path());
     // The same scene on an independent BDF with a banded Jacobian (docs/model.md §8): 260
-    // steps to 99 % progress at τ = 1477. This run goes on to τ = 6000, where the state is
-    // steady and BDF's steps grow geometrically: a few dozen more.
+    // steps to 99 % progress at τ = 1477. This run goes on to the steady state (τ ≈ 2700),
+    // where BDF's steps grow geometrically: a few dozen more.
     let t99 = s["t_progress"]["0.99"].as_f64().unwrap();
     assert!((t99 / 1477.0 - 1.0).abs() < 0.01, "t_0.99 = {t99} (docs/model.md §8: 1477)");
     let steps = s["stats"]["steps"].as_u64().unwrap();
@@ -239,7 +246,7 @@ fn a_closed_stdout_ends_quietly_and_loses_nothing() {
     assert!(run.stderr.is_empty());
     let files = ["centroids.csv", "centroids.svg", "profiles.csv", "profiles.svg", "summary.json", "transport.csv"];
     assert_eq!(names(&tmp.path().join("run")), files);
-    assert_eq!(summary(&tmp.path().join("run"))["stop_reason"], "end-time");
+    assert_eq!(summary(&tmp.path().join("run"))["stop_reason"], "steady-state");
 
     quiet(&with_closed_stdout(&["steady", "--out", &dir("steady")]), 0);
     assert_eq!(names(&tmp.path().join("steady")), ["steady.csv", "summary.json"]);
@@ -437,7 +444,8 @@ fn exit_codes_mean_the_same_in_every_subcommand() {
 fn sensitivity_writes_its_files_and_refuses_unknown_parameters() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().to_str().unwrap();
-    let ran = grainsort(&["sensitivity", "-q", "--params", "slope_deg,mean_x", "--out", out, "--set", "grid.cells=50"]);
+    let set = ["--set", "grid.cells=50", "--set", "time.end=6000"];
+    let ran = grainsort(&[&["sensitivity", "-q", "--params", "slope_deg,mean_x", "--out", out][..], &set].concat());
     assert!(ran.status.success(), "{}", String::from_utf8_lossy(&ran.stderr));
     let json: Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("sensitivity.json")).unwrap()).unwrap();
@@ -551,7 +559,7 @@ fn bad_data_files_are_one_line_naming_file_line_and_column() {
         ("missing.csv", "tau,z\n100,0.5\n", "line 1, column `c_a`"),
         ("nan.csv", "tau,z,c_a\n100,0.5,0.2\n200,0.5,NaN\n", "line 3, column `c_a`"),
         ("outside.csv", "tau,z,c_a,c_b\n100,0.5,0.2,0.3\n100,1.5,0.2,0.3\n", "line 3, column `z`"),
-        ("late.csv", "tau,z_a,z_b\n100,0.6,0.4\n7000,0.6,0.4\n", "line 3, column `tau`"),
+        ("late.csv", "tau,z_a,z_b\n100,0.6,0.4\n1e15,0.6,0.4\n", "line 3, column `tau`"),
         ("text.csv", "tau,z_a,z_b,sigma\n100,0.6,high,0.01\n", "line 2, column `z_b`"),
         ("seconds.csv", "t,z_a,z_b\n100,0.6,0.4\n", "line 1, column `t`"),
         ("ragged.csv", "tau,z_a,z_b\n100,0.6\n", "line 2"),

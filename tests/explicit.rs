@@ -5,13 +5,14 @@
 use grainsort::solver::{FailureKind, Method};
 use grainsort::{simulate, Error, Scene, Solution};
 
-/// φ = 25°, N cells, to τ = 1000 (past 90 % progress), 10 outputs.
+/// φ = 25°, N cells, to τ = 1000 (past 90 % progress), 10 outputs linearly spaced.
 fn scene(method: Method, cells: usize) -> Scene {
     let mut s = Scene::default();
     s.physics.slope_deg = 25.0;
     s.grid.cells = cells;
     s.time.end = Some(1000.0);
     s.time.output_count = Some(10);
+    s.time.spacing = grainsort::scene::Spacing::Linear;
     s.solver.method = method;
     s.solver.rtol = 1e-8;
     s.solver.atol = 1e-11;

@@ -471,7 +471,7 @@ const BOUNDED: [(&str, &str); 11] = [
     ("time.stop_at_steady", "0.7"),
     ("solver.rtol", "2.0"),
     ("solver.atol", "2.0"),
-    ("solver.initial_step", "1e12"),
+    ("solver.initial_step", "1e15"), // past the horizon, 1e10/P without time.end
 ];
 
 fn bad_assignment() -> impl Strategy<Value = (String, String)> {

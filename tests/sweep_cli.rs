@@ -406,6 +406,8 @@ fn plots_are_drawn_for_a_sweep_and_for_a_run() {
         "--set",
         "time.end=100",
         "--set",
+        "time.spacing=\"linear\"",
+        "--set",
         "output.plots=true",
         "--out",
         run.to_str().unwrap(),

@@ -26,14 +26,16 @@ def same_run(a, b):
 
 def test_default_scene_reaches_99_percent_at_the_documented_time():
     # docs/model.md and the command line: t_0.99 = 1477 for the default scene (25°, N = 200).
+    # Without time.end the default scene runs to the steady state.
     run = grainsort.simulate()
-    assert run.stop_reason == "end-time"
+    assert run.stop_reason == "steady-state"
     assert run.t_progress[0.99] == pytest.approx(1477, rel=0.01)
     assert sorted(run.t_progress) == [0.5, 0.9, 0.95, 0.99]
     assert run.summary["t_progress"]["0.99"] == run.t_progress[0.99]
-    # Progress is p = (z_A − z_A(0)) / (z_A(∞) − z_A(0)): 0 at the start, 1 at the end.
+    # Progress is p = (z_A − z_A(0)) / (z_A(∞) − z_A(0)): 0 at the start, 1 at the end, here
+    # within the steady stop's max |X − X∞| ≤ 7.1e-5.
     p = run.centroids["progress"]
-    assert p[0] == 0.0 and p[-1] == pytest.approx(1.0, abs=1e-6)
+    assert p[0] == 0.0 and 0.999 < p[-1] <= 1.0
     k = np.searchsorted(run.centroids["tau"], run.t_progress[0.99])
     assert p[k - 1] < 0.99 <= p[k]
 
@@ -74,8 +76,8 @@ def test_the_volume_of_a_is_conserved_when_the_grains_have_one_size():
 
 def test_profiles_final_keeps_one_row():
     run = grainsort.simulate(overrides={"output.profiles": "final", "grid.cells": 40})
-    assert run.x.shape == (1, 40) and run.tau[0] == 6000.0
-    assert run.centroids["tau"].size == 61
+    assert run.x.shape == (1, 40) and run.tau[0] == run.centroids["tau"][-1] == run.summary["tau_end"]
+    assert run.centroids["tau"].size >= 21
 
 
 def test_overrides_are_the_toml_file_form(tmp_path):

@@ -58,7 +58,7 @@ MAIN_THREAD = pytest.mark.skipif(
 def test_ctrl_c_interrupts_a_long_run_within_a_tenth_of_a_second(default_sigint):
     assert_ctrl_c_interrupts(lambda: grainsort.simulate(overrides=LONG))
     # The interrupted solve has gone: the next one runs normally.
-    assert grainsort.simulate(overrides={"grid.cells": 20}).stop_reason == "end-time"
+    assert grainsort.simulate(overrides={"grid.cells": 20}).stop_reason == "steady-state"
 
 
 @MAIN_THREAD
@@ -107,5 +107,5 @@ def test_two_runs_in_two_threads_overlap():
     assert thread.is_alive(), "the long run ended before the short one"
     thread.join()
     assert ended["flag"] == "WALL_BUDGET_EXCEEDED"
-    assert short.stop_reason == "end-time" and short_done < ended["at"]
+    assert short.stop_reason == "steady-state" and short_done < ended["at"]
     assert beats > 1000, "the main thread ran Python meanwhile"

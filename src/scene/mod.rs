@@ -87,20 +87,37 @@ pub enum CellSpacing {
 }
 
 /// How `output_count` output times are spaced.
-///
-/// Without `time.end` both span the evolution, which is known before the run: sorting moves
-/// on the time scale T = 1/(P·max(|K|, 1)) (docs/model.md §8), progress is visible (a few per
-/// cent) by 10⁻³ T, and the steady state is reached by about T.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
+#[non_exhaustive]
 pub enum Spacing {
-    /// end·k/n for k = 1 … n. Without `time.end`, whose end is not known before the run, the
-    /// times are those of `log`.
+    /// Spanning the evolution, which is known before the run: sorting moves on the time scale
+    /// T = 1/(P·max(|K|, 1)) (docs/model.md §8), progress is visible (a few per cent) by
+    /// 10⁻³ T, and the steady state is reached by about T. So the times are geometric from
+    /// 10⁻³ T to T (or to `end`, if sooner), then five a decade beyond T up to `end`, or up to
+    /// the steady stop without `end`.
     #[default]
+    Auto,
+    /// end·k/n for k = 1 … n; needs `time.end`.
     Linear,
-    /// Geometric from end·10⁻⁴ to end, for runs spanning decades of τ; without `time.end`, from
-    /// the first visible change, 10⁻³ T, to T, then five times a decade beyond T.
+    /// Geometric from end·10⁻⁴ to end, for runs spanning decades of τ; needs `time.end`.
     Log,
+}
+
+impl Spacing {
+    /// The name used in scenes.
+    pub fn name(self) -> &'static str {
+        match self {
+            Spacing::Auto => "auto",
+            Spacing::Linear => "linear",
+            Spacing::Log => "log",
+        }
+    }
+
+    /// Whether plots of these times want a logarithmic τ axis.
+    pub fn is_geometric(self) -> bool {
+        self != Spacing::Linear
+    }
 }
 
 /// `[time]`.
@@ -108,8 +125,8 @@ pub enum Spacing {
 #[serde(deny_unknown_fields, default)]
 pub struct TimeSpec {
     /// Final time τ_end > 0, at most [`MAX_HORIZON`]/P, and with a first output time of at least
-    /// [`MIN_TIME`]. Default 6000, the source's "final" time at 20–30°. `None` (library only, for
-    /// now): the run ends at the steady state (`stop_at_steady`), within [`MAX_HORIZON`]/P at most.
+    /// [`MIN_TIME`]. Default `None`: the run ends at the steady state (`stop_at_steady`), whatever
+    /// the slope, within [`MAX_HORIZON`]/P at most.
     pub end: Option<f64>,
     /// Explicit output times in [0, end], 0 or at least [`MIN_TIME`], strictly increasing, at most
     /// [`MAX_OUTPUTS`] of them. Exclusive with `output_count`.
@@ -163,10 +180,10 @@ impl Default for GridSpec {
 impl Default for TimeSpec {
     fn default() -> Self {
         TimeSpec {
-            end: Some(6000.0),
+            end: None,
             outputs: None,
             output_count: None,
-            spacing: Spacing::Linear,
+            spacing: Spacing::Auto,
             stop_at_progress: None,
             stop_at_steady: None,
         }
@@ -343,13 +360,13 @@ impl Scene {
             (Some(list), _) => times.extend(list.iter().copied().filter(|&t| t > 0.0 && t < end)),
             (None, count) => {
                 let n = count.unwrap_or(DEFAULT_OUTPUT_COUNT);
-                match self.time.end {
+                match (self.time.end, self.time.spacing) {
                     // The last is τ_end exactly, whatever rounding gives.
-                    Some(end) => times.extend((1..n).map(|k| match self.time.spacing {
-                        Spacing::Linear => end * k as f64 / n as f64,
-                        Spacing::Log => end * 10f64.powf(-4.0 * (n - k) as f64 / (n - 1) as f64),
-                    })),
-                    None => {
+                    (Some(end), Spacing::Linear) => times.extend((1..n).map(|k| end * k as f64 / n as f64)),
+                    (Some(end), Spacing::Log) => {
+                        times.extend((1..n).map(|k| end * 10f64.powf(-4.0 * (n - k) as f64 / (n - 1) as f64)))
+                    }
+                    _ => {
                         let top = self.evolution_time().min(end);
                         let first = FIRST_CHANGE * top;
                         times.extend((1..=n).map(|k| match n {
@@ -521,6 +538,8 @@ mod tests {
     #[test]
     fn output_times_start_at_zero_and_end_at_end() {
         let mut s = Scene::default();
+        s.time.end = Some(6000.0);
+        s.time.spacing = Spacing::Linear;
         s.time.output_count = Some(4);
         assert_eq!(s.output_times(), vec![0.0, 1500.0, 3000.0, 4500.0, 6000.0]);
         s.time.spacing = Spacing::Log;

@@ -197,6 +197,10 @@ impl Scene {
                 ),
             ));
         }
+        // At most the horizon, which without `time.end` depends on P.
+        if let Some(h) = self.solver.initial_step {
+            within("solver.initial_step", h, (Included(MIN_TIME), Included(end)))?;
+        }
         self.validate_first_output()?;
         self.validate_memory()?;
         self.validate_cluster(&numbers)
@@ -257,6 +261,13 @@ impl Scene {
         if let Some(end) = t.end {
             positive("time.end", end)?;
         }
+        if t.end.is_none() && t.spacing != super::Spacing::Auto {
+            return Err(range(
+                "time.spacing",
+                t.spacing.name(),
+                "\"auto\" without time.end, whose end is not known before the run (\"linear\" and \"log\" need it)",
+            ));
+        }
         // Without an end, listed times may lie anywhere before the horizon, checked with P.
         let end = t.end.unwrap_or(f64::MAX);
         if t.outputs.is_some() && t.output_count.is_some() {
@@ -309,9 +320,6 @@ impl Scene {
         }
         if s.max_steps < 1 {
             return Err(range("solver.max_steps", s.max_steps, "an integer ≥ 1"));
-        }
-        if let Some(h) = s.initial_step {
-            within("solver.initial_step", h, (Included(MIN_TIME), Included(self.time.end.unwrap_or(f64::MAX))))?;
         }
         if s.stability_limit_detection && !s.method.is_bdf() {
             return Err(range(
@@ -756,7 +764,8 @@ mod tests {
             (&["solver.jacobian_steps=5", "solver.method=\"adams\""], "solver.jacobian_steps"),
             (&["time.end=1e-200"], "time.end"),
             (&["time.end=1e-137", "time.spacing=\"log\""], "time.end"),
-            (&["depth_ratio=1e-10"], "time.end"),
+            (&["time.end=6000", "depth_ratio=1e-10"], "time.end"),
+            (&["time.spacing=\"log\""], "time.spacing"),
             (&["time.end=1.4e14"], "time.end"),
             (&["domain=[0.5, 0.5000000000000001]"], "domain"),
             (&["model=wet", "domain=[0.9999999999999999, 1.0]"], "domain"),
@@ -778,7 +787,8 @@ mod tests {
         let e = set(&["grid.cells=200000"]).unwrap_err().to_string();
         assert!(e.contains("time.output_count") && e.contains("10000000"), "{e}");
         assert!(set(&["time.end=100", "time.outputs=[1e-140]"]).is_ok());
-        assert!(set(&["grid.cells=163934"]).is_ok() && set(&["grid.cells=163935"]).is_err(), "163934 × 61 ≤ 10⁷");
+        let linear = |cells: &str| set(&["time.end=6000", "time.spacing=\"linear\"", cells]);
+        assert!(linear("grid.cells=163934").is_ok() && linear("grid.cells=163935").is_err(), "163934 × 61 ≤ 10⁷");
         let mut long = Scene::default();
         long.time.outputs = Some((1..=MAX_OUTPUTS + 1).map(|k| k as f64 * 1e-3).collect());
         long.time.end = Some(1e4);

@@ -16,7 +16,6 @@ mod sweep;
 
 use clap::{Args, CommandFactory, Parser, Subcommand};
 use grainsort::output::{plot_dir, prepare, write_run, write_steady, Contents};
-use grainsort::scene::Spacing;
 use grainsort::{simulate_with, steady_state, Error, Failure, Scene, Solution, Warning};
 use std::io;
 use std::path::{Path, PathBuf};
@@ -181,7 +180,7 @@ fn run(args: &SceneArgs, quiet: bool) -> Outcome {
     };
     let written = write_run(&args.out, solution, failure).and_then(|mut w| {
         if solution.scene.output.plots {
-            w.extend(plot_dir(&args.out, None, solution.scene.time.spacing == Spacing::Log)?);
+            w.extend(plot_dir(&args.out, None, solution.scene.time.spacing.is_geometric())?);
         }
         Ok(w)
     });

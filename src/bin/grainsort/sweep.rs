@@ -6,7 +6,6 @@ use clap::Args;
 use grainsort::output::{
     plot_dir, remove_replaced, write_merged, write_run, Contents, Results, ResultsError, PLOTS, RESULTS,
 };
-use grainsort::scene::Spacing;
 use grainsort::sweep::{self, remaining, Point, Record, Shard, Sweep};
 use grainsort::Error;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -209,7 +208,7 @@ pub fn sweep(args: &SweepArgs, quiet: bool) -> Outcome {
         failures.push(e.to_string());
     }
     if points.first().is_some_and(|p| p.scene.output.plots) {
-        let log_tau = points[0].scene.time.spacing == Spacing::Log;
+        let log_tau = points[0].scene.time.spacing.is_geometric();
         if let Err(Exit::Failed(e) | Exit::BadInput(e)) = super::report_written(plot_dir(&args.out, None, log_tau)) {
             failures.push(e);
         }
