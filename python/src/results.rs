@@ -48,6 +48,13 @@ pub struct Run {
     /// Grain velocity u' in units of √(g r_AB) (docs/model.md §9), as `x`.
     #[pyo3(get)]
     u: Py<PyArray2<f64>>,
+    /// Time in seconds of each kept profile, τ·√(r_AB/g) (docs/model.md §10); None unless the
+    /// scene gives `[grains]`.
+    #[pyo3(get)]
+    t: Option<Py<PyArray1<f64>>>,
+    /// Cell centres in metres above the bed, z·h; None unless the scene gives `[grains]`.
+    #[pyo3(get)]
+    y: Option<Py<PyArray1<f64>>>,
     /// 1-D arrays `tau`, `q_a`, `q_b`, `mean_velocity` and `distance` (NaN where not integrated)
     /// at every output time, as transport.csv; empty when `output.transport` is false.
     #[pyo3(get)]
@@ -86,6 +93,12 @@ impl Run {
         centroids.set_item("z_b", c.iter().map(|r| r.z_b).collect::<Vec<_>>().into_pyarray(py))?;
         let progress: Vec<f64> = c.iter().map(|r| r.progress.unwrap_or(f64::NAN)).collect();
         centroids.set_item("progress", progress.into_pyarray(py))?;
+        let grains = solution.scene.physics.grains;
+        if let Some(g) = grains {
+            centroids.set_item("t", c.iter().map(|r| r.tau * g.time_scale()).collect::<Vec<_>>().into_pyarray(py))?;
+        }
+        let seconds = grains.map(|g| solution.tau.mapv(|tau| tau * g.time_scale()).into_pyarray(py).unbind());
+        let metres = grains.map(|g| solution.z.mapv(|z| z * g.depth).into_pyarray(py).unbind());
         let t_progress = PyDict::new(py);
         for p in &solution.progress {
             t_progress.set_item(p.level, p.tau)?;
@@ -106,6 +119,8 @@ impl Run {
         transport.set_item("distance", distance.into_pyarray(py))?;
         Ok(Run {
             u: u.into_pyarray(py).unbind(),
+            t: seconds,
+            y: metres,
             transport: transport.unbind(),
             stop_reason: solution.stop.kind().to_owned(),
             tau: solution.tau.into_pyarray(py).unbind(),

@@ -199,3 +199,18 @@ def test_velocity_and_transport_agree_with_each_other_and_the_slip():
     slipping = grainsort.simulate(overrides={"time.output_count": 12, "slip_velocity": 0.75})
     np.testing.assert_allclose(slipping.u[0] - run.u[0], 0.75, rtol=1e-12)
     np.testing.assert_allclose(slipping.transport["mean_velocity"] - run.transport["mean_velocity"], 0.75, rtol=1e-6)
+
+
+def test_grains_give_seconds_and_metres():
+    # docs/model.md §10's check values: these grains give r_A/r_B = 1.2, h/r_AB = 10 and the
+    # time scale √(r_AB/g) = 0.0236781 s.
+    grains = {"diameter_a": 0.006, "diameter_b": 0.005, "density_a": 2650.0, "density_b": 2500.0, "depth": 0.055}
+    run = grainsort.simulate({"grains": grains, "grid": {"cells": 40}})
+    scale = run.summary["time_scale_seconds"]
+    assert scale == pytest.approx(0.0236781, rel=1e-5)
+    np.testing.assert_allclose(run.t, run.tau * scale, rtol=1e-15)
+    np.testing.assert_allclose(run.centroids["t"], run.centroids["tau"] * scale, rtol=1e-15)
+    np.testing.assert_allclose(run.y, run.z * 0.055, rtol=1e-15)
+    assert run.summary["scene"]["size_ratio"] == pytest.approx(1.2, rel=1e-12)
+    plain = grainsort.simulate(overrides={"grid.cells": 40})
+    assert plain.t is None and plain.y is None and "t" not in plain.centroids

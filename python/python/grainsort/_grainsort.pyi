@@ -60,11 +60,17 @@ class Run:
     def u(self) -> npt.NDArray[np.float64]:
         """Grain velocity u' in units of √(g r_AB), as ``x``."""
     @property
+    def t(self) -> Optional[npt.NDArray[np.float64]]:
+        """Time in seconds of each kept profile, τ·√(r_AB/g); None unless the scene gives ``grains``."""
+    @property
+    def y(self) -> Optional[npt.NDArray[np.float64]]:
+        """Cell centres in metres above the bed, z·h; None unless the scene gives ``grains``."""
+    @property
     def transport(self) -> Dict[str, npt.NDArray[np.float64]]:
         """1-D arrays ``tau``, ``q_a``, ``q_b``, ``mean_velocity``, ``distance`` (NaN where not integrated) at every output time."""
     @property
     def centroids(self) -> Dict[str, npt.NDArray[np.float64]]:
-        """1-D arrays ``tau``, ``z_a``, ``z_b``, ``progress`` (NaN where undefined) at every output time."""
+        """1-D arrays ``tau``, ``z_a``, ``z_b``, ``progress`` (NaN where undefined) at every output time, and ``t`` (s) when the scene gives ``grains``."""
     @property
     def t_progress(self) -> Dict[float, float]:
         """{level: τ}: the first τ at which sorting progress reached each level watched."""
