@@ -716,22 +716,29 @@ pub fn fit(problem: &FitProblem, options: &FitOptions) -> Result<FitResult, FitE
     let mut current = run(&theta)?;
     for _round in 0..4 {
         let sigma = sigmas(&set_sigma);
-        // The runs of this round, to take the estimate's from without running it again.
-        let mut seen: Vec<(Vec<f64>, Evaluation)> = Vec::new();
+        // The lowest-cost run of this round, which is the estimate's: taken without running
+        // it again. (Only an estimate that is not, the start of the round, keeps `current`.)
+        let mut best: Option<(f64, Vec<f64>, Evaluation)> = None;
         let min = minimise(theta.clone(), current.weighted(&sigma), &lo, &hi, options, |t| {
             evaluations += 1;
             let e = run(t).ok()?;
             let w = e.weighted(&sigma);
-            seen.push((t.to_vec(), e));
+            let cost = w.0.norm_squared();
+            if best.as_ref().is_none_or(|b| cost < b.0) {
+                best = Some((cost, t.to_vec(), e));
+            }
             Some(w)
         });
         iterations += min.iterations;
         converged = min.converged;
         active = min.active;
-        if let Some(k) = seen.iter().position(|(t, _)| *t == min.theta) {
-            current = seen.swap_remove(k).1;
+        if let Some((_, t, e)) = best.filter(|b| b.1 == min.theta) {
+            (theta, current) = (t, e);
+        } else if min.theta != theta {
+            evaluations += 1;
+            current = run(&min.theta)?;
+            theta = min.theta;
         }
-        theta = min.theta;
         // The noise of each data set without sigma, from its share of the degrees of freedom.
         let mut changed = false;
         for (s, sigma_s) in set_sigma.iter_mut().enumerate() {

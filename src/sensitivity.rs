@@ -448,8 +448,8 @@ impl Problem for Sensitive {
         s: &[&[f64]],
         sdot: &mut [&mut [f64]],
     ) -> Result<(), RhsError> {
-        // One Jacobian for all the parameters; SUNDIALS calls back one at a time, so the
-        // borrow is never contended.
+        // One Jacobian for all the parameters; SUNDIALS calls back from one thread and never
+        // from within a callback, so the borrow is never contended.
         let mut band = self.band.borrow_mut();
         self.op.jacobian(t, y, &mut *band);
         for ((derivative, s), sdot) in self.derivatives.iter().zip(s).zip(sdot.iter_mut()) {

@@ -85,11 +85,7 @@ impl Grains {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn assert_sig(actual: f64, expected: f64, digits: i32) {
-        let tol = 0.5 * 10f64.powi(1 - digits) * expected.abs();
-        assert!((actual - expected).abs() <= tol, "{actual} differs from {expected} beyond {digits} digits");
-    }
+    use crate::model::tests::assert_sig;
 
     /// The check of docs/model.md §10.
     #[test]

@@ -478,7 +478,7 @@ impl Physics {
 mod tests {
     use super::*;
 
-    fn assert_sig(actual: f64, expected: f64, digits: i32) {
+    pub(super) fn assert_sig(actual: f64, expected: f64, digits: i32) {
         let tol = 0.5 * 10f64.powi(1 - digits) * expected.abs();
         assert!(
             (actual - expected).abs() <= tol,

@@ -50,12 +50,8 @@ pub fn transport(x: &[f64], u: &[f64], widths: &[f64], conc: &[f64], size_ratio:
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::tests::assert_sig;
     use crate::model::{continuous_constant, steady_profile, Model};
-
-    fn assert_sig(actual: f64, expected: f64, digits: i32) {
-        let tol = 0.5 * 10f64.powi(1 - digits) * expected.abs();
-        assert!((actual - expected).abs() <= tol, "{actual} differs from {expected} beyond {digits} digits");
-    }
 
     /// V at the four slopes of docs/model.md §9.
     #[test]
