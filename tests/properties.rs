@@ -72,8 +72,8 @@ proptest! {
 /// How the output times of [`any_scene`] are given.
 #[derive(Debug, Clone)]
 enum Outputs {
-    /// `time.output_count`, log-spaced or not.
-    Count(usize, bool),
+    /// `time.output_count`, spaced so.
+    Count(usize, Spacing),
     /// `time.outputs` as fractions of τ_end (sorted and deduplicated before use).
     List(Vec<f64>),
 }
@@ -111,50 +111,59 @@ fn any_scene() -> impl Strategy<Value = Scene> {
             ..Physics::default()
         });
     let outputs = prop_oneof![
-        (1usize..50, any::<bool>()).prop_map(|(n, log)| Outputs::Count(n, log)),
+        (1usize..50, proptest::sample::select(vec![Spacing::Auto, Spacing::Linear, Spacing::Log]))
+            .prop_map(|(n, spacing)| Outputs::Count(n, spacing)),
         proptest::collection::vec(0.0..=1.0f64, 1..20).prop_map(Outputs::List),
     ];
     let stops = (proptest::option::weighted(0.3, 0.05..0.99f64), proptest::option::weighted(0.3, -8.0..-2.0f64));
     let solver = (proptest::sample::select(Method::ALL.to_vec()), -10.0..-2.0f64, -12.0..-4.0f64);
     let output =
         (proptest::sample::select(vec![ProfileOutput::All, ProfileOutput::Final, ProfileOutput::None]), any::<bool>());
-    (physics, (3usize..=300, any::<bool>(), 0.05..0.95f64), (-3.0..1.0f64, outputs, stops), solver, output).prop_map(
-        |(
-            physics,
-            (cells, clustered, fraction),
-            (horizon, outputs, (progress, steady)),
-            (method, rtol, atol),
-            (profiles, centroids),
-        )| {
-            let mut s = Scene { physics, ..Scene::default() };
-            s.grid.cells = cells;
-            s.grid.spacing = if clustered { CellSpacing::Clustered } else { CellSpacing::Uniform };
-            s.grid.cluster_fraction = fraction;
-            s.time.end = Some(10f64.powf(horizon) * time_scale(&s.physics));
-            match outputs {
-                Outputs::Count(n, log) => {
-                    s.time.output_count = Some(n);
-                    s.time.spacing = if log { Spacing::Log } else { Spacing::Linear };
-                }
-                Outputs::List(mut f) => {
-                    f.sort_by(f64::total_cmp);
-                    f.dedup();
-                    s.time.outputs = Some(f.iter().map(|f| f * s.horizon()).collect());
-                }
-            }
-            s.time.stop_at_progress = progress;
-            s.time.stop_at_steady = steady.map(|e| 10f64.powf(e));
-            s.solver.method = method;
-            s.solver.rtol = 10f64.powf(rtol);
-            s.solver.atol = 10f64.powf(atol);
-            // Budgets keep every case short; running out of them is a typed failure.
-            s.solver.max_steps = MAX_STEPS;
-            s.solver.max_seconds = Some(0.25);
-            s.output.profiles = profiles;
-            s.output.centroids = centroids;
-            s
-        },
+    (
+        physics,
+        (3usize..=300, any::<bool>(), 0.05..0.95f64),
+        (prop_oneof![3 => (-3.0..1.0f64).prop_map(Some), 1 => Just(None)], outputs, stops),
+        solver,
+        output,
     )
+        .prop_map(
+            |(
+                physics,
+                (cells, clustered, fraction),
+                (horizon, outputs, (progress, steady)),
+                (method, rtol, atol),
+                (profiles, centroids),
+            )| {
+                let mut s = Scene { physics, ..Scene::default() };
+                s.grid.cells = cells;
+                s.grid.spacing = if clustered { CellSpacing::Clustered } else { CellSpacing::Uniform };
+                s.grid.cluster_fraction = fraction;
+                // Without an end, to the steady state.
+                s.time.end = horizon.map(|h| 10f64.powf(h) * time_scale(&s.physics));
+                match outputs {
+                    Outputs::Count(n, spacing) => {
+                        s.time.output_count = Some(n);
+                        s.time.spacing = spacing;
+                    }
+                    Outputs::List(mut f) => {
+                        f.sort_by(f64::total_cmp);
+                        f.dedup();
+                        s.time.outputs = Some(f.iter().map(|f| f * s.horizon()).collect());
+                    }
+                }
+                s.time.stop_at_progress = progress;
+                s.time.stop_at_steady = steady.map(|e| 10f64.powf(e));
+                s.solver.method = method;
+                s.solver.rtol = 10f64.powf(rtol);
+                s.solver.atol = 10f64.powf(atol);
+                // Budgets keep every case short; running out of them is a typed failure.
+                s.solver.max_steps = MAX_STEPS;
+                s.solver.max_seconds = Some(0.25);
+                s.output.profiles = profiles;
+                s.output.centroids = centroids;
+                s
+            },
+        )
 }
 
 /// The step budget of a case: small enough for the test's run time, and for the

@@ -102,6 +102,18 @@ fn quadratures_match_the_closed_form_at_outputs_and_events() {
     }
 }
 
+/// A stopping event is the run's last output, seen once.
+#[test]
+fn a_stopping_event_is_reached_once() {
+    let options = Options { rtol: 1e-9, atol: 1e-12, ..Options::default() };
+    let mut integ = integrator(&Linear, &Linear, &options).unwrap();
+    let mut seen = Seen::default();
+    integrate(integ.as_mut(), &[0.0, 0.5, 1.0, 2.0, 5.0], &[], &[0], &mut seen).unwrap();
+    let times: Vec<f64> = seen.0.iter().map(|(t, _)| *t).collect();
+    assert_eq!(times.len(), 4, "{times:?}");
+    assert!((times[3] - 10f64.ln() / 2.0).abs() < 1e-7, "{times:?}");
+}
+
 /// The default scene with q = ū(X) = mean over cells of [1 − (1 − z)^(3/2)] (1 − X δr), the
 /// shape of the mean grain velocity of docs/model.md §9 (V = 1): the transport's travel
 /// distance is its integral.
@@ -166,7 +178,7 @@ fn a_velocity_quadrature_on_the_default_scene_matches_the_trapezoid_rule() {
     let profile = grid.centres().iter().map(|z| 1.0 - (1.0 - z).powf(1.5)).collect();
     let op = FiniteVolume::new(physics, &physics.coefficients(), grid);
     let travelled = Travelled { op, profile, delta_r: physics.delta_r() };
-    let end = scene.horizon();
+    let end = 6000.0; // the source's "final" time, well into the steady state at 25°
     let outputs: Vec<f64> = (0..=20_000).map(|k| end * k as f64 / 20_000.0).collect();
 
     let mut with = integrator(&travelled, &(), &scene.solver).unwrap();

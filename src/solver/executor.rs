@@ -66,13 +66,14 @@ pub fn integrate(
                 Advance::Event(fired) => {
                     let t = integ.time();
                     fired.iter().for_each(|&k| observer.event(t, k));
-                    observer.reached(&*integ);
+                    // A stopping event is also the last output: one `reached` for both.
                     if let Some(&k) = fired.iter().find(|k| stops.contains(k)) {
                         observer.output(t, integ.state());
                         observer.reached(&*integ);
                         observer.advanced(t, &integ.stats());
                         return Ok(Halt::Event(k));
                     }
+                    observer.reached(&*integ);
                 }
             }
         }
