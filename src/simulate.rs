@@ -286,6 +286,9 @@ impl Velocity {
 struct Sorting {
     op: FiniteVolume,
     velocity: Velocity,
+    /// Per cell, w c V [1 − (1 − z)^(3/2)] / Σ w c: ū(X) is a dot product with these (see
+    /// [`Sorting::mean_velocity`]).
+    mean_velocity_weights: Vec<f64>,
     concentration: Vec<f64>,
     size_ratio: f64,
     steady: Vec<f64>,
@@ -309,8 +312,13 @@ impl Sorting {
         if let Some(p) = scene.time.stop_at_progress.filter(|p| !levels.contains(p)) {
             levels.push(p);
         }
+        let velocity = Velocity::new(scene, coefficients, z);
+        let mass: f64 = op.grid().widths().iter().zip(&concentration).map(|(w, c)| w * c).sum();
+        let mean_velocity_weights =
+            op.grid().widths().iter().zip(&concentration).zip(&velocity.shear).map(|((w, c), s)| w * c * s / mass);
         let mut sorting = Sorting {
-            velocity: Velocity::new(scene, coefficients, z),
+            mean_velocity_weights: mean_velocity_weights.collect(),
+            velocity,
             concentration,
             size_ratio: physics.size_ratio,
             z_a0: 0.0,
@@ -335,6 +343,14 @@ impl Sorting {
 
     fn transport(&self, x: &[f64]) -> Transport {
         transport(x, &self.velocity.at(x), self.op.grid().widths(), &self.concentration, self.size_ratio)
+    }
+
+    /// ū = Σ w u (c_A + c_B) / Σ w c of [`Sorting::transport`] in one pass and without the
+    /// split into fractions, since c_A + c_B = c: u₀' + Σ m (1 − X δr) with m the
+    /// `mean_velocity_weights`. It is the distance quadrature's integrand, at every step.
+    fn mean_velocity(&self, x: &[f64]) -> f64 {
+        let v = &self.velocity;
+        v.slip + x.iter().zip(&self.mean_velocity_weights).map(|(&x, &m)| m * (1.0 - x * v.delta_r)).sum::<f64>()
     }
 
     /// p(τ), or `None` when the steady state does not move z_A (K = 0).
@@ -397,7 +413,7 @@ impl Problem for Travelling<'_> {
         1
     }
     fn quadrature(&self, _t: f64, y: &[f64], q: &mut [f64]) -> Result<(), RhsError> {
-        q[0] = self.0.transport(y).mean_velocity;
+        q[0] = self.0.mean_velocity(y);
         // An iterate far outside [−½, ½] can make ū non-finite: a smaller step is tried.
         if q[0].is_finite() {
             Ok(())
@@ -863,6 +879,22 @@ mod tests {
             assert!(out.iter().all(|g| g.is_finite()), "{wild}: {out:?}");
             // Nothing fires: below every progress level, and far from the steady state.
             assert!(out[..sorting.levels.len()].iter().all(|&g| g < 0.0) && out[sorting.levels.len()] > 0.0);
+        }
+    }
+
+    /// The quadrature's one-pass ū is the transport's, on wet and clustered grids with slip.
+    #[test]
+    fn the_mean_velocity_is_the_transports() {
+        for (model, spacing) in [(crate::Model::Dry, CellSpacing::Uniform), (crate::Model::Wet, CellSpacing::Clustered)]
+        {
+            let mut scene = Scene::default();
+            (scene.physics.model, scene.physics.slip_velocity, scene.physics.size_ratio) = (model, 0.7, 1.6);
+            scene.grid.spacing = spacing;
+            let scene = scene.resolved();
+            let sorting = Sorting::new(&scene, &scene.physics.coefficients()).unwrap();
+            let x: Vec<f64> = (0..scene.grid.cells).map(|i| 0.5 * (i as f64 * 0.37).sin()).collect();
+            let (fast, slow) = (sorting.mean_velocity(&x), sorting.transport(&x).mean_velocity);
+            assert!((fast / slow - 1.0).abs() < 1e-13, "{model:?}: {fast} vs {slow}");
         }
     }
 
