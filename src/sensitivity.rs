@@ -383,8 +383,8 @@ impl Chain {
 /// The scene's operator with the forward sensitivity equations of a [`Chain`]'s bases.
 struct Sensitive {
     op: FiniteVolume,
-    /// Per base, the operator whose right-hand side is ∂f/∂θ_j.
-    derivatives: Vec<FiniteVolume>,
+    /// Per base, the operator whose right-hand side is ∂f/∂θ_j; `None` where it is zero.
+    derivatives: Vec<Option<FiniteVolume>>,
     /// The initial sensitivity of every cell, per base.
     initial: Vec<f64>,
     /// The bases' typical sizes (CVODES' `pbar`).
@@ -398,8 +398,9 @@ impl Sensitive {
         let (mut derivatives, mut initial, mut scales) = (Vec::new(), Vec::new(), Vec::new());
         for &base in &chain.bases {
             // ∂f/∂K at fixed P; ∂f/∂X̄ = 0 at fixed K and P, X̄ entering through the initial state.
-            let dk = if base == Base::K { 1.0 } else { 0.0 };
-            derivatives.push(op.derivative(physics, Dual64::new(chain.k, dk), Dual64::from(chain.p)));
+            derivatives.push(
+                (base == Base::K).then(|| op.derivative(physics, Dual64::new(chain.k, 1.0), Dual64::from(chain.p))),
+            );
             initial.push(if base == Base::MeanX { 1.0 } else { 0.0 });
             // A relative change of K is resolved as finely as X; X̄ lies in (−½, ½), as X does.
             scales.push(if base == Base::K && chain.k != 0.0 { chain.k.abs() } else { 1.0 });
@@ -453,7 +454,10 @@ impl Problem for Sensitive {
         let mut band = self.band.borrow_mut();
         self.op.jacobian(t, y, &mut *band);
         for ((derivative, s), sdot) in self.derivatives.iter().zip(s).zip(sdot.iter_mut()) {
-            derivative.rhs(t, y, sdot)?;
+            match derivative {
+                Some(d) => d.rhs(t, y, sdot)?,
+                None => sdot.fill(0.0),
+            }
             band.mul_add(s, sdot);
         }
         Ok(())
