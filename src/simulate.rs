@@ -247,6 +247,16 @@ impl Solution {
         Velocity::new(&self.scene, &self.coefficients, self.z.as_slice().unwrap_or(&[])).at(x)
     }
 
+    /// u' at every kept profile, as [`Solution::x`]: row k at `tau[k]`.
+    pub fn velocity_profiles(&self) -> Array2<f64> {
+        let velocity = Velocity::new(&self.scene, &self.coefficients, self.z.as_slice().unwrap_or(&[]));
+        let mut u = self.x.clone();
+        for mut row in u.rows_mut() {
+            row.iter_mut().zip(&velocity.shear).for_each(|(x, &s)| *x = velocity.of(*x, s));
+        }
+        u
+    }
+
     /// q_A, q_B and ū of a profile of X on this grid (docs/model.md §9).
     pub fn transport_of(&self, x: &[f64]) -> Transport {
         let (widths, conc) = (self.widths.as_slice().unwrap_or(&[]), self.concentration.as_slice().unwrap_or(&[]));
@@ -277,8 +287,13 @@ impl Velocity {
         }
     }
 
+    /// u' in a cell of shear part `shear` where X is `x`.
+    fn of(&self, x: f64, shear: f64) -> f64 {
+        self.slip + shear * (1.0 - x * self.delta_r)
+    }
+
     fn at(&self, x: &[f64]) -> Vec<f64> {
-        x.iter().zip(&self.shear).map(|(&x, &s)| self.slip + s * (1.0 - x * self.delta_r)).collect()
+        x.iter().zip(&self.shear).map(|(&x, &s)| self.of(x, s)).collect()
     }
 }
 

@@ -104,11 +104,7 @@ impl Run {
             t_progress.set_item(p.level, p.tau)?;
         }
         let warnings = PyList::new(py, solution.warnings.iter().map(|w| w.to_string()))?;
-        let mut u = solution.x.clone();
-        for mut row in u.rows_mut() {
-            let x = row.to_vec();
-            row.assign(&ndarray::Array1::from(solution.velocities(&x)));
-        }
+        let u = solution.velocity_profiles();
         let transport = PyDict::new(py);
         let t = &solution.transport;
         transport.set_item("tau", t.iter().map(|r| r.tau).collect::<Vec<_>>().into_pyarray(py))?;

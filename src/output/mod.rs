@@ -328,9 +328,9 @@ fn write_profiles(w: &mut dyn Write, solution: &Solution) -> io::Result<()> {
     let grains = solution.scene.physics.grains;
     let header = ["tau", "z", "x", "c_a", "c_b", "u", "t", "y"];
     w.write_record(&header[..if grains.is_some() { 8 } else { 6 }]).map_err(csv_io)?;
+    let velocities = solution.velocity_profiles();
     for (k, &tau) in solution.tau.iter().enumerate() {
-        let (x, c_a, c_b) = (solution.x.row(k), solution.c_a.row(k), solution.c_b.row(k));
-        let u = solution.velocities(&x.to_vec());
+        let (x, c_a, c_b, u) = (solution.x.row(k), solution.c_a.row(k), solution.c_b.row(k), velocities.row(k));
         for i in 0..x.len() {
             let row = (tau, solution.z[i], x[i], c_a[i], c_b[i], u[i]);
             match grains {
