@@ -63,7 +63,7 @@ impl std::fmt::Display for StopReason {
             StopReason::EndTime => write!(f, "reached the end time"),
             StopReason::Progress { level } => write!(f, "reached {}% sorting progress", level * 100.0),
             StopReason::SteadyState { tolerance } => {
-                write!(f, "reached the steady state (max |X − X∞| ≤ {tolerance:e})")
+                write!(f, "reached the steady state (max |X − X∞| ≤ {tolerance:.2e})")
             }
             StopReason::SolverFailure => write!(f, "stopped by a solver failure"),
         }
