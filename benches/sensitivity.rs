@@ -38,8 +38,12 @@ fn cpu_seconds() -> f64 {
 
 fn main() {
     let two = [Parameter::SlopeDeg, Parameter::Restitution];
-    let runners: [(&str, &[Parameter]); 4] =
-        [("plain run", &[]), ("1 parameter", &two[..1]), ("2 parameters", &two), ("8 parameters", &Parameter::ALL)];
+    let runners: [(&str, &[Parameter]); 4] = [
+        ("plain run", &[]),
+        ("1 parameter", &two[..1]),
+        ("2 parameters", &two),
+        ("8 parameters", &Parameter::DIMENSIONLESS[..8]),
+    ];
     println!("| scene | runner | fastest wall time | wall ratio | CPU time per call | CPU ratio | steps |");
     println!("|---|---|---|---|---|---|---|");
     for (slope, cells, rounds) in CASES {

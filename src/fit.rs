@@ -679,6 +679,14 @@ pub fn fit(problem: &FitProblem, options: &FitOptions) -> Result<FitResult, FitE
             "{p} follows from the scene's [grains]: fit it in a scene that gives the ratios instead"
         )));
     }
+    if free.contains(&Parameter::SlipVelocity) {
+        return Err(FitError::Free(
+            "slip_velocity moves the grains, not their sorting: no profile or centroid depends on it".into(),
+        ));
+    }
+    if let Some(p) = free.iter().find(|p| p.of_grains() && problem.scene.physics.grains.is_none()) {
+        return Err(FitError::Free(format!("{p} is a field of [grains], which the scene does not give")));
+    }
     problem.scene.validate().map_err(Error::Scene)?;
     for d in &problem.data {
         d.check(&problem.scene)?;

@@ -30,24 +30,25 @@
 //! and so θ, these are the sensitivities of the discrete problem on the scene's own grid.
 
 use crate::discretise::FiniteVolume;
-use crate::model::{centroids, steady_x, Centroids, Inputs, Physics};
+use crate::model::{centroids, steady_x, Centroids, Grains, Inputs, Physics};
 use crate::scene::{self, FieldRange, Scene, SceneError};
 use crate::simulate::{simulate_extended, steady_constant};
 use crate::solver::{BandSink, Integrator, Method, Observer, Problem, RhsError, Stats};
 use crate::{Error, Solution, StopReason};
 use ndarray::{Array1, Array2};
-use num_dual::Dual64;
+use num_dual::{Dual64, DualNum};
 use serde::{Deserialize, Serialize};
 use std::cell::RefCell;
 use std::fmt;
+use std::ops::Bound::Unbounded;
 use std::str::FromStr;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
 /// A parameter of the physics that sensitivities can be taken with respect to, named by its
 /// scene key. Adding one takes a variant, its key in [`Parameter::key`] and [`Parameter::ALL`],
-/// the input it seeds in [`Parameter::seeded`], its field in [`Parameter::set`] and its range in
-/// [`Parameter::range`].
+/// the inputs it seeds in [`Parameter::seeded`], its field in [`Parameter::value`] and
+/// [`Parameter::set`] and its range in [`Parameter::range`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 #[non_exhaustive]
@@ -68,11 +69,26 @@ pub enum Parameter {
     MaxConcentration,
     /// `mean_x`, X̄.
     MeanX,
+    /// `slip_velocity`, u₀'. It moves the grains, not their sorting: every sensitivity of X,
+    /// the centroids and t_p to it is zero.
+    SlipVelocity,
+    /// `grains.diameter_a`, d_A (m), through r_A/r_B, m_A/m_B and h/r_AB.
+    DiameterA,
+    /// `grains.diameter_b`, d_B (m), through r_A/r_B, m_A/m_B and h/r_AB.
+    DiameterB,
+    /// `grains.density_a`, ρ_A (kg/m³), through m_A/m_B.
+    DensityA,
+    /// `grains.density_b`, ρ_B (kg/m³), through m_A/m_B.
+    DensityB,
+    /// `grains.depth`, h (m), through h/r_AB.
+    Depth,
 }
 
 impl Parameter {
-    /// Every parameter, in the order the CLI lists them.
-    pub const ALL: [Parameter; 8] = [
+    /// Every parameter, in the order the CLI lists them. `grains.gravity` is not one: it only
+    /// scales τ to seconds, t = τ·√(r_AB/g), so everything in τ is independent of it and a
+    /// time in seconds has the elasticity −½.
+    pub const ALL: [Parameter; 14] = [
         Parameter::SlopeDeg,
         Parameter::Restitution,
         Parameter::Alpha,
@@ -81,6 +97,25 @@ impl Parameter {
         Parameter::DepthRatio,
         Parameter::MaxConcentration,
         Parameter::MeanX,
+        Parameter::SlipVelocity,
+        Parameter::DiameterA,
+        Parameter::DiameterB,
+        Parameter::DensityA,
+        Parameter::DensityB,
+        Parameter::Depth,
+    ];
+
+    /// The parameters of every scene, with or without `[grains]`: all but the grains' own.
+    pub const DIMENSIONLESS: [Parameter; 9] = [
+        Parameter::SlopeDeg,
+        Parameter::Restitution,
+        Parameter::Alpha,
+        Parameter::SizeRatio,
+        Parameter::MassRatio,
+        Parameter::DepthRatio,
+        Parameter::MaxConcentration,
+        Parameter::MeanX,
+        Parameter::SlipVelocity,
     ];
 
     /// The scene key.
@@ -94,26 +129,60 @@ impl Parameter {
             Parameter::DepthRatio => "depth_ratio",
             Parameter::MaxConcentration => "max_concentration",
             Parameter::MeanX => "mean_x",
+            Parameter::SlipVelocity => "slip_velocity",
+            Parameter::DiameterA => "grains.diameter_a",
+            Parameter::DiameterB => "grains.diameter_b",
+            Parameter::DensityA => "grains.density_a",
+            Parameter::DensityB => "grains.density_b",
+            Parameter::Depth => "grains.depth",
         }
     }
 
-    /// The parameter's value in `physics`.
-    pub fn value(self, physics: &Physics) -> f64 {
-        let x = physics.inputs();
-        *self.field(&x)
+    /// Whether the parameter is a field of `[grains]`, which the scene must then give.
+    pub fn of_grains(self) -> bool {
+        !Parameter::DIMENSIONLESS.contains(&self)
     }
 
-    /// Sets the parameter's field of `physics` to `value` (unchecked: validate the scene after).
+    /// The parameter's value in `physics`; NaN for a field of `[grains]` that it does not give.
+    pub fn value(self, physics: &Physics) -> f64 {
+        let grain = |f: fn(&Grains) -> f64| physics.grains.as_ref().map_or(f64::NAN, f);
+        match self {
+            Parameter::SlopeDeg => physics.slope_deg,
+            Parameter::Restitution => physics.restitution,
+            Parameter::Alpha => physics.alpha,
+            Parameter::SizeRatio => physics.size_ratio,
+            Parameter::MassRatio => physics.mass_ratio,
+            Parameter::DepthRatio => physics.depth_ratio,
+            Parameter::MaxConcentration => physics.max_concentration,
+            Parameter::MeanX => physics.mean_x,
+            Parameter::SlipVelocity => physics.slip_velocity,
+            Parameter::DiameterA => grain(|g| g.diameter_a),
+            Parameter::DiameterB => grain(|g| g.diameter_b),
+            Parameter::DensityA => grain(|g| g.density_a),
+            Parameter::DensityB => grain(|g| g.density_b),
+            Parameter::Depth => grain(|g| g.depth),
+        }
+    }
+
+    /// Sets the parameter's field of `physics` to `value` (unchecked: validate the scene after);
+    /// nothing for a field of `[grains]` that it does not give.
     pub fn set(self, physics: &mut Physics, value: f64) {
-        let field = match self {
-            Parameter::SlopeDeg => &mut physics.slope_deg,
-            Parameter::Restitution => &mut physics.restitution,
-            Parameter::Alpha => &mut physics.alpha,
-            Parameter::SizeRatio => &mut physics.size_ratio,
-            Parameter::MassRatio => &mut physics.mass_ratio,
-            Parameter::DepthRatio => &mut physics.depth_ratio,
-            Parameter::MaxConcentration => &mut physics.max_concentration,
-            Parameter::MeanX => &mut physics.mean_x,
+        let field = match (self, physics.grains.as_mut()) {
+            (Parameter::SlopeDeg, _) => &mut physics.slope_deg,
+            (Parameter::Restitution, _) => &mut physics.restitution,
+            (Parameter::Alpha, _) => &mut physics.alpha,
+            (Parameter::SizeRatio, _) => &mut physics.size_ratio,
+            (Parameter::MassRatio, _) => &mut physics.mass_ratio,
+            (Parameter::DepthRatio, _) => &mut physics.depth_ratio,
+            (Parameter::MaxConcentration, _) => &mut physics.max_concentration,
+            (Parameter::MeanX, _) => &mut physics.mean_x,
+            (Parameter::SlipVelocity, _) => &mut physics.slip_velocity,
+            (Parameter::DiameterA, Some(g)) => &mut g.diameter_a,
+            (Parameter::DiameterB, Some(g)) => &mut g.diameter_b,
+            (Parameter::DensityA, Some(g)) => &mut g.density_a,
+            (Parameter::DensityB, Some(g)) => &mut g.density_b,
+            (Parameter::Depth, Some(g)) => &mut g.depth,
+            (_, None) => return,
         };
         *field = value;
     }
@@ -123,14 +192,18 @@ impl Parameter {
         match self {
             Parameter::SlopeDeg => scene::SLOPE_DEG_RANGE,
             Parameter::Restitution => scene::RESTITUTION_RANGE,
-            Parameter::Alpha | Parameter::MassRatio | Parameter::DepthRatio => scene::POSITIVE,
             Parameter::SizeRatio => scene::SIZE_RATIO_BOUNDS,
             Parameter::MaxConcentration => scene::MAX_CONCENTRATION_RANGE,
             Parameter::MeanX => scene::MEAN_X_RANGE,
+            Parameter::SlipVelocity => (Unbounded, Unbounded),
+            _ => scene::POSITIVE,
         }
     }
 
-    /// The inputs of `physics` as dual numbers whose derivative part is d/dθ for this θ.
+    /// The inputs of `physics` as dual numbers whose derivative part is d/dθ for this θ: the
+    /// field itself, or for a field of `[grains]` the three ratios that follow from it
+    /// (docs/model.md §10), or nothing for `slip_velocity`. `physics` has its ratios from its
+    /// grains, if any ([`Physics::with_grains`]).
     pub fn seeded(self, physics: &Physics) -> Inputs<Dual64> {
         let x = physics.inputs();
         let mut seeded = Inputs {
@@ -143,34 +216,32 @@ impl Parameter {
             depth_ratio: Dual64::from(x.depth_ratio),
             mean_x: Dual64::from(x.mean_x),
         };
-        self.field_mut(&mut seeded).eps = 1.0;
+        let field = match self {
+            Parameter::SlopeDeg => &mut seeded.slope_deg,
+            Parameter::Restitution => &mut seeded.restitution,
+            Parameter::Alpha => &mut seeded.alpha,
+            Parameter::SizeRatio => &mut seeded.size_ratio,
+            Parameter::MassRatio => &mut seeded.mass_ratio,
+            Parameter::DepthRatio => &mut seeded.depth_ratio,
+            Parameter::MaxConcentration => &mut seeded.max_concentration,
+            Parameter::MeanX => &mut seeded.mean_x,
+            Parameter::SlipVelocity => return seeded,
+            _ => {
+                if let Some(g) = physics.grains {
+                    let seed = |p: Parameter, v: f64| Dual64::new(v, if p == self { 1.0 } else { 0.0 });
+                    let (da, db) = (seed(Parameter::DiameterA, g.diameter_a), seed(Parameter::DiameterB, g.diameter_b));
+                    let (ra, rb) = (seed(Parameter::DensityA, g.density_a), seed(Parameter::DensityB, g.density_b));
+                    let h = seed(Parameter::Depth, g.depth);
+                    // As Grains::size_ratio, mass_ratio and depth_ratio compute them.
+                    seeded.size_ratio = da / db;
+                    seeded.mass_ratio = ra / rb * (da / db).powi(3);
+                    seeded.depth_ratio = h / ((da + db) * 0.5);
+                }
+                return seeded;
+            }
+        };
+        field.eps = 1.0;
         seeded
-    }
-
-    fn field<D>(self, x: &Inputs<D>) -> &D {
-        match self {
-            Parameter::SlopeDeg => &x.slope_deg,
-            Parameter::Restitution => &x.restitution,
-            Parameter::Alpha => &x.alpha,
-            Parameter::SizeRatio => &x.size_ratio,
-            Parameter::MassRatio => &x.mass_ratio,
-            Parameter::DepthRatio => &x.depth_ratio,
-            Parameter::MaxConcentration => &x.max_concentration,
-            Parameter::MeanX => &x.mean_x,
-        }
-    }
-
-    fn field_mut<D>(self, x: &mut Inputs<D>) -> &mut D {
-        match self {
-            Parameter::SlopeDeg => &mut x.slope_deg,
-            Parameter::Restitution => &mut x.restitution,
-            Parameter::Alpha => &mut x.alpha,
-            Parameter::SizeRatio => &mut x.size_ratio,
-            Parameter::MassRatio => &mut x.mass_ratio,
-            Parameter::DepthRatio => &mut x.depth_ratio,
-            Parameter::MaxConcentration => &mut x.max_concentration,
-            Parameter::MeanX => &mut x.mean_x,
-        }
     }
 
     /// The allowed keys, comma-separated, for messages.
@@ -292,8 +363,16 @@ pub fn sensitivity_with(
                 .into(),
         }));
     }
+    if let Some(p) = params.iter().find(|p| p.of_grains() && scene.physics.grains.is_none()) {
+        return Err(Error::Scene(SceneError::Range {
+            field: p.key(),
+            value: "a parameter".into(),
+            allowed: "a field of [grains] only when the scene gives [grains]; this one gives the ratios".into(),
+        }));
+    }
     let mut collector = Collector { records: Vec::new(), pending_output: false, outer: observer };
-    let chain = Chain::new(&scene.physics, params);
+    // The ratios that [grains] gives, as the run (on the resolved scene) uses them.
+    let chain = Chain::new(&scene.physics.with_grains(), params);
     let solution = simulate_extended(scene, |scene, _, op| Sensitive::new(&scene.physics, op, &chain), &mut collector)?;
     let derive = Derive::new(&solution, params)?;
     chain.expand(&mut collector.records, &derive.op);

@@ -191,3 +191,32 @@ fn parameters_the_data_cannot_separate_are_warned_about() {
         assert!((e.estimate - truth).abs() < 3.0 * e.std_error.unwrap(), "{e:?}");
     }
 }
+
+/// With [grains], the layer depth h is fitted through h/r_AB: data made at h = 0.055 m
+/// (h/r_AB = 10, docs/model.md §10) fitted from 0.04 m. u₀' cannot be free.
+#[test]
+fn a_field_of_the_grains_is_fitted_through_its_ratios() {
+    let mut truth = truth();
+    truth.physics.grains = Some(grainsort::model::Grains {
+        diameter_a: 0.006,
+        diameter_b: 0.005,
+        density_a: 2650.0,
+        density_b: 2500.0,
+        depth: 0.055,
+        gravity: 9.81,
+    });
+    let mut scene = truth.clone();
+    Parameter::Depth.set(&mut scene.physics, 0.04);
+    let problem = FitProblem { scene, data: data_of(&truth, 3), free: vec![Parameter::Depth, Parameter::Alpha] };
+    let r = fit(&problem, &FitOptions::default()).unwrap();
+    assert!(r.converged, "{:?}", r.warnings);
+    for (e, truth) in r.params.iter().zip([0.055, 1.0]) {
+        let se = e.std_error.unwrap();
+        assert!((e.estimate - truth).abs() < 3.0 * se && se < 0.02 * truth, "{e:?}");
+    }
+    assert_eq!(Parameter::Depth.value(&r.scene.physics), r.params[0].estimate);
+    let slip = FitProblem { free: vec![Parameter::SlipVelocity], ..problem };
+    assert!(fit(&slip, &FitOptions::default()).unwrap_err().to_string().contains("slip_velocity"));
+    let plain = FitProblem { scene: self::truth(), data: data(3), free: vec![Parameter::DiameterA] };
+    assert!(fit(&plain, &FitOptions::default()).unwrap_err().to_string().contains("grains.diameter_a"));
+}

@@ -45,27 +45,17 @@ fn derivatives(sens: &Sensitivities, j: usize, entry: (usize, usize)) -> Vec<f64
 
 fn set(scene: &Scene, p: Parameter, v: f64) -> Scene {
     let mut s = scene.clone();
-    let ph = &mut s.physics;
-    match p {
-        Parameter::SlopeDeg => ph.slope_deg = v,
-        Parameter::Restitution => ph.restitution = v,
-        Parameter::Alpha => ph.alpha = v,
-        Parameter::SizeRatio => ph.size_ratio = v,
-        Parameter::MassRatio => ph.mass_ratio = v,
-        Parameter::DepthRatio => ph.depth_ratio = v,
-        Parameter::MaxConcentration => ph.max_concentration = v,
-        Parameter::MeanX => ph.mean_x = v,
-        _ => unreachable!(),
-    }
+    p.set(&mut s.physics, v);
+    assert_eq!(p.value(&s.physics), v, "{p} was set");
     s
 }
 
-fn check(scene: &Scene, entry: (usize, usize)) {
-    let sens = sensitivity(scene, &Parameter::ALL).unwrap();
+fn check(scene: &Scene, params: &[Parameter], entry: (usize, usize)) {
+    let sens = sensitivity(scene, params).unwrap();
     assert_eq!(sens.tau.len(), sens.solution.centroids.len());
     let base = quantities(&sens.solution, entry);
     let mut worst = 0.0f64;
-    for (j, &p) in Parameter::ALL.iter().enumerate() {
+    for (j, &p) in params.iter().enumerate() {
         let v = p.value(&scene.physics);
         let h = if v == 0.0 { 1e-5 } else { 1e-5 * v.abs() };
         let plus = quantities(&simulate(&set(scene, p, v + h)).unwrap(), entry);
@@ -87,7 +77,36 @@ fn check(scene: &Scene, entry: (usize, usize)) {
 
 #[test]
 fn dry_sensitivities_match_finite_differences() {
-    check(&scene(Model::Dry, 25.0, 0.0), (10, 45));
+    check(&scene(Model::Dry, 25.0, 0.0), &Parameter::DIMENSIONLESS, (10, 45));
+}
+
+/// The grains of docs/model.md §10's check (r_A/r_B = 1.2, h/r_AB = 10): each of their fields
+/// acts through the three ratios it sets.
+#[test]
+fn grain_sensitivities_match_finite_differences() {
+    let mut s = scene(Model::Dry, 25.0, 0.0);
+    s.physics.grains = Some(grainsort::model::Grains {
+        diameter_a: 0.006,
+        diameter_b: 0.005,
+        density_a: 2650.0,
+        density_b: 2500.0,
+        depth: 0.055,
+        gravity: 9.81,
+    });
+    let grains: Vec<Parameter> = Parameter::ALL.into_iter().filter(|p| p.of_grains()).collect();
+    assert_eq!(grains.len(), 5);
+    check(&s, &grains, (10, 45));
+}
+
+/// u₀' moves the grains, not their sorting; a field of [grains] needs a scene that gives them.
+#[test]
+fn slip_velocity_has_no_effect_on_sorting_and_grain_fields_need_grains() {
+    let s = scene(Model::Dry, 25.0, 0.0);
+    let sens = sensitivity(&s, &[Parameter::SlipVelocity]).unwrap();
+    assert!(sens.dx[0].iter().all(|&d| d == 0.0));
+    assert_eq!(sens.time_to_progress(0.5).unwrap().derivative[0], 0.0);
+    let e = sensitivity(&s, &[Parameter::DiameterA]).unwrap_err().to_string();
+    assert!(e.contains("`grains.diameter_a`") && e.contains("[grains]") && !e.contains('\n'), "{e}");
 }
 
 /// The full closure, where c_M enters K (with the simplified one it only sets c, which
@@ -96,7 +115,7 @@ fn dry_sensitivities_match_finite_differences() {
 fn wet_sensitivities_with_the_full_closure_match_finite_differences() {
     let mut s = scene(Model::Wet, 22.0, 0.1);
     s.physics.coefficients = CoefficientSet::Full;
-    check(&s, (10, 40));
+    check(&s, &Parameter::DIMENSIONLESS, (10, 40));
 }
 
 /// Stopped at 90 % progress, the final centroids are taken at t_0.9, which moves with θ.
