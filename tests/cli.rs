@@ -587,3 +587,44 @@ fn bad_data_files_are_one_line_naming_file_line_and_column() {
     // Nothing was computed, nothing written.
     assert!(!dir.path().join("fit.json").exists());
 }
+
+/// With [grains], data in seconds, fitted, and fit.svg in seconds and metres.
+#[test]
+fn a_fit_with_grains_reads_seconds_and_plots_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    let grains = [
+        ("diameter_a", "0.006"),
+        ("diameter_b", "0.005"),
+        ("density_a", "2650"),
+        ("density_b", "2500"),
+        ("depth", "0.055"),
+    ]
+    .map(|(k, v)| format!("grains.{k}={v}"));
+    let mut set: Vec<&str> = vec!["--set", "grid.cells=30", "--set", "time.end=2000"];
+    grains.iter().for_each(|g| set.extend(["--set", g]));
+    let truth = d("truth");
+    assert!(grainsort(&[&["run", "-q", "--out", &truth][..], &set].concat()).status.success());
+    // tau,z_a,z_b,progress,t → t,z_a,z_b
+    let run = std::fs::read_to_string(dir.path().join("truth/centroids.csv")).unwrap();
+    let history: Vec<String> = run
+        .lines()
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            format!("{},{},{}", f[4], f[1], f[2])
+        })
+        .collect();
+    assert_eq!(history[0], "t,z_a,z_b");
+    let data = d("centroids.csv");
+    std::fs::write(&data, history.join("\n") + "\n").unwrap();
+    let fitted = d("fit");
+    let args =
+        [&["fit", "--data", &data, "--free", "grains.depth", "--set", "grains.depth=0.05", "--out", &fitted][..], &set];
+    let out = grainsort(&args.concat());
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let json: Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("fit/fit.json")).unwrap()).unwrap();
+    let depth = json["params"]["grains.depth"]["estimate"].as_f64().unwrap();
+    assert!((depth / 0.055 - 1.0).abs() < 1e-4, "{json}");
+    let svg = std::fs::read_to_string(dir.path().join("fit/fit.svg")).unwrap();
+    assert!(svg.contains("time t, s") && !svg.contains("dimensionless time"), "the centroid panel in seconds");
+}

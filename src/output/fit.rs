@@ -206,6 +206,13 @@ fn figure(result: &FitResult, data: &[DataSet]) -> io::Result<String> {
     use super::plot::{fit_figure, ErrorAxis, FitPanel, FitSeries};
     let model = &result.model;
     let row = |tau: f64| model.tau.iter().position(|&t| t == tau);
+    // With [grains], seconds and metres (docs/model.md §10), as the run's own plots.
+    let grains = result.scene.physics.grains;
+    let (seconds, metres) = grains.map_or((1.0, 1.0), |g| (g.time_scale(), g.depth));
+    let when = |tau: f64| match grains {
+        Some(_) => format!("t = {} s", super::plot::number(tau * seconds)),
+        None => format!("τ = {tau}"),
+    };
     let panels: Vec<FitPanel> = data
         .iter()
         .zip(&result.noise)
@@ -221,24 +228,25 @@ fn figure(result: &FitResult, data: &[DataSet]) -> io::Result<String> {
                     for (k, &tau) in times.iter().enumerate() {
                         let at: Vec<&ProfilePoint> = points.iter().filter(|p| p.tau == tau).collect();
                         let curve = |c: &ndarray::Array2<f64>| -> Vec<(f64, f64)> {
-                            row(tau)
-                                .map_or(Vec::new(), |r| c.row(r).iter().zip(&model.z).map(|(&c, &z)| (c, z)).collect())
+                            row(tau).map_or(Vec::new(), |r| {
+                                c.row(r).iter().zip(&model.z).map(|(&c, &z)| (c, z * metres)).collect()
+                            })
                         };
                         series.push(FitSeries {
-                            label: format!("c_A, τ = {tau}"),
+                            label: format!("c_A, {}", when(tau)),
                             colour: k,
                             style: 0,
-                            points: at.iter().map(|p| (p.c_a, p.z)).collect(),
+                            points: at.iter().map(|p| (p.c_a, p.z * metres)).collect(),
                             errors: at.iter().map(|p| sigma(p.sigma)).collect(),
                             curve: curve(&model.c_a),
                         });
                         if at.iter().any(|p| p.c_b.is_some()) {
                             let with_b: Vec<&&ProfilePoint> = at.iter().filter(|p| p.c_b.is_some()).collect();
                             series.push(FitSeries {
-                                label: format!("c_B, τ = {tau}"),
+                                label: format!("c_B, {}", when(tau)),
                                 colour: k,
                                 style: 1,
-                                points: with_b.iter().map(|p| (p.c_b.unwrap_or(f64::NAN), p.z)).collect(),
+                                points: with_b.iter().map(|p| (p.c_b.unwrap_or(f64::NAN), p.z * metres)).collect(),
                                 errors: with_b.iter().map(|p| sigma(p.sigma)).collect(),
                                 curve: curve(&model.c_b),
                             });
@@ -247,20 +255,21 @@ fn figure(result: &FitResult, data: &[DataSet]) -> io::Result<String> {
                     FitPanel {
                         title: format!("{name}: profiles"),
                         x_desc: "volume concentration c_A, c_B".into(),
-                        y_desc: "height z = y/h".into(),
+                        y_desc: if grains.is_some() { "height y above the bed, m" } else { "height z = y/h" }.into(),
                         errors: ErrorAxis::X,
                         series,
                     }
                 }
                 Measurements::Centroids(points) => {
-                    let curve =
-                        |f: fn(&crate::CentroidRow) -> f64| model.centroids.iter().map(|c| (c.tau, f(c))).collect();
+                    let curve = |f: fn(&crate::CentroidRow) -> f64| {
+                        model.centroids.iter().map(|c| (c.tau * seconds, f(c))).collect()
+                    };
                     let series = vec![
                         FitSeries {
                             label: "z_A".into(),
                             colour: 0,
                             style: 0,
-                            points: points.iter().map(|p| (p.tau, p.z_a)).collect(),
+                            points: points.iter().map(|p| (p.tau * seconds, p.z_a)).collect(),
                             errors: points.iter().map(|p| sigma(p.sigma)).collect(),
                             curve: curve(|c| c.z_a),
                         },
@@ -268,14 +277,14 @@ fn figure(result: &FitResult, data: &[DataSet]) -> io::Result<String> {
                             label: "z_B".into(),
                             colour: 2,
                             style: 1,
-                            points: points.iter().map(|p| (p.tau, p.z_b)).collect(),
+                            points: points.iter().map(|p| (p.tau * seconds, p.z_b)).collect(),
                             errors: points.iter().map(|p| sigma(p.sigma)).collect(),
                             curve: curve(|c| c.z_b),
                         },
                     ];
                     FitPanel {
                         title: format!("{name}: centroids"),
-                        x_desc: "dimensionless time τ".into(),
+                        x_desc: if grains.is_some() { "time t, s" } else { "dimensionless time τ" }.into(),
                         y_desc: "centroid height z_A, z_B".into(),
                         errors: ErrorAxis::Y,
                         series,

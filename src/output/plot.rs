@@ -285,7 +285,7 @@ fn superscript(k: i64) -> String {
 }
 
 /// A number for a title or legend, to four significant digits: 6000, 22.5, 1.431·10⁵.
-fn number(v: f64) -> String {
+pub(crate) fn number(v: f64) -> String {
     if v == 0.0 || !v.is_finite() {
         return format!("{v}");
     }
