@@ -260,6 +260,12 @@ fn the_slurm_scripts_reproduce_a_local_sweep() {
         )),
         "{stdout}"
     );
+    #[cfg(unix)]
+    for path in [&array, &merge] {
+        use std::os::unix::fs::PermissionsExt;
+        let mode = std::fs::metadata(path).unwrap().permissions().mode();
+        assert_eq!(mode & 0o100, 0o100, "{} is executable", path.display());
+    }
     let script = std::fs::read_to_string(&array).unwrap();
     for line in ["#SBATCH --array=1-4\n", "#SBATCH --time=00:10:00\n", "#SBATCH --partition=debug\n", "--shard auto"] {
         assert!(script.contains(line), "{line} in {script}");

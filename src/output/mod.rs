@@ -217,15 +217,18 @@ pub fn prepare(dir: &Path, contents: Contents) -> io::Result<()> {
             format!("{}: holds a sweep's {RESULTS}, which a single result would mix with", dir.display()),
         ));
     }
-    temp_file(dir).map(drop).map_err(context(dir))
+    temp_file(dir, false).map(drop).map_err(context(dir))
 }
 
-fn temp_file(dir: &Path) -> io::Result<tempfile::NamedTempFile> {
+/// A temporary file in `dir`, to become a file of the umask's mode (executable for `script`).
+fn temp_file(dir: &Path, script: bool) -> io::Result<tempfile::NamedTempFile> {
     let mut builder = tempfile::Builder::new();
     builder.prefix(TEMP_PREFIX);
     // The default 0600 of a temporary file would stay with the file it becomes.
     #[cfg(unix)]
-    builder.permissions(std::os::unix::fs::PermissionsExt::from_mode(0o666));
+    builder.permissions(std::os::unix::fs::PermissionsExt::from_mode(if script { 0o777 } else { 0o666 }));
+    #[cfg(not(unix))]
+    let _ = script;
     builder.tempfile_in(dir)
 }
 
@@ -233,12 +236,21 @@ fn temp_file(dir: &Path) -> io::Result<tempfile::NamedTempFile> {
 /// which is synced and renamed over `path`. When anything fails, the temporary file is
 /// removed and whatever was at `path` is left as it was. Errors name `path`.
 pub fn write_atomic(path: &Path, write: impl FnOnce(&mut dyn Write) -> io::Result<()>) -> io::Result<()> {
+    write_whole(path, false, write)
+}
+
+/// [`write_atomic`] for a shell script `text`: executable from the moment it has its name.
+pub fn write_script(path: &Path, text: &str) -> io::Result<()> {
+    write_whole(path, true, |w| w.write_all(text.as_bytes()))
+}
+
+fn write_whole(path: &Path, script: bool, write: impl FnOnce(&mut dyn Write) -> io::Result<()>) -> io::Result<()> {
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
     };
     let fail = |e: io::Error| io::Error::new(e.kind(), format!("cannot write {}: {e}", path.display()));
-    let mut file = temp_file(dir).map_err(fail)?;
+    let mut file = temp_file(dir, script).map_err(fail)?;
     let mut w = BufWriter::new(file.as_file_mut());
     write(&mut w).and_then(|()| w.flush()).map_err(fail)?;
     drop(w);

@@ -3,7 +3,7 @@
 
 use super::{Exit, Outcome};
 use clap::Args;
-use grainsort::output::write_atomic;
+use grainsort::output::write_script;
 use std::path::{Path, PathBuf};
 
 #[derive(Args)]
@@ -151,13 +151,7 @@ exec {grainsort} --quiet merge \"${{shards[@]}}\" --out {out_q}\n",
     let mut written = Vec::new();
     for (file, text) in [("array.sh", &array), ("merge.sh", &merge)] {
         let path = scripts.join(file);
-        write_atomic(&path, |w| w.write_all(text.as_bytes())).map_err(|e| Exit::Failed(e.to_string()))?;
-        #[cfg(unix)]
-        {
-            use std::os::unix::fs::PermissionsExt;
-            std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o755))
-                .map_err(|e| Exit::Failed(format!("{}: {e}", path.display())))?;
-        }
+        write_script(&path, text).map_err(|e| Exit::Failed(e.to_string()))?;
         written.push(path);
     }
     let [array, merge] = [&written[0], &written[1]].map(|p| quote(&p.to_string_lossy()));
