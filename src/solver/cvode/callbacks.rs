@@ -220,7 +220,7 @@ pub(super) unsafe extern "C" fn max_norm_weights<P: Problem, E: Events>(
 }
 
 /// A SUNDIALS band matrix's storage seen through [`BandSink`].
-struct BandStorage<'m> {
+pub(super) struct BandStorage<'m> {
     data: &'m mut [f64],
     ldim: usize,
     smu: usize,
@@ -235,7 +235,7 @@ impl BandSink for BandStorage<'_> {
 }
 
 /// A SUNDIALS dense (column-major) matrix seen through [`BandSink`].
-struct DenseStorage<'m> {
+pub(super) struct DenseStorage<'m> {
     data: &'m mut [f64],
     rows: usize,
 }
@@ -247,37 +247,49 @@ impl BandSink for DenseStorage<'_> {
     }
 }
 
-pub(super) unsafe extern "C" fn band_jacobian<P: Problem, E: Events>(
-    t: f64,
-    y: sys::N_Vector,
-    _fy: sys::N_Vector,
-    jac: sys::SUNMatrix,
-    data: *mut c_void,
-    _tmp1: sys::N_Vector,
-    _tmp2: sys::N_Vector,
-    _tmp3: sys::N_Vector,
-) -> c_int {
-    let body = |cb: &Callbacks<'_, P, E>| {
-        // SAFETY: y is a live vector of length n, only read; `jac` is the band matrix we
-        // attached, zeroed by CVODE, with ldim × columns doubles of storage that nothing
-        // else touches during the call.
-        let (y, mut storage) = unsafe {
+/// A kind of SUNMatrix, and its storage for [`jacobian`] to fill.
+pub(super) trait MatrixKind {
+    /// The storage as a [`BandSink`].
+    type Storage<'m>: BandSink;
+    /// # Safety
+    /// `jac` is a live matrix of this kind that nothing else touches while the result lives.
+    unsafe fn storage<'m>(jac: sys::SUNMatrix) -> Self::Storage<'m>;
+}
+
+/// SUNDIALS' band matrix.
+pub(super) enum Band {}
+
+/// SUNDIALS' dense matrix.
+pub(super) enum Dense {}
+
+impl MatrixKind for Band {
+    type Storage<'m> = BandStorage<'m>;
+    unsafe fn storage<'m>(jac: sys::SUNMatrix) -> BandStorage<'m> {
+        // SAFETY: a band matrix, per the contract: ldim × columns doubles of storage.
+        unsafe {
             let (ldim, columns) =
                 (super::index(sys::SUNBandMatrix_LDim(jac)), super::index(sys::SUNBandMatrix_Columns(jac)));
             let smu = super::index(sys::SUNBandMatrix_StoredUpperBandwidth(jac));
-            (
-                slice(y, cb.n),
-                BandStorage { data: raw_slice_mut(sys::SUNBandMatrix_Data(jac), ldim * columns), ldim, smu },
-            )
-        };
-        cb.problem.jacobian(t, y, &mut storage);
-        0
-    };
-    // SAFETY: SUNDIALS passes back the user data the driver registered.
-    unsafe { guard(data, body) }
+            BandStorage { data: raw_slice_mut(sys::SUNBandMatrix_Data(jac), ldim * columns), ldim, smu }
+        }
+    }
 }
 
-pub(super) unsafe extern "C" fn dense_jacobian<P: Problem, E: Events>(
+impl MatrixKind for Dense {
+    type Storage<'m> = DenseStorage<'m>;
+    unsafe fn storage<'m>(jac: sys::SUNMatrix) -> DenseStorage<'m> {
+        // SAFETY: a dense matrix, per the contract: rows × columns doubles.
+        unsafe {
+            let (rows, columns) =
+                (super::index(sys::SUNDenseMatrix_Rows(jac)), super::index(sys::SUNDenseMatrix_Columns(jac)));
+            DenseStorage { data: raw_slice_mut(sys::SUNDenseMatrix_Data(jac), rows * columns), rows }
+        }
+    }
+}
+
+/// CVODE's Jacobian function for a [`Band`] or [`Dense`] matrix: [`Problem::jacobian`] into
+/// the matrix's storage.
+pub(super) unsafe extern "C" fn jacobian<P: Problem, E: Events, M: MatrixKind>(
     t: f64,
     y: sys::N_Vector,
     _fy: sys::N_Vector,
@@ -288,13 +300,9 @@ pub(super) unsafe extern "C" fn dense_jacobian<P: Problem, E: Events>(
     _tmp3: sys::N_Vector,
 ) -> c_int {
     let body = |cb: &Callbacks<'_, P, E>| {
-        // SAFETY: y is a live vector of length n, only read; `jac` is the zeroed dense
-        // matrix we attached, rows × columns doubles that nothing else touches meanwhile.
-        let (y, mut storage) = unsafe {
-            let (rows, columns) =
-                (super::index(sys::SUNDenseMatrix_Rows(jac)), super::index(sys::SUNDenseMatrix_Columns(jac)));
-            (slice(y, cb.n), DenseStorage { data: raw_slice_mut(sys::SUNDenseMatrix_Data(jac), rows * columns), rows })
-        };
+        // SAFETY: y is a live vector of length n, only read; `jac` is the matrix of kind M we
+        // attached, zeroed by CVODE, whose storage nothing else touches during the call.
+        let (y, mut storage) = unsafe { (slice(y, cb.n), M::storage(jac)) };
         cb.problem.jacobian(t, y, &mut storage);
         0
     };

@@ -1,7 +1,7 @@
 //! CVODE's linear multistep methods as an [`Engine`]: BDF with grainsort's band LU or
 //! Debian's band and dense solvers, and Adams with fixed-point iteration.
 
-use super::callbacks::{band_jacobian, dense_jacobian, linear_system, projection};
+use super::callbacks::{jacobian, linear_system, projection, Band, Dense};
 use super::flags::{cvls_setup, cvode_return, cvode_setup, Return};
 use super::{
     freed, got, linsys, non_null, Call, Context, Engine, ErrHandlerFn, EwtFn, LongGetter, Memory, Null, RhsFn, RootFn,
@@ -207,7 +207,7 @@ impl Engine for Cvode {
                 self.attach(a, |a| non_null("SUNLinSol_Band", unsafe { sys::SUNLinSol_Band(y.0, a, ctx.0) }))?;
                 if options.method == Method::BdfBandSundials {
                     // SAFETY: live memory with the linear solver attached.
-                    check_ls("CVodeSetJacFn", unsafe { sys::CVodeSetJacFn(mem, Some(band_jacobian::<P, E>)) })?;
+                    check_ls("CVodeSetJacFn", unsafe { sys::CVodeSetJacFn(mem, Some(jacobian::<P, E, Band>)) })?;
                 }
             }
             Method::BdfDense => {
@@ -216,7 +216,7 @@ impl Engine for Cvode {
                 // SAFETY: as above.
                 self.attach(a, |a| non_null("SUNLinSol_Dense", unsafe { sys::SUNLinSol_Dense(y.0, a, ctx.0) }))?;
                 // SAFETY: live memory with the linear solver attached.
-                check_ls("CVodeSetJacFn", unsafe { sys::CVodeSetJacFn(mem, Some(dense_jacobian::<P, E>)) })?;
+                check_ls("CVodeSetJacFn", unsafe { sys::CVodeSetJacFn(mem, Some(jacobian::<P, E, Dense>)) })?;
             }
             Method::Adams => {
                 // SAFETY: as above.
