@@ -105,18 +105,9 @@ impl Parameter {
         Parameter::Depth,
     ];
 
-    /// The parameters of every scene, with or without `[grains]`: all but the grains' own.
-    pub const DIMENSIONLESS: [Parameter; 9] = [
-        Parameter::SlopeDeg,
-        Parameter::Restitution,
-        Parameter::Alpha,
-        Parameter::SizeRatio,
-        Parameter::MassRatio,
-        Parameter::DepthRatio,
-        Parameter::MaxConcentration,
-        Parameter::MeanX,
-        Parameter::SlipVelocity,
-    ];
+    /// The parameters of every scene, with or without `[grains]`: all but the grains' own,
+    /// which come last in [`Parameter::ALL`].
+    pub const DIMENSIONLESS: &'static [Parameter] = Parameter::ALL.as_slice().split_at(9).0;
 
     /// The scene key.
     pub fn key(self) -> &'static str {

@@ -1,6 +1,8 @@
 //! Calibration end to end: synthetic data made by the library at known parameters, with
 //! seeded Gaussian noise, fitted back.
 
+mod common;
+
 use grainsort::fit::{fit, CentroidPoint, DataSet, FitOptions, FitProblem, Measurements, ProfilePoint};
 use grainsort::{simulate, Parameter, Scene};
 use rand::rngs::StdRng;
@@ -197,14 +199,7 @@ fn parameters_the_data_cannot_separate_are_warned_about() {
 #[test]
 fn a_field_of_the_grains_is_fitted_through_its_ratios() {
     let mut truth = truth();
-    truth.physics.grains = Some(grainsort::model::Grains {
-        diameter_a: 0.006,
-        diameter_b: 0.005,
-        density_a: 2650.0,
-        density_b: 2500.0,
-        depth: 0.055,
-        gravity: 9.81,
-    });
+    truth.physics.grains = Some(common::check_grains());
     let mut scene = truth.clone();
     Parameter::Depth.set(&mut scene.physics, 0.04);
     let problem = FitProblem { scene, data: data_of(&truth, 3), free: vec![Parameter::Depth, Parameter::Alpha] };

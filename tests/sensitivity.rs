@@ -2,6 +2,8 @@
 //! runs, for every parameter, on a dry and a wet scene: the progress times t_0.5 and t_0.95, the
 //! final centroids and separation, and a profile entry ∂X/∂θ.
 
+mod common;
+
 use grainsort::{sensitivity, simulate, CoefficientSet, Model, Parameter, Scene, Sensitivities, Solution, StopReason};
 
 /// N = 60, τ to 3000 (past 99 % at 25°), tight tolerances so that the differences resolve.
@@ -77,7 +79,7 @@ fn check(scene: &Scene, params: &[Parameter], entry: (usize, usize)) {
 
 #[test]
 fn dry_sensitivities_match_finite_differences() {
-    check(&scene(Model::Dry, 25.0, 0.0), &Parameter::DIMENSIONLESS, (10, 45));
+    check(&scene(Model::Dry, 25.0, 0.0), Parameter::DIMENSIONLESS, (10, 45));
 }
 
 /// The grains of docs/model.md §10's check (r_A/r_B = 1.2, h/r_AB = 10): each of their fields
@@ -85,14 +87,7 @@ fn dry_sensitivities_match_finite_differences() {
 #[test]
 fn grain_sensitivities_match_finite_differences() {
     let mut s = scene(Model::Dry, 25.0, 0.0);
-    s.physics.grains = Some(grainsort::model::Grains {
-        diameter_a: 0.006,
-        diameter_b: 0.005,
-        density_a: 2650.0,
-        density_b: 2500.0,
-        depth: 0.055,
-        gravity: 9.81,
-    });
+    s.physics.grains = Some(common::check_grains());
     let grains: Vec<Parameter> = Parameter::ALL.into_iter().filter(|p| p.of_grains()).collect();
     assert_eq!(grains.len(), 5);
     check(&s, &grains, (10, 45));
@@ -115,7 +110,7 @@ fn slip_velocity_has_no_effect_on_sorting_and_grain_fields_need_grains() {
 fn wet_sensitivities_with_the_full_closure_match_finite_differences() {
     let mut s = scene(Model::Wet, 22.0, 0.1);
     s.physics.coefficients = CoefficientSet::Full;
-    check(&s, &Parameter::DIMENSIONLESS, (10, 40));
+    check(&s, Parameter::DIMENSIONLESS, (10, 40));
 }
 
 /// Stopped at 90 % progress, the final centroids are taken at t_0.9, which moves with θ.

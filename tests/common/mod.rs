@@ -22,3 +22,17 @@ pub fn scene(slope: f64, cells: usize, end: f64) -> Scene {
 pub fn bound_tolerance(scene: &Scene) -> f64 {
     scene.solver.local_error_bound(scene.grid.cells, 0.5)
 }
+
+/// The grains of docs/model.md §10's check: d = 6 and 5 mm, ρ = 2650 and 2500 kg/m³,
+/// h = 55 mm (r_A/r_B = 1.2, m_A/m_B = 1.83168, h/r_AB = 10).
+#[allow(dead_code)] // not every test binary that shares this module uses grains
+pub fn check_grains() -> grainsort::model::Grains {
+    grainsort::model::Grains {
+        diameter_a: 0.006,
+        diameter_b: 0.005,
+        density_a: 2650.0,
+        density_b: 2500.0,
+        depth: 0.055,
+        gravity: 9.81,
+    }
+}
