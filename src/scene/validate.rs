@@ -371,7 +371,12 @@ impl Scene {
         let cells = self.grid.cells;
         let times = self.output_time_count();
         if self.output.profiles == ProfileOutput::All && cells.saturating_mul(times) > MAX_PROFILE_VALUES {
-            let list = if self.time.outputs.is_some() { "time.outputs" } else { "time.output_count" };
+            let list = match (&self.time.outputs, self.time.end) {
+                (Some(_), _) => "time.outputs",
+                (None, Some(_)) => "time.output_count",
+                // Up to the safety horizon: how soon the steady stop comes is not known before.
+                (None, None) => "time.output_count up to the horizon 1e10/P of a run without time.end",
+            };
             return Err(range(
                 "grid.cells",
                 cells,
