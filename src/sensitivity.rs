@@ -481,26 +481,9 @@ impl Sensitive {
 }
 
 impl Problem for Sensitive {
-    fn len(&self) -> usize {
-        self.op.len()
-    }
-    fn initial_state(&self) -> Vec<f64> {
-        self.op.initial_state()
-    }
-    fn bandwidths(&self) -> (usize, usize) {
-        self.op.bandwidths()
-    }
+    crate::solver::forward_state!(op);
     fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<(), RhsError> {
         self.op.rhs(t, y, dy)
-    }
-    fn jacobian<S: BandSink>(&self, t: f64, y: &[f64], jac: &mut S) {
-        self.op.jacobian(t, y, jac)
-    }
-    fn has_projection(&self) -> bool {
-        self.op.has_projection()
-    }
-    fn project(&self, y: &mut [f64]) -> bool {
-        self.op.project(y)
     }
     fn sensitivity_count(&self) -> usize {
         self.derivatives.len()

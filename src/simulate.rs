@@ -7,9 +7,7 @@ use crate::model::{
     Transport,
 };
 use crate::scene::{CellSpacing, ProfileOutput, Scene, SceneError};
-use crate::solver::{
-    self, BandSink, Events, Failure, Halt, Integrator, Interruptible, Observer, Problem, RhsError, Stats,
-};
+use crate::solver::{self, Events, Failure, Halt, Integrator, Interruptible, Observer, Problem, RhsError, Stats};
 use crate::warning::MIN_INTERFACE_CELLS;
 use crate::{Error, Warning};
 use ndarray::{Array1, Array2};
@@ -403,26 +401,9 @@ impl Sorting {
 struct Travelling<'a>(&'a Sorting);
 
 impl Problem for Travelling<'_> {
-    fn len(&self) -> usize {
-        self.0.op.len()
-    }
-    fn initial_state(&self) -> Vec<f64> {
-        self.0.op.initial_state()
-    }
-    fn bandwidths(&self) -> (usize, usize) {
-        self.0.op.bandwidths()
-    }
+    crate::solver::forward_state!(0.op);
     fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<(), RhsError> {
         self.0.op.rhs(t, y, dy)
-    }
-    fn jacobian<S: BandSink>(&self, t: f64, y: &[f64], jac: &mut S) {
-        self.0.op.jacobian(t, y, jac)
-    }
-    fn has_projection(&self) -> bool {
-        self.0.op.has_projection()
-    }
-    fn project(&self, y: &mut [f64]) -> bool {
-        self.0.op.project(y)
     }
     fn quadrature_count(&self) -> usize {
         1

@@ -1,6 +1,6 @@
 //! Stopping a run from outside: a flag, set from any thread, that the right-hand side checks.
 
-use super::{BandSink, Problem, RhsError};
+use super::{Problem, RhsError};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 /// A [`Problem`] whose right-hand side fails with [`RhsError::Interrupted`] once `flag` is set,
@@ -23,30 +23,13 @@ impl<'a, P: Problem> Interruptible<'a, P> {
 }
 
 impl<P: Problem> Problem for Interruptible<'_, P> {
-    fn len(&self) -> usize {
-        self.problem.len()
-    }
-    fn initial_state(&self) -> Vec<f64> {
-        self.problem.initial_state()
-    }
-    fn bandwidths(&self) -> (usize, usize) {
-        self.problem.bandwidths()
-    }
+    crate::solver::forward_state!(problem);
     fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<(), RhsError> {
         // Relaxed: the flag orders nothing else, and the next evaluation sees it soon enough.
         if self.flag.is_some_and(|f| f.load(Ordering::Relaxed)) {
             return Err(RhsError::Interrupted);
         }
         self.problem.rhs(t, y, dy)
-    }
-    fn jacobian<S: BandSink>(&self, t: f64, y: &[f64], jac: &mut S) {
-        self.problem.jacobian(t, y, jac)
-    }
-    fn has_projection(&self) -> bool {
-        self.problem.has_projection()
-    }
-    fn project(&self, y: &mut [f64]) -> bool {
-        self.problem.project(y)
     }
     fn quadrature_count(&self) -> usize {
         self.problem.quadrature_count()

@@ -34,6 +34,34 @@ pub trait BandSink {
     fn set(&mut self, i: usize, j: usize, value: f64);
 }
 
+/// In an `impl Problem` for a type that extends another problem, reached as `self.$inner`:
+/// the methods of the state (size, initial state, bandwidths, Jacobian, projection) forwarded
+/// to it, so that only what the extension adds or changes is written out. The right-hand side
+/// is left to the impl (an extension may add to it, or refuse to evaluate it).
+macro_rules! forward_state {
+    ($($inner:tt).+) => {
+        fn len(&self) -> usize {
+            self.$($inner).+.len()
+        }
+        fn initial_state(&self) -> Vec<f64> {
+            self.$($inner).+.initial_state()
+        }
+        fn bandwidths(&self) -> (usize, usize) {
+            self.$($inner).+.bandwidths()
+        }
+        fn jacobian<S: $crate::solver::BandSink>(&self, t: f64, y: &[f64], jac: &mut S) {
+            self.$($inner).+.jacobian(t, y, jac)
+        }
+        fn has_projection(&self) -> bool {
+            self.$($inner).+.has_projection()
+        }
+        fn project(&self, y: &mut [f64]) -> bool {
+            self.$($inner).+.project(y)
+        }
+    };
+}
+pub(crate) use forward_state;
+
 /// A stiff ODE system dy/dt = f(t, y) with a banded Jacobian.
 pub trait Problem {
     /// Number of unknowns.
