@@ -460,7 +460,7 @@ fn row_at(times: &[f64], tau: f64) -> Option<usize> {
 
 /// The two cells whose centres bracket `z`, and the weight of the upper one: piecewise-linear
 /// between centres, the outermost cell's value beyond them.
-fn bracket(centres: &[f64], z: f64) -> (usize, usize, f64) {
+pub(crate) fn bracket(centres: &[f64], z: f64) -> (usize, usize, f64) {
     let n = centres.len();
     let k = centres.partition_point(|&c| c <= z);
     match k {

@@ -36,7 +36,7 @@
 //! band Jacobian), [`solver`] (the [`solver::Problem`] trait, CVODE and the executor),
 //! [`scene`] (validated configuration), [`mod@sensitivity`] (forward sensitivities), [`mod@fit`] (calibration to measurements), [`sweep`] (parameter studies), [`stress`] (the
 //! stability grid), [`compare`] (one scene with several methods, measured against a tight
-//! reference) and [`output`] (files).
+//! reference), [`mod@verify`] (error estimates of a run, and refinement to an accuracy) and [`output`] (files).
 
 #![warn(missing_docs)]
 #![deny(unsafe_code)]
@@ -53,6 +53,7 @@ mod simulate;
 pub mod solver;
 pub mod stress;
 pub mod sweep;
+pub mod verify;
 mod warning;
 
 pub use error::Error;
@@ -66,6 +67,7 @@ pub use simulate::{
     PROGRESS_LEVELS,
 };
 pub use solver::{Failure, Method, Observer, Options, Stats};
+pub use verify::{estimate, refine, verify, ErrorEstimate, Verified};
 pub use warning::Warning;
 
 /// Version of the SUNDIALS that grainsort was built against, e.g. "6.4.1".

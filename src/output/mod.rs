@@ -76,6 +76,14 @@ pub struct Summary<'a> {
     /// The solver failure, if the run ended with one: `{ "kind", "flag", "code", "tau",
     /// "step", "message" }` (see [`Failure`]'s `Serialize`).
     pub failure: Option<Failure>,
+    /// With `--verify` or `--accuracy`: the estimated error of t_progress, the final centroids
+    /// and the final profile, each `{ "spatial", "temporal", "total", … }` ([`crate::verify`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub error_estimate: Option<&'a crate::verify::ErrorEstimate>,
+    /// With `--accuracy`: the target, the N and tolerances used, the estimate reached and
+    /// the refinements made.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub accuracy: Option<&'a crate::verify::AccuracyReport>,
 }
 
 /// `summary.json`'s `transport`: q_A, q_B and ū of the final state and the distance x'(τ_end),
@@ -151,6 +159,8 @@ impl<'a> Summary<'a> {
             wall_seconds: solution.wall_seconds,
             warnings: &solution.warnings,
             failure: failure.cloned(),
+            error_estimate: None,
+            accuracy: None,
         }
     }
 }
@@ -378,8 +388,27 @@ pub fn write_run(dir: &Path, solution: &Solution, failure: Option<&Failure>) -> 
     out.finish()
 }
 
+/// [`write_run`] for a run with an error estimate (`--verify`) and what `--accuracy` used:
+/// `summary.json` gains `error_estimate` and `accuracy`.
+pub fn write_verified_run(
+    dir: &Path,
+    solution: &Solution,
+    estimate: &crate::verify::ErrorEstimate,
+    accuracy: Option<&crate::verify::AccuracyReport>,
+) -> io::Result<Vec<PathBuf>> {
+    let mut out = OutDir::new(dir, Contents::Single)?;
+    let summary = Summary { error_estimate: Some(estimate), accuracy, ..Summary::new(solution, None) };
+    run_files_with(&mut out, solution, &summary);
+    out.finish()
+}
+
 /// The files of a run, `summary.json` last.
 fn run_files(out: &mut OutDir, solution: &Solution, failure: Option<&Failure>) {
+    run_files_with(out, solution, &Summary::new(solution, failure));
+}
+
+/// The files of a run with its summary, `summary.json` last.
+fn run_files_with(out: &mut OutDir, solution: &Solution, summary: &Summary) {
     if solution.scene.output.profiles != ProfileOutput::None {
         out.write("profiles.csv", |w| write_profiles(w, solution));
     }
@@ -389,7 +418,7 @@ fn run_files(out: &mut OutDir, solution: &Solution, failure: Option<&Failure>) {
     if solution.scene.output.transport {
         out.write("transport.csv", |w| write_transport(w, solution));
     }
-    out.write("summary.json", |w| write_json(w, &Summary::new(solution, failure)));
+    out.write("summary.json", |w| write_json(w, summary));
 }
 
 /// Writes `stress.csv`, one row per scene of a stress run, and returns its path.

@@ -37,6 +37,12 @@ pub struct Scene {
     pub solver: Options,
     /// `[output]`.
     pub output: OutputSpec,
+    /// Top-level `accuracy`: the relative error, in (0, 1), that every progress time and final
+    /// centroid of `grainsort run` must be estimated to meet; the run refines the grid and the
+    /// tolerances until it does ([`crate::verify::refine`]). [`crate::simulate()`] ignores it.
+    /// Default: none, one run as given.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub accuracy: Option<f64>,
 }
 
 /// The tables of a scene, deserialised apart from its top-level [`Physics`] keys: serde's
@@ -48,6 +54,12 @@ struct Tables {
     time: TimeSpec,
     solver: Options,
     output: OutputSpec,
+}
+
+/// The top-level `accuracy` key, deserialised apart so that its errors name it.
+#[derive(Deserialize)]
+struct AccuracyKey {
+    accuracy: f64,
 }
 
 /// The keys of a scene that are tables rather than [`Physics`] fields.
@@ -257,9 +269,14 @@ impl Scene {
                 });
             }
         }
+        // Not a field of the physics, but a top-level key all the same.
+        let accuracy = match table.remove("accuracy") {
+            Some(v) => Some(typed::<AccuracyKey>(toml::Table::from_iter([("accuracy".to_string(), v)]))?.accuracy),
+            None => None,
+        };
         let physics: Physics = typed(table)?;
         let Tables { grid, time, solver, output } = typed(tables)?;
-        Ok(Scene { physics, grid, time, solver, output })
+        Ok(Scene { physics, grid, time, solver, output, accuracy })
     }
 
     /// The embedded default scene.

@@ -156,6 +156,9 @@ impl Scene {
     /// violation is returned.
     pub fn validate(&self) -> Result<(), SceneError> {
         self.validate_physics_fields()?;
+        if let Some(eps) = self.accuracy {
+            within("accuracy", eps, (Excluded(0.0), Excluded(1.0)))?;
+        }
         let [zb, zt] = self.domain();
         if !(2..=MAX_CELLS).contains(&self.grid.cells) {
             return Err(range("grid.cells", self.grid.cells, format!("an integer in [2, {MAX_CELLS}]")));

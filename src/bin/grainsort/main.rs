@@ -15,7 +15,9 @@ mod stress;
 mod sweep;
 
 use clap::{Args, CommandFactory, Parser, Subcommand};
-use grainsort::output::{plot_dir, prepare, write_run, write_steady, Contents};
+use grainsort::output::{plot_dir, prepare, write_run, write_steady, write_verified_run, Contents};
+use grainsort::verify::{AccuracyError, Estimate};
+use grainsort::ErrorEstimate;
 use grainsort::{simulate_with, steady_state, Error, Failure, Scene, Solution, Warning};
 use std::io;
 use std::path::{Path, PathBuf};
@@ -35,7 +37,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Integrate a scene in time and write profiles, centroids and a summary.
-    Run(SceneArgs),
+    Run(RunArgs),
     /// Write the closed-form steady state only, with no time integration.
     Steady(SceneArgs),
     /// Run a scene with the sensitivities of its results to physical parameters; write the
@@ -72,6 +74,20 @@ struct PlotArgs {
 }
 
 #[derive(Args)]
+struct RunArgs {
+    #[command(flatten)]
+    scene: SceneArgs,
+    /// Also estimate the error of the results (spatial and temporal parts) by reruns on 2N
+    /// cells and at tighter tolerances; written to summary.json's `error_estimate`.
+    #[arg(long)]
+    verify: bool,
+    /// Refine the grid and the tolerances until the estimated relative error of every t_p and
+    /// final centroid is at most EPS, in (0, 1): the scene key `accuracy`.
+    #[arg(long, value_name = "EPS")]
+    accuracy: Option<f64>,
+}
+
+#[derive(Args)]
 struct SceneArgs {
     /// Scene file (TOML); the embedded default scene when absent.
     scene: Option<PathBuf>,
@@ -95,12 +111,18 @@ pub enum Exit {
 pub type Outcome = Result<(), Exit>;
 
 fn load(args: &SceneArgs) -> Result<Scene, Exit> {
+    load_with(args, &[])
+}
+
+/// The scene with `extra` overrides after the `--set` ones.
+fn load_with(args: &SceneArgs, extra: &[String]) -> Result<Scene, Exit> {
     let text = match &args.scene {
         Some(path) => std::fs::read_to_string(path)
             .map_err(|e| Exit::BadInput(format!("cannot read scene {}: {e}", path.display())))?,
         None => grainsort::scene::DEFAULT_SCENE.to_string(),
     };
-    Scene::from_toml(&text, &args.set).map_err(|e| Exit::BadInput(e.to_string()))
+    let overrides: Vec<String> = args.set.iter().chain(extra).cloned().collect();
+    Scene::from_toml(&text, &overrides).map_err(|e| Exit::BadInput(e.to_string()))
 }
 
 /// Checks `--out` before anything is computed.
@@ -167,9 +189,15 @@ fn usage_error(e: &clap::Error) -> ExitCode {
     ExitCode::from(2)
 }
 
-fn run(args: &SceneArgs, quiet: bool) -> Outcome {
-    let scene = load(args)?;
+fn run(run_args: &RunArgs, quiet: bool) -> Outcome {
+    // `--accuracy` is the scene key, validated with the scene.
+    let extra: Vec<String> = run_args.accuracy.map(|eps| format!("accuracy={eps:?}")).into_iter().collect();
+    let args = &run_args.scene;
+    let scene = load_with(args, &extra)?;
     prepare_out(&args.out, Contents::Single)?;
+    if let Some(eps) = scene.accuracy {
+        return accuracy(&scene, eps, &args.out);
+    }
     let mut bar = progress::Bar::new(&scene, quiet);
     let result = simulate_with(&scene, &mut bar);
     bar.finish();
@@ -178,6 +206,9 @@ fn run(args: &SceneArgs, quiet: bool) -> Outcome {
         Err(Error::Solver { failure, partial }) => (&**partial, Some(failure)),
         Err(e) => return Err(Exit::BadInput(e.to_string())),
     };
+    if let (true, None) = (run_args.verify, failure) {
+        return verified(solution, &args.out);
+    }
     let written = write_run(&args.out, solution, failure).and_then(|mut w| {
         if solution.scene.output.plots {
             w.extend(plot_dir(&args.out, None, solution.scene.time.spacing.is_geometric())?);
@@ -193,6 +224,87 @@ fn run(args: &SceneArgs, quiet: bool) -> Outcome {
         }
         (Some(f), Err(Exit::Failed(e) | Exit::BadInput(e))) => Err(Exit::Failed(format!("solver failed: {f}; {e}"))),
     }
+}
+
+/// `--verify` after a completed run: the estimate, then the files with it. When a comparison
+/// run fails the run's own files are written all the same, and the command fails.
+fn verified(solution: &Solution, out: &Path) -> Outcome {
+    say!("estimating the error: reruns on N/2, N and 2N cells and at tolerances ÷ 10 and ÷ 100");
+    match grainsort::estimate(solution) {
+        Ok(estimate) => {
+            let written = write_verified_run(out, solution, &estimate, None);
+            print_summary(solution, None);
+            print_estimate(solution, &estimate);
+            report_written(with_plots(written, solution, out))
+        }
+        Err(e) => {
+            let written = write_run(out, solution, None);
+            print_summary(solution, None);
+            report_written(with_plots(written, solution, out))?;
+            Err(Exit::Failed(format!("error estimate failed: {e}; the run itself was written")))
+        }
+    }
+}
+
+/// `--accuracy EPS` (or the scene's `accuracy`): refined runs until the estimate meets EPS.
+fn accuracy(scene: &Scene, eps: f64, out: &Path) -> Outcome {
+    say!("refining until every t_p and final centroid is within a relative {eps:e}");
+    let (refined, error) = match grainsort::refine(scene, eps) {
+        Ok(r) => (r, None),
+        Err(e) => {
+            let message = e.to_string();
+            match e {
+                // The last run is written with what was tried, and the command fails.
+                AccuracyError::Unreachable { last, .. } => (*last, Some(message)),
+                AccuracyError::Run(Error::Scene(e)) => return Err(Exit::BadInput(e.to_string())),
+                AccuracyError::Run(e) => return Err(Exit::Failed(format!("accuracy: {e}"))),
+            }
+        }
+    };
+    let (solution, report) = (&refined.verified.solution, &refined.report);
+    let written = write_verified_run(out, solution, &refined.verified.estimate, Some(report));
+    print_summary(solution, None);
+    print_estimate(solution, &refined.verified.estimate);
+    for step in &report.steps {
+        let next = step.refined.map_or(String::new(), |r| format!(", refined the {r}"));
+        say!("  N = {}, rtol {:e}: estimated relative error {:.2e}{next}", step.cells, step.rtol, step.relative.total);
+    }
+    say!(
+        "accuracy {eps:e}: used N = {}, rtol {:e}, atol {:e}; estimated relative error {:.2e} (spatial {:.2e}, temporal {:.2e})",
+        report.cells,
+        report.rtol,
+        report.atol,
+        report.achieved.total,
+        report.achieved.spatial,
+        report.achieved.temporal
+    );
+    report_written(with_plots(written, solution, out))?;
+    match error {
+        None => Ok(()),
+        Some(message) => Err(Exit::Failed(message)),
+    }
+}
+
+/// The plots of a run's files, when its scene asks for them.
+fn with_plots(written: io::Result<Vec<PathBuf>>, solution: &Solution, out: &Path) -> io::Result<Vec<PathBuf>> {
+    written.and_then(|mut w| {
+        if solution.scene.output.plots {
+            w.extend(plot_dir(out, None, solution.scene.time.spacing.is_geometric())?);
+        }
+        Ok(w)
+    })
+}
+
+/// The estimate on the console: each result ± its estimated error (spatial + temporal).
+fn print_estimate(s: &Solution, e: &ErrorEstimate) {
+    let part = |e: &Estimate| format!("{:.2e} ({:.1e} + {:.1e})", e.total, e.spatial, e.temporal);
+    let t: Vec<String> = s
+        .progress
+        .iter()
+        .filter_map(|p| e.t_progress.get(&p.level.to_string()).map(|est| format!("t_{} ± {}", p.level, part(est))))
+        .collect();
+    say!("estimated error (spatial + temporal): {}", t.join(", "));
+    say!("  z_A ± {}, z_B ± {}, final max |ΔX| ≈ {}", part(&e.z_a), part(&e.z_b), part(&e.profile));
 }
 
 fn steady(args: &SceneArgs) -> Outcome {

@@ -1,0 +1,589 @@
+//! An error bar on every answer: the discretisation error of a run's progress times, final
+//! centroids and final profile, split into its spatial and temporal parts, estimated by
+//! Richardson extrapolation from reruns of the same scene; and [`refine`], which refines a
+//! scene until that estimate meets a requested accuracy.
+//!
+//! # Method
+//! A run at N cells and tolerances (rtol, atol) is the *base*. Its error in a quantity Q is
+//! the sum of a spatial part (the semi-discrete solution on N cells against the exact one)
+//! and a temporal part (the integrator's error at those tolerances against the exact
+//! semi-discrete solution):
+//!
+//! - **Spatial**: runs on N/2, N and 2N cells (same `grid.spacing`), all at the tolerances
+//!   ÷ [`SPATIAL_TOLERANCE_FACTOR`] so that their temporal errors do not pollute the
+//!   differences, give the measured order p = log₂(|Q_{N/2} − Q_N| / |Q_N − Q_{2N}|) and the
+//!   error of Q_N ≈ |Q_N − Q_{2N}| · 2ᵖ/(2ᵖ − 1). The scheme is second order; a measured order
+//!   outside [`SPATIAL_ORDER_RANGE`] is clamped into it, and the formal order 2 is used when the
+//!   differences are at the level of rounding or of the temporal noise left in the tight runs
+//!   (then the order could not be measured), or when N/2 would have fewer than 2 cells.
+//! - **Temporal**: runs on N cells at the tolerances × 1, ÷ 10 and ÷ 100 (rtol and atol
+//!   alike) give the order q in the tolerance, q = log₁₀(|Q₁ − Q₁₀| / |Q₁₀ − Q₁₀₀|), and the
+//!   error of Q₁ ≈ |Q₁ − Q₁₀| · 10^q/(10^q − 1). Adaptive BDF's global error is only roughly
+//!   proportional to a power of the tolerance, so q is clamped into [`TEMPORAL_ORDER_RANGE`] and
+//!   tolerance proportionality (q = 1) is assumed when the differences are at rounding level.
+//!
+//! The total is spatial + temporal (the parts' magnitudes: their signs may differ from run to
+//! run, so the bound does not count on their cancelling).
+//!
+//! Every comparison run ends at the base's τ_end, with the base's output times and no stop
+//! event (the base may stop at the steady state or at a progress level), so that final
+//! profiles and centroids compare like with like. The progress times come from the levels
+//! every run watches ([`crate::PROGRESS_LEVELS`]); a level a comparison run does not reach by
+//! τ_end (the level the base stopped at, say) is extrapolated from that run's progress at τ_end
+//! and its rate of progress there. Profiles on different grids are compared at the coarser
+//! grid's cell centres, by cubic interpolation in z and in u = −ln(1 − z), the smaller
+//! difference of the two kept: the cell values are point values at the centres, and
+//! interpolating them linearly in z would add an error larger than the scheme's.
+//!
+//! docs/stability.md ("Error estimates") checks these estimates against converged runs.
+
+use crate::model::centroids;
+use crate::scene::{ProfileOutput, Scene, SceneError, MAX_CELLS};
+use crate::{simulate, Error, Solution, StopReason};
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// The spatial and temporal differences are taken between runs at the base's tolerances
+/// divided by this, so that what is left of their temporal error (about 1/100 of the base's
+/// with tolerance proportionality) is small next to the spatial differences.
+pub const SPATIAL_TOLERANCE_FACTOR: f64 = 100.0;
+
+/// The scheme's formal order in space (docs/model.md).
+pub const FORMAL_SPATIAL_ORDER: f64 = 2.0;
+
+/// Measured spatial orders are clamped into this range: outside it the runs are not in the
+/// asymptotic range, and an order near 0 would make the extrapolation factor 2ᵖ/(2ᵖ − 1) blow up.
+pub const SPATIAL_ORDER_RANGE: [f64; 2] = [1.0, 4.0];
+
+/// Measured orders in the tolerance are clamped into this range; outside it the error does not
+/// follow a power of the tolerance. The assumed order is 1 (tolerance proportionality).
+pub const TEMPORAL_ORDER_RANGE: [f64; 2] = [0.5, 2.0];
+
+/// Differences below this many ulps of the quantity are rounding, not discretisation error.
+const ROUNDING_ULPS: f64 = 64.0;
+
+/// The estimated error of one quantity, split into its parts, with the orders used.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Estimate {
+    /// |error| from the grid, in the quantity's units.
+    pub spatial: f64,
+    /// |error| from the time integration.
+    pub temporal: f64,
+    /// spatial + temporal.
+    pub total: f64,
+    /// The order in h used for the spatial part.
+    pub spatial_order: f64,
+    /// How the spatial order was found.
+    pub spatial_order_kind: OrderKind,
+    /// The order in the tolerance used for the temporal part.
+    pub temporal_order: f64,
+    /// How the temporal order was found.
+    pub temporal_order_kind: OrderKind,
+}
+
+/// How the order of a Richardson extrapolation was found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum OrderKind {
+    /// Measured from three runs, within the allowed range.
+    Measured,
+    /// Measured, outside the allowed range, and clamped into it.
+    Clamped,
+    /// Not measurable (differences at rounding or noise level, or too few cells): the formal order.
+    Formal,
+}
+
+/// One comparison run of an estimate: its grid, tolerances and cost.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct RunCost {
+    /// Cells.
+    pub cells: usize,
+    /// Relative tolerance.
+    pub rtol: f64,
+    /// Absolute tolerance.
+    pub atol: f64,
+    /// Integrator steps.
+    pub steps: u64,
+    /// Wall time of the integration, seconds.
+    pub wall_seconds: f64,
+}
+
+/// `summary.json`'s `error_estimate`: the estimated error of the base run's results.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ErrorEstimate {
+    /// Absolute error of each progress time t_p, in τ, keyed as [`Solution::t_progress`].
+    pub t_progress: BTreeMap<String, Estimate>,
+    /// Error of the final centroid of A.
+    pub z_a: Estimate,
+    /// Error of the final centroid of B.
+    pub z_b: Estimate,
+    /// max_i |ΔX_i| of the final profile.
+    pub profile: Estimate,
+    /// The comparison runs made.
+    pub runs: Vec<RunCost>,
+}
+
+impl ErrorEstimate {
+    /// The largest relative error of the progress times and the final centroids, with
+    /// its spatial and temporal parts: what [`refine`] drives below its target.
+    pub fn worst_relative(&self, solution: &Solution) -> Relative {
+        let mut worst = Relative { total: 0.0, spatial: 0.0, temporal: 0.0 };
+        let finals = final_centroids(solution);
+        let values = self
+            .t_progress
+            .iter()
+            .filter_map(|(k, e)| solution.t_progress().get(k).map(|&t| (t, e)))
+            .chain([(finals.0, &self.z_a), (finals.1, &self.z_b)]);
+        for (value, e) in values {
+            let scale = value.abs().max(f64::MIN_POSITIVE);
+            worst.spatial = worst.spatial.max(e.spatial / scale);
+            worst.temporal = worst.temporal.max(e.temporal / scale);
+            worst.total = worst.total.max(e.total / scale);
+        }
+        worst
+    }
+}
+
+/// Relative errors: the largest over the quantities, of the total and of each part.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Relative {
+    /// Largest relative total error.
+    pub total: f64,
+    /// Largest relative spatial error.
+    pub spatial: f64,
+    /// Largest relative temporal error.
+    pub temporal: f64,
+}
+
+/// A run with the estimate of its error.
+#[derive(Debug, Clone)]
+pub struct Verified {
+    /// The base run, as [`simulate`] returns it.
+    pub solution: Solution,
+    /// Its estimated error.
+    pub estimate: ErrorEstimate,
+}
+
+/// Runs `scene` and estimates the error of its results (see the module's documentation).
+pub fn verify(scene: &Scene) -> Result<Verified, Error> {
+    let solution = simulate(scene)?;
+    let estimate = estimate(&solution)?;
+    Ok(Verified { solution, estimate })
+}
+
+/// The estimated error of a completed run, from the comparison runs of the module's
+/// documentation (five of them: N/2, N and 2N cells at tight tolerances, N cells at the
+/// tolerances ÷ 10).
+pub fn estimate(base: &Solution) -> Result<ErrorEstimate, Error> {
+    let n = base.scene.grid.cells;
+    let mut runs = Vec::new();
+    let mut run = |cells: usize, divisor: f64| -> Result<Solution, Error> {
+        let s = simulate(&comparison_scene(base, cells, divisor))?;
+        runs.push(RunCost {
+            cells,
+            rtol: s.scene.solver.rtol,
+            atol: s.scene.solver.atol,
+            steps: s.stats.steps,
+            wall_seconds: s.wall_seconds,
+        });
+        Ok(s)
+    };
+    let tol10 = run(n, 10.0)?;
+    let tight = run(n, SPATIAL_TOLERANCE_FACTOR)?;
+    let fine = run(2 * n, SPATIAL_TOLERANCE_FACTOR)?;
+    let coarse = if n / 2 >= 2 { Some(run(n / 2, SPATIAL_TOLERANCE_FACTOR)?) } else { None };
+
+    let scalars = |s: &Solution| Scalars::of(s, base);
+    let (q_base, q10, q_tight, q_fine) = (scalars(base), scalars(&tol10), scalars(&tight), scalars(&fine));
+    let q_coarse = coarse.as_ref().map(scalars);
+
+    let one = |get: &dyn Fn(&Scalars) -> Option<f64>| -> Option<Estimate> {
+        let time = [get(&q_base)?, get(&q10)?, get(&q_tight)?];
+        let temporal = temporal_part(time);
+        // The noise left in the tight runs: the temporal error at tolerances ÷ 100.
+        let noise = temporal.0 * SPATIAL_TOLERANCE_FACTOR.powf(-temporal.1);
+        let spatial = spatial_part(q_coarse.as_ref().and_then(get), [get(&q_tight)?, get(&q_fine)?], noise);
+        Some(Estimate::new(spatial, temporal))
+    };
+    let nan = Estimate::unavailable();
+    let mut t_progress = BTreeMap::new();
+    for (i, p) in base.progress.iter().enumerate() {
+        if let Some(e) = one(&|s: &Scalars| s.t_progress.get(i).copied().flatten()) {
+            t_progress.insert(p.level.to_string(), e);
+        }
+    }
+    let z_a = one(&|s: &Scalars| Some(s.z_a)).unwrap_or(nan);
+    let z_b = one(&|s: &Scalars| Some(s.z_b)).unwrap_or(nan);
+
+    // The profile: max-norm differences on the coarser grid of each pair.
+    let d_time = [max_diff(base, &tol10), max_diff(&tol10, &tight)];
+    let temporal = order_in(d_time, 10.0, TEMPORAL_ORDER_RANGE, 1.0, rounding(0.5));
+    let noise = temporal.0 * SPATIAL_TOLERANCE_FACTOR.powf(-temporal.1);
+    let d2 = max_diff(&tight, &fine);
+    let spatial = match coarse.as_ref().map(|c| max_diff(c, &tight)) {
+        Some(d1) => order_in([d1, d2], 2.0, SPATIAL_ORDER_RANGE, FORMAL_SPATIAL_ORDER, rounding(0.5).max(3.0 * noise)),
+        None => extrapolated(d2, 2.0, FORMAL_SPATIAL_ORDER, OrderKind::Formal),
+    };
+    let profile = Estimate::new(spatial, temporal);
+    Ok(ErrorEstimate { t_progress, z_a, z_b, profile, runs })
+}
+
+/// The scene of a comparison run for `base`: `cells` cells, the tolerances divided by
+/// `divisor`, ending at the base's τ_end with its output times and no stop event, keeping
+/// only the final profile and the centroids.
+pub fn comparison_scene(base: &Solution, cells: usize, divisor: f64) -> Scene {
+    let mut s = base.scene.clone();
+    s.grid.cells = cells;
+    s.solver.rtol /= divisor;
+    s.solver.atol /= divisor;
+    let end = base.tau_end;
+    s.time.outputs = Some(base.scene.output_times().into_iter().filter(|&t| t > 0.0 && t < end).collect());
+    s.time.end = Some(end);
+    s.time.output_count = None;
+    s.time.stop_at_progress = None;
+    s.time.stop_at_steady = None;
+    s.output.profiles = ProfileOutput::Final;
+    s.output.centroids = true;
+    s.output.transport = false;
+    s.output.plots = false;
+    s.accuracy = None;
+    s
+}
+
+/// The scalar quantities of one run, as the base reports them.
+struct Scalars {
+    /// t_p of each of the base's progress levels, in its order; `None` when not found.
+    t_progress: Vec<Option<f64>>,
+    z_a: f64,
+    z_b: f64,
+}
+
+impl Scalars {
+    fn of(s: &Solution, base: &Solution) -> Scalars {
+        let stopped_at = match base.stop {
+            StopReason::Progress { level } => Some(level),
+            _ => None,
+        };
+        let t_progress = base
+            .progress
+            .iter()
+            .map(|p| match (std::ptr::eq(s, base), stopped_at == Some(p.level)) {
+                (true, _) => Some(p.tau),
+                // The base ended exactly at this level; a rerun is compared where it is at τ_end.
+                (false, true) => extrapolated_time(s, p.level),
+                (false, false) => s.time_to_progress(p.level).or_else(|| extrapolated_time(s, p.level)),
+            })
+            .collect();
+        let (z_a, z_b) = final_centroids(s);
+        Scalars { t_progress, z_a, z_b }
+    }
+}
+
+/// The centroids of the final state.
+fn final_centroids(s: &Solution) -> (f64, f64) {
+    let x = s.final_state.as_slice().unwrap_or(&[]);
+    let (z, w, c) = (s.z.as_slice().unwrap_or(&[]), s.widths.as_slice().unwrap_or(&[]), s.concentration.as_slice());
+    let c = centroids(x, z, w, c.unwrap_or(&[]), s.scene.physics.size_ratio);
+    (c.z_a, c.z_b)
+}
+
+/// t_p of a run that has not reached `level` by its end (or passed it there), from its
+/// progress at τ_end and its rate there: 1 − p decays exponentially late in the sorting, so
+/// the rate is taken from the last two outputs as d ln(1 − p)/dτ.
+fn extrapolated_time(s: &Solution, level: f64) -> Option<f64> {
+    let n = s.centroids.len();
+    let (a, b) = (s.centroids.get(n.checked_sub(2)?)?, s.centroids.get(n - 1)?);
+    let (pa, pb) = (a.progress?, b.progress?);
+    let rate = ((1.0 - pa) / (1.0 - pb)).ln() / (b.tau - a.tau) * (1.0 - pb);
+    let t = b.tau + (level - pb) / rate;
+    (t.is_finite() && rate > 0.0).then_some(t)
+}
+
+/// The largest difference between the final profiles of two runs, at the cell centres of the
+/// one with fewer cells. The finer profile is interpolated there twice, by cubics in z and in
+/// u = −ln(1 − z), and each cell takes the smaller of the two differences: an interpolation
+/// error only adds to the difference of the runs (it is unrelated to the scheme's error), and
+/// which variable interpolates better depends on the profile (see [`restrict`]).
+fn max_diff(a: &Solution, b: &Solution) -> f64 {
+    let (coarse, fine) = if a.z.len() <= b.z.len() { (a, b) } else { (b, a) };
+    let in_z = restrict(fine, coarse, |z| z);
+    let in_u = restrict(fine, coarse, wall_coordinate);
+    let x = coarse.final_state.iter();
+    x.zip(in_z.iter().zip(&in_u)).fold(0.0, |m, (x, (y, w))| m.max((x - y).abs().min((x - w).abs())))
+}
+
+/// The final profile of `fine` at `coarse`'s cell centres, by cubic interpolation through the
+/// four nearest centres of `fine` in the variable `var(z)`. The cell values of the
+/// well-balanced scheme are point values at the centres (its discrete steady state is X∞
+/// sampled there), so the mean of two child cells, or a line between centres, adds an
+/// interpolation error of order h²X'' — measured, 35–90 times the scheme's own error at a sharp
+/// interface. X∞ = ½ tanh(C − (K/2) u) is smooth in u where in z it has the logarithmic
+/// singularity of the top wall, which matters for small |K| (a cubic in z was 25 times off at
+/// 30°, dry, 100 cells); for large |K| X∞ is flat in z near the wall and a cubic in u, whose
+/// spacing grows there, does worse (66 times off at 25°, dry, clustered).
+fn restrict(fine: &Solution, coarse: &Solution, var: fn(f64) -> f64) -> Vec<f64> {
+    let u: Vec<f64> = fine.z.iter().map(|&z| var(z)).collect();
+    let x = &fine.final_state;
+    let n = u.len();
+    coarse
+        .z
+        .iter()
+        .map(|&z| {
+            let z = var(z);
+            if n < 4 {
+                let (lo, hi, w) = crate::fit::bracket(&u, z);
+                return (1.0 - w) * x[lo] + w * x[hi];
+            }
+            // The stencil k−2 … k+1 around the bracketing pair (k−1, k), shifted inside the grid.
+            let k = u.partition_point(|&c| c <= z).clamp(2, n - 2);
+            let stencil = k - 2..k + 2;
+            stencil
+                .clone()
+                .map(|i| {
+                    let li: f64 = stencil.clone().filter(|&j| j != i).map(|j| (z - u[j]) / (u[i] - u[j])).product();
+                    li * x[i]
+                })
+                .sum()
+        })
+        .collect()
+}
+
+/// u = −ln(1 − z), in which the steady profile is a tanh: increasing in z, finite at every
+/// cell centre (centres lie below the top of the domain, z_t ≤ 1).
+fn wall_coordinate(z: f64) -> f64 {
+    -(-z).ln_1p()
+}
+
+/// The rounding floor of differences of a quantity of this size.
+fn rounding(value: f64) -> f64 {
+    ROUNDING_ULPS * f64::EPSILON * value.abs()
+}
+
+/// The temporal part of a quantity from its values at the tolerances × 1, ÷ 10, ÷ 100:
+/// (|error| at × 1, the order used, how it was found).
+fn temporal_part(q: [f64; 3]) -> (f64, f64, OrderKind) {
+    let floor = rounding(q[0]);
+    order_in([q[0] - q[1], q[1] - q[2]], 10.0, TEMPORAL_ORDER_RANGE, 1.0, floor)
+}
+
+/// The spatial part of a quantity from its values on N/2 (if any), N and 2N cells; `noise` is
+/// the temporal error left in them.
+fn spatial_part(coarse: Option<f64>, q: [f64; 2], noise: f64) -> (f64, f64, OrderKind) {
+    let d2 = q[0] - q[1];
+    match coarse {
+        Some(c) => {
+            order_in([c - q[0], d2], 2.0, SPATIAL_ORDER_RANGE, FORMAL_SPATIAL_ORDER, rounding(q[0]).max(3.0 * noise))
+        }
+        None => extrapolated(d2, 2.0, FORMAL_SPATIAL_ORDER, OrderKind::Formal),
+    }
+}
+
+/// Richardson from the successive differences `d` of runs refined by `ratio` each: the
+/// measured order clamped into `range`, or `formal` when either difference is at or below
+/// `floor`; the error of the least refined of the last pair.
+fn order_in(d: [f64; 2], ratio: f64, range: [f64; 2], formal: f64, floor: f64) -> (f64, f64, OrderKind) {
+    let (d1, d2) = (d[0].abs(), d[1].abs());
+    if !(d1 > floor && d2 > floor) {
+        return extrapolated(d[1], ratio, formal, OrderKind::Formal);
+    }
+    let measured = (d1 / d2).ln() / ratio.ln();
+    let clamped = measured.clamp(range[0], range[1]);
+    let kind = if clamped == measured { OrderKind::Measured } else { OrderKind::Clamped };
+    extrapolated(d[1], ratio, clamped, kind)
+}
+
+/// |Q_h − Q_{h/ratio}| · ratioᵖ/(ratioᵖ − 1): the error of Q_h for order p.
+fn extrapolated(d: f64, ratio: f64, p: f64, kind: OrderKind) -> (f64, f64, OrderKind) {
+    let r = ratio.powf(p);
+    (d.abs() * r / (r - 1.0), p, kind)
+}
+
+impl Estimate {
+    fn new(spatial: (f64, f64, OrderKind), temporal: (f64, f64, OrderKind)) -> Estimate {
+        Estimate {
+            spatial: spatial.0,
+            temporal: temporal.0,
+            total: spatial.0 + temporal.0,
+            spatial_order: spatial.1,
+            spatial_order_kind: spatial.2,
+            temporal_order: temporal.1,
+            temporal_order_kind: temporal.2,
+        }
+    }
+
+    /// A quantity that a run did not give (no final centroids): NaN, never below a target.
+    fn unavailable() -> Estimate {
+        let nan = (f64::NAN, f64::NAN, OrderKind::Formal);
+        Estimate::new(nan, nan)
+    }
+}
+
+/// Most refinements [`refine`] makes before it gives up.
+pub const MAX_REFINEMENTS: usize = 8;
+
+/// The tightest base rtol [`refine`] goes to: its estimate runs at ÷ 100 of it, near what
+/// doubles can integrate.
+pub const MIN_REFINED_RTOL: f64 = 1e-10;
+
+/// What [`refine`] used to meet its target, for the console and `summary.json`'s `accuracy`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AccuracyReport {
+    /// The target: every t_p and final centroid within this relative error.
+    pub target: f64,
+    /// The cells of the run returned.
+    pub cells: usize,
+    /// Its relative tolerance.
+    pub rtol: f64,
+    /// Its absolute tolerance.
+    pub atol: f64,
+    /// Its estimated largest relative error.
+    pub achieved: Relative,
+    /// Each run tried, in order, and what was refined after it.
+    pub steps: Vec<RefinementStep>,
+}
+
+/// One run of [`refine`]'s loop.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct RefinementStep {
+    /// Cells.
+    pub cells: usize,
+    /// Relative tolerance.
+    pub rtol: f64,
+    /// Its estimated largest relative error.
+    pub relative: Relative,
+    /// "grid" or "tolerance": which part dominated and was refined next; `None` for the last.
+    pub refined: Option<&'static str>,
+}
+
+/// A verified run that meets its accuracy target.
+#[derive(Debug, Clone)]
+pub struct Refined {
+    /// The run and its estimate.
+    pub verified: Verified,
+    /// What was used.
+    pub report: AccuracyReport,
+}
+
+/// Why [`refine`] did not return a run.
+#[derive(Debug, thiserror::Error)]
+pub enum AccuracyError {
+    /// A run failed (or the scene is invalid).
+    #[error(transparent)]
+    Run(#[from] Error),
+    /// The target could not be reached within the limits of the refinement.
+    #[error(
+        "accuracy {target:e} not reached: estimated relative error {achieved:.3e} at N = {cells}, rtol = {rtol:e} \
+         after {refinements} refinements; {why}"
+    )]
+    Unreachable {
+        /// The target.
+        target: f64,
+        /// The best estimated relative error reached.
+        achieved: f64,
+        /// Cells of the last run.
+        cells: usize,
+        /// rtol of the last run.
+        rtol: f64,
+        /// Refinements made.
+        refinements: usize,
+        /// Which limit stopped the loop.
+        why: String,
+        /// The last run and what was tried, kept for the files.
+        last: Box<Refined>,
+    },
+}
+
+/// Refines `scene` — doubling `grid.cells` when the spatial part of the estimate dominates,
+/// dividing the tolerances by 10 when the temporal part does — until the estimated relative
+/// error of every progress time and of the final centroids is at most `target`. At most
+/// [`MAX_REFINEMENTS`] refinements, within [`MAX_CELLS`]/2 cells (the estimate runs 2N) and
+/// rtol ≥ [`MIN_REFINED_RTOL`], and within what scene validation allows.
+pub fn refine(scene: &Scene, target: f64) -> Result<Refined, AccuracyError> {
+    if !(target > 0.0 && target < 1.0) {
+        return Err(Error::Scene(SceneError::Range {
+            field: "accuracy",
+            value: format!("{target:?}"),
+            allowed: "(0, 1)".into(),
+        })
+        .into());
+    }
+    let mut current = scene.clone();
+    current.accuracy = None;
+    let mut steps: Vec<RefinementStep> = Vec::new();
+    loop {
+        let verified = verify(&current)?;
+        let relative = verified.estimate.worst_relative(&verified.solution);
+        let s = &verified.solution.scene;
+        steps.push(RefinementStep { cells: s.grid.cells, rtol: s.solver.rtol, relative, refined: None });
+        let report = |steps: &[RefinementStep]| AccuracyReport {
+            target,
+            cells: s.grid.cells,
+            rtol: s.solver.rtol,
+            atol: s.solver.atol,
+            achieved: relative,
+            steps: steps.to_vec(),
+        };
+        if relative.total <= target {
+            let report = report(&steps);
+            return Ok(Refined { verified, report });
+        }
+        let grid = relative.spatial >= relative.temporal || relative.temporal.is_nan();
+        let mut next = current.clone();
+        let limit = if grid {
+            next.grid.cells *= 2;
+            (next.grid.cells > MAX_CELLS / 2).then(|| format!("N would pass {} cells", MAX_CELLS / 2))
+        } else {
+            next.solver.rtol /= 10.0;
+            next.solver.atol /= 10.0;
+            (next.solver.rtol < MIN_REFINED_RTOL).then(|| format!("rtol would pass {MIN_REFINED_RTOL:e}"))
+        };
+        let refinements = steps.len() - 1;
+        let limit = limit
+            .or_else(|| (refinements >= MAX_REFINEMENTS).then(|| format!("at most {MAX_REFINEMENTS} refinements")))
+            .or_else(|| next.validate().err().map(|e| format!("the refined scene is refused: {e}")));
+        if let Some(why) = limit {
+            let (cells, rtol) = (s.grid.cells, s.solver.rtol);
+            let last = Box::new(Refined { report: report(&steps), verified });
+            return Err(AccuracyError::Unreachable {
+                target,
+                achieved: relative.total,
+                cells,
+                rtol,
+                refinements,
+                why,
+                last,
+            });
+        }
+        if let Some(step) = steps.last_mut() {
+            step.refined = Some(if grid { "grid" } else { "tolerance" });
+        }
+        current = next;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn richardson_recovers_a_known_order() {
+        // Q_h = 1 + h²: differences 3/16 and 3/64 for h = 1/2, 1/4, 1/8; error of Q_{1/4} = 1/16.
+        let q = |h: f64| 1.0 + h * h;
+        let (e, p, kind) = spatial_part(Some(q(0.5)), [q(0.25), q(0.125)], 0.0);
+        assert!((p - 2.0).abs() < 1e-9 && kind == OrderKind::Measured);
+        assert!((e - 0.0625).abs() < 1e-12);
+        // Differences at rounding level fall back to the formal order.
+        let (_, p, kind) = spatial_part(Some(1.0), [1.0, 1.0], 0.0);
+        assert_eq!((p, kind), (FORMAL_SPATIAL_ORDER, OrderKind::Formal));
+        // An order of 8 is clamped to 4.
+        let (_, p, kind) = spatial_part(Some(1.0 + 256.0e-6), [1.0 + 1e-6, 1.0], 0.0);
+        assert_eq!((p, kind), (4.0, OrderKind::Clamped));
+    }
+
+    #[test]
+    fn temporal_order_one_is_tolerance_proportionality() {
+        let (e, p, kind) = temporal_part([1.0 + 1e-6, 1.0 + 1e-7, 1.0 + 1e-8]);
+        assert!((p - 1.0).abs() < 1e-6 && kind == OrderKind::Measured);
+        assert!((e - 1e-6).abs() < 1e-12);
+    }
+}

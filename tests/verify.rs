@@ -1,0 +1,154 @@
+//! `grainsort::verify`: its error estimates bracket the true errors, measured against
+//! converged runs (16N cells, rtol 1e-11) that share no code with it, and `run --verify` /
+//! `--accuracy` end to end. The full table of docs/stability.md ("Error estimates") is
+//! `cargo run --release --example verify_bracket`; this runs two of its scenes, one per model,
+//! one of them clustered.
+
+#[path = "common/bracket.rs"]
+mod bracket;
+use grainsort::scene::CellSpacing;
+use grainsort::Model;
+use serde_json::Value;
+use std::process::{Command, Output};
+
+/// The factor within which an estimate must bracket the true error.
+const BRACKET: f64 = 3.0;
+
+#[test]
+fn estimates_bracket_the_true_error_within_a_factor_of_three() {
+    let scenes = [
+        bracket::scene(Model::Wet, 20.0, 100, CellSpacing::Uniform),
+        bracket::scene(Model::Dry, 25.0, 150, CellSpacing::Clustered),
+    ];
+    for scene in &scenes {
+        let rows = bracket::check(scene);
+        // Every progress level, both centroids and the profile.
+        assert_eq!(rows.len(), 4 + 3, "{}", bracket::name(scene));
+        for r in rows {
+            let ratio = r.ratio();
+            assert!(
+                (1.0 / BRACKET..=BRACKET).contains(&ratio),
+                "{} {}: estimated {:e} ({:e} + {:e}), true {:e}",
+                r.scene,
+                r.quantity,
+                r.estimated,
+                r.spatial,
+                r.temporal,
+                r.true_error
+            );
+        }
+    }
+}
+
+const BIN: &str = env!("CARGO_BIN_EXE_grainsort");
+
+fn grainsort(args: &[&str]) -> Output {
+    Command::new(BIN).args(args).output().expect("grainsort runs")
+}
+
+fn summary(dir: &std::path::Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn run_verify_writes_the_estimate_of_every_result_by_part() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    let args = ["-q", "run", "--verify", "--out", out, "--set", "slope_deg=30", "--set", "grid.cells=60"];
+    let o = grainsort(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = summary(dir.path());
+    let e = &s["error_estimate"];
+    let keys: Vec<&String> = s["t_progress"].as_object().unwrap().keys().collect();
+    assert_eq!(e["t_progress"].as_object().unwrap().keys().collect::<Vec<_>>(), keys);
+    for part in ["z_a", "z_b", "profile"].iter().map(|k| &e[k]).chain(e["t_progress"].as_object().unwrap().values()) {
+        let (sp, t, total) =
+            (part["spatial"].as_f64().unwrap(), part["temporal"].as_f64().unwrap(), part["total"].as_f64().unwrap());
+        assert!(sp > 0.0 && t > 0.0 && (total - (sp + t)).abs() <= 1e-15 * total, "{part}");
+    }
+    // Five comparison runs, on N/2, N and 2N cells.
+    let cells: Vec<u64> = e["runs"].as_array().unwrap().iter().map(|r| r["cells"].as_u64().unwrap()).collect();
+    assert_eq!(cells, [60, 60, 120, 30]);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("estimated error (spatial + temporal): t_0.5 ±"), "{stdout}");
+}
+
+#[test]
+fn accuracy_refines_until_the_estimate_meets_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    let eps = 1e-4;
+    let o = grainsort(&[
+        "-q",
+        "run",
+        "--accuracy",
+        "1e-4",
+        "--out",
+        out,
+        "--set",
+        "slope_deg=30",
+        "--set",
+        "grid.cells=20",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = summary(dir.path());
+    let a = &s["accuracy"];
+    assert_eq!(a["target"].as_f64(), Some(eps));
+    let cells = a["cells"].as_u64().unwrap();
+    assert!(cells > 20, "20 cells do not give 1e-4 at 30°: {a}");
+    assert_eq!(s["scene"]["grid"]["cells"].as_u64(), Some(cells));
+    assert!(a["achieved"]["total"].as_f64().unwrap() <= eps);
+    // Every t_p and both centroids meet the target by the estimate written.
+    let e = &s["error_estimate"];
+    for (k, t) in s["t_progress"].as_object().unwrap() {
+        assert!(e["t_progress"][k]["total"].as_f64().unwrap() <= eps * t.as_f64().unwrap(), "t_{k}");
+    }
+    for (k, z) in [("z_a", "z_a"), ("z_b", "z_b")] {
+        assert!(e[k]["total"].as_f64().unwrap() <= eps * s["final_centroids"][z].as_f64().unwrap(), "{k}");
+    }
+    // And the run used meets it against a converged run too (within the estimate's factor).
+    let mut scene = bracket::scene(Model::Dry, 30.0, cells as usize, CellSpacing::Uniform);
+    scene.solver.rtol = a["rtol"].as_f64().unwrap();
+    scene.solver.atol = a["atol"].as_f64().unwrap();
+    for r in bracket::check(&scene).iter().filter(|r| r.quantity != "max |ΔX|") {
+        assert!(r.ratio() <= BRACKET && r.ratio() >= 1.0 / BRACKET, "{} {}", r.quantity, r.ratio());
+    }
+}
+
+#[test]
+fn accuracy_out_of_range_is_bad_input_naming_the_key() {
+    for eps in ["0", "1", "-0.1", "nan"] {
+        let o = grainsort(&["-q", "run", &format!("--accuracy={eps}"), "--out", "/nonexistent/never"]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(err.contains("`accuracy`") && err.lines().count() == 1, "{err}");
+    }
+    let e = grainsort::Scene::from_toml("accuracy = 1.5", &[]).unwrap_err().to_string();
+    assert!(e.contains("`accuracy` = 1.5") && e.contains("(0, 1)"), "{e}");
+    let e = grainsort::Scene::from_toml("accuracy = \"tight\"", &[]).unwrap_err().to_string();
+    assert!(e.contains("`accuracy`"), "{e}");
+}
+
+#[test]
+fn an_accuracy_beyond_reach_is_a_one_line_failure_with_the_last_run_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    // Four cells refined at most MAX_REFINEMENTS times cannot give 1e-12.
+    let o = grainsort(&[
+        "-q",
+        "run",
+        "--accuracy",
+        "1e-12",
+        "--out",
+        out,
+        "--set",
+        "slope_deg=30",
+        "--set",
+        "grid.cells=4",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.starts_with("error: accuracy 1e-12 not reached") && err.lines().count() == 1, "{err}");
+    let a = &summary(dir.path())["accuracy"];
+    assert!(a["achieved"]["total"].as_f64().unwrap() > 1e-12, "{a}");
+}
