@@ -1,8 +1,8 @@
 //! `grainsort::verify`: its error estimates bracket the true errors, measured against
 //! converged runs (16N cells, rtol 1e-11) that share no code with it, and `run --verify` /
 //! `--accuracy` end to end. The full table of docs/stability.md ("Error estimates") is
-//! `cargo run --release --example verify_bracket`; this runs two of its scenes, one per model,
-//! one of them clustered.
+//! `cargo run --release --example verify_bracket`; this runs three of its scenes: one per model,
+//! one clustered, one at a loose tolerance.
 
 #[path = "common/bracket.rs"]
 mod bracket;
@@ -19,6 +19,8 @@ fn estimates_bracket_the_true_error_within_a_factor_of_three() {
     let scenes = [
         bracket::scene(Model::Wet, 20.0, 100, CellSpacing::Uniform),
         bracket::scene(Model::Dry, 25.0, 150, CellSpacing::Clustered),
+        // rtol 1e-3, where the temporal part is as large as the spatial one.
+        bracket::loose(bracket::scene(Model::Dry, 25.0, 200, CellSpacing::Uniform)),
     ];
     for scene in &scenes {
         let rows = bracket::check(scene);
@@ -110,7 +112,7 @@ fn accuracy_refines_until_the_estimate_meets_it() {
     let mut scene = bracket::scene(Model::Dry, 30.0, cells as usize, CellSpacing::Uniform);
     scene.solver.rtol = a["rtol"].as_f64().unwrap();
     scene.solver.atol = a["atol"].as_f64().unwrap();
-    for r in bracket::check(&scene).iter().filter(|r| r.quantity != "max |ΔX|") {
+    for r in bracket::check(&scene) {
         assert!(r.ratio() <= BRACKET && r.ratio() >= 1.0 / BRACKET, "{} {}", r.quantity, r.ratio());
     }
 }

@@ -55,7 +55,7 @@ pub fn name(s: &Scene) -> String {
         CellSpacing::Uniform => "uniform",
         CellSpacing::Clustered => "clustered",
     };
-    format!("{model} {}° N={} {spacing}", s.physics.slope_deg, s.grid.cells)
+    format!("{model} {}° N={} {spacing} rtol {:e}", s.physics.slope_deg, s.grid.cells, s.solver.rtol)
 }
 
 /// The converged run for `base`.
@@ -142,7 +142,7 @@ pub fn check(scene: &Scene) -> Vec<Row> {
     row("z_b".into(), &est.z_b, (zb - zb_ref).abs());
     let xr = at_centres(&r, base.z.as_slice().unwrap());
     let dx = base.final_state.iter().zip(&xr).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
-    row("max |ΔX|".into(), &est.profile, dx);
+    row("profile".into(), &est.profile, dx);
     rows
 }
 
@@ -160,5 +160,15 @@ pub fn scenes() -> Vec<Scene> {
         scene(Model::Wet, 25.0, 200, Clustered),
         scene(Model::Wet, 30.0, 150, Uniform),
         scene(Model::Dry, 20.0, 120, Clustered),
+        // Loose tolerances, where the temporal part matters.
+        loose(scene(Model::Dry, 25.0, 200, Uniform)),
+        loose(scene(Model::Wet, 20.0, 150, Clustered)),
     ]
+}
+
+/// The scene at rtol 1e-3, atol 1e-6.
+pub fn loose(mut s: Scene) -> Scene {
+    s.solver.rtol = 1e-3;
+    s.solver.atol = 1e-6;
+    s
 }
