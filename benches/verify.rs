@@ -1,4 +1,4 @@
-//! The cost of an error bar: `grainsort::verify` (the run and its five comparison runs) and
+//! The cost of an error bar: `grainsort::verify` (the run and its four comparison runs) and
 //! `grainsort::refine` to a relative accuracy against a plain `simulate` of the same scene, side
 //! by side in one run. Runs alternate between the runners, so machine load affects all alike;
 //! the wall figure is the fastest whole call over the rounds, and the process's CPU time (user +

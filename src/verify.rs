@@ -172,7 +172,7 @@ pub fn verify(scene: &Scene) -> Result<Verified, Error> {
 }
 
 /// The estimated error of a completed run, from the comparison runs of the module's
-/// documentation (five of them: N/2, N and 2N cells at tight tolerances, N cells at the
+/// documentation (four of them: N/2, N and 2N cells at tight tolerances, N cells at the
 /// tolerances ÷ 10).
 pub fn estimate(base: &Solution) -> Result<ErrorEstimate, Error> {
     let n = base.scene.grid.cells;

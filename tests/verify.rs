@@ -68,7 +68,7 @@ fn run_verify_writes_the_estimate_of_every_result_by_part() {
             (part["spatial"].as_f64().unwrap(), part["temporal"].as_f64().unwrap(), part["total"].as_f64().unwrap());
         assert!(sp > 0.0 && t > 0.0 && (total - (sp + t)).abs() <= 1e-15 * total, "{part}");
     }
-    // Five comparison runs, on N/2, N and 2N cells.
+    // Four comparison runs: N at rtol/10, then N, 2N and N/2 at rtol/100.
     let cells: Vec<u64> = e["runs"].as_array().unwrap().iter().map(|r| r["cells"].as_u64().unwrap()).collect();
     assert_eq!(cells, [60, 60, 120, 30]);
     let stdout = String::from_utf8_lossy(&o.stdout);

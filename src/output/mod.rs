@@ -77,7 +77,7 @@ pub struct Summary<'a> {
     /// "step", "message" }` (see [`Failure`]'s `Serialize`).
     pub failure: Option<Failure>,
     /// With `--verify` or `--accuracy`: the estimated error of t_progress, the final centroids
-    /// and the final profile, each `{ "spatial", "temporal", "total", … }` ([`crate::verify`]).
+    /// and the final profile, each `{ "spatial", "temporal", "total", … }` ([`mod@crate::verify`]).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub error_estimate: Option<&'a crate::verify::ErrorEstimate>,
     /// With `--accuracy`: the target, the N and tolerances used, the estimate reached and
