@@ -8,7 +8,7 @@
 mod bracket;
 
 fn main() {
-    println!("| scene | quantity | estimated (spatial + temporal) | true error | ratio |");
+    println!("| scene | quantity | estimated (spatial, temporal) | true error | ratio |");
     println!("|---|---|---|---|---|");
     let mut worst: f64 = 1.0;
     let only: Option<usize> = std::env::args().nth(1).and_then(|a| a.parse().ok());
@@ -20,7 +20,7 @@ fn main() {
             let ratio = r.ratio();
             worst = worst.max(ratio.max(1.0 / ratio));
             println!(
-                "| {} | {} | {:.2e} ({:.1e} + {:.1e}) | {:.2e} | {:.2} |",
+                "| {} | {} | {:.2e} ({:+.1e}, {:+.1e}) | {:.2e} | {:.2} |",
                 r.scene, r.quantity, r.estimated, r.spatial, r.temporal, r.true_error, ratio
             );
         }

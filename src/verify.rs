@@ -12,18 +12,20 @@
 //! - **Spatial**: runs on N/2, N and 2N cells (same `grid.spacing`), all at the tolerances
 //!   ÷ [`SPATIAL_TOLERANCE_FACTOR`] so that their temporal errors do not pollute the
 //!   differences, give the measured order p = log₂(|Q_{N/2} − Q_N| / |Q_N − Q_{2N}|) and the
-//!   error of Q_N ≈ |Q_N − Q_{2N}| · 2ᵖ/(2ᵖ − 1). The scheme is second order; a measured order
+//!   error of Q_N ≈ (Q_N − Q_{2N}) · 2ᵖ/(2ᵖ − 1). The scheme is second order; a measured order
 //!   outside [`SPATIAL_ORDER_RANGE`] is clamped into it, and the formal order 2 is used when the
 //!   differences are at the level of rounding or of the temporal noise left in the tight runs
 //!   (then the order could not be measured), or when N/2 would have fewer than 2 cells.
 //! - **Temporal**: runs on N cells at the tolerances × 1, ÷ 10 and ÷ 100 (rtol and atol
 //!   alike) give the order q in the tolerance, q = log₁₀(|Q₁ − Q₁₀| / |Q₁₀ − Q₁₀₀|), and the
-//!   error of Q₁ ≈ |Q₁ − Q₁₀| · 10^q/(10^q − 1). Adaptive BDF's global error is only roughly
+//!   error of Q₁ ≈ (Q₁ − Q₁₀) · 10^q/(10^q − 1). Adaptive BDF's global error is only roughly
 //!   proportional to a power of the tolerance, so q is clamped into [`TEMPORAL_ORDER_RANGE`] and
 //!   tolerance proportionality (q = 1) is assumed when the differences are at rounding level.
 //!
-//! The total is spatial + temporal (the parts' magnitudes: their signs may differ from run to
-//! run, so the bound does not count on their cancelling).
+//! The parts are signed (Q − Q_exact) and the total is their sum, |total| the error bar: at
+//! loose tolerances the two parts often have opposite signs, and a sum of magnitudes was then
+//! up to 3.2 times the true error (docs/stability.md). For the final profile the sum is taken
+//! cell by cell and the parts and total are max-norms.
 //!
 //! Every comparison run ends at the base's τ_end, with the base's output times and no stop
 //! event (the base may stop at the steady state or at a progress level), so that final
@@ -63,13 +65,18 @@ pub const TEMPORAL_ORDER_RANGE: [f64; 2] = [0.5, 2.0];
 const ROUNDING_ULPS: f64 = 64.0;
 
 /// The estimated error of one quantity, split into its parts, with the orders used.
+///
+/// For a number (t_p, a centroid) the parts are signed, the estimated Q − Q_exact, and |total|
+/// is the error bar: the parts' signs differ from scene to scene, and where they differ the
+/// errors cancel in the run too. For the profile they are max-norms over the cells:
+/// `spatial` = max |s_i|, `temporal` = max |t_i| and `total` = max |s_i + t_i| ≤ spatial + temporal.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Estimate {
-    /// |error| from the grid, in the quantity's units.
+    /// The error from the grid, in the quantity's units.
     pub spatial: f64,
-    /// |error| from the time integration.
+    /// The error from the time integration.
     pub temporal: f64,
-    /// spatial + temporal.
+    /// spatial + temporal (for the profile, the largest sum over the cells).
     pub total: f64,
     /// The order in h used for the spatial part.
     pub spatial_order: f64,
@@ -136,9 +143,9 @@ impl ErrorEstimate {
             .chain([(finals.0, &self.z_a), (finals.1, &self.z_b)]);
         for (value, e) in values {
             let scale = value.abs().max(f64::MIN_POSITIVE);
-            worst.spatial = worst.spatial.max(e.spatial / scale);
-            worst.temporal = worst.temporal.max(e.temporal / scale);
-            worst.total = worst.total.max(e.total / scale);
+            worst.spatial = worst.spatial.max(e.spatial.abs() / scale);
+            worst.temporal = worst.temporal.max(e.temporal.abs() / scale);
+            worst.total = worst.total.max(e.total.abs() / scale);
         }
         worst
     }
@@ -201,7 +208,7 @@ pub fn estimate(base: &Solution) -> Result<ErrorEstimate, Error> {
         let time = [get(&q_base)?, get(&q10)?, get(&q_tight)?];
         let temporal = temporal_part(time);
         // The noise left in the tight runs: the temporal error at tolerances ÷ 100.
-        let noise = temporal.0 * SPATIAL_TOLERANCE_FACTOR.powf(-temporal.1);
+        let noise = temporal.0.abs() * SPATIAL_TOLERANCE_FACTOR.powf(-temporal.1);
         let spatial = spatial_part(q_coarse.as_ref().and_then(get), [get(&q_tight)?, get(&q_fine)?], noise);
         Some(Estimate::new(spatial, temporal))
     };
@@ -215,16 +222,30 @@ pub fn estimate(base: &Solution) -> Result<ErrorEstimate, Error> {
     let z_a = one(&|s: &Scalars| Some(s.z_a)).unwrap_or(nan);
     let z_b = one(&|s: &Scalars| Some(s.z_b)).unwrap_or(nan);
 
-    // The profile: max-norm differences on the coarser grid of each pair.
-    let d_time = [max_diff(base, &tol10), max_diff(&tol10, &tight)];
-    let temporal = order_in(d_time, 10.0, TEMPORAL_ORDER_RANGE, 1.0, rounding(0.5));
-    let noise = temporal.0 * SPATIAL_TOLERANCE_FACTOR.powf(-temporal.1);
-    let d2 = max_diff(&tight, &fine);
-    let spatial = match coarse.as_ref().map(|c| max_diff(c, &tight)) {
-        Some(d1) => order_in([d1, d2], 2.0, SPATIAL_ORDER_RANGE, FORMAL_SPATIAL_ORDER, rounding(0.5).max(3.0 * noise)),
-        None => extrapolated(d2, 2.0, FORMAL_SPATIAL_ORDER, OrderKind::Formal),
+    // The profile: the orders from max-norm differences on the coarser grid of each pair, then
+    // each cell's signed errors, whose sum the total takes cell by cell.
+    let (dt1, dt2) = (diff(base, &tol10), diff(&tol10, &tight));
+    let (q, q_kind) = order([max_abs(&dt1), max_abs(&dt2)], 10.0, TEMPORAL_ORDER_RANGE, 1.0, rounding(0.5));
+    let temporal: Vec<f64> = dt1.iter().map(|&d| extrapolated(d, 10.0, q, q_kind).0).collect();
+    let noise = max_abs(&temporal) * SPATIAL_TOLERANCE_FACTOR.powf(-q);
+    let ds2 = diff(&tight, &fine);
+    let (p, p_kind) = match coarse.as_ref().map(|c| max_abs(&diff(c, &tight))) {
+        Some(d1) => {
+            order([d1, max_abs(&ds2)], 2.0, SPATIAL_ORDER_RANGE, FORMAL_SPATIAL_ORDER, rounding(0.5).max(3.0 * noise))
+        }
+        None => (FORMAL_SPATIAL_ORDER, OrderKind::Formal),
     };
-    let profile = Estimate::new(spatial, temporal);
+    let spatial: Vec<f64> = ds2.iter().map(|&d| extrapolated(d, 2.0, p, p_kind).0).collect();
+    let total = spatial.iter().zip(&temporal).fold(0.0f64, |m, (s, t)| m.max((s + t).abs()));
+    let profile = Estimate {
+        spatial: max_abs(&spatial),
+        temporal: max_abs(&temporal),
+        total,
+        spatial_order: p,
+        spatial_order_kind: p_kind,
+        temporal_order: q,
+        temporal_order_kind: q_kind,
+    };
     Ok(ErrorEstimate { t_progress, z_a, z_b, profile, runs })
 }
 
@@ -299,17 +320,24 @@ fn extrapolated_time(s: &Solution, level: f64) -> Option<f64> {
     (t.is_finite() && rate > 0.0).then_some(t)
 }
 
-/// The largest difference between the final profiles of two runs, at the cell centres of the
-/// one with fewer cells. The finer profile is interpolated there twice, by cubics in z and in
-/// u = −ln(1 − z), and each cell takes the smaller of the two differences: an interpolation
+/// The differences of the final profiles of two runs, first − second, at the cell centres of
+/// the one with fewer cells. The finer profile is interpolated there twice, by cubics in z and
+/// in u = −ln(1 − z), and each cell takes the smaller of the two differences: an interpolation
 /// error only adds to the difference of the runs (it is unrelated to the scheme's error), and
 /// which variable interpolates better depends on the profile (see [`restrict`]).
-fn max_diff(a: &Solution, b: &Solution) -> f64 {
-    let (coarse, fine) = if a.z.len() <= b.z.len() { (a, b) } else { (b, a) };
+fn diff(a: &Solution, b: &Solution) -> Vec<f64> {
+    let (coarse, fine, sign) = if a.z.len() <= b.z.len() { (a, b, 1.0) } else { (b, a, -1.0) };
     let in_z = restrict(fine, coarse, |z| z);
     let in_u = restrict(fine, coarse, wall_coordinate);
     let x = coarse.final_state.iter();
-    x.zip(in_z.iter().zip(&in_u)).fold(0.0, |m, (x, (y, w))| m.max((x - y).abs().min((x - w).abs())))
+    x.zip(in_z.iter().zip(&in_u))
+        .map(|(x, (y, w))| sign * if (x - y).abs() <= (x - w).abs() { x - y } else { x - w })
+        .collect()
+}
+
+/// max |v_i|.
+fn max_abs(v: &[f64]) -> f64 {
+    v.iter().fold(0.0, |m, x| m.max(x.abs()))
 }
 
 /// The final profile of `fine` at `coarse`'s cell centres, by cubic interpolation through the
@@ -362,8 +390,7 @@ fn rounding(value: f64) -> f64 {
 /// The temporal part of a quantity from its values at the tolerances × 1, ÷ 10, ÷ 100:
 /// (|error| at × 1, the order used, how it was found).
 fn temporal_part(q: [f64; 3]) -> (f64, f64, OrderKind) {
-    let floor = rounding(q[0]);
-    order_in([q[0] - q[1], q[1] - q[2]], 10.0, TEMPORAL_ORDER_RANGE, 1.0, floor)
+    temporal_error([q[0] - q[1], q[1] - q[2]], rounding(q[0]))
 }
 
 /// The spatial part of a quantity from its values on N/2 (if any), N and 2N cells; `noise` is
@@ -371,31 +398,42 @@ fn temporal_part(q: [f64; 3]) -> (f64, f64, OrderKind) {
 fn spatial_part(coarse: Option<f64>, q: [f64; 2], noise: f64) -> (f64, f64, OrderKind) {
     let d2 = q[0] - q[1];
     match coarse {
-        Some(c) => {
-            order_in([c - q[0], d2], 2.0, SPATIAL_ORDER_RANGE, FORMAL_SPATIAL_ORDER, rounding(q[0]).max(3.0 * noise))
-        }
+        Some(c) => spatial_error([c - q[0], d2], rounding(q[0]).max(3.0 * noise)),
         None => extrapolated(d2, 2.0, FORMAL_SPATIAL_ORDER, OrderKind::Formal),
     }
 }
 
-/// Richardson from the successive differences `d` of runs refined by `ratio` each: the
-/// measured order clamped into `range`, or `formal` when either difference is at or below
-/// `floor`; the error of the least refined of the last pair.
-fn order_in(d: [f64; 2], ratio: f64, range: [f64; 2], formal: f64, floor: f64) -> (f64, f64, OrderKind) {
+/// The order of a Richardson extrapolation from the successive differences `d` of runs refined
+/// by `ratio` each: the measured order clamped into `range`, or `formal` when either difference
+/// is at or below `floor`.
+fn order(d: [f64; 2], ratio: f64, range: [f64; 2], formal: f64, floor: f64) -> (f64, OrderKind) {
     let (d1, d2) = (d[0].abs(), d[1].abs());
     if !(d1 > floor && d2 > floor) {
-        return extrapolated(d[1], ratio, formal, OrderKind::Formal);
+        return (formal, OrderKind::Formal);
     }
     let measured = (d1 / d2).ln() / ratio.ln();
     let clamped = measured.clamp(range[0], range[1]);
-    let kind = if clamped == measured { OrderKind::Measured } else { OrderKind::Clamped };
-    extrapolated(d[1], ratio, clamped, kind)
+    (clamped, if clamped == measured { OrderKind::Measured } else { OrderKind::Clamped })
 }
 
-/// |Q_h − Q_{h/ratio}| · ratioᵖ/(ratioᵖ − 1): the error of Q_h for order p.
+/// The spatial error of the middle run of three (N/2, N, 2N): from its difference to the
+/// finer one, `d[1]`.
+fn spatial_error(d: [f64; 2], floor: f64) -> (f64, f64, OrderKind) {
+    let (p, kind) = order(d, 2.0, SPATIAL_ORDER_RANGE, FORMAL_SPATIAL_ORDER, floor);
+    extrapolated(d[1], 2.0, p, kind)
+}
+
+/// The temporal error of the first run of three (the tolerances × 1, ÷ 10, ÷ 100): the base
+/// itself, from its difference to the next, `d[0]`.
+fn temporal_error(d: [f64; 2], floor: f64) -> (f64, f64, OrderKind) {
+    let (q, kind) = order(d, 10.0, TEMPORAL_ORDER_RANGE, 1.0, floor);
+    extrapolated(d[0], 10.0, q, kind)
+}
+
+/// (Q_h − Q_{h/ratio}) · ratioᵖ/(ratioᵖ − 1): the signed error Q_h − Q_exact for order p.
 fn extrapolated(d: f64, ratio: f64, p: f64, kind: OrderKind) -> (f64, f64, OrderKind) {
     let r = ratio.powf(p);
-    (d.abs() * r / (r - 1.0), p, kind)
+    (d * r / (r - 1.0), p, kind)
 }
 
 impl Estimate {
@@ -583,7 +621,7 @@ mod tests {
     #[test]
     fn temporal_order_one_is_tolerance_proportionality() {
         let (e, p, kind) = temporal_part([1.0 + 1e-6, 1.0 + 1e-7, 1.0 + 1e-8]);
-        assert!((p - 1.0).abs() < 1e-6 && kind == OrderKind::Measured);
-        assert!((e - 1e-6).abs() < 1e-12);
+        assert!((p - 1.0).abs() < 1e-6 && kind == OrderKind::Measured, "{p} {kind:?}");
+        assert!((e - 1e-6).abs() < 1e-12, "{e}");
     }
 }

@@ -63,16 +63,20 @@ fn run_verify_writes_the_estimate_of_every_result_by_part() {
     let e = &s["error_estimate"];
     let keys: Vec<&String> = s["t_progress"].as_object().unwrap().keys().collect();
     assert_eq!(e["t_progress"].as_object().unwrap().keys().collect::<Vec<_>>(), keys);
-    for part in ["z_a", "z_b", "profile"].iter().map(|k| &e[k]).chain(e["t_progress"].as_object().unwrap().values()) {
-        let (sp, t, total) =
-            (part["spatial"].as_f64().unwrap(), part["temporal"].as_f64().unwrap(), part["total"].as_f64().unwrap());
-        assert!(sp > 0.0 && t > 0.0 && (total - (sp + t)).abs() <= 1e-15 * total, "{part}");
+    let number = |part: &Value| ["spatial", "temporal", "total"].map(|k| part[k].as_f64().unwrap());
+    for part in ["z_a", "z_b"].iter().map(|k| &e[k]).chain(e["t_progress"].as_object().unwrap().values()) {
+        // Signed parts, summed.
+        let [sp, t, total] = number(part);
+        assert!(sp != 0.0 && t != 0.0 && (total - (sp + t)).abs() <= 1e-15 * total.abs(), "{part}");
     }
+    // The profile's are max-norms, the total taken cell by cell.
+    let [sp, t, total] = number(&e["profile"]);
+    assert!(sp > 0.0 && t > 0.0 && total <= sp + t && total >= (sp - t).abs(), "{}", e["profile"]);
     // Four comparison runs: N at rtol/10, then N, 2N and N/2 at rtol/100.
     let cells: Vec<u64> = e["runs"].as_array().unwrap().iter().map(|r| r["cells"].as_u64().unwrap()).collect();
     assert_eq!(cells, [60, 60, 120, 30]);
     let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(stdout.contains("estimated error (spatial + temporal): t_0.5 ±"), "{stdout}");
+    assert!(stdout.contains("estimated error (spatial, temporal): t_0.5 ±"), "{stdout}");
 }
 
 #[test]
@@ -103,10 +107,10 @@ fn accuracy_refines_until_the_estimate_meets_it() {
     // Every t_p and both centroids meet the target by the estimate written.
     let e = &s["error_estimate"];
     for (k, t) in s["t_progress"].as_object().unwrap() {
-        assert!(e["t_progress"][k]["total"].as_f64().unwrap() <= eps * t.as_f64().unwrap(), "t_{k}");
+        assert!(e["t_progress"][k]["total"].as_f64().unwrap().abs() <= eps * t.as_f64().unwrap(), "t_{k}");
     }
     for (k, z) in [("z_a", "z_a"), ("z_b", "z_b")] {
-        assert!(e[k]["total"].as_f64().unwrap() <= eps * s["final_centroids"][z].as_f64().unwrap(), "{k}");
+        assert!(e[k]["total"].as_f64().unwrap().abs() <= eps * s["final_centroids"][z].as_f64().unwrap(), "{k}");
     }
     // And the run used meets it against a converged run too (within the estimate's factor).
     let mut scene = bracket::scene(Model::Dry, 30.0, cells as usize, CellSpacing::Uniform);

@@ -124,7 +124,7 @@ pub fn check(scene: &Scene) -> Vec<Row> {
         rows.push(Row {
             scene: name.clone(),
             quantity,
-            estimated: e.total,
+            estimated: e.total.abs(),
             spatial: e.spatial,
             temporal: e.temporal,
             true_error,

@@ -295,15 +295,16 @@ fn with_plots(written: io::Result<Vec<PathBuf>>, solution: &Solution, out: &Path
     })
 }
 
-/// The estimate on the console: each result ± its estimated error (spatial + temporal).
+/// The estimate on the console: each result ± its estimated error, with the signed spatial and
+/// temporal parts (Q − Q_exact) whose sum it is.
 fn print_estimate(s: &Solution, e: &ErrorEstimate) {
-    let part = |e: &Estimate| format!("{:.2e} ({:.1e} + {:.1e})", e.total, e.spatial, e.temporal);
+    let part = |e: &Estimate| format!("{:.2e} ({:+.1e} {:+.1e})", e.total.abs(), e.spatial, e.temporal);
     let t: Vec<String> = s
         .progress
         .iter()
         .filter_map(|p| e.t_progress.get(&p.level.to_string()).map(|est| format!("t_{} ± {}", p.level, part(est))))
         .collect();
-    say!("estimated error (spatial + temporal): {}", t.join(", "));
+    say!("estimated error (spatial, temporal): {}", t.join(", "));
     say!("  z_A ± {}, z_B ± {}, final max |ΔX| ≈ {}", part(&e.z_a), part(&e.z_b), part(&e.profile));
 }
 
