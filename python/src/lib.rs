@@ -9,6 +9,7 @@ mod results;
 use convert::Refused;
 use grainsort::fit::{FitError, FitOptions, FitProblem};
 use grainsort::sweep::{run_with, Record, Sweep, SweepError};
+use grainsort::verify::Refined;
 use grainsort::{sensitivity_with, simulate_with, steady_state, Error, Parameter, Scene};
 use pyo3::create_exception;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
@@ -30,6 +31,14 @@ create_exception!(
     "The integrator failed. `run` holds everything computed up to the failure (a Run whose `tau[-1]` is `tau`), \
      `flag` is the readable flag (e.g. CV_TOO_MUCH_WORK), `kind` its kind (e.g. step-budget), `code` SUNDIALS' \
      numeric flag or None, `tau` the time reached and `step` the step size being attempted."
+);
+
+create_exception!(
+    grainsort,
+    AccuracyError,
+    PyRuntimeError,
+    "A scene's `accuracy` could not be reached within the refinement's limits: `run` holds the last run, with \
+     its `summary['error_estimate']` and `summary['accuracy']` (what was tried)."
 );
 
 fn refused(e: Refused) -> PyErr {
@@ -76,18 +85,52 @@ fn error(py: Python<'_>, e: Error) -> PyErr {
 /// embedded default scene (scenes/default.toml). `overrides` maps dotted keys to values
 /// (`{"grid.cells": 400, "slope_deg": 15}`) and is applied as the command line's `--set`.
 ///
+/// With `verify=True` the run's error is estimated, as `grainsort run --verify` does (reruns
+/// on N/2, N and 2N cells and at tolerances ÷ 10 and ÷ 100), into `summary["error_estimate"]`.
+/// A scene's `accuracy` (as `--accuracy`) refines N and the tolerances until the estimated
+/// relative error of every t_p and final centroid is at most it; what was used is in
+/// `summary["accuracy"]`, and AccuracyError (a RuntimeError, with the last run) is raised when
+/// it cannot be reached.
+///
 /// The GIL is released while the run integrates, so runs in several threads proceed in
-/// parallel; Ctrl-C (KeyboardInterrupt) stops a run within about 0.1 s.
+/// parallel; Ctrl-C (KeyboardInterrupt) stops a run within about 0.1 s (the reruns of
+/// `verify` and `accuracy` at the end of the one under way).
 ///
 /// Raises SceneError (a ValueError) for a refused scene, SolverError (a RuntimeError,
 /// with the partial run) when the integrator fails, and OSError when a file cannot be read.
 #[pyfunction]
-#[pyo3(signature = (scene=None, *, overrides=None))]
-fn simulate(py: Python<'_>, scene: Option<&Bound<'_, PyAny>>, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Run> {
+#[pyo3(signature = (scene=None, *, overrides=None, verify=false))]
+fn simulate(
+    py: Python<'_>,
+    scene: Option<&Bound<'_, PyAny>>,
+    overrides: Option<&Bound<'_, PyDict>>,
+    verify: bool,
+) -> PyResult<Run> {
     let scene = scene_of(scene, overrides)?;
-    let result = released(py, move |flag| simulate_with(&scene, &mut Interrupt(flag)))?;
-    match result {
-        Ok(solution) => Run::new(py, solution, None),
+    if let Some(target) = scene.accuracy {
+        return match released(py, move |_| grainsort::refine(&scene, target))? {
+            Ok(r) => Run::verified(py, r.verified.solution, &r.verified.estimate, Some(&r.report)),
+            Err(grainsort::verify::AccuracyError::Run(e)) => Err(error(py, e)),
+            Err(e @ grainsort::verify::AccuracyError::Unreachable { .. }) => {
+                let err = AccuracyError::new_err(e.to_string());
+                if let grainsort::verify::AccuracyError::Unreachable { last, .. } = e {
+                    let Refined { verified, report } = *last;
+                    let run = Run::verified(py, verified.solution, &verified.estimate, Some(&report))?;
+                    err.value(py).setattr("run", run)?;
+                }
+                Err(err)
+            }
+        };
+    }
+    let solution = match released(py, move |flag| simulate_with(&scene, &mut Interrupt(flag)))? {
+        Ok(solution) => solution,
+        Err(e) => return Err(error(py, e)),
+    };
+    if !verify {
+        return Run::new(py, solution, None);
+    }
+    match released(py, move |_| grainsort::estimate(&solution).map(|e| (solution, e)))? {
+        Ok((solution, estimate)) => Run::verified(py, solution, &estimate, None),
         Err(e) => Err(error(py, e)),
     }
 }
@@ -244,6 +287,7 @@ fn _grainsort(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Sensitivity>()?;
     m.add("SceneError", m.py().get_type::<SceneError>())?;
     m.add("SolverError", m.py().get_type::<SolverError>())?;
+    m.add("AccuracyError", m.py().get_type::<AccuracyError>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("sundials_version", grainsort::sundials_version())?;
     Ok(())

@@ -4,6 +4,7 @@
 
 use grainsort::ndarray::{self, Axis};
 use grainsort::output::{sensitivity_record, Summary};
+use grainsort::verify::{AccuracyReport, ErrorEstimate};
 use grainsort::{Failure, Sensitivities, Solution, SteadyState};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::PyRuntimeError;
@@ -85,6 +86,23 @@ impl Run {
     /// The run of `solution`; `failure` ended it early (a partial solution).
     pub fn new(py: Python<'_>, solution: Solution, failure: Option<&Failure>) -> PyResult<Run> {
         let summary = dict(py, &Summary::new(&solution, failure))?;
+        Run::with_summary(py, solution, summary)
+    }
+
+    /// The run of `solution` with its error estimate, and what an accuracy target used: the
+    /// summary gains `error_estimate` and `accuracy`, as summary.json does.
+    pub fn verified(
+        py: Python<'_>,
+        solution: Solution,
+        estimate: &ErrorEstimate,
+        accuracy: Option<&AccuracyReport>,
+    ) -> PyResult<Run> {
+        let summary = Summary { error_estimate: Some(estimate), accuracy, ..Summary::new(&solution, None) };
+        let summary = dict(py, &summary)?;
+        Run::with_summary(py, solution, summary)
+    }
+
+    fn with_summary(py: Python<'_>, solution: Solution, summary: Py<PyDict>) -> PyResult<Run> {
         let stats = dict(py, &solution.stats)?;
         let centroids = PyDict::new(py);
         let c = &solution.centroids;

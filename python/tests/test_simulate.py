@@ -214,3 +214,27 @@ def test_grains_give_seconds_and_metres():
     assert run.summary["scene"]["size_ratio"] == pytest.approx(1.2, rel=1e-12)
     plain = grainsort.simulate(overrides={"grid.cells": 40})
     assert plain.t is None and plain.y is None and "t" not in plain.centroids
+
+
+def test_verify_estimates_the_error_against_a_finer_run():
+    # The estimate of t_0.5 on 40 cells brackets its true error, taken against 640 cells at a
+    # tight tolerance (the library's own bracketing check is tests/verify.rs).
+    base = {"grid": {"cells": 40}}
+    run = grainsort.simulate(base, verify=True)
+    estimate = run.summary["error_estimate"]
+    t50 = estimate["t_progress"]["0.5"]
+    assert t50["total"] == pytest.approx(t50["spatial"] + t50["temporal"])
+    fine = grainsort.simulate(
+        {"grid": {"cells": 640}, "solver": {"rtol": 1e-11, "atol": 1e-14}, "time": {"end": run.summary["tau_end"]}}
+    )
+    true = run.t_progress[0.5] - fine.t_progress[0.5]
+    assert 1 / 3 <= abs(t50["total"]) / abs(true) <= 3, (t50, true)
+    assert "error_estimate" not in grainsort.simulate(base).summary
+
+
+def test_accuracy_refines_until_reached_or_raises():
+    run = grainsort.simulate({"accuracy": 1e-3, "grid": {"cells": 20}})
+    accuracy = run.summary["accuracy"]
+    assert accuracy["achieved"]["total"] <= 1e-3 and accuracy["cells"] == run.z.size
+    with pytest.raises(grainsort.SceneError, match="accuracy"):
+        grainsort.simulate({"accuracy": 2.0})

@@ -17,6 +17,7 @@ the README's table), the path of such a file, or None for the default scene.
 """
 
 from grainsort._grainsort import (
+    AccuracyError,
     Run,
     SceneError,
     Sensitivity,
@@ -32,6 +33,7 @@ from grainsort._grainsort import (
 )
 
 __all__ = [
+    "AccuracyError",
     "Run",
     "SceneError",
     "Sensitivity",

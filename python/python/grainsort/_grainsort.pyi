@@ -35,6 +35,12 @@ class SolverError(RuntimeError):
     message: str
     """The integrator's own message, where it gave one."""
 
+class AccuracyError(RuntimeError):
+    """A scene's ``accuracy`` could not be reached within the refinement's limits."""
+
+    run: "Run"
+    """The last run, with ``summary["error_estimate"]`` and ``summary["accuracy"]`` (what was tried)."""
+
 class Run:
     """The result of :func:`simulate`: profiles at the kept output times, centroids, progress times and the summary.
 
@@ -170,8 +176,12 @@ class Sensitivity:
     def final_separation(self) -> Dict[str, Derivative]:
         """{param: derivative} of z_A − z_B at the stop."""
 
-def simulate(scene: Scene = None, *, overrides: Optional[Dict[str, Any]] = None) -> Run:
-    """Run a scene in time; ``overrides`` maps dotted keys to values, as ``--set``."""
+def simulate(scene: Scene = None, *, overrides: Optional[Dict[str, Any]] = None, verify: bool = False) -> Run:
+    """Run a scene in time; ``overrides`` maps dotted keys to values, as ``--set``.
+
+    ``verify=True`` adds ``summary["error_estimate"]`` (spatial and temporal parts, as ``run --verify``); a scene's
+    ``accuracy`` refines N and the tolerances to reach it (``summary["accuracy"]``), or raises AccuracyError.
+    """
 
 def steady(scene: Scene = None, *, overrides: Optional[Dict[str, Any]] = None) -> Steady:
     """The closed-form steady state of a scene, without time integration."""
