@@ -158,3 +158,26 @@ fn an_accuracy_beyond_reach_is_a_one_line_failure_with_the_last_run_written() {
     let a = &summary(dir.path())["accuracy"];
     assert!(a["achieved"]["total"].as_f64().unwrap() > 1e-12, "{a}");
 }
+
+/// A run stopped at a progress level: the reruns end at the base's τ_end, before or after their
+/// own t_p, which each extrapolates from its progress and rate there; the estimate of that t_p
+/// still brackets the true error, against a converged run stopped at the same level.
+#[test]
+fn a_run_stopped_at_a_progress_level_is_estimated_too() {
+    for spacing in [CellSpacing::Uniform, CellSpacing::Clustered] {
+        let mut s = bracket::scene(Model::Dry, 25.0, 150, spacing);
+        s.time.stop_at_progress = Some(0.95);
+        let v = grainsort::verify(&s).unwrap();
+        assert_eq!(v.solution.stop, grainsort::StopReason::Progress { level: 0.95 });
+        let t = v.solution.time_to_progress(0.95).unwrap();
+        let e = &v.estimate.t_progress["0.95"];
+        let mut r = s.clone();
+        r.grid.cells *= bracket::REFERENCE_REFINEMENT;
+        r.solver.atol *= bracket::REFERENCE_RTOL / r.solver.rtol;
+        r.solver.rtol = bracket::REFERENCE_RTOL;
+        let t_ref = grainsort::simulate(&r).unwrap().time_to_progress(0.95).unwrap();
+        let ratio = e.total.abs() / (t - t_ref).abs();
+        println!("{spacing:?}: t_0.95 = {t}, estimated error {:e}, true {:e}, ratio {ratio:.3}", e.total, t - t_ref);
+        assert!((1.0 / BRACKET..=BRACKET).contains(&ratio), "{spacing:?}: ratio {ratio}");
+    }
+}
