@@ -41,7 +41,8 @@
 
 use crate::model::centroids;
 use crate::scene::{ProfileOutput, Scene, SceneError, MAX_CELLS};
-use crate::{simulate, Error, Solution, StopReason};
+use crate::solver::Observer;
+use crate::{simulate_with, Error, Solution, StopReason};
 use serde::Serialize;
 use std::collections::BTreeMap;
 
@@ -165,7 +166,7 @@ pub struct Relative {
 /// A run with the estimate of its error.
 #[derive(Debug, Clone)]
 pub struct Verified {
-    /// The base run, as [`simulate`] returns it.
+    /// The base run, as [`crate::simulate()`] returns it.
     pub solution: Solution,
     /// Its estimated error.
     pub estimate: ErrorEstimate,
@@ -173,8 +174,14 @@ pub struct Verified {
 
 /// Runs `scene` and estimates the error of its results (see the module's documentation).
 pub fn verify(scene: &Scene) -> Result<Verified, Error> {
-    let solution = simulate(scene)?;
-    let estimate = estimate(&solution)?;
+    verify_with(scene, &mut ())
+}
+
+/// [`verify`], reporting the base run and then each comparison run to `observer`, as
+/// [`crate::simulate_with`] does: its [`Observer::interrupt`] flag stops whichever is under way.
+pub fn verify_with(scene: &Scene, observer: &mut dyn Observer) -> Result<Verified, Error> {
+    let solution = simulate_with(scene, observer)?;
+    let estimate = estimate_with(&solution, observer)?;
     Ok(Verified { solution, estimate })
 }
 
@@ -182,10 +189,15 @@ pub fn verify(scene: &Scene) -> Result<Verified, Error> {
 /// documentation (four of them: N/2, N and 2N cells at tight tolerances, N cells at the
 /// tolerances ÷ 10).
 pub fn estimate(base: &Solution) -> Result<ErrorEstimate, Error> {
+    estimate_with(base, &mut ())
+}
+
+/// [`estimate`], reporting each comparison run to `observer` ([`verify_with`]).
+pub fn estimate_with(base: &Solution, observer: &mut dyn Observer) -> Result<ErrorEstimate, Error> {
     let n = base.scene.grid.cells;
     let mut runs = Vec::new();
     let mut run = |cells: usize, divisor: f64| -> Result<Solution, Error> {
-        let s = simulate(&comparison_scene(base, cells, divisor))?;
+        let s = simulate_with(&comparison_scene(base, cells, divisor), observer)?;
         runs.push(RunCost {
             cells,
             rtol: s.scene.solver.rtol,
@@ -537,6 +549,11 @@ pub enum AccuracyError {
 /// [`MAX_REFINEMENTS`] refinements, within [`MAX_CELLS`]/2 cells (the estimate runs 2N) and
 /// rtol ≥ [`MIN_REFINED_RTOL`], and within what scene validation allows.
 pub fn refine(scene: &Scene, target: f64) -> Result<Refined, AccuracyError> {
+    refine_with(scene, target, &mut ())
+}
+
+/// [`refine`], reporting every run to `observer` ([`verify_with`]).
+pub fn refine_with(scene: &Scene, target: f64, observer: &mut dyn Observer) -> Result<Refined, AccuracyError> {
     if !(target > 0.0 && target < 1.0) {
         return Err(Error::Scene(SceneError::Range {
             field: "accuracy",
@@ -549,7 +566,7 @@ pub fn refine(scene: &Scene, target: f64) -> Result<Refined, AccuracyError> {
     current.accuracy = None;
     let mut steps: Vec<RefinementStep> = Vec::new();
     loop {
-        let verified = verify(&current)?;
+        let verified = verify_with(&current, observer)?;
         let relative = verified.estimate.worst_relative(&verified.solution);
         let s = &verified.solution.scene;
         steps.push(RefinementStep { cells: s.grid.cells, rtol: s.solver.rtol, relative, refined: None });

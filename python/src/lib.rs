@@ -93,8 +93,8 @@ fn error(py: Python<'_>, e: Error) -> PyErr {
 /// it cannot be reached.
 ///
 /// The GIL is released while the run integrates, so runs in several threads proceed in
-/// parallel; Ctrl-C (KeyboardInterrupt) stops a run within about 0.1 s (the reruns of
-/// `verify` and `accuracy` at the end of the one under way).
+/// parallel; Ctrl-C (KeyboardInterrupt) stops a run, and the reruns of `verify` and
+/// `accuracy`, within about 0.1 s.
 ///
 /// Raises SceneError (a ValueError) for a refused scene, SolverError (a RuntimeError,
 /// with the partial run) when the integrator fails, and OSError when a file cannot be read.
@@ -108,7 +108,7 @@ fn simulate(
 ) -> PyResult<Run> {
     let scene = scene_of(scene, overrides)?;
     if let Some(target) = scene.accuracy {
-        return match released(py, move |_| grainsort::refine(&scene, target))? {
+        return match released(py, move |flag| grainsort::refine_with(&scene, target, &mut Interrupt(flag)))? {
             Ok(r) => Run::verified(py, r.verified.solution, &r.verified.estimate, Some(&r.report)),
             Err(grainsort::verify::AccuracyError::Run(e)) => Err(error(py, e)),
             Err(e @ grainsort::verify::AccuracyError::Unreachable { .. }) => {
@@ -129,7 +129,7 @@ fn simulate(
     if !verify {
         return Run::new(py, solution, None);
     }
-    match released(py, move |_| grainsort::estimate(&solution).map(|e| (solution, e)))? {
+    match released(py, move |flag| grainsort::estimate_with(&solution, &mut Interrupt(flag)).map(|e| (solution, e)))? {
         Ok((solution, estimate)) => Run::verified(py, solution, &estimate, None),
         Err(e) => Err(error(py, e)),
     }

@@ -62,6 +62,23 @@ def test_ctrl_c_interrupts_a_long_run_within_a_tenth_of_a_second(default_sigint)
 
 
 @MAIN_THREAD
+def test_ctrl_c_interrupts_the_reruns_of_verify(default_sigint):
+    # 20°, N = 4000, rtol 1e-8: the base run takes about 0.15 s, its four reruns (2N at
+    # rtol/100 among them) about 1.2 s more, so the signal at 0.3 s comes during the reruns.
+    scene = {
+        "slope_deg": 20.0,
+        "grid": {"cells": 4000},
+        "solver": {"rtol": 1e-8, "atol": 1e-11},
+        "output": {"profiles": "final"},
+    }
+    assert_ctrl_c_interrupts(lambda: grainsort.simulate(scene, verify=True))
+    # The reruns stopped too: the next solve on this thread is not queued behind them.
+    start = time.perf_counter()
+    assert grainsort.simulate(overrides={"grid.cells": 20}).stop_reason == "steady-state"
+    assert time.perf_counter() - start < 0.5
+
+
+@MAIN_THREAD
 def test_ctrl_c_interrupts_a_sweep(default_sigint):
     base = {
         "grid": {"cells": 20000},
