@@ -473,6 +473,9 @@ fn request_warnings(scene: &Scene, sorting: &Sorting) -> Vec<Warning> {
     if scene.output.profiles == ProfileOutput::Final && !scene.output.centroids {
         w.push(Warning::OnlyFinalProfile);
     }
+    if scene.accuracy.is_some() {
+        w.push(Warning::AccuracyNotApplied);
+    }
     w
 }
 

@@ -42,6 +42,9 @@ pub enum Warning {
     ClusteredWithoutInterface,
     /// Only the final profile is kept; if that is the sorted state, the closed form gives it.
     OnlyFinalProfile,
+    /// The scene's `accuracy` was not applied: a plain run (or a sweep's or a sensitivity's)
+    /// does not refine itself; `grainsort::refine`, `run --accuracy` and Python's `simulate` do.
+    AccuracyNotApplied,
     /// The run reached `time.end` before sorting was done.
     SortingIncomplete {
         /// The sorting progress at the end.
@@ -95,6 +98,10 @@ impl fmt::Display for Warning {
             Warning::OnlyFinalProfile => f.write_str(
                 "only the final profile is requested: if that is the sorted state, the closed-form steady state \
                  gives it with no time integration",
+            ),
+            Warning::AccuracyNotApplied => f.write_str(
+                "accuracy is not applied to this run: grainsort run and Python's simulate refine to it, as does the \
+                 library's grainsort::refine",
             ),
             Warning::SortingIncomplete { progress, tau_end } => write!(
                 f,

@@ -181,3 +181,14 @@ fn a_run_stopped_at_a_progress_level_is_estimated_too() {
         assert!((1.0 / BRACKET..=BRACKET).contains(&ratio), "{spacing:?}: ratio {ratio}");
     }
 }
+
+/// A plain run does not refine itself to a scene's accuracy, and says so; refine does.
+#[test]
+fn a_plain_run_says_it_did_not_apply_the_accuracy() {
+    let mut s = bracket::scene(Model::Dry, 25.0, 20, CellSpacing::Uniform);
+    s.accuracy = Some(1e-2);
+    let plain = grainsort::simulate(&s).unwrap();
+    assert!(plain.warnings.contains(&grainsort::Warning::AccuracyNotApplied), "{:?}", plain.warnings);
+    let refined = grainsort::refine(&s, 1e-2).unwrap();
+    assert!(!refined.verified.solution.warnings.contains(&grainsort::Warning::AccuracyNotApplied));
+}

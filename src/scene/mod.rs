@@ -39,7 +39,8 @@ pub struct Scene {
     pub output: OutputSpec,
     /// Top-level `accuracy`: the relative error, in (0, 1), that every progress time and final
     /// centroid of `grainsort run` must be estimated to meet; the run refines the grid and the
-    /// tolerances until it does ([`crate::verify::refine`]). [`crate::simulate()`] ignores it.
+    /// tolerances until it does ([`crate::verify::refine`]). [`crate::simulate()`] runs the scene as given,
+    /// with [`crate::Warning::AccuracyNotApplied`].
     /// Default: none, one run as given.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub accuracy: Option<f64>,
