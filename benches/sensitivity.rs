@@ -8,6 +8,8 @@
 //!
 //! `cargo bench --bench sensitivity`; figures are recorded in docs/benchmarks/sensitivity.md.
 
+mod common;
+
 use grainsort::{scene, sensitivity, simulate, Parameter, Scene};
 use std::time::Instant;
 
@@ -24,16 +26,6 @@ fn scene(slope_deg: f64, cells: usize) -> Scene {
     s.time.output_count = Some(100);
     s.time.spacing = scene::Spacing::Log;
     s
-}
-
-/// CPU seconds of this process so far: utime + stime of /proc/self/stat, in ticks of 1/100 s.
-fn cpu_seconds() -> f64 {
-    let stat = std::fs::read_to_string("/proc/self/stat").expect("Linux's /proc/self/stat");
-    // The fields after the parenthesised command name; utime and stime are the 14th and 15th.
-    let rest = &stat[stat.rfind(')').expect("a command name") + 2..];
-    let fields: Vec<&str> = rest.split_whitespace().collect();
-    let ticks = |k: usize| fields[k - 3].parse::<f64>().expect("a tick count");
-    (ticks(14) + ticks(15)) / 100.0
 }
 
 fn main() {
@@ -64,8 +56,8 @@ fn main() {
         }
         let mut cpu = [0.0; 4];
         for (k, (_, params)) in runners.iter().enumerate() {
-            let (start, mut calls) = (cpu_seconds(), 0);
-            while calls == 0 || cpu_seconds() - start < 1.0 {
+            let (start, mut calls) = (common::cpu_seconds().0, 0);
+            while calls == 0 || common::cpu_seconds().0 - start < 1.0 {
                 if params.is_empty() {
                     simulate(&s).expect("the scene runs");
                 } else {
@@ -73,7 +65,7 @@ fn main() {
                 }
                 calls += 1;
             }
-            cpu[k] = (cpu_seconds() - start) / calls as f64;
+            cpu[k] = (common::cpu_seconds().0 - start) / calls as f64;
         }
         for (k, (name, _)) in runners.iter().enumerate() {
             println!(

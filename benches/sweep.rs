@@ -12,32 +12,14 @@
 //! `cargo bench --bench sweep`; figures in docs/benchmarks/sweep.md. `SWEEP_BENCH_SCENES=N`
 //! runs the first N scenes only.
 
+mod common;
+
 use grainsort::output::{write_run, Results};
 use grainsort::sweep::{self, Point, Record, Sweep};
 use grainsort::Error;
 use std::path::Path;
 use std::process::Command;
 use std::time::Instant;
-
-/// CPU seconds (user + system) of this process and of its waited-for children, from
-/// /proc/self/stat: the load of other processes on the machine moves these far less than
-/// wall times.
-fn cpu_seconds() -> (f64, f64) {
-    let tick: f64 = Command::new("getconf")
-        .arg("CLK_TCK")
-        .output()
-        .ok()
-        .and_then(|o| String::from_utf8_lossy(&o.stdout).trim().parse().ok())
-        .unwrap_or(100.0);
-    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
-    // The fields after the command name, which is in parentheses.
-    let fields: Vec<f64> = stat
-        .rsplit_once(')')
-        .map_or(vec![], |(_, rest)| rest.split_whitespace().map(|f| f.parse().unwrap_or(0.0)).collect());
-    let at = |i: usize| fields.get(i).copied().unwrap_or(0.0) / tick;
-    // utime, stime, cutime, cstime are fields 14–17 of the line, 12–15 after the name.
-    (at(11) + at(12), at(13) + at(14))
-}
 
 fn load_average() -> String {
     std::fs::read_to_string("/proc/loadavg").map_or("?".into(), |t| t.split(' ').take(3).collect::<Vec<_>>().join(" "))
@@ -50,11 +32,11 @@ fn timed(
     each: impl Fn(&Point, Result<grainsort::Solution, Error>) -> Record + Sync,
 ) -> (f64, f64) {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(jobs).build().expect("a thread pool");
-    let (cpu, start) = (cpu_seconds().0, Instant::now());
+    let (cpu, start) = (common::cpu_seconds().0, Instant::now());
     let records = pool.install(|| sweep::run(points, &each));
     let wall = start.elapsed().as_secs_f64();
     assert!(records.iter().all(Record::is_ok), "every scene of the benchmark runs to its end");
-    (wall, cpu_seconds().0 - cpu)
+    (wall, common::cpu_seconds().0 - cpu)
 }
 
 fn files(
@@ -126,7 +108,7 @@ fn main() {
         file.clone()
     };
     let out = tmp.path().join("cli");
-    let (children, start) = (cpu_seconds().1, Instant::now());
+    let (children, start) = (common::cpu_seconds().1, Instant::now());
     let status = Command::new(env!("CARGO_BIN_EXE_grainsort"))
         .args(["-q", "sweep"])
         .arg(&cli_file)
@@ -138,7 +120,7 @@ fn main() {
     assert!(status.success());
     let cli = start.elapsed().as_secs_f64();
     assert_eq!(grainsort::output::read_records(&out).expect("records").len(), n);
-    rows.push(("grainsort sweep", (cli, cpu_seconds().1 - children)));
+    rows.push(("grainsort sweep", (cli, common::cpu_seconds().1 - children)));
     rows.push(("library, again", timed(&points, jobs, |p, r| Record::new(p, &r))));
 
     // Against the mean of the two library runs.

@@ -7,6 +7,8 @@
 //!
 //! `cargo bench --bench verify`; figures are recorded in docs/benchmarks/verify.md.
 
+mod common;
+
 use grainsort::{refine, simulate, verify, Scene};
 use std::time::Instant;
 
@@ -19,16 +21,6 @@ fn scene(slope_deg: f64, cells: usize) -> Scene {
     s.physics.slope_deg = slope_deg;
     s.grid.cells = cells;
     s
-}
-
-/// CPU seconds of this process so far: utime + stime of /proc/self/stat, in ticks of 1/100 s.
-fn cpu_seconds() -> f64 {
-    let stat = std::fs::read_to_string("/proc/self/stat").expect("Linux's /proc/self/stat");
-    // The fields after the parenthesised command name; utime and stime are the 14th and 15th.
-    let rest = &stat[stat.rfind(')').expect("a command name") + 2..];
-    let fields: Vec<&str> = rest.split_whitespace().collect();
-    let ticks = |k: usize| fields[k - 3].parse::<f64>().expect("a tick count");
-    (ticks(14) + ticks(15)) / 100.0
 }
 
 /// One call of runner `k`: its steps over all its runs, and the cells and rtol it ended with.
@@ -69,12 +61,12 @@ fn main() {
         }
         let mut cpu = [0.0; 3];
         for (k, c) in cpu.iter_mut().enumerate() {
-            let (start, mut calls) = (cpu_seconds(), 0);
-            while calls == 0 || cpu_seconds() - start < 1.0 {
+            let (start, mut calls) = (common::cpu_seconds().0, 0);
+            while calls == 0 || common::cpu_seconds().0 - start < 1.0 {
                 call(k, &s, eps);
                 calls += 1;
             }
-            *c = (cpu_seconds() - start) / calls as f64;
+            *c = (common::cpu_seconds().0 - start) / calls as f64;
         }
         for k in 0..3 {
             let name = if k == 2 { format!("--accuracy {eps:e}") } else { names[k].to_string() };

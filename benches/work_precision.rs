@@ -81,19 +81,10 @@ struct Row {
     cpu_seconds: f64,
 }
 
-/// CPU time of this process (user + system), from /proc, in seconds.
-fn cpu_seconds() -> f64 {
-    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
-    // Fields after the parenthesised command name; utime and stime are the 14th and 15th.
-    let rest = stat.rsplit_once(')').map_or("", |(_, r)| r);
-    let f: Vec<f64> = rest.split_whitespace().skip(11).take(2).filter_map(|v| v.parse().ok()).collect();
-    f.iter().sum::<f64>() / 100.0
-}
-
 /// Runs one method; short runs are repeated and the fastest wall time kept, because the
 /// machine is shared and the counters do not change.
 fn measure(scene: &Scene, method: Method, budget: f64) -> (MethodRun, f64) {
-    let cpu0 = cpu_seconds();
+    let cpu0 = common::cpu_seconds().0;
     let mut run = run_method(scene, method, Some(budget)).expect("valid scene");
     let mut repeats = 1;
     while run.status == Status::Completed && run.wall_seconds * (repeats as f64) < 1.0 && repeats < 3 {
@@ -102,7 +93,7 @@ fn measure(scene: &Scene, method: Method, budget: f64) -> (MethodRun, f64) {
         run.wall_seconds = run.wall_seconds.min(again.wall_seconds);
         repeats += 1;
     }
-    (run, (cpu_seconds() - cpu0) / repeats as f64)
+    (run, (common::cpu_seconds().0 - cpu0) / repeats as f64)
 }
 
 fn main() {

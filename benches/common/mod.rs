@@ -168,3 +168,23 @@ pub fn max_diff(a: &[f64], b: &[f64]) -> f64 {
     }
     a.iter().zip(b).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max)
 }
+
+/// CPU seconds (user + system) of this process, and of its waited-for children, from
+/// /proc/self/stat (Linux; zeros elsewhere): the load of other processes on the machine moves
+/// these far less than wall times.
+pub fn cpu_seconds() -> (f64, f64) {
+    let tick: f64 = Command::new("getconf")
+        .arg("CLK_TCK")
+        .output()
+        .ok()
+        .and_then(|o| String::from_utf8_lossy(&o.stdout).trim().parse().ok())
+        .unwrap_or(100.0);
+    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    // The fields after the command name, which is in parentheses.
+    let fields: Vec<f64> = stat
+        .rsplit_once(')')
+        .map_or(vec![], |(_, rest)| rest.split_whitespace().map(|f| f.parse().unwrap_or(0.0)).collect());
+    let at = |i: usize| fields.get(i).copied().unwrap_or(0.0) / tick;
+    // utime, stime, cutime, cstime are fields 14–17 of the line, 12–15 after the name.
+    (at(11) + at(12), at(13) + at(14))
+}
