@@ -127,7 +127,7 @@ fn accuracy_out_of_range_is_bad_input_naming_the_key() {
         let o = grainsort(&["-q", "run", &format!("--accuracy={eps}"), "--out", "/nonexistent/never"]);
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{err}");
-        assert!(err.contains("`accuracy`") && err.lines().count() == 1, "{err}");
+        assert!(err.contains("`accuracy`") && err.contains("(0, 1)") && err.lines().count() == 1, "{err}");
     }
     let e = grainsort::Scene::from_toml("accuracy = 1.5", &[]).unwrap_err().to_string();
     assert!(e.contains("`accuracy` = 1.5") && e.contains("(0, 1)"), "{e}");

@@ -34,7 +34,7 @@ impl Clock {
         if self.start.elapsed() <= self.budget {
             return Ok(());
         }
-        let message = format!("the wall-clock budget of {:.1} s is used up", self.seconds());
+        let message = format!("the wall-clock budget of {} s is used up", self.seconds());
         Err(Failure { kind: FailureKind::WallBudget { budget: self.budget }, tau, step, message })
     }
 }

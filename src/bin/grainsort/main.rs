@@ -190,8 +190,9 @@ fn usage_error(e: &clap::Error) -> ExitCode {
 }
 
 fn run(run_args: &RunArgs, quiet: bool) -> Outcome {
-    // `--accuracy` is the scene key, validated with the scene.
-    let extra: Vec<String> = run_args.accuracy.map(|eps| format!("accuracy={eps:?}")).into_iter().collect();
+    // `--accuracy` is the scene key, validated with the scene (as a TOML float: NaN is `nan`).
+    let toml_float = |eps: f64| if eps.is_nan() { "nan".to_string() } else { format!("{eps:?}") };
+    let extra: Vec<String> = run_args.accuracy.map(|eps| format!("accuracy={}", toml_float(eps))).into_iter().collect();
     let args = &run_args.scene;
     let scene = load_with(args, &extra)?;
     prepare_out(&args.out, Contents::Single)?;
