@@ -357,8 +357,8 @@ pub fn sensitivity_with(
     if let Some(p) = params.iter().find(|p| p.of_grains() && scene.physics.grains.is_none()) {
         return Err(Error::Scene(SceneError::Range {
             field: p.key(),
-            value: "a parameter".into(),
-            allowed: "a field of [grains] only when the scene gives [grains]; this one gives the ratios".into(),
+            value: "a sensitivity parameter".into(),
+            allowed: "only in a scene that gives [grains] (this one gives the ratios)".into(),
         }));
     }
     let mut collector = Collector { records: Vec::new(), pending_output: false, outer: observer };

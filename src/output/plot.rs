@@ -1224,7 +1224,9 @@ pub fn tornado(title: &str, scene: &str, panels: &[TornadoPanel]) -> io::Result<
         for (panel, area) in panels.iter().zip(&areas) {
             let mut bars = panel.bars.clone();
             bars.sort_by(|a, b| a.1.abs().total_cmp(&b.1.abs()));
-            let reach = bars.iter().fold(0.0f64, |m, b| m.max(b.1.abs())).max(1e-12) * 1.1;
+            // At least ±0.001: a panel whose elasticities are all round-off (the steady state's
+            // separation does not depend on h/r_AB, say) reads as zero, not as ±1e-12 ticks.
+            let reach = bars.iter().fold(0.0f64, |m, b| m.max(b.1.abs())).max(1e-3) * 1.1;
             let rows = bars.len().max(1) as f64;
             let mut chart = ChartBuilder::on(area)
                 .caption(&panel.title, font(16))
@@ -1245,6 +1247,7 @@ pub fn tornado(title: &str, scene: &str, panels: &[TornadoPanel]) -> io::Result<
                 .disable_y_mesh()
                 .y_labels(bars.len() + 1)
                 .x_labels(7)
+                .x_label_formatter(&|v: &f64| number(*v))
                 .y_label_formatter(&label)
                 .x_desc("elasticity ∂ln Q/∂ln θ")
                 .axis_desc_style(font(15))
