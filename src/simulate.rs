@@ -7,7 +7,9 @@ use crate::model::{
     Transport,
 };
 use crate::scene::{CellSpacing, ProfileOutput, Scene, SceneError};
-use crate::solver::{self, Events, Failure, Halt, Integrator, Interruptible, Observer, Problem, RhsError, Stats};
+use crate::solver::{
+    self, Events, Failure, Halt, Integrator, Interruptible, Observer, Problem, RhsError, Stats, LANES,
+};
 use crate::warning::MIN_INTERFACE_CELLS;
 use crate::{Error, Warning};
 use ndarray::{Array1, Array2};
@@ -304,6 +306,8 @@ struct Sorting {
     mean_velocity_weights: Vec<f64>,
     concentration: Vec<f64>,
     size_ratio: f64,
+    /// Per cell, W c and W c z with W the width: what [`Sorting::z_a`] sums.
+    z_a_weights: Vec<[f64; 2]>,
     steady: Vec<f64>,
     z_a0: f64,
     z_a_inf: f64,
@@ -329,7 +333,9 @@ impl Sorting {
         let mass: f64 = op.grid().widths().iter().zip(&concentration).map(|(w, c)| w * c).sum();
         let mean_velocity_weights =
             op.grid().widths().iter().zip(&concentration).zip(&velocity.shear).map(|((w, c), s)| w * c * s / mass);
+        let z_a_weights = op.grid().widths().iter().zip(&concentration).zip(z).map(|((w, c), z)| [w * c, w * c * z]);
         let mut sorting = Sorting {
+            z_a_weights: z_a_weights.collect(),
             mean_velocity_weights: mean_velocity_weights.collect(),
             velocity,
             concentration,
@@ -354,6 +360,33 @@ impl Sorting {
         centroids(x, g.centres(), g.widths(), &self.concentration, self.size_ratio)
     }
 
+    /// z_A of [`Sorting::centroids`] (to rounding) in a pass that vectorises, as the progress
+    /// events need it at every root check: with a = 1 + 2X and b = (1 − 2X)(r_B/r_A)³,
+    /// c_A = c a/(a + b), so z_A = Σ W c z a/(a + b) / Σ W c a/(a + b), in [`LANES`] running
+    /// sums. No form without a division per cell is exact unless r_A = r_B.
+    fn z_a(&self, x: &[f64]) -> f64 {
+        let s = self.size_ratio.powi(-3);
+        let (mut mass, mut moment) = ([0.0; LANES], [0.0; LANES]);
+        let mut add = |x: &[f64], w: &[[f64; 2]]| {
+            for (l, (&x, &[wc, wcz])) in x.iter().zip(w).enumerate() {
+                let a = x * 2.0 + 1.0;
+                let share = a / (a + (1.0 - x * 2.0) * s);
+                mass[l] += wc * share;
+                moment[l] += wcz * share;
+            }
+        };
+        let (xs, ws) = (x.chunks_exact(LANES), self.z_a_weights.chunks_exact(LANES));
+        let tail = (xs.remainder(), ws.remainder());
+        xs.zip(ws).for_each(|(x, w)| add(x, w));
+        add(tail.0, tail.1);
+        let mass: f64 = mass.iter().sum();
+        if mass > 0.0 {
+            moment.iter().sum::<f64>() / mass
+        } else {
+            f64::NAN
+        }
+    }
+
     fn transport(&self, x: &[f64]) -> Transport {
         transport(x, &self.velocity.at(x), self.op.grid().widths(), &self.concentration, self.size_ratio)
     }
@@ -372,8 +405,20 @@ impl Sorting {
         (span.abs() > 1e-12).then(|| (z_a - self.z_a0) / span)
     }
 
+    /// max |X − X∞|, a NaN entry skipped as `f64::max` skips it, in [`LANES`] that vectorise.
     fn distance_to_steady(&self, x: &[f64]) -> f64 {
-        x.iter().zip(&self.steady).fold(0.0, |m, (a, b)| m.max((a - b).abs()))
+        let mut most = [0.0f64; LANES];
+        let mut add = |x: &[f64], steady: &[f64]| {
+            for ((&a, &b), m) in x.iter().zip(steady).zip(&mut most) {
+                let d = (a - b).abs();
+                *m = if d > *m { d } else { *m };
+            }
+        };
+        let (xs, ss) = (x.chunks_exact(LANES), self.steady.chunks_exact(LANES));
+        let tail = (xs.remainder(), ss.remainder());
+        xs.zip(ss).for_each(|(x, s)| add(x, s));
+        add(tail.0, tail.1);
+        most.iter().fold(0.0, |m, &d| m.max(d))
     }
 
     /// Indices of the events that end the run: the `stop_at_progress` level, then the steady state.
@@ -443,7 +488,7 @@ impl Events for Sorting {
         // which an interpolant far outside [−½, ½] can make of the centroids: such a state
         // counts as no progress, and as far from the steady state, so that it fires nothing.
         if !self.levels.is_empty() {
-            let p = self.progress(self.centroids(x).z_a).filter(|p| p.is_finite()).unwrap_or(0.0);
+            let p = self.progress(self.z_a(x)).filter(|p| p.is_finite()).unwrap_or(0.0);
             for (o, level) in out.iter_mut().zip(&self.levels) {
                 *o = p - level;
             }
@@ -878,6 +923,30 @@ mod tests {
             assert!(out.iter().all(|g| g.is_finite()), "{wild}: {out:?}");
             // Nothing fires: below every progress level, and far from the steady state.
             assert!(out[..sorting.levels.len()].iter().all(|&g| g < 0.0) && out[sorting.levels.len()] > 0.0);
+        }
+    }
+
+    /// The events' one-pass z_A is the centroids', and their distance to the steady state the
+    /// plain maximum, on wet and clustered grids, equal and unequal sizes, lengths that
+    /// leave a tail after the lanes.
+    #[test]
+    fn the_events_centroid_and_distance_are_the_plain_ones() {
+        for (model, spacing, size_ratio, cells) in [
+            (crate::Model::Dry, CellSpacing::Uniform, 1.1, 200),
+            (crate::Model::Wet, CellSpacing::Clustered, 1.6, 61),
+            (crate::Model::Dry, CellSpacing::Uniform, 1.0, 13),
+            (crate::Model::Wet, CellSpacing::Uniform, 40.0, 5),
+        ] {
+            let mut scene = Scene::default();
+            (scene.physics.model, scene.physics.size_ratio, scene.grid.cells) = (model, size_ratio, cells);
+            scene.grid.spacing = spacing;
+            let scene = scene.resolved();
+            let sorting = Sorting::new(&scene, &scene.physics.coefficients()).unwrap();
+            let x: Vec<f64> = (0..cells).map(|i| 0.5 * (i as f64 * 0.37).sin()).collect();
+            let (fast, slow) = (sorting.z_a(&x), sorting.centroids(&x).z_a);
+            assert!((fast / slow - 1.0).abs() < 1e-14, "{model:?} {size_ratio}: {fast} vs {slow}");
+            let plain = x.iter().zip(&sorting.steady).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+            assert_eq!(sorting.distance_to_steady(&x), plain);
         }
     }
 

@@ -15,7 +15,7 @@ mod grid;
 pub use grid::{Grid, MIN_CELL_WIDTH};
 
 use crate::model::{Coefficients, Physics, Scalar};
-use crate::solver::{BandSink, Problem, RhsError};
+use crate::solver::{BandSink, Problem, RhsError, LANES};
 use num_dual::Dual64;
 
 /// Largest drift of the weighted mean of X from X̄ that the projection leaves alone: 10³ times
@@ -35,6 +35,8 @@ pub struct FiniteVolume {
     face_2a: Vec<f64>,
     face_a_tanh: Vec<f64>,
     mean_x: f64,
+    /// Σ W_i.
+    weight_sum: f64,
 }
 
 impl FiniteVolume {
@@ -46,6 +48,7 @@ impl FiniteVolume {
             face_coefficients(physics, &grid, coefficients.k, coefficients.p).into_iter().unzip();
         FiniteVolume {
             inv_weights: weights.iter().map(|w| w.recip()).collect(),
+            weight_sum: weights.iter().sum(),
             weights,
             grid,
             face_2a,
@@ -82,7 +85,40 @@ impl FiniteVolume {
 
     /// Mean of X weighted by w: Σ W_i X_i / Σ W_i, the quantity conservation keeps fixed.
     pub fn weighted_mean(&self, x: &[f64]) -> f64 {
-        x.iter().zip(&self.weights).map(|(x, w)| x * w).sum::<f64>() / self.weights.iter().sum::<f64>()
+        self.mass_and_bounds(x).0 / self.weight_sum
+    }
+
+    /// Σ W_i X_i, and whether every |X_i| ≤ ½ (false for a NaN), in one pass: the sum in
+    /// [`LANES`] running sums, so that the loop vectorises instead of waiting on one chain
+    /// of dependent additions (it runs after every step).
+    fn mass_and_bounds(&self, x: &[f64]) -> (f64, bool) {
+        let (mut sums, mut inside) = ([0.0; LANES], [true; LANES]);
+        let (xs, ws) = (x.chunks_exact(LANES), self.weights.chunks_exact(LANES));
+        let tail = xs.remainder().iter().zip(ws.remainder());
+        for (xc, wc) in xs.zip(ws) {
+            for l in 0..LANES {
+                sums[l] += xc[l] * wc[l];
+                inside[l] &= xc[l].abs() <= 0.5;
+            }
+        }
+        for (l, (v, w)) in tail.enumerate() {
+            sums[l] += v * w;
+            inside[l] &= v.abs() <= 0.5;
+        }
+        (sums.iter().sum(), inside.iter().all(|&i| i))
+    }
+
+    /// Whether [`FiniteVolume::project_bounds`] and [`FiniteVolume::restore_mean`] would both
+    /// leave `x` as it is, in one pass over it that writes nothing: the test the integrator
+    /// makes after every step.
+    pub fn is_admissible(&self, x: &[f64]) -> bool {
+        let (mass, inside) = self.mass_and_bounds(x);
+        inside && !self.drifted(mass)
+    }
+
+    /// Whether Σ W_i X_i = `mass` has drifted from X̄ Σ W_i by more than [`MEAN_SLACK`] in the mean.
+    fn drifted(&self, mass: f64) -> bool {
+        (mass / self.weight_sum - self.mean_x).abs() > MEAN_SLACK
     }
 
     /// Returns X to [−½, ½] without changing Σ W_i X_i: values past a bound are set to it,
@@ -90,8 +126,7 @@ impl FiniteVolume {
     /// their room before the opposite bound, so none of them is pushed past it. The
     /// correction is of the size of the integrator's local error.
     pub fn project_bounds(&self, x: &mut [f64]) -> bool {
-        // Called after every step: a fold without early exit vectorises, `all` does not.
-        if x.iter().fold(true, |inside, v| inside & (v.abs() <= 0.5)) {
+        if self.mass_and_bounds(x).1 {
             return false;
         }
         let mut excess = 0.0; // Σ W (X − clip X)
@@ -111,11 +146,11 @@ impl FiniteVolume {
     /// (measured without this: a drift of 1.4e-5 on the default scene with h/r_AB = 10⁻¹⁰, and
     /// of 0.5 at τ = 1.9·10³⁰).
     pub fn restore_mean(&self, x: &mut [f64]) -> bool {
-        let drift = self.weighted_mean(x) - self.mean_x;
-        if drift.is_nan() || drift.abs() <= MEAN_SLACK {
+        let mass = self.mass_and_bounds(x).0;
+        if !self.drifted(mass) {
             return false;
         }
-        self.share(x, -drift * self.weights.iter().sum::<f64>());
+        self.share(x, self.mean_x * self.weight_sum - mass);
         true
     }
 
@@ -203,6 +238,10 @@ impl Problem for FiniteVolume {
 
     fn has_projection(&self) -> bool {
         true
+    }
+
+    fn is_admissible(&self, x: &[f64]) -> bool {
+        FiniteVolume::is_admissible(self, x)
     }
 
     fn project(&self, x: &mut [f64]) -> bool {
@@ -379,6 +418,39 @@ mod tests {
         x[9] = 0.5 + 1e-7;
         assert!(op.project(&mut x));
         assert!((op.weighted_mean(&x) - 0.1).abs() < 1e-16 && x.iter().all(|v| v.abs() <= 0.5));
+    }
+
+    #[test]
+    fn admissible_exactly_when_projection_changes_nothing() {
+        let physics = Physics { model: Model::Wet, mean_x: 0.1, ..Physics::default() };
+        // 53 cells: six blocks of eight lanes and a tail, so each position is tried.
+        let op = operator(physics, 53);
+        let shifted = |x: &mut Vec<f64>| {
+            let shift = 0.1 - op.weighted_mean(x);
+            x.iter_mut().for_each(|v| *v += shift);
+        };
+        let mut base: Vec<f64> = pseudo_random_state(53).iter().map(|v| 0.5 * v).collect();
+        shifted(&mut base);
+        let cases = (0..53).flat_map(|i| {
+            [0.5 + 1e-12, -0.5 - 1e-12, 0.5, f64::NAN].map(|v| (i, v, 0.0)).into_iter().chain([(i, 0.0, 1e-9)])
+        });
+        for (i, value, drift) in cases {
+            let mut x = base.clone();
+            if drift == 0.0 {
+                x[i] = value;
+            } else {
+                x[i] += drift * op.weights().iter().sum::<f64>() / op.weights()[i];
+            }
+            let admissible = op.is_admissible(&x);
+            let mut y = x.clone();
+            let changed = op.project(&mut y);
+            assert_eq!(
+                admissible,
+                !changed && y.iter().zip(&x).all(|(a, b)| a.to_bits() == b.to_bits()),
+                "{i} {value} {drift}"
+            );
+        }
+        assert!(op.is_admissible(&base));
     }
 
     #[test]

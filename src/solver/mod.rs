@@ -18,6 +18,13 @@ use serde::{Deserialize, Serialize, Serializer};
 use std::fmt;
 use std::time::Duration;
 
+/// Running sums kept by the sums over a state that run at every step (norms, dot products,
+/// conserved mass, centroids): element i goes to sum i mod `LANES`, so the additions are
+/// independent and vectorise, where a single running sum is a chain of dependent additions
+/// (4 cycles each). They round differently from an index-order sum, by a few units in the
+/// last place.
+pub(crate) const LANES: usize = 8;
+
 /// A right-hand-side failure: one the integrator may recover from with a smaller step, or an
 /// interrupt, which ends the run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -55,6 +62,9 @@ macro_rules! forward_state {
         fn has_projection(&self) -> bool {
             self.$($inner).+.has_projection()
         }
+        fn is_admissible(&self, y: &[f64]) -> bool {
+            self.$($inner).+.is_admissible(y)
+        }
         fn project(&self, y: &mut [f64]) -> bool {
             self.$($inner).+.project(y)
         }
@@ -81,6 +91,12 @@ pub trait Problem {
     /// Whether [`Problem::project`] does anything; integrators that support projection
     /// (CVODE's BDF) call it after every step when it does.
     fn has_projection(&self) -> bool {
+        false
+    }
+    /// Whether `y` is admissible as it is, so that [`Problem::project`] would leave it
+    /// unchanged: a test without a copy of `y`, which the integrators make after every step
+    /// before they copy `y` for [`Problem::project`]. Default false: always project.
+    fn is_admissible(&self, _y: &[f64]) -> bool {
         false
     }
     /// Moves `y` onto the admissible set if it has left it, returning whether it did.

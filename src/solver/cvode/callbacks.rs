@@ -3,7 +3,7 @@
 //! the pointer and on panics).
 
 use super::{linsys, raw_slice_mut, slice, slice_mut};
-use crate::solver::{BandSink, Events, Problem, RhsError};
+use crate::solver::{BandSink, Events, Problem, RhsError, LANES};
 use std::any::Any;
 use std::cell::Cell;
 use std::ffi::{c_char, c_int, c_void, CStr};
@@ -20,8 +20,8 @@ pub(super) struct Callbacks<'a, P, E> {
     n: usize,
     /// Event functions given to root finding: the length of its `gout`.
     n_events: usize,
-    /// rtol and atol, for the weights of the max-norm error test.
-    tolerances: [f64; 2],
+    /// s, rtol and atol of the error weights s/(rtol·|y_i| + atol) ([`error_weights`]).
+    weights: [f64; 3],
     /// The first panic in a callback, until the driver resumes it.
     pub panic: Cell<Option<Box<dyn Any + Send>>>,
     /// SUNDIALS' last error message, until a failure takes it.
@@ -32,14 +32,14 @@ pub(super) struct Callbacks<'a, P, E> {
 
 impl<'a, P, E> Callbacks<'a, P, E> {
     /// Callbacks over state vectors of length `n` and `n_events` event functions, with the
-    /// run's `[rtol, atol]`.
-    pub fn new(problem: &'a P, events: &'a E, n: usize, n_events: usize, tolerances: [f64; 2]) -> Self {
+    /// error weights' `[s, rtol, atol]`.
+    pub fn new(problem: &'a P, events: &'a E, n: usize, n_events: usize, weights: [f64; 3]) -> Self {
         Callbacks {
             problem,
             events,
             n,
             n_events,
-            tolerances,
+            weights,
             panic: Cell::new(None),
             message: Cell::new(String::new()),
             interrupted: Cell::new(false),
@@ -194,11 +194,14 @@ pub(super) unsafe extern "C" fn sensitivity_trampoline<P: Problem, E: Events>(
     unsafe { guard(data, body) }
 }
 
-/// CVODE's `CVEwtFn` and ERKStep's `ARKEwtFn` for [`Norm::Max`](crate::solver::Norm::Max):
-/// w_i = √N/(rtol·|y_i| + atol), so that SUNDIALS' weighted RMS norm of an error e is
-/// (Σ (e_i/(rtol·|y_i| + atol))²)^½, which bounds every |e_i|/(rtol·|y_i| + atol). A weight
-/// that is not finite and positive (a NaN in y) fails the call.
-pub(super) unsafe extern "C" fn max_norm_weights<P: Problem, E: Events>(
+/// CVODE's `CVEwtFn` and ERKStep's `ARKEwtFn`, in one pass where SUNDIALS' own weights for
+/// scalar tolerances take five (absolute value, scale, add, minimum, inverse):
+/// w_i = s/(rtol·|y_i| + atol). For [`Norm::Rms`](crate::solver::Norm::Rms) s = 1, the same
+/// weights to the bit. For [`Norm::Max`](crate::solver::Norm::Max) s = √N, so that SUNDIALS'
+/// weighted RMS norm of an error e is (Σ (e_i/(rtol·|y_i| + atol))²)^½, which bounds every
+/// |e_i|/(rtol·|y_i| + atol). A weight that is not finite and positive (a NaN in y) fails
+/// the call.
+pub(super) unsafe extern "C" fn error_weights<P: Problem, E: Events>(
     y: sys::N_Vector,
     ewt: sys::N_Vector,
     data: *mut c_void,
@@ -206,10 +209,24 @@ pub(super) unsafe extern "C" fn max_norm_weights<P: Problem, E: Events>(
     let body = |cb: &Callbacks<'_, P, E>| {
         // SAFETY: y (read) and ewt (written) are distinct live vectors of length n.
         let (y, w) = unsafe { (slice(y, cb.n), slice_mut(ewt, cb.n)) };
-        let [rtol, atol] = cb.tolerances;
-        let spread = (cb.n as f64).sqrt();
-        w.iter_mut().zip(y).for_each(|(w, y)| *w = spread / (rtol * y.abs() + atol));
-        if w.iter().all(|w| w.is_finite() && *w > 0.0) {
+        let [spread, rtol, atol] = cb.weights;
+        // The test as a sum (NaN and ∞ carry through it, and weights below 1/atol·√N cannot
+        // overflow it) and a minimum, in lanes, so that it vectorises with the division.
+        let (mut sum, mut least) = ([0.0; LANES], [f64::INFINITY; LANES]);
+        let mut weigh = |w: &mut [f64], y: &[f64]| {
+            for ((w, y), (s, m)) in w.iter_mut().zip(y).zip(sum.iter_mut().zip(&mut least)) {
+                *w = spread / (rtol * y.abs() + atol);
+                *s += *w;
+                *m = if *w < *m { *w } else { *m };
+            }
+        };
+        let (mut ws, ys) = (w.chunks_exact_mut(LANES), y.chunks_exact(LANES));
+        let tail = ys.remainder();
+        for (w, y) in (&mut ws).zip(ys) {
+            weigh(w, y);
+        }
+        weigh(ws.into_remainder(), tail);
+        if sum.iter().sum::<f64>().is_finite() && least.iter().all(|&m| m > 0.0) {
             0
         } else {
             -1
@@ -379,6 +396,10 @@ pub(super) unsafe extern "C" fn projection<P: Problem, E: Events>(
     let body = |cb: &Callbacks<'_, P, E>| {
         // SAFETY: ycur (read) and corr (written) are distinct live vectors of length n.
         let (y, corr) = unsafe { (slice(ycur, cb.n), slice_mut(corr, cb.n)) };
+        if cb.problem.is_admissible(y) {
+            corr.fill(0.0);
+            return 0;
+        }
         corr.copy_from_slice(y);
         if cb.problem.project(corr) {
             corr.iter_mut().zip(y).for_each(|(c, y)| *c -= y);
@@ -428,7 +449,7 @@ mod tests {
     #[test]
     fn the_user_data_pointer_outlives_callbacks_panics_and_driver_borrows() {
         let (problem, events) = (3.0f64, ());
-        let data = UserData::new(Callbacks::new(&problem, &events, 3, 0, [1e-6, 1e-9]));
+        let data = UserData::new(Callbacks::new(&problem, &events, 3, 0, [1.0, 1e-6, 1e-9]));
         // What SUNDIALS keeps, and a reference the driver holds across its calls.
         let (kept, held) = (data.as_ptr(), data.get());
         let run = |body: fn(&Callbacks<'_, f64, ()>) -> c_int| {

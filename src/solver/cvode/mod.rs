@@ -52,7 +52,7 @@ mod nvector;
 
 use super::{Advance, Events, Failure, FailureKind, Integrator, Method, Norm, Options, Problem, Stats};
 use callbacks::{
-    error_handler, max_norm_weights, quadrature_trampoline, rhs_trampoline, root_trampoline, sensitivity_trampoline,
+    error_handler, error_weights, quadrature_trampoline, rhs_trampoline, root_trampoline, sensitivity_trampoline,
     Callbacks, UserData,
 };
 use flags::Return;
@@ -462,8 +462,12 @@ impl<'a, En: Engine, P: Problem, E: Events> Driver<'a, En, P, E> {
         let ctx = Context::new().map_err(null)?;
         let initial = problem.initial_state();
         let n_events = events.count();
-        let tolerances = [options.rtol, options.atol];
-        let data = UserData::new(Callbacks::new(problem, events, initial.len(), n_events, tolerances));
+        let spread = match options.norm {
+            Norm::Rms => 1.0,
+            Norm::Max => (initial.len() as f64).sqrt(),
+        };
+        let weights = [spread, options.rtol, options.atol];
+        let data = UserData::new(Callbacks::new(problem, events, initial.len(), n_events, weights));
         let y = Vector::new(&initial, &ctx, En::rust_vector(options)).map_err(null)?;
         let n_quad = problem.quadrature_count();
         let quad = (n_quad > 0)
@@ -511,11 +515,11 @@ impl<'a, En: Engine, P: Problem, E: Events> Driver<'a, En, P, E> {
             e.init(&self.y, rhs_trampoline::<P, E>)?;
             e.configure::<P, E>(&self.ctx, &self.y, problem, options)?;
         }
-        match options.norm {
-            Norm::Rms => e.set_tolerances(options.rtol, options.atol)?,
-            // SAFETY: as above; the weights read the tolerances from the driver's user data.
-            Norm::Max => unsafe { e.set_weight_function(max_norm_weights::<P, E>)? },
-        }
+        // SUNDIALS' tolerance setter checks them; the weight function then replaces the
+        // weights it would compute.
+        e.set_tolerances(options.rtol, options.atol)?;
+        // SAFETY: as above; the weights read the tolerances from the driver's user data.
+        unsafe { e.set_weight_function(error_weights::<P, E>)? };
         if let Some(h0) = options.initial_step {
             e.set_init_step(h0)?;
         }

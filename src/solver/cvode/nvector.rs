@@ -14,6 +14,8 @@
 //! vectors of different lengths were mixed. Nothing here can panic: no `extern "C"`
 //! function may unwind.
 
+use crate::solver::LANES;
+use std::cell::Cell;
 use std::ffi::c_int;
 use std::ptr::null_mut;
 use sundials_sys as sys;
@@ -132,18 +134,42 @@ impl Raw {
     }
 }
 
+/// A vector's buffer, once the deferred sums (see [`Deferred`]) are done: every operation
+/// and every access to the data goes through here.
+///
 /// # Safety
 /// `v` is null or a vector made by this module and not destroyed.
 #[inline(always)]
 unsafe fn raw(v: N_Vector) -> Raw {
+    flush();
+    // SAFETY: per the contract.
+    unsafe { raw_now(v) }
+}
+
+/// A vector's buffer as it is, and whether it is owned.
+///
+/// # Safety
+/// As [`raw`].
+#[inline(always)]
+unsafe fn buffer(v: N_Vector) -> (Raw, bool) {
     if v.is_null() {
-        return Raw::NONE;
+        return (Raw::NONE, false);
     }
     // SAFETY: our vectors' content is null or a `Content`.
     match unsafe { ((*v).content as *const Content).as_ref() } {
-        Some(c) if !c.data.is_null() => Raw { ptr: c.data, len: c.len },
-        _ => Raw::NONE,
+        Some(c) if !c.data.is_null() => (Raw { ptr: c.data, len: c.len }, c.owned),
+        _ => (Raw::NONE, false),
     }
+}
+
+/// As [`raw`], without doing the deferred sums first.
+///
+/// # Safety
+/// As [`raw`].
+#[inline(always)]
+unsafe fn raw_now(v: N_Vector) -> Raw {
+    // SAFETY: per the contract.
+    unsafe { buffer(v) }.0
 }
 
 /// Whether two buffers share no element.
@@ -238,11 +264,6 @@ fn blocks(n: usize, mut body: impl FnMut(usize, usize)) {
         start += len;
     }
 }
-
-/// Running sums kept by the reductions: element i goes to sum i mod `LANES`, so the additions
-/// are independent and vectorise, where a single running sum is a chain of dependent
-/// additions (4 cycles each). The rounding differs from `nvector_serial.c`'s index-order sum.
-const LANES: usize = 8;
 
 /// Adds term(i) for i in `start..start + len` to `acc`, element i to lane (i − start) mod
 /// [`LANES`]; with `start` a multiple of `LANES` that is lane i mod `LANES`.
@@ -387,6 +408,8 @@ unsafe extern "C" fn destroy(v: N_Vector) {
     if v.is_null() {
         return;
     }
+    // The deferred sums may write this buffer.
+    flush();
     // SAFETY: one of ours: the content came from Box::into_raw and is taken exactly once
     // (the pointer is cleared), then N_VFreeEmpty frees the ops table and the shell.
     unsafe {
@@ -417,6 +440,8 @@ unsafe extern "C" fn get_array_pointer(v: N_Vector) -> *mut f64 {
 }
 
 unsafe extern "C" fn set_array_pointer(data: *mut f64, v: N_Vector) {
+    // The deferred sums may write the buffer about to be freed.
+    flush();
     // SAFETY: one of ours; an owned buffer is freed before it is replaced, and the caller
     // keeps the new one alive for the vector's lifetime (SUNDIALS' contract for this op).
     unsafe {
@@ -443,11 +468,21 @@ unsafe extern "C" fn get_length(v: N_Vector) -> sys::sunindextype {
 #[inline(always)]
 unsafe fn lin(a: f64, x: Raw, b: f64, y: Raw, z: Raw) {
     // SAFETY: all three branches pass `lin`'s own contract, which is `map2`'s, on.
+    // A product with ±1 is exact, so the forms without it round as a·x + b·y does; they
+    // save the multiplications in CVODE's most frequent sums.
     unsafe {
         if a == b && a.abs() != 1.0 {
             map2(x, y, z, |x, y| a * (x + y))
         } else if a == -b && a.abs() != 1.0 {
             map2(x, y, z, |x, y| a * (x - y))
+        } else if a == 1.0 && b == 1.0 {
+            map2(x, y, z, |x, y| x + y)
+        } else if a == 1.0 && b == -1.0 {
+            map2(x, y, z, |x, y| x - y)
+        } else if a == 1.0 {
+            map2(x, y, z, |x, y| x + b * y)
+        } else if b == 1.0 {
+            map2(x, y, z, |x, y| a * x + y)
         } else {
             map2(x, y, z, |x, y| a * x + b * y)
         }
@@ -456,7 +491,195 @@ unsafe fn lin(a: f64, x: Raw, b: f64, y: Raw, z: Raw) {
 
 unsafe extern "C" fn linear_sum(a: f64, x: N_Vector, b: f64, y: N_Vector, z: N_Vector) {
     // SAFETY: our vectors.
-    unsafe { lin(a, raw(x), b, raw(y), raw(z)) }
+    unsafe {
+        if a == 1.0 && b == 1.0 && x == z && defer(x, y) {
+            return;
+        }
+        lin(a, raw(x), b, raw(y), raw(z))
+    }
+}
+
+/// The in-place sums x ← x + y that [`linear_sum`] has deferred, in order, until any other
+/// operation or access to a vector's data ([`raw`], [`destroy`], [`set_array_pointer`]).
+///
+/// CVODE's predictor (`cvPredict`) applies the Pascal triangle to its history array
+/// z_0 … z_q at every step, as q(q+1)/2 separate sums: for k = 1 … q, for j = q … k,
+/// z_{j−1} ← z_{j−1} + z_j. Run one by one they pass over memory q(q+1)/2 times (a third
+/// of all vector traffic at q = 5); [`flush`] recognises the triangle and does it in one
+/// pass, each element's additions in the same order, so to the bit the same result.
+/// Anything else deferred runs one sum at a time, as it would have.
+///
+/// Only owned buffers are deferred: nothing but this module frees them, and it flushes
+/// first. The list is per thread: a vector's operations all run on the thread of its
+/// integrator, which holds SUNDIALS pointers and so is not `Send`.
+struct Deferred {
+    sums: [Cell<(Raw, Raw)>; DEFERRED],
+    len: Cell<usize>,
+}
+
+/// The longest triangle fused: q = 5, BDF's highest order (Adams' higher orders run
+/// their sums one at a time).
+const DEFERRED: usize = 15;
+
+#[cfg(test)]
+thread_local! {
+    /// Triangles of order 2 or more fused on this thread, for the tests.
+    static FUSED: Cell<usize> = const { Cell::new(0) };
+}
+
+thread_local! {
+    static PENDING: Deferred = const {
+        Deferred { sums: [const { Cell::new((Raw::NONE, Raw::NONE)) }; DEFERRED], len: Cell::new(0) }
+    };
+}
+
+/// Defers x ← x + y if x and y are distinct owned buffers of one length, first doing what
+/// is deferred if the list is full; returns whether it did.
+///
+/// # Safety
+/// Our vectors.
+unsafe fn defer(x: N_Vector, y: N_Vector) -> bool {
+    // SAFETY: our vectors.
+    let ((xr, x_owned), (yr, y_owned)) = unsafe { (buffer(x), buffer(y)) };
+    if !(x_owned && y_owned && xr.len == yr.len && xr.len > 0 && disjoint(xr, yr)) {
+        return false;
+    }
+    PENDING
+        .try_with(|p| {
+            if p.len.get() == DEFERRED {
+                flush();
+            }
+            let len = p.len.get();
+            p.sums[len].set((xr, yr));
+            p.len.set(len + 1);
+        })
+        .is_ok()
+}
+
+/// Does the deferred sums.
+fn flush() {
+    let _ = PENDING.try_with(|p| {
+        let len = p.len.replace(0);
+        if len == 0 {
+            return;
+        }
+        let mut sums = [(Raw::NONE, Raw::NONE); DEFERRED];
+        sums.iter_mut().zip(&p.sums).for_each(|(s, c)| *s = c.get());
+        let mut rest = &sums[..len];
+        while !rest.is_empty() {
+            let done = match triangle(rest) {
+                // SAFETY (below): `triangle` found distinct disjoint live buffers of one length.
+                Some((q, v)) => {
+                    #[cfg(test)]
+                    if q > 1 {
+                        FUSED.with(|f| f.set(f.get() + 1));
+                    }
+                    // SAFETY: as above.
+                    unsafe { pascal(&v[..=q]) }
+                }
+                None => {
+                    let (x, y) = rest[0];
+                    // SAFETY: distinct disjoint live buffers of one length (`defer`).
+                    unsafe { map2(x, y, x, |x, y| x + y) };
+                    1
+                }
+            };
+            rest = &rest[done..];
+        }
+    });
+}
+
+/// If `sums` starts with a whole predictor triangle of order q (see [`Deferred`]): q and
+/// its vectors z_0 … z_q, all distinct.
+fn triangle(sums: &[(Raw, Raw)]) -> Option<(usize, [Raw; 6])> {
+    // The first q sums are z_{q−1} += z_q, z_{q−2} += z_{q−1}, …, z_0 += z_1.
+    let mut q = 1;
+    while q < sums.len() && q < 5 && sums[q].1.ptr == sums[q - 1].0.ptr {
+        q += 1;
+    }
+    if sums.len() < q * (q + 1) / 2 {
+        return None;
+    }
+    let mut z = [Raw::NONE; 6];
+    z[q] = sums[0].1;
+    for (i, s) in sums[..q].iter().enumerate() {
+        z[q - 1 - i] = s.0;
+    }
+    let distinct = (0..=q).all(|i| (0..i).all(|j| z[i].ptr != z[j].ptr));
+    let mut expected = (1..=q).flat_map(|k| (k..=q).rev().map(move |j| (j - 1, j)));
+    let whole = sums.iter().zip(&mut expected).all(|(s, (a, b))| s.0.ptr == z[a].ptr && s.1.ptr == z[b].ptr);
+    (distinct && whole && expected.next().is_none()).then_some((q, z))
+}
+
+/// The predictor triangle on z_0 … z_q in one pass; returns the number of sums it stands for.
+///
+/// # Safety
+/// Distinct, pairwise disjoint live buffers of one length, 2 to 6 of them.
+unsafe fn pascal(z: &[Raw]) -> usize {
+    let q = z.len() - 1;
+    // SAFETY: per the contract.
+    unsafe {
+        match z.len() {
+            2 => pascal_n::<2>(z),
+            3 => pascal_n::<3>(z),
+            4 => pascal_n::<4>(z),
+            5 => pascal_n::<5>(z),
+            _ => pascal_n::<6>(z),
+        }
+    }
+    q * (q + 1) / 2
+}
+
+/// [`pascal`] for M = q + 1 vectors, [`LANES`] elements at a time in registers.
+///
+/// # Safety
+/// As [`pascal`], with `z.len()` = M.
+#[inline(always)]
+unsafe fn pascal_n<const M: usize>(z: &[Raw]) {
+    let n = z[0].len;
+    let mut v = [Raw::NONE; M];
+    v.copy_from_slice(&z[..M]);
+    // SAFETY: every index is below n, the buffers' common length.
+    unsafe {
+        let mut i = 0;
+        while i + LANES <= n {
+            pascal_block::<M, LANES>(&v, i);
+            i += LANES;
+        }
+        while i < n {
+            pascal_block::<M, 1>(&v, i);
+            i += 1;
+        }
+    }
+}
+
+/// Elements i … i + W of the triangle: loaded once, added in the order of the C loops,
+/// stored once (z_q is only read).
+///
+/// # Safety
+/// As [`pascal_n`], with i + W at most the length.
+#[inline(always)]
+unsafe fn pascal_block<const M: usize, const W: usize>(v: &[Raw; M], i: usize) {
+    let mut r = [[0.0; W]; M];
+    // SAFETY: per the contract.
+    unsafe {
+        for (rj, vj) in r.iter_mut().zip(v) {
+            for (l, x) in rj.iter_mut().enumerate() {
+                *x = vj.get(i + l);
+            }
+        }
+        for k in 1..M {
+            for j in (k..M).rev() {
+                let (low, high) = r.split_at_mut(j);
+                low[j - 1].iter_mut().zip(&high[0]).for_each(|(a, b)| *a += b);
+            }
+        }
+        for (rj, vj) in r.iter().zip(v).take(M - 1) {
+            for (l, &x) in rj.iter().enumerate() {
+                vj.set(i + l, x);
+            }
+        }
+    }
 }
 
 unsafe extern "C" fn constant(c: f64, z: N_Vector) {
@@ -994,6 +1217,51 @@ mod tests {
                 for (x, y, z) in [(0, 1, 2), (0, 1, 0), (0, 1, 1), (3, 3, 3)] {
                     agree(seed, n, |v| { unsafe { sys::N_VLinearSum(a, v[x], b, v[y], v[z]) }; vec![] })?;
                 }
+            }
+        }
+
+        #[test]
+        fn deferred_sums_match_serial(seed: u64, n in 0usize..70, q in 1usize..=6, cut in 0usize..22) {
+            // CVODE's predictor on z_0 … z_q (q = 6 is past the fused orders), with a read
+            // after `cut` of the sums (a cut past the last sum reads nothing in between),
+            // then the next step's triangle and a sum on other vectors, deferred too.
+            let predictor = |v: &[N_Vector], z: &[usize], cut: usize| {
+                let mut reads = vec![];
+                let sums = (1..=q).flat_map(|k| (k..=q).rev().map(move |j| (j - 1, j)));
+                for (i, (a, b)) in sums.enumerate() {
+                    if i == cut {
+                        reads.push(unsafe { sys::N_VDotProd(v[z[0]], v[z[1]]) });
+                    }
+                    unsafe { sys::N_VLinearSum(1.0, v[z[a]], 1.0, v[z[b]], v[z[a]]) };
+                }
+                reads.push(unsafe { sys::N_VDotProd(v[z[0]], v[z[q]]) });
+                reads
+            };
+            let order: Vec<usize> = (0..=q).map(|j| (j + 2) % (q + 1)).collect();
+            // Triangles fused (of order 2 or more) in the uncut predictor on our vectors.
+            let fused = Cell::new(None);
+            agree_within(seed, n.max(1), 1e-13, |v| {
+                let more = (0..7).map(|_| unsafe { sys::N_VClone(v[0]) }).collect::<Vec<_>>();
+                let mut all = v.to_vec();
+                all.extend(&more);
+                for (k, &w) in more.iter().enumerate() {
+                    unsafe { sys::N_VLinearSum(0.5, v[k % 4], 0.25, v[(k + 1) % 4], w) };
+                }
+                let z: Vec<usize> = order.iter().map(|&j| 6 + j).collect();
+                let mut reads = predictor(&all, &z, cut);
+                let before = FUSED.with(Cell::get);
+                reads.extend(predictor(&all, &z, usize::MAX));
+                if fused.get().is_none() {
+                    fused.set(Some(FUSED.with(Cell::get) - before));
+                }
+                unsafe { sys::N_VLinearSum(1.0, v[0], 1.0, v[1], v[0]) };
+                reads.extend(z.iter().map(|&j| unsafe { sys::N_VDotProd(all[j], all[j]) }));
+                more.iter().for_each(|&w| unsafe { sys::N_VDestroy(w) });
+                reads
+            })?;
+            // Past order 5 the list fills before the triangle ends; parts of it may be fused.
+            if q <= 5 {
+                prop_assert_eq!(fused.get(), Some(usize::from(q > 1)));
             }
         }
 
