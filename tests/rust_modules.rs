@@ -1,5 +1,7 @@
 //! `bdf-band` (grainsort's vector and band LU under Debian's CVODE) against
-//! `bdf-band-sundials` (Debian's modules): the same answer, in nearly the same steps.
+//! `bdf-band-sundials` (Debian's modules): the same answer, in nearly the same steps. And
+//! `bdf-band-dq` and `bdf-dense`, on grainsort's modules too: `bdf-band`'s answer, in about
+//! the steps they took on Debian's.
 //!
 //! Not the very same steps: grainsort's sums (dot products, norms) keep several running
 //! sums and its tridiagonal LU is a twisted factorisation with reciprocal pivots, so the
@@ -54,13 +56,49 @@ fn same_steps_and_answer_as_debians_modules() {
 #[test]
 fn jacobian_steps_lets_the_linear_system_reuse_its_jacobian() {
     // `solver.jacobian_steps` reaches CVODE: with 51, CVODE's own default, the Jacobian saved
-    // by our linear-system function serves several setups, on both band solvers alike.
-    for method in [Method::BdfBand, Method::BdfBandSundials] {
+    // by our linear-system function serves several setups, on every BDF method alike.
+    for method in [Method::BdfBand, Method::BdfBandSundials, Method::BdfBandDq, Method::BdfDense] {
         let kept = run_with(25.0, 200, method, Some(51)).stats;
         let fresh = run_with(25.0, 200, method, None).stats;
         println!("{method}: kept {kept:?}\nfresh {fresh:?}");
         assert!(kept.jacobian_evals * 3 < kept.linear_setups, "J reused across setups: {kept:?}");
         assert!(fresh.jacobian_evals * 10 >= fresh.linear_setups * 9, "a fresh J at every setup: {fresh:?}");
+    }
+}
+
+/// `bdf-band-dq` (CVODE's band difference quotients, computed in Rust) and `bdf-dense`
+/// (nalgebra's LU) through `bdf-band`'s linear-system hook on grainsort's vector.
+#[test]
+fn difference_quotients_and_the_dense_lu_agree_with_bdf_band() {
+    // Steps on Debian's modules, measured on the release binary of the commit before the
+    // move (`grainsort run` on these scenes, 2026-12-15): bdf-band-dq and bdf-dense took 270
+    // and 270 at 25°, N = 200, and 1757 and 1742 at 15°, N = 400; on grainsort's modules 270
+    // and 270, 1758 and 1726. The trajectories part at rounding level (grainsort's sums and
+    // LUs round differently), and CVODE's step choices drift by up to 1 %, as bdf-band's from
+    // bdf-band-sundials' do (above): 3 % allows for that without letting a changed
+    // algorithm through (a stale or wrong Jacobian costs far more steps).
+    let before = [(25.0, 200, [270, 270]), (15.0, 400, [1757, 1742])];
+    let rel = |x: u64, y: u64| (x as f64 - y as f64).abs() / y as f64;
+    for (slope, cells, steps) in before {
+        let reference = run(slope, cells, Method::BdfBand);
+        for (method, before) in [Method::BdfBandDq, Method::BdfDense].into_iter().zip(steps) {
+            let sol = run(slope, cells, method);
+            let s = &sol.stats;
+            println!("{slope}°, N = {cells}, {method}: {s:?}");
+            assert!(rel(s.steps, before) <= 0.03, "{method}: {} steps, {before} on Debian's modules", s.steps);
+            let per_jacobian = if method == Method::BdfBandDq { 3 } else { 0 };
+            assert_eq!(s.rhs_evals_jacobian, per_jacobian * s.jacobian_evals, "{method}: {s:?}");
+            // Both are BDF on the same error test: the tolerance, not the Jacobian, sets the
+            // error, so the answers agree as bdf-band's and bdf-band-sundials' do (above).
+            for p in &reference.progress {
+                let (t, u) = (p.tau, sol.time_to_progress(p.level).unwrap());
+                assert!((t - u).abs() <= 1e-4 * t, "{method}, {}: τ = {u} vs {t}", p.level);
+            }
+            let diff =
+                sol.final_state.iter().zip(&reference.final_state).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+            println!("max |ΔX| against bdf-band at 99 % = {diff:.2e}");
+            assert!(diff <= 20.0 * sol.scene.solver.rtol, "{method}: final states differ by {diff}");
+        }
     }
 }
 

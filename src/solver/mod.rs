@@ -7,6 +7,8 @@ mod budget;
 // All of grainsort's `unsafe` is in this module; the crate denies it everywhere else.
 #[allow(unsafe_code)]
 pub(crate) mod cvode;
+pub mod dense;
+pub(crate) mod dq;
 mod executor;
 mod explicit;
 mod interrupt;
@@ -158,9 +160,11 @@ pub enum Method {
     BdfBand,
     /// As `bdf-band`, on Debian's `NVECTOR_SERIAL`, `SUNBandMatrix` and `SUNLinSol_Band`.
     BdfBandSundials,
-    /// CVODE BDF with a banded difference-quotient Jacobian, on Debian's modules.
+    /// As `bdf-band`, with CVODE's banded difference-quotient Jacobian (its `cvLsBandDQJac`,
+    /// computed in Rust: `dq.rs`) instead of the analytic one.
     BdfBandDq,
-    /// CVODE BDF with a dense matrix and the analytic Jacobian, on Debian's modules.
+    /// CVODE BDF with a dense matrix, nalgebra's LU with partial pivoting, and the analytic
+    /// Jacobian, on grainsort's vector (`dense.rs`).
     BdfDense,
     /// CVODE Adams–Moulton with fixed-point iteration (non-stiff), on grainsort's vector.
     Adams,

@@ -2,13 +2,14 @@
 //! [`UserData`], and the `extern "C"` trampolines over them (see the parent's notes on
 //! the pointer and on panics).
 
-use super::{linsys, raw_slice_mut, slice, slice_mut};
-use crate::solver::{BandSink, Events, Problem, RhsError};
+use super::linsys::{self, Jacobian, Lu, System};
+use super::{raw_slice_mut, slice, slice_mut};
+use crate::solver::{dq, BandSink, Events, Problem, RhsError};
 use std::any::Any;
 use std::cell::Cell;
 use std::ffi::{c_char, c_int, c_void, CStr};
 use std::panic::{catch_unwind, AssertUnwindSafe};
-use std::ptr::NonNull;
+use std::ptr::{null_mut, NonNull};
 use sundials_sys as sys;
 
 /// What the trampolines see through SUNDIALS' user-data pointer. Only ever shared: what
@@ -234,37 +235,12 @@ impl BandSink for BandStorage<'_> {
     }
 }
 
-/// A SUNDIALS dense (column-major) matrix seen through [`BandSink`].
-pub(super) struct DenseStorage<'m> {
-    data: &'m mut [f64],
-    rows: usize,
-}
-
-impl BandSink for DenseStorage<'_> {
-    #[inline]
-    fn set(&mut self, i: usize, j: usize, value: f64) {
-        self.data[j * self.rows + i] = value;
-    }
-}
-
-/// A kind of SUNMatrix, and its storage for [`jacobian`] to fill.
-pub(super) trait MatrixKind {
-    /// The storage as a [`BandSink`].
-    type Storage<'m>: BandSink;
+impl BandStorage<'_> {
+    /// The storage of a SUNDIALS band matrix.
+    ///
     /// # Safety
-    /// `jac` is a live matrix of this kind that nothing else touches while the result lives.
-    unsafe fn storage<'m>(jac: sys::SUNMatrix) -> Self::Storage<'m>;
-}
-
-/// SUNDIALS' band matrix.
-pub(super) enum Band {}
-
-/// SUNDIALS' dense matrix.
-pub(super) enum Dense {}
-
-impl MatrixKind for Band {
-    type Storage<'m> = BandStorage<'m>;
-    unsafe fn storage<'m>(jac: sys::SUNMatrix) -> BandStorage<'m> {
+    /// `jac` is a live band matrix that nothing else touches while the result lives.
+    unsafe fn of<'m>(jac: sys::SUNMatrix) -> BandStorage<'m> {
         // SAFETY: a band matrix, per the contract: ldim × columns doubles of storage.
         unsafe {
             let (ldim, columns) =
@@ -275,21 +251,9 @@ impl MatrixKind for Band {
     }
 }
 
-impl MatrixKind for Dense {
-    type Storage<'m> = DenseStorage<'m>;
-    unsafe fn storage<'m>(jac: sys::SUNMatrix) -> DenseStorage<'m> {
-        // SAFETY: a dense matrix, per the contract: rows × columns doubles.
-        unsafe {
-            let (rows, columns) =
-                (super::index(sys::SUNDenseMatrix_Rows(jac)), super::index(sys::SUNDenseMatrix_Columns(jac)));
-            DenseStorage { data: raw_slice_mut(sys::SUNDenseMatrix_Data(jac), rows * columns), rows }
-        }
-    }
-}
-
-/// CVODE's Jacobian function for a [`Band`] or [`Dense`] matrix: [`Problem::jacobian`] into
-/// the matrix's storage.
-pub(super) unsafe extern "C" fn jacobian<P: Problem, E: Events, M: MatrixKind>(
+/// CVODE's Jacobian function for SUNDIALS' band matrix (`bdf-band-sundials`):
+/// [`Problem::jacobian`] into the matrix's storage.
+pub(super) unsafe extern "C" fn jacobian<P: Problem, E: Events>(
     t: f64,
     y: sys::N_Vector,
     _fy: sys::N_Vector,
@@ -300,9 +264,9 @@ pub(super) unsafe extern "C" fn jacobian<P: Problem, E: Events, M: MatrixKind>(
     _tmp3: sys::N_Vector,
 ) -> c_int {
     let body = |cb: &Callbacks<'_, P, E>| {
-        // SAFETY: y is a live vector of length n, only read; `jac` is the matrix of kind M we
+        // SAFETY: y is a live vector of length n, only read; `jac` is the band matrix we
         // attached, zeroed by CVODE, whose storage nothing else touches during the call.
-        let (y, mut storage) = unsafe { (slice(y, cb.n), M::storage(jac)) };
+        let (y, mut storage) = unsafe { (slice(y, cb.n), BandStorage::of(jac)) };
         cb.problem.jacobian(t, y, &mut storage);
         0
     };
@@ -310,42 +274,126 @@ pub(super) unsafe extern "C" fn jacobian<P: Problem, E: Events, M: MatrixKind>(
     unsafe { guard(data, body) }
 }
 
-/// CVODE's linear-system hook for `bdf-band`: sets the `BandLu` in `a` to I − γJ.
+/// CVODE's linear-system hook for grainsort's systems (`bdf-band`, `bdf-band-dq`,
+/// `bdf-dense`): sets the [`System`] in `a` to I − γJ. Like CVODE's own (`cvLsLinSys`), it
+/// evaluates J afresh unless `jok` says that the saved one is recent enough for this γ, and
+/// tells CVODE through `jcur` before evaluating it, so that a failed evaluation is counted as
+/// one. A difference quotient's right-hand side returns its status as the hook's: positive
+/// (recoverable) makes CVODE retry with a smaller step, negative ends the run.
 #[allow(clippy::too_many_arguments)]
 pub(super) unsafe extern "C" fn linear_system<P: Problem, E: Events>(
     t: f64,
     y: sys::N_Vector,
-    _fy: sys::N_Vector,
+    fy: sys::N_Vector,
     a: sys::SUNMatrix,
     jok: c_int,
     jcur: *mut c_int,
     gamma: f64,
     data: *mut c_void,
-    _tmp1: sys::N_Vector,
-    _tmp2: sys::N_Vector,
-    _tmp3: sys::N_Vector,
+    tmp1: sys::N_Vector,
+    tmp2: sys::N_Vector,
+    tmp3: sys::N_Vector,
 ) -> c_int {
     let body = |cb: &Callbacks<'_, P, E>| {
         if jcur.is_null() {
             return -1;
         }
-        // SAFETY: y is a live vector of length n, only read; `a` is the matrix made by
-        // `linsys::matrix`, whose system nothing else references during the call.
-        let (y, Some(lu)) = (unsafe { slice(y, cb.n) }, unsafe { linsys::band_lu(a) }) else {
+        // SAFETY: `a` is the matrix made by `linsys::matrix`, whose system nothing else
+        // references during the call.
+        let Some(system) = (unsafe { linsys::system(a) }) else {
             return -1;
         };
-        // jok: CVODE judges the saved J recent enough for this γ, so only I − γJ is
-        // re-formed; otherwise J is evaluated afresh and jcur tells CVODE it is current.
-        if jok == 0 {
-            cb.problem.jacobian(t, y, &mut lu.jacobian());
-        }
+        let fresh = jok == 0 || !system.current;
         // SAFETY: CVODE's flag for this call, checked non-null above.
-        unsafe { *jcur = (jok == 0).into() };
-        lu.form(gamma);
+        unsafe { *jcur = fresh.into() };
+        if fresh {
+            system.current = false;
+            let source = system.jacobian;
+            let code = match source {
+                Jacobian::Analytic => {
+                    // SAFETY: y is a live vector of length n, only read.
+                    let y = unsafe { slice(y, cb.n) };
+                    match &mut system.lu {
+                        Lu::Band(lu) => cb.problem.jacobian(t, y, &mut lu.jacobian()),
+                        Lu::Dense(lu) => cb.problem.jacobian(t, y, &mut lu.jacobian()),
+                    }
+                    0
+                }
+                // SAFETY: the memory calling this hook, and the hook's own vectors.
+                Jacobian::DifferenceQuotient { memory } => unsafe {
+                    difference_quotients(cb, memory, t, [y, fy, tmp1, tmp2, tmp3], system)
+                },
+            };
+            if code != 0 {
+                return code;
+            }
+            system.current = true;
+        }
+        system.form(gamma);
         0
     };
     // SAFETY: SUNDIALS passes back the user data the driver registered.
     unsafe { guard(data, body) }
+}
+
+/// J of `system` by CVODE's band difference quotients ([`dq::band_jacobian`]) at (t, y),
+/// with f(t, y) = fy, as `cvLsBandDQJac` takes them: tmp1 holds the perturbed f, tmp2 the
+/// perturbed y and tmp3 the error weights. Returns the right-hand side's status.
+///
+/// # Safety
+/// `memory` is the live CVODE memory that is calling the linear-system hook; `vectors` are
+/// the hook's y, fy, tmp1, tmp2 and tmp3: distinct live vectors of length n, which nothing
+/// else reads or writes during the call.
+unsafe fn difference_quotients<P: Problem, E: Events>(
+    cb: &Callbacks<'_, P, E>,
+    memory: *mut c_void,
+    t: f64,
+    vectors: [sys::N_Vector; 5],
+    system: &mut System,
+) -> c_int {
+    let [y, fy, tmp1, tmp2, tmp3] = vectors;
+    // SAFETY: a live memory, which copies its error weights into tmp3, one of its own scratch
+    // vectors and unused by anything else during the hook.
+    if unsafe { sys::CVodeGetErrWeights(memory, tmp3) } != 0 {
+        return -1;
+    }
+    // The increments use CVODE's cv_h, the step being attempted, which has no getter
+    // (CVodeGetCurrentStep gives cv_next_h, the step after this one's attempts). CVODE sets
+    // γ = h·rl1 (cvSet), so h is γ/rl1, to within one rounding, which moves an increment by
+    // at most its last digit.
+    let (mut tn, mut gamma, mut rl1) = (0.0, 0.0, 0.0);
+    let (mut ypred, mut yn, mut fn_, mut zn1) = (null_mut(), null_mut(), null_mut(), null_mut());
+    let mut user_data = null_mut();
+    // SAFETY: a live memory; the getter only writes its outputs, all of them locals.
+    let code = unsafe {
+        sys::CVodeGetNonlinearSystemData(
+            memory,
+            &mut tn,
+            &mut ypred,
+            &mut yn,
+            &mut fn_,
+            &mut gamma,
+            &mut rl1,
+            &mut zn1,
+            &mut user_data,
+        )
+    };
+    if code != 0 {
+        return -1;
+    }
+    // SAFETY: fy and tmp3 are live vectors of ours; the norm dispatches to the vector's own
+    // operation, as cvLsBandDQJac's `N_VWrmsNorm(fy, cv_ewt)` does, on an exact copy of cv_ewt.
+    let fnorm = unsafe { sys::N_VWrmsNorm(fy, tmp3) };
+    // SAFETY: per the contract: y, fy and tmp3 only read, tmp1 and tmp2 written, all distinct.
+    let (y, fy, ewt, ftemp, ytemp) =
+        unsafe { (slice(y, cb.n), slice(fy, cb.n), slice(tmp3, cb.n), slice_mut(tmp1, cb.n), slice_mut(tmp2, cb.n)) };
+    let at = dq::Point { t, y, fy, ewt, h: gamma / rl1, fnorm };
+    let evals = &mut system.rhs_evals;
+    let result = match &mut system.lu {
+        Lu::Band(lu) => dq::band_jacobian(cb.problem, &at, ytemp, ftemp, &mut lu.jacobian(), evals),
+        Lu::Dense(lu) => dq::band_jacobian(cb.problem, &at, ytemp, ftemp, &mut lu.jacobian(), evals),
+    };
+    cb.status(result)
 }
 
 pub(super) unsafe extern "C" fn root_trampoline<P: Problem, E: Events>(

@@ -1,17 +1,91 @@
-//! A custom SUNMatrix holding a [`BandLu`], and a direct SUNLinearSolver that factors and
-//! solves with it. CVODE's linear-system hook (`CVodeSetLinSysFn`, in `callbacks.rs`)
-//! fills the matrix with I − γJ; CVODE never looks inside either object.
+//! A custom SUNMatrix holding a [`System`], grainsort's band ([`BandLu`]) or dense
+//! ([`DenseLu`]) Newton matrix with where its Jacobian comes from, and a direct
+//! SUNLinearSolver that factors and solves with it. CVODE's linear-system hook
+//! (`CVodeSetLinSysFn`, `callbacks::linear_system`) fills the matrix with I − γJ; CVODE
+//! never looks inside either object.
 
 use crate::solver::band::BandLu;
-use std::ffi::c_int;
+use crate::solver::dense::DenseLu;
+use std::ffi::{c_int, c_void};
 use std::ptr::null_mut;
 use sundials_sys as sys;
 
-/// A matrix owning `lu`, or null if SUNDIALS cannot allocate the shell.
+/// The Newton matrix I − γJ, its J and its factors.
+pub(super) enum Lu {
+    /// `bdf-band`, `bdf-band-dq`.
+    Band(BandLu),
+    /// `bdf-dense`.
+    Dense(DenseLu),
+}
+
+/// Where J comes from.
+#[derive(Debug, Clone, Copy)]
+pub(super) enum Jacobian {
+    /// The problem's own, [`Problem::jacobian`](crate::solver::Problem::jacobian).
+    Analytic,
+    /// CVODE's band difference quotients ([`crate::solver::dq`]), whose increments need the
+    /// error weights and the step size of the CVODE memory `memory`, the one the matrix is
+    /// attached to. It is freed before the matrix (`multistep::Cvode`'s field order), and the
+    /// hook reads it only while CVODE runs.
+    DifferenceQuotient {
+        /// The CVODE memory.
+        memory: *mut c_void,
+    },
+}
+
+/// What the linear-system hook works on.
+pub(super) struct System {
+    pub lu: Lu,
+    pub jacobian: Jacobian,
+    /// Whether `lu` holds a J that was evaluated completely: not before the first evaluation,
+    /// nor after one that failed part-way (a difference quotient's right-hand side), which
+    /// the hook then evaluates afresh even when CVODE would reuse it.
+    pub current: bool,
+    /// Right-hand sides evaluated for difference quotients, which CVODE does not count: it
+    /// counts only those of its own difference quotients (`CVodeGetNumLinRhsEvals`).
+    pub rhs_evals: u64,
+}
+
+impl System {
+    pub fn new(lu: Lu, jacobian: Jacobian) -> Self {
+        System { lu, jacobian, current: false, rhs_evals: 0 }
+    }
+
+    fn len(&self) -> usize {
+        match &self.lu {
+            Lu::Band(lu) => lu.len(),
+            Lu::Dense(lu) => lu.len(),
+        }
+    }
+
+    /// Sets the matrix to I − γJ.
+    pub fn form(&mut self, gamma: f64) {
+        match &mut self.lu {
+            Lu::Band(lu) => lu.form(gamma),
+            Lu::Dense(lu) => lu.form(gamma),
+        }
+    }
+
+    fn factor(&mut self) -> bool {
+        match &mut self.lu {
+            Lu::Band(lu) => lu.factor(),
+            Lu::Dense(lu) => lu.factor(),
+        }
+    }
+
+    fn solve(&self, x: &mut [f64]) -> bool {
+        match &self.lu {
+            Lu::Band(lu) => lu.solve(x),
+            Lu::Dense(lu) => lu.solve(x),
+        }
+    }
+}
+
+/// A matrix owning `system`, or null if SUNDIALS cannot allocate the shell.
 ///
 /// # Safety
 /// `ctx` must be a live context that outlives the matrix.
-pub(super) unsafe fn matrix(lu: BandLu, ctx: sys::SUNContext) -> sys::SUNMatrix {
+pub(super) unsafe fn matrix(system: System, ctx: sys::SUNContext) -> sys::SUNMatrix {
     // SAFETY: a live context; the new matrix has a zeroed ops table and no content.
     unsafe {
         let a = sys::SUNMatNewEmpty(ctx);
@@ -21,21 +95,24 @@ pub(super) unsafe fn matrix(lu: BandLu, ctx: sys::SUNContext) -> sys::SUNMatrix 
         let ops = &mut *(*a).ops;
         ops.getid = Some(matrix_id);
         ops.destroy = Some(matrix_destroy);
-        (*a).content = Box::into_raw(Box::new(lu)) as *mut _;
+        (*a).content = Box::into_raw(Box::new(system)) as *mut _;
         a
     }
 }
 
-/// The system inside a matrix made by [`matrix`].
+/// The system inside a matrix made by [`matrix`]; `None` for a null matrix or any other
+/// kind (only grainsort's matrices are `SUNMATRIX_CUSTOM` here).
 ///
 /// # Safety
-/// `a` is such a matrix, alive and not otherwise borrowed for `'a`.
-pub(super) unsafe fn band_lu<'a>(a: sys::SUNMatrix) -> Option<&'a mut BandLu> {
-    if a.is_null() {
+/// `a` is null or a live matrix, and a matrix made by [`matrix`] is not otherwise borrowed
+/// for `'a`.
+pub(super) unsafe fn system<'a>(a: sys::SUNMatrix) -> Option<&'a mut System> {
+    // SAFETY: a live matrix answers its ID through its own ops table.
+    if a.is_null() || unsafe { sys::SUNMatGetID(a) } != sys::SUNMatrix_ID_SUNMATRIX_CUSTOM {
         return None;
     }
-    // SAFETY: its content is the boxed BandLu (or null once destroyed).
-    unsafe { ((*a).content as *mut BandLu).as_mut() }
+    // SAFETY: its content is the boxed System (or null once destroyed), not borrowed elsewhere.
+    unsafe { ((*a).content as *mut System).as_mut() }
 }
 
 unsafe extern "C" fn matrix_id(_a: sys::SUNMatrix) -> sys::SUNMatrix_ID {
@@ -48,7 +125,7 @@ unsafe extern "C" fn matrix_destroy(a: sys::SUNMatrix) {
     }
     // SAFETY: the content came from Box::into_raw in `matrix` and is taken once (cleared).
     unsafe {
-        let content = std::mem::replace(&mut (*a).content, null_mut()) as *mut BandLu;
+        let content = std::mem::replace(&mut (*a).content, null_mut()) as *mut System;
         if !content.is_null() {
             drop(Box::from_raw(content));
         }
@@ -80,7 +157,7 @@ pub(super) unsafe fn solver(ctx: sys::SUNContext) -> sys::SUNLinearSolver {
 
 unsafe extern "C" fn solver_type(_s: sys::SUNLinearSolver) -> sys::SUNLinearSolver_Type {
     // Direct: CVODE then scales corrections when γ has changed since the last setup,
-    // exactly as with SUNLinSol_Band.
+    // exactly as with SUNLinSol_Band and SUNLinSol_Dense.
     sys::SUNLinearSolver_Type_SUNLINEARSOLVER_DIRECT
 }
 
@@ -93,8 +170,8 @@ unsafe extern "C" fn solver_initialize(_s: sys::SUNLinearSolver) -> c_int {
 }
 
 unsafe extern "C" fn solver_setup(_s: sys::SUNLinearSolver, a: sys::SUNMatrix) -> c_int {
-    // SAFETY: CVODE passes the matrix it was given, one of ours.
-    match unsafe { band_lu(a) }.map(BandLu::factor) {
+    // SAFETY: CVODE passes the matrix it was given, one of ours, borrowed by nothing else.
+    match unsafe { system(a) }.map(System::factor) {
         Some(true) => 0,
         Some(false) => sys::SUNLS_LUFACT_FAIL as c_int, // recoverable: CVODE retries a smaller step
         None => sys::SUNLS_MEM_NULL,
@@ -111,16 +188,20 @@ unsafe extern "C" fn solver_solve(
     // SAFETY: ours; x and b are vectors with array pointers (ours or serial) whose
     // lengths are checked against the system's before slices are made.
     unsafe {
-        let Some(lu) = band_lu(a) else { return sys::SUNLS_MEM_NULL };
+        let Some(system) = system(a) else { return sys::SUNLS_MEM_NULL };
         let (xp, bp) = (sys::N_VGetArrayPointer(x), sys::N_VGetArrayPointer(b));
-        let n = lu.len() as sys::sunindextype;
-        if xp.is_null() || bp.is_null() || sys::N_VGetLength(x) != n || sys::N_VGetLength(b) != n {
+        let n = system.len();
+        if xp.is_null()
+            || bp.is_null()
+            || super::index(sys::N_VGetLength(x)) != n
+            || super::index(sys::N_VGetLength(b)) != n
+        {
             return sys::SUNLS_ILL_INPUT;
         }
         if xp != bp {
-            std::ptr::copy_nonoverlapping(bp, xp, lu.len());
+            std::ptr::copy_nonoverlapping(bp, xp, n);
         }
-        if lu.solve(std::slice::from_raw_parts_mut(xp, lu.len())) {
+        if system.solve(std::slice::from_raw_parts_mut(xp, n)) {
             0
         } else {
             sys::SUNLS_ILL_INPUT

@@ -648,15 +648,23 @@ mod tests {
         Jacobian,
         Events,
         Projection,
+        /// The right-hand side called by the difference quotients of the linear-system hook.
+        DifferenceQuotient,
     }
 
     /// dy/dt = −y from (1, 2, 3), one event at y₀ = ½ (t = ln 2), panicking at `site` once
     /// y₀ < e^(−1), i.e. past t = 1, where every callback sees the state.
+    ///
+    /// Every state the integrators form keeps y₁ = 2y₀ exactly (their vector operations act
+    /// element-wise and scale exactly by 2, and J is diagonal), while the difference
+    /// quotients' first group perturbs y₀ alone: a right-hand side at a state without it is
+    /// theirs.
     struct Decay(Option<Site>);
 
     impl Decay {
         fn check(&self, site: Site, y: &[f64]) {
-            if self.0 == Some(site) && y[0] < (-1.0f64).exp() {
+            let reached = site != Site::DifferenceQuotient || y[1] != 2.0 * y[0];
+            if self.0 == Some(site) && reached && y[0] < (-1.0f64).exp() {
                 panic!("injected {site:?} panic at y₀ = {}", y[0]);
             }
         }
@@ -674,6 +682,7 @@ mod tests {
         }
         fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) -> Result<(), RhsError> {
             self.check(Site::Rhs, y);
+            self.check(Site::DifferenceQuotient, y);
             dy.iter_mut().zip(y).for_each(|(d, y)| *d = -y);
             Ok(())
         }
@@ -773,10 +782,13 @@ mod tests {
                     Method::Erk,
                 ][..],
             ),
-            // The band LU's linear-system hook, Debian's band and dense Jacobians.
+            // The linear-system hook with the analytic Jacobian (band and dense), and
+            // Debian's band Jacobian function.
             (Site::Jacobian, &[Method::BdfBand, Method::BdfBandSundials, Method::BdfDense]),
             (Site::Events, &[Method::BdfBand, Method::Adams, Method::Erk]),
             (Site::Projection, &[Method::BdfBand, Method::BdfBandSundials]),
+            // The right-hand side inside the linear-system hook.
+            (Site::DifferenceQuotient, &[Method::BdfBandDq]),
         ];
         for (site, methods) in cases {
             for &method in methods {
@@ -787,6 +799,10 @@ mod tests {
             }
         }
         assert!(run(&Decay(None), Method::BdfBand).is_ok());
+        // Only the difference quotients reach their site.
+        for method in [Method::BdfBand, Method::BdfBandSundials, Method::BdfDense, Method::Adams, Method::Erk] {
+            assert!(run(&Decay(Some(Site::DifferenceQuotient)), method).is_ok(), "{method}");
+        }
     }
 
     #[test]

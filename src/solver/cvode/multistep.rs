@@ -1,13 +1,16 @@
-//! CVODE's linear multistep methods as an [`Engine`]: BDF with grainsort's band LU or
-//! Debian's band and dense solvers, and Adams with fixed-point iteration.
+//! CVODE's linear multistep methods as an [`Engine`]: BDF with grainsort's band or dense LU
+//! through the linear-system hook, or with Debian's band solver (`bdf-band-sundials`), and
+//! Adams with fixed-point iteration.
 
-use super::callbacks::{jacobian, linear_system, projection, Band, Dense};
+use super::callbacks::{jacobian, linear_system, projection};
 use super::flags::{cvls_setup, cvode_return, cvode_setup, Return};
+use super::linsys::{self, Jacobian, Lu, System};
 use super::{
-    freed, got, linsys, non_null, Call, Context, Engine, ErrHandlerFn, EwtFn, LongGetter, Memory, Null, RhsFn, RootFn,
+    freed, got, non_null, Call, Context, Engine, ErrHandlerFn, EwtFn, LongGetter, Memory, Null, RhsFn, RootFn,
     SensRhsFn, Vector,
 };
 use crate::solver::band::BandLu;
+use crate::solver::dense::DenseLu;
 use crate::solver::{Events, FailureKind, Method, Options, Problem, Stats, DEFAULT_JACOBIAN_STEPS};
 use std::ffi::{c_int, c_long, c_void};
 use sundials_sys as sys;
@@ -37,8 +40,7 @@ struct Matrix(sys::SUNMatrix);
 
 impl Drop for Matrix {
     fn drop(&mut self) {
-        // SAFETY: created by SUNBandMatrix, SUNDenseMatrix or `linsys::matrix`; CVODE does
-        // not free it. SUNMatDestroy dispatches to the matrix's own destructor.
+        // SAFETY: created by SUNBandMatrix or `linsys::matrix`; CVODE does not free it. SUNMatDestroy dispatches to the matrix's own destructor.
         unsafe { sys::SUNMatDestroy(self.0) };
     }
 }
@@ -47,7 +49,7 @@ struct LinearSolver(sys::SUNLinearSolver);
 
 impl Drop for LinearSolver {
     fn drop(&mut self) {
-        // SAFETY: created by SUNLinSol_Band, _Dense or `linsys::solver`; CVODE does not free it.
+        // SAFETY: created by SUNLinSol_Band or `linsys::solver`; CVODE does not free it.
         freed("SUNLinSolFree", unsafe { sys::SUNLinSolFree(self.0) });
     }
 }
@@ -105,8 +107,9 @@ impl Engine for Cvode {
     }
 
     fn rust_vector(options: &Options) -> bool {
-        // Debian's band and dense linear solvers accept only its own serial vector.
-        matches!(options.method, Method::BdfBand | Method::Adams)
+        // Debian's band linear solver accepts only its own serial vector; every other method
+        // has grainsort's linear solver, or none.
+        options.method != Method::BdfBandSundials
     }
 
     unsafe fn create(ctx: &Context, _y: &Vector, _rhs: RhsFn, options: &Options) -> Result<Self, FailureKind> {
@@ -186,37 +189,38 @@ impl Engine for Cvode {
         }
         let n = y.len();
         let (lower, upper) = problem.bandwidths();
-        let (n_i, lower_i, upper_i) = (n as sys::sunindextype, lower as sys::sunindextype, upper as sys::sunindextype);
         // Every constructor below gets a live context, which outlives what is made
-        // with it; `y` is a live serial vector where Debian's solvers are used.
+        // with it; `y` is a live serial vector where Debian's solver is used.
         match options.method {
-            Method::BdfBand => {
-                let lu = BandLu::new(n, lower, upper);
+            Method::BdfBand | Method::BdfBandDq | Method::BdfDense => {
+                let lu = match options.method {
+                    Method::BdfDense => Lu::Dense(DenseLu::new(n)),
+                    _ => Lu::Band(BandLu::new(n, lower, upper)),
+                };
+                // The difference quotients read the error weights and step size from this
+                // memory, which is freed before the matrix (field order).
+                let source = match options.method {
+                    Method::BdfBandDq => Jacobian::DifferenceQuotient { memory: mem },
+                    _ => Jacobian::Analytic,
+                };
                 // SAFETY: as above.
-                self.attach(non_null("SUNMatNewEmpty", unsafe { linsys::matrix(lu, ctx.0) }), |_| {
+                let a = unsafe { linsys::matrix(System::new(lu, source), ctx.0) };
+                self.attach(non_null("SUNMatNewEmpty", a), |_| {
                     // SAFETY: as above.
                     non_null("SUNLinSolNewEmpty", unsafe { linsys::solver(ctx.0) })
                 })?;
                 // SAFETY: live memory with the linear solver attached.
                 check_ls("CVodeSetLinSysFn", unsafe { sys::CVodeSetLinSysFn(mem, Some(linear_system::<P, E>)) })?;
             }
-            Method::BdfBandSundials | Method::BdfBandDq => {
+            Method::BdfBandSundials => {
+                let (n, lower, upper) =
+                    (n as sys::sunindextype, lower as sys::sunindextype, upper as sys::sunindextype);
                 // SAFETY: as above.
-                let a = non_null("SUNBandMatrix", unsafe { sys::SUNBandMatrix(n_i, upper_i, lower_i, ctx.0) });
+                let a = non_null("SUNBandMatrix", unsafe { sys::SUNBandMatrix(n, upper, lower, ctx.0) });
                 // SAFETY: as above.
                 self.attach(a, |a| non_null("SUNLinSol_Band", unsafe { sys::SUNLinSol_Band(y.0, a, ctx.0) }))?;
-                if options.method == Method::BdfBandSundials {
-                    // SAFETY: live memory with the linear solver attached.
-                    check_ls("CVodeSetJacFn", unsafe { sys::CVodeSetJacFn(mem, Some(jacobian::<P, E, Band>)) })?;
-                }
-            }
-            Method::BdfDense => {
-                // SAFETY: as above.
-                let a = non_null("SUNDenseMatrix", unsafe { sys::SUNDenseMatrix(n_i, n_i, ctx.0) });
-                // SAFETY: as above.
-                self.attach(a, |a| non_null("SUNLinSol_Dense", unsafe { sys::SUNLinSol_Dense(y.0, a, ctx.0) }))?;
                 // SAFETY: live memory with the linear solver attached.
-                check_ls("CVodeSetJacFn", unsafe { sys::CVodeSetJacFn(mem, Some(jacobian::<P, E, Dense>)) })?;
+                check_ls("CVodeSetJacFn", unsafe { sys::CVodeSetJacFn(mem, Some(jacobian::<P, E>)) })?;
             }
             Method::Adams => {
                 // SAFETY: as above.
@@ -289,7 +293,11 @@ impl Engine for Cvode {
         let (step_code, order_code) = unsafe {
             (sys::CVodeGetLastStep(mem.ptr(), &mut last_step), sys::CVodeGetLastOrder(mem.ptr(), &mut last_order))
         };
-        let rhs_evals_jacobian = ls("CVodeGetNumLinRhsEvals", sys::CVodeGetNumLinRhsEvals);
+        // Our linear-system hook's difference quotients, which CVODE does not count, besides
+        // its own (none in these methods, which give it no difference quotient to take).
+        // SAFETY: the attached matrix, Debian's or ours, live and not borrowed between calls.
+        let ours = self.matrix.as_ref().and_then(|m| unsafe { linsys::system(m.0) }).map_or(0, |s| s.rhs_evals);
+        let rhs_evals_jacobian = ls("CVodeGetNumLinRhsEvals", sys::CVodeGetNumLinRhsEvals) + ours;
         Stats {
             steps: long("CVodeGetNumSteps", sys::CVodeGetNumSteps),
             rhs_evals: long("CVodeGetNumRhsEvals", sys::CVodeGetNumRhsEvals) + rhs_evals_jacobian,
@@ -370,5 +378,97 @@ impl Engine for Cvode {
         // SAFETY: live memory with quadratures (the trait's contract); CVODES writes only t
         // and q's buffer, which nothing else borrows (`&mut`).
         check("CVodeGetQuad", unsafe { sys::CVodeGetQuad(self.mem(), &mut t, q.0) })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! The linear-system hook's difference quotients through CVODE: what they count and how
+    //! the right-hand side's failures inside them reach CVODE.
+    use crate::solver::{integrator, BandSink, FailureKind, Method, Options, Problem, RhsError, Stats};
+    use std::cell::Cell;
+
+    /// dy/dt = −y from (1, 2, 3), counting its right-hand sides. Every state CVODE forms keeps
+    /// y₁ = 2y₀ exactly (its vector operations act element-wise, scale exactly by 2, and J is
+    /// diagonal), while the difference quotients' first group perturbs y₀ alone: such a
+    /// state is one of theirs. The first `failures` of those fail with `error` once t > ½.
+    struct Decay {
+        calls: Cell<u64>,
+        failures: Cell<u64>,
+        error: RhsError,
+    }
+
+    impl Decay {
+        fn new(failures: u64, error: RhsError) -> Self {
+            Decay { calls: Cell::new(0), failures: Cell::new(failures), error }
+        }
+    }
+
+    impl Problem for Decay {
+        fn len(&self) -> usize {
+            3
+        }
+        fn initial_state(&self) -> Vec<f64> {
+            vec![1.0, 2.0, 3.0]
+        }
+        fn bandwidths(&self) -> (usize, usize) {
+            (1, 1)
+        }
+        fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<(), RhsError> {
+            self.calls.set(self.calls.get() + 1);
+            if t > 0.5 && y[1] != 2.0 * y[0] && self.failures.get() > 0 {
+                self.failures.set(self.failures.get() - 1);
+                return Err(self.error);
+            }
+            dy.iter_mut().zip(y).for_each(|(d, y)| *d = -y);
+            Ok(())
+        }
+        fn jacobian<S: BandSink>(&self, _t: f64, _y: &[f64], jac: &mut S) {
+            (0..3).for_each(|i| jac.set(i, i, -1.0));
+        }
+    }
+
+    fn run(problem: &Decay, method: Method) -> Result<(Vec<f64>, Stats), crate::solver::Failure> {
+        let options = Options { method, rtol: 1e-8, atol: 1e-12, ..Options::default() };
+        let mut integ = integrator(problem, &(), &options)?;
+        integ.advance(2.0)?;
+        Ok((integ.state().to_vec(), integ.stats()))
+    }
+
+    #[test]
+    fn every_right_hand_side_is_counted() {
+        for method in [Method::BdfBand, Method::BdfBandDq, Method::BdfDense, Method::BdfBandSundials] {
+            let problem = Decay::new(0, RhsError::NonFinite);
+            let (y, stats) = run(&problem, method).unwrap();
+            assert!((y[2] - 3.0 * (-2.0f64).exp()).abs() < 1e-7, "{method}: {y:?}");
+            assert_eq!(stats.rhs_evals, problem.calls.get(), "{method}: {stats:?}");
+            let per_jacobian = if method == Method::BdfBandDq { 3 } else { 0 };
+            assert_eq!(stats.rhs_evals_jacobian, per_jacobian * stats.jacobian_evals, "{method}: {stats:?}");
+        }
+    }
+
+    /// A recoverable failure inside the difference quotients makes CVODE retry with a smaller
+    /// step, as it does for its own; the failing evaluation is counted, and the failed
+    /// Jacobian is one of CVODE's evaluations, so each failure leaves two of its three
+    /// evaluations untaken.
+    #[test]
+    fn a_recoverable_failure_in_the_difference_quotients_is_retried() {
+        let clean = run(&Decay::new(0, RhsError::NonFinite), Method::BdfBandDq).unwrap().1;
+        let problem = Decay::new(2, RhsError::NonFinite);
+        let (y, stats) = run(&problem, Method::BdfBandDq).unwrap();
+        assert_eq!(problem.failures.get(), 0, "both failures happened");
+        assert!((y[2] - 3.0 * (-2.0f64).exp()).abs() < 1e-7, "{y:?}");
+        assert_eq!(stats.rhs_evals, problem.calls.get(), "{stats:?}");
+        assert_eq!(stats.rhs_evals_jacobian, 3 * stats.jacobian_evals - 2 * 2, "{stats:?}");
+        assert!(stats.nonlinear_conv_fails >= clean.nonlinear_conv_fails + 2, "{stats:?} against {clean:?}");
+    }
+
+    /// An interrupt inside the difference quotients ends the run at once, as an interrupt.
+    #[test]
+    fn an_interrupt_in_the_difference_quotients_ends_the_run() {
+        let problem = Decay::new(1, RhsError::Interrupted);
+        let failure = run(&problem, Method::BdfBandDq).unwrap_err();
+        assert_eq!(failure.kind, FailureKind::Interrupted, "{failure:?}");
+        assert!(failure.tau > 0.5 && failure.tau < 2.0, "{failure:?}");
     }
 }
