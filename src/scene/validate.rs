@@ -34,8 +34,8 @@ pub const MAX_OUTPUTS: usize = 1_000_000;
 /// of output times (τ = 0 included). X, c_A and c_B then take up to 240 MB together.
 pub const MAX_PROFILE_VALUES: usize = 10_000_000;
 
-/// Most cells for `bdf-dense`, whose N × N matrix and CVODE's saved copy of it take 16 N²
-/// bytes: 256 MB at this limit.
+/// Most cells for `bdf-dense`, whose N × N Jacobian and the LU of I − γJ take 16 N² bytes:
+/// 256 MB at this limit.
 pub const MAX_DENSE_CELLS: usize = 4000;
 
 /// Most cells of any grid.

@@ -43,12 +43,13 @@ impl DenseLu {
 
     /// Sets the matrix to I − γJ, rounding as SUNDIALS' `SUNMatScaleAddI` does.
     pub fn form(&mut self, gamma: f64) {
+        // The old factors go first, so that two N × N matrices are held at most.
+        self.lu = None;
         let mut a = self.jac.map(|j| -gamma * j);
         for i in 0..self.len() {
             a[(i, i)] += 1.0;
         }
         self.formed = Some(a);
-        self.lu = None;
     }
 
     /// Factors the matrix set by [`DenseLu::form`], returning whether it was finite and every
