@@ -135,9 +135,10 @@ fn methods_agree_at_tight_tolerance() {
         assert!(c <= 1e-6, "{method}: centroid differs by {c:e}");
     }
     // The difference-quotient Jacobian costs right-hand sides the analytic one does not:
-    // CVODE's band DQ Jacobian perturbs the columns in min(ml + mu + 1, N) groups of
-    // structurally independent columns, one evaluation each, so 3 per Jacobian for the
-    // tridiagonal fitted flux (ml = mu = 1).
+    // CVODE's band DQ Jacobian (computed in Rust by the linear-system hook, which counts its
+    // evaluations) perturbs the columns in min(ml + mu + 1, N) groups of structurally
+    // independent columns, one evaluation each, so 3 per Jacobian for the tridiagonal fitted
+    // flux (ml = mu = 1).
     let dq = run(Method::BdfBandDq);
     assert_eq!(reference.stats.rhs_evals_jacobian, 0);
     assert!(dq.stats.jacobian_evals > 0);

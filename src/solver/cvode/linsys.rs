@@ -115,6 +115,19 @@ pub(super) unsafe fn system<'a>(a: sys::SUNMatrix) -> Option<&'a mut System> {
     unsafe { ((*a).content as *mut System).as_mut() }
 }
 
+/// [`System::rhs_evals`] of a matrix made by [`matrix`]; 0 for any other matrix.
+///
+/// # Safety
+/// `a` is null or a live matrix, and a matrix made by [`matrix`] is not mutably borrowed.
+pub(super) unsafe fn rhs_evals(a: sys::SUNMatrix) -> u64 {
+    // SAFETY: a live matrix answers its ID through its own ops table.
+    if a.is_null() || unsafe { sys::SUNMatGetID(a) } != sys::SUNMatrix_ID_SUNMATRIX_CUSTOM {
+        return 0;
+    }
+    // SAFETY: its content is the boxed System (or null once destroyed), only read here.
+    unsafe { ((*a).content as *const System).as_ref() }.map_or(0, |s| s.rhs_evals)
+}
+
 unsafe extern "C" fn matrix_id(_a: sys::SUNMatrix) -> sys::SUNMatrix_ID {
     sys::SUNMatrix_ID_SUNMATRIX_CUSTOM
 }

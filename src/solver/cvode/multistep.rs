@@ -295,8 +295,9 @@ impl Engine for Cvode {
         };
         // Our linear-system hook's difference quotients, which CVODE does not count, besides
         // its own (none in these methods, which give it no difference quotient to take).
-        // SAFETY: the attached matrix, Debian's or ours, live and not borrowed between calls.
-        let ours = self.matrix.as_ref().and_then(|m| unsafe { linsys::system(m.0) }).map_or(0, |s| s.rhs_evals);
+        // SAFETY: the attached matrix, Debian's or ours, live; the hook borrows ours only
+        // inside CVode, which needs `&mut self`.
+        let ours = self.matrix.as_ref().map_or(0, |m| unsafe { linsys::rhs_evals(m.0) });
         let rhs_evals_jacobian = ls("CVodeGetNumLinRhsEvals", sys::CVodeGetNumLinRhsEvals) + ours;
         Stats {
             steps: long("CVodeGetNumSteps", sys::CVodeGetNumSteps),
