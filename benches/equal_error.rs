@@ -8,7 +8,7 @@
 //! (benches/peers/scipy_peer.py). The error of a run is the largest |z_A − z_A,ref| over 40
 //! log-spaced output times (the trajectory error) and max_i |X_i − X_ref,i| at the end (the
 //! final-state error); the reference is `bdf-band` with the max norm at rtol 1e-13, atol 1e-15.
-//! Each solver is run at rtol = 1e-2, 1e-3, … (atol = 1e-3·rtol) until its trajectory error is
+//! Each solver is run at rtol = 1e-1, 3e-2, 1e-2, … (atol = 1e-3·rtol) until its trajectory error is
 //! below 1e-12 or a run takes longer than the budget; the work at fixed errors is interpolated
 //! on each solver's log–log curve (its Pareto front). Writes equal-error.md (below the findings
 //! written by hand at its top), .csv and .svg into docs/benchmarks/. Then the step-count study:
@@ -263,8 +263,12 @@ fn main() {
     .into_iter()
     .map(|(model, slope, cells, tend)| Case { model, slope, cells: cells / scale, tend })
     .collect();
+    // Half decades, 1e-1, 3e-2, 1e-2, … 1e-12: across a whole decade a curve that bends is read
+    // far off by the interpolation between its two runs (grainsort's error falls 500-fold
+    // from rtol 1e-3 to 1e-4 on the wet scene), and the loosest runs bound what a peer costs.
+    let half_decade = |k: usize| format!("{}e-{}", if k % 2 == 0 { 1 } else { 3 }, k.div_ceil(2));
     let rtols: Vec<f64> =
-        (2..=12).step_by(if quick { 2 } else { 1 }).map(|k| format!("1e-{k}").parse().expect("a number")).collect();
+        (2..=24).step_by(if quick { 4 } else { 1 }).map(|k| half_decade(k).parse().expect("a number")).collect();
 
     let release = c_program(true);
     let c = release.clone().map(|p| (p, true)).or_else(|| c_program(false).map(|p| (p, false)));
@@ -315,7 +319,9 @@ fn main() {
         let study =
             (0..VARIANTS.len()).map(Solver::Study).filter(|_| c.is_some() && case.cells <= 1000 && !only_grainsort);
         for solver in solvers.iter().copied().chain(study) {
-            for &rtol in &rtols {
+            // The study compares settings at whole decades.
+            let decade = |rtol: f64| rtol.log10().fract().abs() < 1e-9;
+            for &rtol in rtols.iter().filter(|&&r| !matches!(solver, Solver::Study(_)) || decade(r)) {
                 let atol = 1e-3 * rtol;
                 let data = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
                     .join(format!("target/c/ee-{ci}-{}.txt", if quick { "quick" } else { "full" }));
@@ -551,8 +557,8 @@ fn markdown(cases: &[Case], solvers: &[Solver], runs: &[Run], info: &RunInfo) ->
         "`{command}`, one run of {minutes:.0} minutes on the shared 2-core machine (load average {load_before} at the \
          start, {load_after} at the end: other jobs were running). grainsort {}, SUNDIALS 6.4.1. Every solver \
          integrates the same fitted-flux finite volumes (one input file per scene, benches/common/mod.rs) from X(0) \
-         to τ_end with {OUTPUTS} outputs log-spaced over the last three decades of τ, at rtol = 1e-2, 1e-3, … and \
-         atol = 1e-3·rtol, made tighter until its trajectory error is below {FLOOR:e} or a run takes longer than \
+         to τ_end with {OUTPUTS} outputs log-spaced over the last three decades of τ, at rtol = 1e-1, 3e-2, 1e-2, \
+         3e-3, … (half decades; the setting study at whole decades) and atol = 1e-3·rtol, made tighter until its trajectory error is below {FLOOR:e} or a run takes longer than \
          {budget} s.\n",
         env!("CARGO_PKG_VERSION")
     )

@@ -7,9 +7,7 @@ use crate::model::{
     Transport,
 };
 use crate::scene::{CellSpacing, ProfileOutput, Scene, SceneError};
-use crate::solver::{
-    self, Events, Failure, Halt, Integrator, Interruptible, Observer, Problem, RhsError, Stats, LANES,
-};
+use crate::solver::{self, Events, Failure, Halt, Integrator, Interruptible, Observer, Problem, RhsError, Stats};
 use crate::warning::MIN_INTERFACE_CELLS;
 use crate::{Error, Warning};
 use ndarray::{Array1, Array2};
@@ -366,22 +364,14 @@ impl Sorting {
     /// sums. No form without a division per cell is exact unless r_A = r_B.
     fn z_a(&self, x: &[f64]) -> f64 {
         let s = self.size_ratio.powi(-3);
-        let (mut mass, mut moment) = ([0.0; LANES], [0.0; LANES]);
-        let mut add = |x: &[f64], w: &[[f64; 2]]| {
-            for (l, (&x, &[wc, wcz])) in x.iter().zip(w).enumerate() {
-                let a = x * 2.0 + 1.0;
-                let share = a / (a + (1.0 - x * 2.0) * s);
-                mass[l] += wc * share;
-                moment[l] += wcz * share;
-            }
-        };
-        let (xs, ws) = (x.chunks_exact(LANES), self.z_a_weights.chunks_exact(LANES));
-        let tail = (xs.remainder(), ws.remainder());
-        xs.zip(ws).for_each(|(x, w)| add(x, w));
-        add(tail.0, tail.1);
-        let mass: f64 = mass.iter().sum();
+        let lanes = solver::lane_fold(x, &self.z_a_weights, [0.0; 2], |[mass, moment], x, [wc, wcz]| {
+            let a = x * 2.0 + 1.0;
+            let share = a / (a + (1.0 - x * 2.0) * s);
+            [mass + wc * share, moment + wcz * share]
+        });
+        let (mass, moment) = lanes.iter().fold((0.0, 0.0), |(m, z), [a, b]| (m + a, z + b));
         if mass > 0.0 {
-            moment.iter().sum::<f64>() / mass
+            moment / mass
         } else {
             f64::NAN
         }
@@ -405,20 +395,17 @@ impl Sorting {
         (span.abs() > 1e-12).then(|| (z_a - self.z_a0) / span)
     }
 
-    /// max |X − X∞|, a NaN entry skipped as `f64::max` skips it, in [`LANES`] that vectorise.
+    /// max |X − X∞|, a NaN entry skipped as `f64::max` skips it, in lanes that vectorise.
     fn distance_to_steady(&self, x: &[f64]) -> f64 {
-        let mut most = [0.0f64; LANES];
-        let mut add = |x: &[f64], steady: &[f64]| {
-            for ((&a, &b), m) in x.iter().zip(steady).zip(&mut most) {
-                let d = (a - b).abs();
-                *m = if d > *m { d } else { *m };
+        let lanes = solver::lane_fold(x, &self.steady, 0.0f64, |m, a, b| {
+            let d = (a - b).abs();
+            if d > m {
+                d
+            } else {
+                m
             }
-        };
-        let (xs, ss) = (x.chunks_exact(LANES), self.steady.chunks_exact(LANES));
-        let tail = (xs.remainder(), ss.remainder());
-        xs.zip(ss).for_each(|(x, s)| add(x, s));
-        add(tail.0, tail.1);
-        most.iter().fold(0.0, |m, &d| m.max(d))
+        });
+        lanes.iter().fold(0.0, |m, &d| m.max(d))
     }
 
     /// Indices of the events that end the run: the `stop_at_progress` level, then the steady state.

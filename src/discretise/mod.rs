@@ -15,7 +15,7 @@ mod grid;
 pub use grid::{Grid, MIN_CELL_WIDTH};
 
 use crate::model::{Coefficients, Physics, Scalar};
-use crate::solver::{BandSink, Problem, RhsError, LANES};
+use crate::solver::{lane_fold, BandSink, Problem, RhsError};
 use num_dual::Dual64;
 
 /// Largest drift of the weighted mean of X from X̄ that the projection leaves alone: 10³ times
@@ -89,23 +89,12 @@ impl FiniteVolume {
     }
 
     /// Σ W_i X_i, and whether every |X_i| ≤ ½ (false for a NaN), in one pass: the sum in
-    /// [`LANES`] running sums, so that the loop vectorises instead of waiting on one chain
+    /// lanes ([`lane_fold`]), so that the loop vectorises instead of waiting on one chain
     /// of dependent additions (it runs after every step).
     fn mass_and_bounds(&self, x: &[f64]) -> (f64, bool) {
-        let (mut sums, mut inside) = ([0.0; LANES], [true; LANES]);
-        let (xs, ws) = (x.chunks_exact(LANES), self.weights.chunks_exact(LANES));
-        let tail = xs.remainder().iter().zip(ws.remainder());
-        for (xc, wc) in xs.zip(ws) {
-            for l in 0..LANES {
-                sums[l] += xc[l] * wc[l];
-                inside[l] &= xc[l].abs() <= 0.5;
-            }
-        }
-        for (l, (v, w)) in tail.enumerate() {
-            sums[l] += v * w;
-            inside[l] &= v.abs() <= 0.5;
-        }
-        (sums.iter().sum(), inside.iter().all(|&i| i))
+        let lanes =
+            lane_fold(x, &self.weights, (0.0, true), |(sum, inside), x, w| (sum + x * w, inside & (x.abs() <= 0.5)));
+        lanes.iter().fold((0.0, true), |(sum, inside), &(s, i)| (sum + s, inside & i))
     }
 
     /// Whether [`FiniteVolume::project_bounds`] and [`FiniteVolume::restore_mean`] would both

@@ -27,6 +27,26 @@ use std::time::Duration;
 /// last place.
 pub(crate) const LANES: usize = 8;
 
+/// Folds `f` over the pairs (x_i, y_i) of two slices (to the shorter one's length) in
+/// [`LANES`]: pair i updates the running value of lane i mod `LANES`, which starts at `init`.
+/// Whole blocks of `LANES` pairs are fixed-size arrays, so the compiler unrolls and
+/// vectorises them; the lanes are returned for the caller to combine.
+#[inline(always)]
+pub(crate) fn lane_fold<U: Copy, T: Copy>(x: &[f64], y: &[U], init: T, f: impl Fn(T, f64, U) -> T) -> [T; LANES] {
+    let n = x.len().min(y.len());
+    let ((xs, x_tail), (ys, y_tail)) = (x[..n].as_chunks::<LANES>(), y[..n].as_chunks::<LANES>());
+    let mut acc = [init; LANES];
+    for (xs, ys) in xs.iter().zip(ys) {
+        for l in 0..LANES {
+            acc[l] = f(acc[l], xs[l], ys[l]);
+        }
+    }
+    for ((a, &x), &y) in acc.iter_mut().zip(x_tail).zip(y_tail) {
+        *a = f(*a, x, y);
+    }
+    acc
+}
+
 /// A right-hand-side failure: one the integrator may recover from with a smaller step, or an
 /// interrupt, which ends the run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]

@@ -4,7 +4,7 @@
 
 use super::linsys::{self, Jacobian, Lu, System};
 use super::{raw_slice_mut, slice, slice_mut};
-use crate::solver::{dq, BandSink, Events, Problem, RhsError, LANES};
+use crate::solver::{dq, lane_fold, BandSink, Events, Problem, RhsError};
 use std::any::Any;
 use std::cell::Cell;
 use std::ffi::{c_char, c_int, c_void, CStr};
@@ -211,23 +211,13 @@ pub(super) unsafe extern "C" fn error_weights<P: Problem, E: Events>(
         // SAFETY: y (read) and ewt (written) are distinct live vectors of length n.
         let (y, w) = unsafe { (slice(y, cb.n), slice_mut(ewt, cb.n)) };
         let [spread, rtol, atol] = cb.weights;
-        // The test as a sum (NaN and ∞ carry through it, and weights below 1/atol·√N cannot
-        // overflow it) and a minimum, in lanes, so that it vectorises with the division.
-        let (mut sum, mut least) = ([0.0; LANES], [f64::INFINITY; LANES]);
-        let mut weigh = |w: &mut [f64], y: &[f64]| {
-            for ((w, y), (s, m)) in w.iter_mut().zip(y).zip(sum.iter_mut().zip(&mut least)) {
-                *w = spread / (rtol * y.abs() + atol);
-                *s += *w;
-                *m = if *w < *m { *w } else { *m };
-            }
-        };
-        let (mut ws, ys) = (w.chunks_exact_mut(LANES), y.chunks_exact(LANES));
-        let tail = ys.remainder();
-        for (w, y) in (&mut ws).zip(ys) {
-            weigh(w, y);
-        }
-        weigh(ws.into_remainder(), tail);
-        if sum.iter().sum::<f64>().is_finite() && least.iter().all(|&m| m > 0.0) {
+        w.iter_mut().zip(y).for_each(|(w, y)| *w = spread / (rtol * y.abs() + atol));
+        // The test as a sum (NaN and ∞ carry through it, and weights below √N/atol cannot
+        // overflow it) and a minimum, in lanes that vectorise, over weights still in cache.
+        let lanes =
+            lane_fold(w, w, (0.0, f64::INFINITY), |(sum, least), w, _| (sum + w, if w < least { w } else { least }));
+        let (sum, least) = lanes.iter().fold((0.0, f64::INFINITY), |(s, m), &(a, b)| (s + a, m.min(b)));
+        if sum.is_finite() && least > 0.0 {
             0
         } else {
             -1
