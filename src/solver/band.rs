@@ -187,11 +187,11 @@ impl BandLu {
         // would wait for its store to forward.
         let (mut up, mut down) = (x[0], x[n - 1]);
         for k in 1..m {
-            up = x[k] - rows[k][0] * up;
+            up = minus_product(x[k], rows[k][0], up);
             x[k] = up;
             let j = n - 1 - k;
             if j > m {
-                down = x[j] - rows[j][2] * down;
+                down = minus_product(x[j], rows[j][2], down);
                 x[j] = down;
             }
         }
@@ -206,11 +206,11 @@ impl BandLu {
         (up, down) = (x[m], x[m]);
         for k in 1..=m {
             let i = m - k;
-            up = x[i] * rows[i][1] - rows[i][2] * up;
+            up = minus_product(x[i] * rows[i][1], rows[i][2], up);
             x[i] = up;
             let j = m + k;
             if j < n {
-                down = x[j] * rows[j][1] - rows[j][0] * down;
+                down = minus_product(x[j] * rows[j][1], rows[j][0], down);
                 x[j] = down;
             }
         }
@@ -254,6 +254,18 @@ impl BandSink for Rows<'_> {
         let offset = (j + self.ml).checked_sub(i).filter(|&k| k < self.width);
         let offset = offset.expect("Jacobian entry outside the declared bandwidths");
         self.data[i * self.width + offset] = value;
+    }
+}
+
+/// c − a·b, the step of the substitutions' chains: one fused multiply-add where the build
+/// targets a processor with it (x86-64-v3, `.cargo/config.toml`), which halves the latency of
+/// each link of the chain and rounds once instead of twice; else a product and a difference.
+#[inline(always)]
+fn minus_product(c: f64, a: f64, b: f64) -> f64 {
+    if cfg!(target_feature = "fma") {
+        (-a).mul_add(b, c)
+    } else {
+        c - a * b
     }
 }
 
