@@ -266,7 +266,7 @@ fn main() {
     // Half decades, 1e-1, 3e-2, 1e-2, … 1e-12: across a whole decade a curve that bends is read
     // far off by the interpolation between its two runs (grainsort's error falls 500-fold
     // from rtol 1e-3 to 1e-4 on the wet scene), and the loosest runs bound what a peer costs.
-    let half_decade = |k: usize| format!("{}e-{}", if k % 2 == 0 { 1 } else { 3 }, k.div_ceil(2));
+    let half_decade = |k: usize| format!("{}e-{}", if k.is_multiple_of(2) { 1 } else { 3 }, k.div_ceil(2));
     let rtols: Vec<f64> =
         (2..=24).step_by(if quick { 4 } else { 1 }).map(|k| half_decade(k).parse().expect("a number")).collect();
 
