@@ -98,10 +98,10 @@ def test_ctrl_c_interrupts_a_sensitivity_run(default_sigint):
 
 
 def test_two_runs_in_two_threads_overlap():
-    # A run of one second (its wall budget) in a thread; while it runs, the main thread runs
+    # A run of one second (its wall budget; 20 000 cells at 12° need several) in a thread; while it runs, the main thread runs
     # Python and a whole second simulation. Were the GIL held, neither could start until the
     # long run had ended.
-    long = {"slope_deg": 12.0, "grid.cells": 4000, "time.end": 1e9, "solver.max_seconds": 1.0,
+    long = {"slope_deg": 12.0, "grid.cells": 20000, "time.end": 1e9, "solver.max_seconds": 1.0,
             "output.profiles": "final"}
     ended = {}
 
