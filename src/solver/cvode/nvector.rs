@@ -143,10 +143,10 @@ impl Raw {
 unsafe fn raw(v: N_Vector) -> Raw {
     flush();
     // SAFETY: per the contract.
-    unsafe { raw_now(v) }
+    unsafe { buffer(v) }.0
 }
 
-/// A vector's buffer as it is, and whether it is owned.
+/// A vector's buffer as it is (the deferred sums not done), and whether it is owned.
 ///
 /// # Safety
 /// As [`raw`].
@@ -160,16 +160,6 @@ unsafe fn buffer(v: N_Vector) -> (Raw, bool) {
         Some(c) if !c.data.is_null() => (Raw { ptr: c.data, len: c.len }, c.owned),
         _ => (Raw::NONE, false),
     }
-}
-
-/// As [`raw`], without doing the deferred sums first.
-///
-/// # Safety
-/// As [`raw`].
-#[inline(always)]
-unsafe fn raw_now(v: N_Vector) -> Raw {
-    // SAFETY: per the contract.
-    unsafe { buffer(v) }.0
 }
 
 /// Whether two buffers share no element.
@@ -467,7 +457,7 @@ unsafe extern "C" fn get_length(v: N_Vector) -> sys::sunindextype {
 /// As [`map2`].
 #[inline(always)]
 unsafe fn lin(a: f64, x: Raw, b: f64, y: Raw, z: Raw) {
-    // SAFETY: all three branches pass `lin`'s own contract, which is `map2`'s, on.
+    // SAFETY: every branch passes `lin`'s own contract, which is `map2`'s, on.
     // A product with ±1 is exact, so the forms without it round as a·x + b·y does; they
     // save the multiplications in CVODE's most frequent sums.
     unsafe {
