@@ -611,19 +611,21 @@ fn markdown(cases: &[Case], solvers: &[Solver], runs: &[Run], info: &RunInfo) ->
     let mut lsoda_min: Vec<String> = Vec::new();
     let mut diffsol_min: Vec<String> = Vec::new();
     for (ci, case) in cases.iter().enumerate() {
-        let ratios = |peer: Solver, cpu: bool| -> Vec<(f64, Option<f64>)> {
+        // grainsort's faster norm at each error, or the default (rms) alone.
+        let ratios = |peer: Solver, cpu: bool, rms_only: bool| -> Vec<(f64, Option<f64>)> {
             in_range
                 .iter()
                 .map(|&e| {
-                    let o = best(ours(ci, cpu, e));
+                    let both = ours(ci, cpu, e);
+                    let o = if rms_only { both[0] } else { best(both) };
                     let p = work_at(&points(runs, ci, peer, false, cpu), e);
                     (e, p.value().zip(o.value()).map(|(p, o)| p / o))
                 })
                 .collect()
         };
         let summary = |peer: Solver| -> String {
-            let lowest = |cpu: bool| {
-                let r = ratios(peer, cpu);
+            let lowest = |cpu: bool, rms_only: bool| {
+                let r = ratios(peer, cpu, rms_only);
                 let known: Vec<(f64, f64)> = r.iter().filter_map(|(e, v)| v.map(|v| (*e, v))).collect();
                 match known.iter().min_by(|a, b| a.1.total_cmp(&b.1)) {
                     Some((e, v)) => {
@@ -632,7 +634,12 @@ fn markdown(cases: &[Case], solvers: &[Solver], runs: &[Run], info: &RunInfo) ->
                     None => "not measured".into(),
                 }
             };
-            format!("wall time {}, CPU time {}", lowest(false), lowest(true))
+            format!(
+                "wall time {}, CPU time {}; the default norm (rms) alone: wall time {}",
+                lowest(false, false),
+                lowest(true, false),
+                lowest(false, true)
+            )
         };
         if solvers.contains(&Solver::Python("LSODA")) {
             lsoda_min.push(format!("   - {}: {}", case.label(), summary(Solver::Python("LSODA"))));
@@ -830,9 +837,21 @@ fn study_markdown(cases: &[Case], runs: &[Run]) -> String {
 
 /// Wall time against trajectory error (top row) and final-state error (bottom row), one column per scene.
 fn plot(path: &Path, cases: &[Case], solvers: &[Solver], runs: &[Run]) -> Result<(), Box<dyn std::error::Error>> {
-    let root = SVGBackend::new(path, (500 * cases.len() as u32, 900)).into_drawing_area();
+    let width = 500 * cases.len() as u32;
+    let root = SVGBackend::new(path, (width, 960)).into_drawing_area();
     root.fill(&WHITE)?;
-    let panels = root.split_evenly((2, cases.len()));
+    // The legend in a strip of its own above the panels, four entries to a row, where it
+    // covers no data.
+    let (legend, body) = root.split_vertically(60);
+    let column = width as i32 / 4;
+    for (i, solver) in solvers.iter().enumerate() {
+        let (x, y) = (20 + column * (i as i32 % 4), 15 + 25 * (i as i32 / 4));
+        let color = Palette99::pick(i).mix(1.0);
+        legend.draw(&PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(2)))?;
+        legend.draw(&Circle::new((x + 12, y), 3, color.filled()))?;
+        legend.draw(&Text::new(solver.name(), (x + 32, y - 7), ("sans-serif", 15)))?;
+    }
+    let panels = body.split_evenly((2, cases.len()));
     for (k, panel) in panels.iter().enumerate() {
         let (final_state, ci) = (k >= cases.len(), k % cases.len());
         let series: Vec<(usize, Vec<(f64, f64)>)> = solvers
@@ -875,19 +894,8 @@ fn plot(path: &Path, cases: &[Case], solvers: &[Solver], runs: &[Run]) -> Result
                 continue;
             }
             let color = Palette99::pick(i).mix(1.0);
-            chart
-                .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))?
-                .label(solvers[i].name())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2)));
+            chart.draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))?;
             chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, color.filled())))?;
-        }
-        if k == 0 {
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .border_style(BLACK)
-                .background_style(WHITE.mix(0.8))
-                .draw()?;
         }
     }
     root.present()?;

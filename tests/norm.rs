@@ -1,6 +1,6 @@
 //! `solver.norm = "max"` (docs/stability.md, "Error norm"): on a 10° uniform grid of 1000
 //! cells, while the one-cell interface forms, SUNDIALS' RMS error test lets the error in that
-//! cell grow far past the tolerance, while the max norm keeps every cell within it. Errors are
+//! cell grow past the tolerance, while the max norm keeps every cell within it. Errors are
 //! taken against the same scene at rtol = 1e-12.
 
 use grainsort::solver::Norm;
@@ -17,7 +17,7 @@ fn run(norm: Norm, rtol: f64, atol: f64) -> Solution {
     (s.solver.norm, s.solver.rtol, s.solver.atol) = (norm, rtol, atol);
     // The Jacobian kept for up to 51 steps, CVODE's default and grainsort's when
     // docs/stability.md measured this scene: with a fresh one at every setup (the default since)
-    // the RMS run's interface cell strays less, 3.5× the tolerance instead of over 10×.
+    // the RMS run's interface cell strays less, 3.2× the tolerance instead of 6.6×.
     s.solver.jacobian_steps = Some(51);
     simulate(&s).unwrap()
 }
@@ -39,7 +39,8 @@ fn the_max_norm_keeps_every_cell_within_the_tolerance_where_rms_does_not() {
         error(&max),
         max.stats.steps
     );
-    assert!(error(&rms) > 10.0 * tolerance, "rms: {:e}", error(&rms));
+    // Measured 6.6× (3.3e-6); 300× before the bound projection kept its correction at the front.
+    assert!(error(&rms) > 3.0 * tolerance, "rms: {:e}", error(&rms));
     assert!(error(&max) <= tolerance, "max: {:e}", error(&max));
     assert!(max.stats.steps > rms.stats.steps, "the max norm is the stricter test");
 }

@@ -6,8 +6,10 @@
 //! Not the very same steps: grainsort's sums (dot products, norms) keep several running
 //! sums and its tridiagonal LU is a twisted factorisation with reciprocal pivots, so the
 //! two round differently; the trajectories part at rounding level and CVODE's step choices
-//! drift. Measured: 293 and 293 steps at 25°, N = 200; 1811 and 1826 (0.8 %) at 15°, N = 400
-//! (docs/benchmarks/rust-modules.md, "Per-step cost").
+//! drift. Measured: 270 and 270 steps at 25°, N = 200; 1741 and 1781 (2.2 %) at 15°, N = 400
+//! (0.8 % before the bound projection kept its correction at the front, which leaves more cells
+//! exactly at a bound, where the two roundings part sooner; docs/benchmarks/rust-modules.md,
+//! "Per-step cost").
 
 use grainsort::solver::Method;
 use grainsort::{scene, simulate, Scene, Solution};
@@ -37,8 +39,8 @@ fn same_steps_and_answer_as_debians_modules() {
         let (a, b) = (&ours.stats, &debian.stats);
         println!("{slope}°, N = {cells}: {a:?}\n{b:?}");
         let rel = |x: u64, y: u64| (x as f64 - y as f64).abs() / y as f64;
-        assert!(rel(a.steps, b.steps) <= 0.02, "steps {} vs {}", a.steps, b.steps);
-        assert!(rel(a.nonlinear_iters, b.nonlinear_iters) <= 0.02);
+        assert!(rel(a.steps, b.steps) <= 0.03, "steps {} vs {}", a.steps, b.steps);
+        assert!(rel(a.nonlinear_iters, b.nonlinear_iters) <= 0.03);
         // CVODE's Jacobian decisions are honoured: J is evaluated about as often, and by
         // default at (nearly) every linear-solver setup, where CVODE's 51 would reuse it.
         assert!(rel(a.jacobian_evals, b.jacobian_evals) <= 0.1, "J evals {} vs {}", a.jacobian_evals, b.jacobian_evals);
@@ -70,14 +72,16 @@ fn jacobian_steps_lets_the_linear_system_reuse_its_jacobian() {
 /// (nalgebra's LU) through `bdf-band`'s linear-system hook on grainsort's vector.
 #[test]
 fn difference_quotients_and_the_dense_lu_agree_with_bdf_band() {
-    // Steps on Debian's modules, measured on the release binary of the commit before the
-    // move (`grainsort run` on these scenes, 2026-12-15): bdf-band-dq and bdf-dense took 270
-    // and 270 at 25°, N = 200, and 1757 and 1742 at 15°, N = 400; on grainsort's modules 270
-    // and 270, 1758 and 1726. The trajectories part at rounding level (grainsort's sums and
-    // LUs round differently), and CVODE's step choices drift by up to 1 %, as bdf-band's from
-    // bdf-band-sundials' do (above): 3 % allows for that without letting a changed
-    // algorithm through (a stale or wrong Jacobian costs far more steps).
-    let before = [(25.0, 200, [270, 270]), (15.0, 400, [1757, 1742])];
+    // Steps measured on the release binary (`grainsort run` on these scenes). On Debian's
+    // modules, the commit before the move (2026-12-15): bdf-band-dq and bdf-dense took 270 and
+    // 270 at 25°, N = 200, and 1757 and 1742 at 15°, N = 400; on grainsort's 270 and 270, 1758
+    // and 1726. Since the bound projection keeps its correction at the front (2026-12-19): 270
+    // and 270, 1810 and 1730, where bdf-band takes 1741. The trajectories part at rounding
+    // level (grainsort's sums and LUs round differently), and CVODE's step choices drift by a
+    // few per cent, as bdf-band's from bdf-band-sundials' do (above): 3 % allows for that
+    // without letting a changed algorithm through (a stale or wrong Jacobian costs far more
+    // steps).
+    let before = [(25.0, 200, [270, 270]), (15.0, 400, [1810, 1730])];
     let rel = |x: u64, y: u64| (x as f64 - y as f64).abs() / y as f64;
     for (slope, cells, steps) in before {
         let reference = run(slope, cells, Method::BdfBand);

@@ -89,11 +89,36 @@ static int jac(realtype t, N_Vector y, N_Vector fy, SUNMatrix J, void *user, N_V
   return 0;
 }
 
-/* FiniteVolume::project_bounds: clip to [-1/2, 1/2] and share the clipped mass. */
+/* FiniteVolume::place_near: adds mass (removes it, if negative) to the cells nearest cell i
+ * with room before the bound, at most LOCAL_REACH cells away; returns what is left. */
+#define LOCAL_REACH 32
+static double place_near(const Data *d, double *x, int i, double mass) {
+  double bound = mass > 0.0 ? 0.5 : -0.5;
+  for (int k = 1; k <= LOCAL_REACH; k++) {
+    int js[2] = {i - k, i + k};
+    for (int s = 0; s < 2; s++) {
+      int j = js[s];
+      if (j < 0 || j >= d->n) continue;
+      double room = d->w[j] * (bound - x[j]);
+      if (room * (mass > 0.0 ? 1.0 : -1.0) <= 0.0) continue;
+      if (fabs(mass) <= fabs(room)) {
+        x[j] += mass * d->inv_w[j];
+        return 0.0;
+      }
+      x[j] = bound;
+      mass -= room;
+    }
+    if (k >= i && i + k + 1 >= d->n) break;
+  }
+  return mass;
+}
+
+/* FiniteVolume::project_bounds: clip to [-1/2, 1/2], the clipped mass to the nearest cells
+ * with room, and what they cannot take shared over the layer in proportion to the room. */
 static int project(realtype t, N_Vector ycur, N_Vector corr, realtype eps, N_Vector err, void *user) {
   const Data *d = user;
   const double *y = N_VGetArrayPointer(ycur);
-  double *x = N_VGetArrayPointer(corr), excess = 0.0, capacity = 0.0;
+  double *x = N_VGetArrayPointer(corr), unplaced = 0.0, capacity = 0.0;
   int n = d->n, outside = 0;
   for (int i = 0; i < n; i++) {
     x[i] = y[i];
@@ -105,13 +130,18 @@ static int project(realtype t, N_Vector ycur, N_Vector corr, realtype eps, N_Vec
   }
   for (int i = 0; i < n; i++) {
     double c = x[i] < -0.5 ? -0.5 : (x[i] > 0.5 ? 0.5 : x[i]);
-    excess += d->w[i] * (x[i] - c);
-    x[i] = c;
+    if (c != x[i]) {
+      double excess = d->w[i] * (x[i] - c);
+      x[i] = c;
+      unplaced += place_near(d, x, i, excess);
+    }
   }
-  for (int i = 0; i < n; i++) capacity += d->w[i] * (excess > 0.0 ? 0.5 - x[i] : x[i] + 0.5);
-  if (capacity > 0.0) {
-    double scale = excess / capacity;
-    for (int i = 0; i < n; i++) x[i] += scale * (excess > 0.0 ? 0.5 - x[i] : x[i] + 0.5);
+  if (unplaced != 0.0) {
+    for (int i = 0; i < n; i++) capacity += d->w[i] * (unplaced > 0.0 ? 0.5 - x[i] : x[i] + 0.5);
+    if (capacity > 0.0) {
+      double scale = unplaced / capacity;
+      for (int i = 0; i < n; i++) x[i] += scale * (unplaced > 0.0 ? 0.5 - x[i] : x[i] + 0.5);
+    }
   }
   for (int i = 0; i < n; i++) x[i] -= y[i];
   return 0;

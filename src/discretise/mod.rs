@@ -22,6 +22,12 @@ use num_dual::Dual64;
 /// what rounding gives (~10⁻¹⁶), and 10³ times below the 10⁻¹⁰ a run is held to.
 pub const MEAN_SLACK: f64 = 1e-13;
 
+/// How many cells on either side of an overshoot [`FiniteVolume::project_bounds`] looks for
+/// room in before it shares the rest over the layer: a sorting front, where overshoots
+/// occur, is a few cells thick, and the limit keeps a projection of a layer nearly full of
+/// one grain, overshooting everywhere, to O(`LOCAL_REACH` · N).
+pub const LOCAL_REACH: usize = 32;
+
 /// The semi-discrete sorting equation on a grid.
 #[derive(Debug, Clone)]
 pub struct FiniteVolume {
@@ -110,22 +116,62 @@ impl FiniteVolume {
         (mass / self.weight_sum - self.mean_x).abs() > MEAN_SLACK
     }
 
-    /// Returns X to [−½, ½] without changing Σ W_i X_i: values past a bound are set to it,
-    /// and the mass so removed or added is shared among the other cells in proportion to
-    /// their room before the opposite bound, so none of them is pushed past it. The
-    /// correction is of the size of the integrator's local error.
+    /// Returns X to [−½, ½] without changing Σ W_i X_i: a value past a bound is set to it, and
+    /// the mass so removed or added goes to the nearest cells with room before that bound
+    /// (nearest first, the cell below before the one above at equal distance), each filled at
+    /// most to the bound. Overshoots come from the integrator's local error at a sorting
+    /// front, and the room is beside them, in the front, so the correction stays there and is
+    /// of the size of that error. Sharing it over the whole layer instead (in proportion to
+    /// each cell's room, as [`FiniteVolume::restore_mean`] does) moved mass from the front to
+    /// the far pure region at every projected step: at rtol 1e-2 on the wet 15° scene with
+    /// 1000 cells the trajectory error of z_A was 1.7e-3, against 3.7e-6 with this
+    /// (docs/benchmarks/equal-error.md). What is not placed within [`LOCAL_REACH`] cells on
+    /// either side, as in a layer nearly full of one grain, is shared over the layer as
+    /// before, which bounds the work by O(`LOCAL_REACH` · N).
     pub fn project_bounds(&self, x: &mut [f64]) -> bool {
         if self.mass_and_bounds(x).1 {
             return false;
         }
-        let mut excess = 0.0; // Σ W (X − clip X)
-        for (v, w) in x.iter_mut().zip(&self.weights) {
-            let c = v.clamp(-0.5, 0.5);
-            excess += w * (*v - c);
-            *v = c;
+        let mut unplaced = 0.0;
+        for i in 0..x.len() {
+            let c = x[i].clamp(-0.5, 0.5);
+            if c != x[i] {
+                let excess = self.weights[i] * (x[i] - c);
+                x[i] = c;
+                // A NaN or an infinity is shared as before, and the right-hand side rejects it.
+                unplaced += if excess.is_finite() { self.place_near(x, i, excess) } else { excess };
+            }
         }
-        self.share(x, excess);
+        if unplaced != 0.0 {
+            self.share(x, unplaced);
+        }
         true
+    }
+
+    /// Adds `mass` (removes it, if negative) to the cells nearest cell `i` that have room before
+    /// the bound it moves them towards, within [`LOCAL_REACH`] cells; returns what is left.
+    fn place_near(&self, x: &mut [f64], i: usize, mut mass: f64) -> f64 {
+        let bound = 0.5f64.copysign(mass);
+        for d in 1..=LOCAL_REACH {
+            for j in [i.checked_sub(d), i.checked_add(d).filter(|&j| j < x.len())].into_iter().flatten() {
+                // Room is W (bound − X), of the sign of `mass` for a cell inside the bounds;
+                // a cell past the bound in the other direction, not yet projected, has more.
+                let room = self.weights[j] * (bound - x[j]);
+                if room * mass.signum() <= 0.0 {
+                    continue;
+                }
+                if mass.abs() <= room.abs() {
+                    x[j] += mass * self.inv_weights[j];
+                    return 0.0;
+                }
+                x[j] = bound;
+                mass -= room;
+            }
+            if d >= i && i + d + 1 >= x.len() {
+                break;
+            }
+        }
+        mass
     }
 
     /// Returns Σ W_i X_i to its initial value X̄ Σ W_i when it has drifted by more than
@@ -387,6 +433,57 @@ mod tests {
         assert!(x.iter().all(|v| v.abs() <= 0.5));
         assert!((op.weighted_mean(&x) - before).abs() < 1e-17);
         assert!(!op.project_bounds(&mut x), "an admissible state is left alone");
+    }
+
+    #[test]
+    fn projection_keeps_the_correction_at_the_front() {
+        // A sorting front between cells 29 and 30 (B below, A above, one mixed cell each
+        // side) that the integrator overshot on both sides; on the wet model's weights.
+        let physics = Physics { model: Model::Wet, ..Physics::default() };
+        let op = operator(physics, 60);
+        let w = op.weights();
+        let mut x: Vec<f64> = (0..60).map(|i| if i < 30 { -0.5 } else { 0.5 }).collect();
+        (x[29], x[30]) = (-0.3, 0.2);
+        (x[27], x[33]) = (-0.5 - 1e-3, 0.5 + 2e-3);
+        let before = op.weighted_mean(&x);
+        let raw = x.clone();
+        assert!(op.project_bounds(&mut x));
+        assert!((op.weighted_mean(&x) - before).abs() < 1e-17);
+        assert!(x.iter().all(|v| v.abs() <= 0.5));
+        // The overshoot at 33 goes down through the full cells 32 and 31 into the nearest one
+        // with room, 30; the undershoot at 27 takes mass from 29, past the empty 28 (and 26).
+        let changed: Vec<usize> = (0..60).filter(|&i| x[i] != raw[i]).collect();
+        assert_eq!(changed, [27, 29, 30, 33]);
+        assert!((w[30] * (x[30] - raw[30]) - w[33] * 2e-3).abs() < 1e-18);
+        assert!((w[29] * (raw[29] - x[29]) - w[27] * 1e-3).abs() < 1e-18);
+    }
+
+    #[test]
+    fn projection_places_at_the_nearest_room_and_shares_what_is_out_of_reach() {
+        let op = operator(Physics::default(), 100);
+        let w = op.weights().to_vec();
+        // Room at equal distance on both sides: the cell below is filled first.
+        let mut x = vec![0.5; 100];
+        (x[40], x[50], x[60]) = (0.4, 0.5 + 1e-3, 0.4);
+        assert!(op.project_bounds(&mut x));
+        assert!((w[40] * (x[40] - 0.4) - w[50] * 1e-3).abs() < 1e-18 && x[60] == 0.4);
+        // More than the cell below has room for: it is filled to the bound, the rest goes above.
+        let mut x = vec![0.5; 100];
+        (x[40], x[50], x[60]) = (0.5 - 1e-4, 0.5 + 1e-3, 0.4);
+        let before = op.weighted_mean(&x);
+        assert!(op.project_bounds(&mut x));
+        assert_eq!(x[40], 0.5);
+        assert!((w[60] * (x[60] - 0.4) - (w[50] * 1e-3 - w[40] * 1e-4)).abs() < 1e-17);
+        assert!((op.weighted_mean(&x) - before).abs() < 2e-16, "{}", op.weighted_mean(&x) - before);
+        // No room within LOCAL_REACH cells: shared over the layer, in proportion to the room,
+        // so the far cell 99 takes it all and stays inside.
+        let mut x = vec![0.5; 100];
+        x[0] = 0.5 + 1e-3;
+        x[99] = 0.0;
+        let before = op.weighted_mean(&x);
+        assert!(op.project_bounds(&mut x));
+        assert!(x[..99].iter().all(|&v| v == 0.5) && x[99] > 0.0 && x[99] < 0.5);
+        assert!((op.weighted_mean(&x) - before).abs() < 1e-17);
     }
 
     #[test]

@@ -920,9 +920,12 @@ unsafe extern "C" fn linear_combination(nvec: c_int, c: *mut f64, x: *mut N_Vect
 /// the next block. Each element is computed as in C, so the result is the C code's, whether
 /// or not z_j is y_j.
 ///
-/// CVODE adds its projection's correction to the history array after every projected step;
-/// when the projection changed nothing, x is zero, and with z_j = y_j that changes no value
-/// (a zero's sign aside), so the pass is skipped after checking x.
+/// CVODE adds its projection's correction to the history array after every projected step.
+/// When the projection changed nothing, x is zero; when it clipped a few cells, x is zero but
+/// beside them (`FiniteVolume::project_bounds` keeps the correction there). With z_j = y_j a
+/// zero of x changes no value (a zero's sign aside), so only the span of x's nonzero elements
+/// is visited, none if there is none: at N = 20 000 that is a few dozen elements instead of
+/// q + 1 passes over the whole history.
 ///
 /// # Safety
 /// Our vectors; a, y and z of one length.
@@ -932,21 +935,37 @@ unsafe fn scale_add(a: &[f64], x: N_Vector, y: &[N_Vector], z: &[N_Vector]) {
         let (x, ys, zs) = (raw(x), raws(y), raws(z));
         let n = shortest(&ys).min(shortest(&zs)).min(x.len);
         let in_place = ys.iter().zip(&zs).all(|(y, z)| y.ptr == z.ptr);
-        if in_place && a.iter().all(|a| a.is_finite()) {
-            // Block by block, each without an early exit, so that the comparisons vectorise.
-            let mut zero = true;
-            blocks(n, |start, len| zero = zero && (start..start + len).fold(true, |z, i| z & (x.get(i) == 0.0)));
-            if zero {
-                return;
+        let span = if in_place && a.iter().all(|a| a.is_finite()) {
+            match support(x, n) {
+                Some(span) => span,
+                None => return,
             }
-        }
-        blocks(n, |start, len| {
+        } else {
+            0..n
+        };
+        blocks(span.len(), |offset, len| {
+            let start = span.start + offset;
             let xb = x.block(start, len);
             for ((&aj, yj), zj) in a.iter().zip(&ys).zip(&zs) {
                 map2(xb, yj.block(start, len), zj.block(start, len), |x, y| aj * x + y);
             }
         });
     }
+}
+
+/// The smallest range of `x[..n]`, in whole chunks of [`LANES`] elements, outside which every
+/// element is zero; `None` if all are. A dense x costs a chunk from each end.
+///
+/// # Safety
+/// `x` holds at least `n` elements.
+unsafe fn support(x: Raw, n: usize) -> Option<std::ops::Range<usize>> {
+    // Each chunk without an early exit, so that its comparisons vectorise.
+    // SAFETY: every index is below n.
+    let nonzero = |c: usize| (c * LANES..n.min((c + 1) * LANES)).fold(false, |nz, i| nz | (unsafe { x.get(i) } != 0.0));
+    let chunks = n.div_ceil(LANES);
+    let first = (0..chunks).find(|&c| nonzero(c))?;
+    let last = (first..chunks).rev().find(|&c| nonzero(c)).unwrap_or(first);
+    Some(first * LANES..n.min((last + 1) * LANES))
 }
 
 unsafe extern "C" fn scale_add_multi(
@@ -1313,16 +1332,22 @@ mod tests {
                 }
             }
             for nvec in [1, 2] {
-                // Z distinct from Y, and Z = Y; x as drawn, and x = 0 (whose pass is skipped).
+                // Z distinct from Y, and Z = Y; x as drawn, x = 0 (whose pass is skipped), and x
+                // zero but in a window of up to 17 elements (only whose span is visited).
+                let lo = (seed % (n as u64 + 1)) as usize;
+                let window = lo..n.min(lo + 1 + (seed / 7 % 17) as usize);
                 for (ys, zs) in [([1, 2], [3, 5]), ([1, 2], [1, 2])] {
-                    for x_zero in [false, true] {
+                    for x_kind in ["drawn", "zero", "window"] {
                         agree(seed, n, |v| {
                             let mut a = c;
                             let mut y: Vec<_> = ys[..nvec].iter().map(|&k| v[k]).collect();
                             let mut z: Vec<_> = zs[..nvec].iter().map(|&k| v[k]).collect();
                             unsafe {
-                                if x_zero {
+                                if x_kind == "zero" {
                                     sys::N_VConst(0.0, v[0]);
+                                } else if x_kind == "window" && n > 0 {
+                                    let x = std::slice::from_raw_parts_mut(sys::N_VGetArrayPointer(v[0]), n);
+                                    x.iter_mut().enumerate().filter(|(i, _)| !window.contains(i)).for_each(|(_, e)| *e = 0.0);
                                 }
                                 sys::N_VScaleAddMulti(nvec as c_int, a.as_mut_ptr(), v[0], y.as_mut_ptr(), z.as_mut_ptr())
                             };
