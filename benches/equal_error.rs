@@ -25,7 +25,7 @@ use common::{c_program, diffsol_peer, output_within, run_program_within, write_d
 use cpu_time::ProcessTime;
 use grainsort::discretise::FiniteVolume;
 use grainsort::model::{centroids, Model};
-use grainsort::solver::{integrate, integrator, Norm, Observer, Options};
+use grainsort::solver::{integrate, integrator, Norm, Observer, Options, Problem};
 use grainsort::Scene;
 use plotters::prelude::*;
 use std::fmt::Write as _;
@@ -149,7 +149,7 @@ fn grainsort(op: &FiniteVolume, options: &Options, outputs: &[f64]) -> Result<Ou
     for _ in 0..3 {
         let (start, cpu) = (Instant::now(), ProcessTime::now());
         let mut keep = Keep::default();
-        let mut integ = integrator(op, &(), options).map_err(|e| e.to_string())?;
+        let mut integ = integrator(Problem::new(op).with_projection(op), &(), options).map_err(|e| e.to_string())?;
         integrate(integ.as_mut(), outputs, &[], &[], &mut keep).map_err(|e| e.to_string())?;
         let (wall, cpu) = (start.elapsed().as_secs_f64(), cpu.elapsed().as_secs_f64());
         let stats = integ.stats();

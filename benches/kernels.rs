@@ -6,8 +6,8 @@
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, SamplingMode, Throughput};
 use grainsort::discretise::FiniteVolume;
 use grainsort::solver::band::BandLu;
-use grainsort::solver::Method;
-use grainsort::solver::{BandSink, Problem};
+use grainsort::solver::Configuration;
+use grainsort::solver::{BandSink, System};
 use grainsort::{simulate, Scene};
 use std::hint::black_box;
 use std::time::{Duration, Instant};
@@ -108,11 +108,11 @@ fn default_scene(c: &mut Criterion) {
 }
 
 /// The dry 15° scene on N cells to 99 % progress, with `method`.
-fn dry_scene(cells: usize, method: Method) -> Scene {
+fn dry_scene(cells: usize, method: Configuration) -> Scene {
     let mut scene = Scene::default();
     scene.physics.slope_deg = 15.0;
     scene.grid.cells = cells;
-    scene.solver.method = method;
+    scene.solver = scene.solver.with_configuration(method);
     scene.time.end = Some(1e9);
     scene.time.stop_at_progress = Some(0.99);
     scene.output.profiles = grainsort::scene::ProfileOutput::None;
@@ -128,7 +128,7 @@ fn per_cell_step(c: &mut Criterion) {
     // One run per sample: the longest take seconds.
     group.sample_size(10).sampling_mode(SamplingMode::Flat).measurement_time(Duration::from_secs(20));
     for cells in [1000, 10_000] {
-        for method in [Method::BdfBand, Method::BdfBandSundials] {
+        for method in [Configuration::BDF_BAND, Configuration::BDF_BAND_SUNDIALS] {
             let scene = dry_scene(cells, method);
             let steps = simulate(&scene).unwrap().stats.steps;
             let cell_steps = (steps * cells as u64) as f64;

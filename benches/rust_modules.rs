@@ -15,7 +15,7 @@ mod common;
 
 use common::{max_diff, run_program, write_discretisation, ProgramRun};
 use grainsort::discretise::FiniteVolume;
-use grainsort::{scene, simulate, solver::Method, Scene};
+use grainsort::{scene, simulate, solver::Configuration, Scene};
 use std::cell::RefCell;
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -30,11 +30,11 @@ struct Case {
     repeats: usize,
 }
 
-fn scene(case: &Case, method: Method) -> Scene {
+fn scene(case: &Case, method: Configuration) -> Scene {
     let mut s = Scene::default();
     s.physics.slope_deg = case.slope_deg;
     s.grid.cells = case.cells;
-    s.solver.method = method;
+    s.solver = s.solver.with_configuration(method);
     s.time.end = Some(1e9);
     if case.to_progress {
         s.time.stop_at_progress = Some(0.99);
@@ -110,7 +110,7 @@ fn main() {
          |---|---|---|---|---|---|---|---|\n",
     );
     for case in &cases {
-        let scenes = [Method::BdfBand, Method::BdfBandSundials].map(|m| scene(case, m));
+        let scenes = [Configuration::BDF_BAND, Configuration::BDF_BAND_SUNDIALS].map(|m| scene(case, m));
         // A first run warms up and tells where the C program and the peer must stop.
         let first = simulate(&scenes[0]).expect("benchmark scene runs");
         let data = dir.join(format!("{}-{}-{}.txt", case.slope_deg, case.cells, case.to_progress));
@@ -232,7 +232,7 @@ fn to_tau_end(s: &Scene, tau_end: f64, scale: f64) -> Scene {
     t.time.end = Some(tau_end);
     t.time.stop_at_progress = None;
     t.time.stop_at_steady = None;
-    t.solver.method = Method::BdfBand;
+    t.solver = t.solver.with_configuration(Configuration::BDF_BAND);
     t.solver.rtol *= scale;
     t.solver.atol *= scale;
     t

@@ -20,8 +20,8 @@ use grainsort::compare::{extrapolated_steps, run_method, MethodRun, Reference, S
 use grainsort::discretise::FiniteVolume;
 use grainsort::model::Model;
 use grainsort::scene::{ProfileOutput, Spacing};
-use grainsort::solver::Method;
-use grainsort::solver::{integrate, integrator, Options};
+use grainsort::solver::Configuration;
+use grainsort::solver::{integrate, integrator, Options, Problem};
 use grainsort::{simulate, Scene};
 use plotters::prelude::*;
 use std::fmt::Write as _;
@@ -83,7 +83,7 @@ struct Row {
 
 /// Runs one method; short runs are repeated and the fastest wall time kept, because the
 /// machine is shared and the counters do not change.
-fn measure(scene: &Scene, method: Method, budget: f64) -> (MethodRun, f64) {
+fn measure(scene: &Scene, method: Configuration, budget: f64) -> (MethodRun, f64) {
     let cpu0 = common::cpu_seconds().0;
     let mut run = run_method(scene, method, Some(budget)).expect("valid scene");
     let mut repeats = 1;
@@ -138,10 +138,13 @@ fn main() {
     for (ci, case) in cases.iter().enumerate() {
         let scene = case.scene();
         let first = rows.len();
-        for method in Method::ALL {
+        for method in Configuration::ALL {
             // explicit-fixed does not use the tolerances: one run.
-            let tolerances: Vec<Option<f64>> =
-                if method == Method::ExplicitFixed { vec![None] } else { rtols.iter().map(|&r| Some(r)).collect() };
+            let tolerances: Vec<Option<f64>> = if method == Configuration::EXPLICIT_FIXED {
+                vec![None]
+            } else {
+                rtols.iter().map(|&r| Some(r)).collect()
+            };
             let mut skip_looser = false;
             for rtol in tolerances {
                 let looser = rtol.is_some_and(|r| r > DEFAULT_RTOL);
@@ -293,7 +296,7 @@ fn order(c: &Convergence, i: usize) -> Option<f64> {
 
 /// Log-log wall time against final-time error, one panel per scene, one line per method.
 /// A completed run's point of the diagram: scene index, method, error, wall time.
-type Point = (usize, Method, f64, f64);
+type Point = (usize, Configuration, f64, f64);
 
 fn points(rows: &[Row]) -> Vec<Point> {
     rows.iter()
@@ -312,7 +315,7 @@ fn read_points(path: &Path) -> (Vec<String>, Vec<Point>) {
             labels.push(f[0].to_string());
         }
         let case = labels.iter().position(|l| l == f[0]).expect("just added");
-        let method = Method::ALL.into_iter().find(|m| m.name() == f[1]);
+        let method = Configuration::ALL.into_iter().find(|m| m.name() == f[1]);
         if let (Some(m), "Completed", Ok(e), Ok(w)) = (method, f[4], f[13].parse::<f64>(), f[11].parse::<f64>()) {
             if e > 0.0 {
                 out.push((case, m, e, w));
@@ -327,13 +330,13 @@ fn plot(path: &Path, labels: &[String], all_points: &[Point]) -> Result<(), Box<
     root.fill(&WHITE)?;
     let panels = root.split_evenly((2, labels.len().div_ceil(2)));
     for (ci, (panel, label)) in panels.iter().zip(labels).enumerate() {
-        let points = |m: Method| -> Vec<(f64, f64)> {
+        let points = |m: Configuration| -> Vec<(f64, f64)> {
             let mut pts: Vec<(f64, f64)> =
                 all_points.iter().filter(|p| p.0 == ci && p.1 == m).map(|p| (p.2, p.3.max(1e-4))).collect();
             pts.sort_by(|a, b| a.0.total_cmp(&b.0));
             pts
         };
-        let all: Vec<(f64, f64)> = Method::ALL.iter().flat_map(|&m| points(m)).collect();
+        let all: Vec<(f64, f64)> = Configuration::ALL.iter().flat_map(|&m| points(m)).collect();
         if all.is_empty() {
             continue;
         }
@@ -352,7 +355,7 @@ fn plot(path: &Path, labels: &[String], all_points: &[Point]) -> Result<(), Box<
             .x_label_formatter(&|v| format!("{v:.0e}"))
             .y_label_formatter(&|v| format!("{v:.0e}"))
             .draw()?;
-        for (k, &m) in Method::ALL.iter().enumerate() {
+        for (k, &m) in Configuration::ALL.iter().enumerate() {
             let pts = points(m);
             if pts.is_empty() {
                 continue;
@@ -376,7 +379,7 @@ fn plot(path: &Path, labels: &[String], all_points: &[Point]) -> Result<(), Box<
     Ok(())
 }
 
-fn find(rows: &[Row], case: usize, method: Method, rtol: Option<f64>) -> Option<&Row> {
+fn find(rows: &[Row], case: usize, method: Configuration, rtol: Option<f64>) -> Option<&Row> {
     rows.iter().find(|r| r.case == case && r.run.method == method && r.rtol == rtol)
 }
 
@@ -411,7 +414,9 @@ fn markdown(cases: &[Case], rows: &[Row], convergence: &Convergence, overhead: &
             .position(|c| c.model == Model::Dry && c.slope == slope && matches!(c.horizon, Horizon::Long(_)) == long)
     };
     if let Some(ci) = dry(25.0, false) {
-        if let (Some(b), Some(e)) = (find(rows, ci, Method::BdfBand, default), find(rows, ci, Method::Erk, default)) {
+        if let (Some(b), Some(e)) =
+            (find(rows, ci, Configuration::BDF_BAND, default), find(rows, ci, Configuration::ERK, default))
+        {
             let steps = e.run.stats.steps as f64 / b.run.stats.steps as f64;
             let wall = e.run.wall_seconds / b.run.wall_seconds;
             let (eb, ee) = (b.run.error.unwrap_or(f64::NAN), e.run.error.unwrap_or(f64::NAN));
@@ -427,7 +432,7 @@ fn markdown(cases: &[Case], rows: &[Row], convergence: &Convergence, overhead: &
             // At equal error: the cheapest erk run at least as accurate as bdf-band.
             let cheapest = rows
                 .iter()
-                .filter(|r| r.case == ci && r.run.method == Method::Erk && r.run.error.is_some_and(|x| x <= eb))
+                .filter(|r| r.case == ci && r.run.method == Configuration::ERK && r.run.error.is_some_and(|x| x <= eb))
                 .min_by(|a, b| a.run.wall_seconds.total_cmp(&b.run.wall_seconds));
             match cheapest {
                 Some(r) => writeln!(
@@ -443,7 +448,9 @@ fn markdown(cases: &[Case], rows: &[Row], convergence: &Convergence, overhead: &
         }
     }
     if let Some(ci) = dry(15.0, true) {
-        if let (Some(b), Some(e)) = (find(rows, ci, Method::BdfBand, default), find(rows, ci, Method::Erk, default)) {
+        if let (Some(b), Some(e)) =
+            (find(rows, ci, Configuration::BDF_BAND, default), find(rows, ci, Configuration::ERK, default))
+        {
             let goal = b.run.tau_end;
             let (steps, how) = match extrapolated_steps(&e.run, goal) {
                 Some(x) => (
@@ -470,7 +477,7 @@ fn markdown(cases: &[Case], rows: &[Row], convergence: &Convergence, overhead: &
     writeln!(md, "3. Analytic against difference-quotient band Jacobian, per scene:").unwrap();
     for (ci, c) in cases.iter().enumerate() {
         if let (Some(b), Some(d)) =
-            (find(rows, ci, Method::BdfBand, default), find(rows, ci, Method::BdfBandDq, default))
+            (find(rows, ci, Configuration::BDF_BAND, default), find(rows, ci, Configuration::BDF_BAND_DQ, default))
         {
             let (rb, rd) = (b.run.stats.rhs_evals, d.run.stats.rhs_evals);
             let (wb, wd) = (b.run.wall_seconds, d.run.wall_seconds);
@@ -490,10 +497,10 @@ fn markdown(cases: &[Case], rows: &[Row], convergence: &Convergence, overhead: &
         let candidates = rows.iter().filter(|r| {
             r.case == ci
                 && r.run.status == Status::Completed
-                && (r.rtol == default || r.run.method == Method::ExplicitFixed)
+                && (r.rtol == default || r.run.method == Configuration::EXPLICIT_FIXED)
         });
         let fastest = candidates.min_by(|a, b| a.run.wall_seconds.total_cmp(&b.run.wall_seconds));
-        if let (Some(b), Some(f)) = (find(rows, ci, Method::BdfBand, default), fastest) {
+        if let (Some(b), Some(f)) = (find(rows, ci, Configuration::BDF_BAND, default), fastest) {
             let ratio = b.run.wall_seconds / f.run.wall_seconds;
             writeln!(
                 md,
@@ -657,7 +664,7 @@ fn c_overhead(scenes: &[(f64, usize, f64)]) -> Vec<Overhead> {
         let options = Options { rtol, atol, ..Options::default() };
         let run_rust_with = |options: &Options| {
             let start = std::time::Instant::now();
-            let mut integ = integrator(&op, &(), options).expect("CVODE set up");
+            let mut integ = integrator(Problem::new(&op).with_projection(&op), &(), options).expect("CVODE set up");
             integrate(integ.as_mut(), &outputs, &[], &[], &mut ()).expect("run");
             (integ.stats().steps, start.elapsed().as_secs_f64(), integ.state().to_vec())
         };

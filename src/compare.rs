@@ -6,7 +6,7 @@
 //! time a method stopped, so that each error is taken at the method's own final time.
 
 use crate::scene::ProfileOutput;
-use crate::solver::{FailureKind, Method, Stats};
+use crate::solver::{Configuration, FailureKind, Stats};
 use crate::{simulate, CentroidRow, Error, Scene, Solution};
 use serde::Serialize;
 use std::collections::HashMap;
@@ -30,8 +30,8 @@ pub enum Status {
 /// One method's run: one object of `compare.json`.
 #[derive(Debug, Clone, Serialize)]
 pub struct MethodRun {
-    /// The method.
-    pub method: Method,
+    /// The method with its linear solver.
+    pub method: Configuration,
     /// How the run ended.
     pub status: Status,
     /// In words, e.g. "budget exceeded at τ = 1.2e3".
@@ -54,12 +54,13 @@ pub struct MethodRun {
 
 /// Runs `scene` with `method`, within `max_seconds` of wall time if given. Only a scene
 /// error is an `Err`; a solver failure or a budget stop is a [`MethodRun`] with its counts.
-pub fn run_method(scene: &Scene, method: Method, max_seconds: Option<f64>) -> Result<MethodRun, Error> {
+pub fn run_method(scene: &Scene, method: Configuration, max_seconds: Option<f64>) -> Result<MethodRun, Error> {
     let mut s = scene.clone();
-    s.solver.method = method;
-    s.solver.max_order = s.solver.max_order.filter(|_| !method.fixed_order() && scene.solver.method == method);
-    s.solver.stability_limit_detection &= method.is_bdf();
-    s.solver.jacobian_steps = s.solver.jacobian_steps.filter(|_| method.is_bdf());
+    s.solver = s.solver.with_configuration(method);
+    let info = method.method.info();
+    s.solver.max_order = s.solver.max_order.filter(|_| !info.fixed_order && scene.solver.method == method.method);
+    s.solver.stability_limit_detection &= info.implicit;
+    s.solver.jacobian_steps = s.solver.jacobian_steps.filter(|_| info.implicit);
     s.solver.max_seconds = max_seconds;
     s.output.profiles = ProfileOutput::None;
     s.output.centroids = true;
@@ -107,7 +108,7 @@ impl Reference {
         times.sort_by(f64::total_cmp);
         times.dedup();
         let mut s = scene.clone();
-        s.solver.method = Method::BdfBand;
+        s.solver = s.solver.with_configuration(Configuration::default());
         s.solver.rtol = REFERENCE_TOLERANCE;
         s.solver.atol = REFERENCE_TOLERANCE;
         s.solver.max_order = None;
@@ -161,7 +162,7 @@ pub struct Comparison {
 /// Runs `scene` with each of `methods`, calling `done` after each, then the reference.
 pub fn compare(
     scene: &Scene,
-    methods: &[Method],
+    methods: &[Configuration],
     max_seconds: Option<f64>,
     done: &mut dyn FnMut(&MethodRun),
 ) -> Result<Comparison, Error> {
@@ -186,7 +187,7 @@ pub fn compare(
 impl Comparison {
     /// The `bdf-band` run, the base of the ratios.
     pub fn base(&self) -> Option<&MethodRun> {
-        self.runs.iter().find(|r| r.method == Method::BdfBand)
+        self.runs.iter().find(|r| r.method == Configuration::default())
     }
 
     /// `run`'s steps and wall time as ratios to `bdf-band`'s.

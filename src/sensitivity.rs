@@ -33,7 +33,7 @@ use crate::discretise::FiniteVolume;
 use crate::model::{centroids, steady_x, Centroids, Grains, Inputs, Physics};
 use crate::scene::{self, FieldRange, Scene, SceneError};
 use crate::simulate::{simulate_extended, steady_constant};
-use crate::solver::{BandSink, Integrator, Method, Observer, Problem, RhsError, Stats};
+use crate::solver::{BandSink, Integrator, Method, Observer, RhsError, Sensitivity, Stats, System};
 use crate::{Error, Solution, StopReason};
 use ndarray::{Array1, Array2};
 use num_dual::{Dual64, DualNum};
@@ -345,13 +345,12 @@ pub fn sensitivity_with(
     params: &[Parameter],
     observer: &mut dyn Observer,
 ) -> Result<Sensitivities, Error> {
-    if matches!(scene.solver.method, Method::Erk | Method::ExplicitFixed) {
+    if !scene.solver.method.info().sensitivities {
+        let with: Vec<&str> = Method::ALL.into_iter().filter(|m| m.info().sensitivities).map(Method::name).collect();
         return Err(Error::Scene(SceneError::Range {
             field: "solver.method",
             value: format!("{:?}", scene.solver.method.name()),
-            allowed: "one of CVODE's methods (bdf-band, bdf-band-sundials, bdf-band-dq, bdf-dense, adams): erk and \
-                      explicit-fixed have no sensitivities"
-                .into(),
+            allowed: format!("a method with sensitivities ({}): {} has none", with.join(", "), scene.solver.method),
         }));
     }
     if let Some(p) = params.iter().find(|p| p.of_grains() && scene.physics.grains.is_none()) {
@@ -480,28 +479,17 @@ impl Sensitive {
     }
 }
 
-impl Problem for Sensitive {
-    crate::solver::forward_state!(op);
-    fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<(), RhsError> {
-        self.op.rhs(t, y, dy)
-    }
-    fn sensitivity_count(&self) -> usize {
+impl Sensitivity for Sensitive {
+    fn count(&self) -> usize {
         self.derivatives.len()
     }
-    fn initial_sensitivity(&self, j: usize, s0: &mut [f64]) {
+    fn initial(&self, j: usize, s0: &mut [f64]) {
         s0.fill(self.initial[j]);
     }
-    fn sensitivity_scale(&self, j: usize) -> f64 {
+    fn scale(&self, j: usize) -> f64 {
         self.scales[j]
     }
-    fn sensitivity_rhs(
-        &self,
-        t: f64,
-        y: &[f64],
-        _ydot: &[f64],
-        s: &[&[f64]],
-        sdot: &mut [&mut [f64]],
-    ) -> Result<(), RhsError> {
+    fn rhs(&self, t: f64, y: &[f64], _ydot: &[f64], s: &[&[f64]], sdot: &mut [&mut [f64]]) -> Result<(), RhsError> {
         // One Jacobian for all the parameters; SUNDIALS calls back from one thread and never
         // from within a callback, so the borrow is never contended.
         let mut band = self.band.borrow_mut();

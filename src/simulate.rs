@@ -7,7 +7,10 @@ use crate::model::{
     Transport,
 };
 use crate::scene::{CellSpacing, ProfileOutput, Scene, SceneError};
-use crate::solver::{self, Events, Failure, Halt, Integrator, Interruptible, Observer, Problem, RhsError, Stats};
+use crate::solver::System as _;
+use crate::solver::{
+    self, Events, Failure, Halt, Integrator, Observer, Problem, Quadrature, RhsError, Sensitivity, Stats,
+};
 use crate::warning::MIN_INTERFACE_CELLS;
 use crate::{Error, Warning};
 use ndarray::{Array1, Array2};
@@ -427,21 +430,14 @@ impl Sorting {
     }
 }
 
-/// The sorting model with the distance travelled, x' = ∫ ū dτ (docs/model.md §9), as the
-/// solver's one quadrature: to the solver's accuracy, where a sum over outputs would be only as
-/// good as their spacing.
-struct Travelling<'a>(&'a Sorting);
-
-impl Problem for Travelling<'_> {
-    crate::solver::forward_state!(0.op);
-    fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<(), RhsError> {
-        self.0.op.rhs(t, y, dy)
-    }
-    fn quadrature_count(&self) -> usize {
+/// The distance travelled, x' = ∫ ū dτ (docs/model.md §9), as the solver's one quadrature:
+/// to the solver's accuracy, where a sum over outputs would be only as good as their spacing.
+impl Quadrature for Sorting {
+    fn count(&self) -> usize {
         1
     }
-    fn quadrature(&self, _t: f64, y: &[f64], q: &mut [f64]) -> Result<(), RhsError> {
-        q[0] = self.0.mean_velocity(y);
+    fn integrand(&self, _t: f64, y: &[f64], q: &mut [f64]) -> Result<(), RhsError> {
+        q[0] = self.mean_velocity(y);
         // An iterate far outside [−½, ½] can make ū non-finite: a smaller step is tried.
         if q[0].is_finite() {
             Ok(())
@@ -554,7 +550,7 @@ impl<'a> Recorder<'a> {
             sorting,
             profiles: scene.output.profiles,
             want_centroids: scene.output.centroids,
-            project_outputs: scene.solver.method.is_bdf(),
+            project_outputs: scene.solver.method.info().projects,
             mean0: sorting.op.weighted_mean(&x0),
             profile_times: Vec::new(),
             profile_rows: Vec::new(),
@@ -641,24 +637,21 @@ pub fn simulate(scene: &Scene) -> Result<Solution, Error> {
 /// Runs a scene, reporting outputs and progress to `observer` as they happen.
 pub fn simulate_with(scene: &Scene, observer: &mut dyn Observer) -> Result<Solution, Error> {
     let (scene, coefficients, sorting) = prepare(scene)?;
-    if scene.output.transport {
-        execute(scene, coefficients, &sorting, &Travelling(&sorting), observer)
-    } else {
-        execute(scene, coefficients, &sorting, &sorting.op, observer)
-    }
+    execute(scene, coefficients, &sorting, None, observer)
 }
 
-/// Runs a scene as [`simulate_with`] does, on the problem `extend` makes from the resolved
-/// scene, its coefficients and its operator: a [`Problem`] that is the operator with more
-/// (sensitivities, quadratures), which [`Observer::reached`] can read at every output.
-pub(crate) fn simulate_extended<P: Problem>(
+/// Runs a scene as [`simulate_with`] does, with the forward sensitivities `extend` makes from
+/// the resolved scene, its coefficients and its operator, which [`Observer::reached`] can
+/// read at every output (and without the distance quadrature, which the sensitivities' runs
+/// do not integrate).
+pub(crate) fn simulate_extended<X: Sensitivity>(
     scene: &Scene,
-    extend: impl FnOnce(&Scene, &Coefficients, &FiniteVolume) -> P,
+    extend: impl FnOnce(&Scene, &Coefficients, &FiniteVolume) -> X,
     observer: &mut dyn Observer,
 ) -> Result<Solution, Error> {
     let (scene, coefficients, sorting) = prepare(scene)?;
-    let problem = extend(&scene, &coefficients, &sorting.op);
-    execute(scene, coefficients, &sorting, &problem, observer)
+    let sensitivity = extend(&scene, &coefficients, &sorting.op);
+    execute(scene, coefficients, &sorting, Some(&sensitivity), observer)
 }
 
 /// The validated, resolved scene, its coefficients and its model on the grid.
@@ -670,22 +663,28 @@ fn prepare(scene: &Scene) -> Result<(Scene, Coefficients, Sorting), Error> {
     Ok((scene, coefficients, sorting))
 }
 
-/// Runs a prepared scene on `problem`, which is `sorting`'s operator or extends it.
-fn execute<P: Problem>(
+/// Runs a prepared scene on `sorting`'s operator, projected onto its bounds and conserved mean,
+/// with the distance quadrature when the scene asks for transport, or with `sensitivity`.
+fn execute(
     scene: Scene,
     coefficients: Coefficients,
     sorting: &Sorting,
-    problem: &P,
+    sensitivity: Option<&dyn Sensitivity>,
     observer: &mut dyn Observer,
 ) -> Result<Solution, Error> {
     let mut warnings = scene.physics.warnings(&coefficients);
     warnings.extend(request_warnings(&scene, sorting));
 
     let interrupt = observer.interrupt();
-    let problem = Interruptible::new(problem, interrupt.as_deref());
+    let mut problem = Problem::new(&sorting.op).with_projection(&sorting.op).with_interrupt(interrupt.as_deref());
+    match sensitivity {
+        Some(s) => problem = problem.with_sensitivity(s),
+        None if scene.output.transport => problem = problem.with_quadrature(sorting),
+        None => {}
+    }
     let mut recorder = Recorder::new(&scene, sorting, observer);
     let start = Instant::now();
-    let (result, stats) = integrate(&scene, sorting, &problem, &mut recorder);
+    let (result, stats) = integrate(&scene, sorting, problem, &mut recorder);
     let wall_seconds = start.elapsed().as_secs_f64();
     let solution =
         recorder.into_solution(scene, coefficients, result.as_ref().ok().copied(), stats, wall_seconds, warnings);
@@ -702,10 +701,10 @@ fn execute<P: Problem>(
 }
 
 /// Integrates from the initial state to the scene's stop, reporting to `recorder`.
-fn integrate<P: Problem>(
+fn integrate(
     scene: &Scene,
     sorting: &Sorting,
-    problem: &P,
+    problem: Problem<'_, FiniteVolume>,
     recorder: &mut Recorder,
 ) -> (Result<StopReason, Failure>, Stats) {
     let x0 = sorting.op.initial_state();
@@ -902,7 +901,7 @@ mod tests {
         scene.time.stop_at_steady = Some(1e-6);
         let scene = scene.resolved();
         let sorting = Sorting::new(&scene, &scene.physics.coefficients()).unwrap();
-        let mut out = vec![0.0; sorting.count()];
+        let mut out = vec![0.0; Events::count(&sorting)];
         for wild in [f64::NAN, -0.5, 1e300] {
             let mut x = vec![wild; scene.grid.cells];
             x[0] = -1e300;

@@ -2,18 +2,18 @@
 //! semi-discretisation as `bdf-band`, locate the same events, and `explicit-fixed` shows
 //! the N² law of its stability limit. Also the wall-clock budget.
 
-use grainsort::solver::{FailureKind, Method};
+use grainsort::solver::{Configuration, FailureKind};
 use grainsort::{simulate, Error, Scene, Solution};
 
 /// φ = 25°, N cells, to τ = 1000 (past 90 % progress), 10 outputs linearly spaced.
-fn scene(method: Method, cells: usize) -> Scene {
+fn scene(method: Configuration, cells: usize) -> Scene {
     let mut s = Scene::default();
     s.physics.slope_deg = 25.0;
     s.grid.cells = cells;
     s.time.end = Some(1000.0);
     s.time.output_count = Some(10);
     s.time.spacing = grainsort::scene::Spacing::Linear;
-    s.solver.method = method;
+    s.solver = s.solver.with_configuration(method);
     s.solver.rtol = 1e-8;
     s.solver.atol = 1e-11;
     s
@@ -29,8 +29,8 @@ fn max_diff(a: &[f64], b: &[f64]) -> f64 {
 
 #[test]
 fn explicit_methods_agree_with_bdf_band() {
-    let bdf = run(&scene(Method::BdfBand, 50));
-    for method in [Method::Erk, Method::ExplicitFixed] {
+    let bdf = run(&scene(Configuration::BDF_BAND, 50));
+    for method in [Configuration::ERK, Configuration::EXPLICIT_FIXED] {
         let s = run(&scene(method, 50));
         assert_eq!(s.tau, bdf.tau);
         let d = max_diff(s.x.as_slice().unwrap(), bdf.x.as_slice().unwrap());
@@ -49,10 +49,10 @@ fn explicit_methods_agree_with_bdf_band() {
 
 #[test]
 fn explicit_fixed_steps_follow_the_n_squared_law() {
-    let steps = |n| run(&scene(Method::ExplicitFixed, n)).stats.steps as f64;
+    let steps = |n| run(&scene(Configuration::EXPLICIT_FIXED, n)).stats.steps as f64;
     let ratio = steps(100) / steps(50);
     assert!((3.6..4.4).contains(&ratio), "steps(N = 100)/steps(N = 50) = {ratio}, expected ≈ 4");
-    let s = run(&scene(Method::ExplicitFixed, 50)).stats;
+    let s = run(&scene(Configuration::EXPLICIT_FIXED, 50)).stats;
     // Four evaluations a step and one at the start; locating an event costs three per trial step.
     let extra = s.rhs_evals - (4 * s.steps + 1);
     assert!(extra.is_multiple_of(3) && extra < 3 * 100, "{} evaluations for {} steps", s.rhs_evals, s.steps);
@@ -61,7 +61,7 @@ fn explicit_fixed_steps_follow_the_n_squared_law() {
 
 #[test]
 fn budget_stops_a_run_with_its_counts_and_partial_results() {
-    let mut s = scene(Method::ExplicitFixed, 800);
+    let mut s = scene(Configuration::EXPLICIT_FIXED, 800);
     s.time.end = Some(1e5);
     s.solver.max_seconds = Some(0.05);
     match simulate(&s) {
@@ -78,7 +78,7 @@ fn budget_stops_a_run_with_its_counts_and_partial_results() {
 
 #[test]
 fn budget_checks_do_not_change_adaptive_steps() {
-    for method in [Method::BdfBand, Method::Erk] {
+    for method in [Configuration::BDF_BAND, Configuration::ERK] {
         let plain = run(&scene(method, 50));
         let mut s = scene(method, 50);
         // Far more than the run needs, but small enough that the intervals are split.
@@ -92,7 +92,7 @@ fn budget_checks_do_not_change_adaptive_steps() {
 /// A budget beyond what a `Duration` holds (it panicked converting) is no limit at all.
 #[test]
 fn an_immense_budget_is_no_limit() {
-    for method in [Method::BdfBand, Method::Erk, Method::ExplicitFixed] {
+    for method in [Configuration::BDF_BAND, Configuration::ERK, Configuration::EXPLICIT_FIXED] {
         let plain = run(&scene(method, 30));
         let mut s = scene(method, 30);
         s.solver.max_seconds = Some(1e20);
@@ -101,18 +101,19 @@ fn an_immense_budget_is_no_limit() {
         assert_eq!(budgeted.final_state, plain.final_state, "{method}");
     }
     // As `grainsort compare --max-seconds 1e20` runs each method.
-    let r = grainsort::compare::run_method(&scene(Method::BdfBand, 30), Method::Erk, Some(1e20)).unwrap();
+    let r =
+        grainsort::compare::run_method(&scene(Configuration::BDF_BAND, 30), Configuration::ERK, Some(1e20)).unwrap();
     assert_eq!(r.status, grainsort::compare::Status::Completed, "{}", r.outcome);
 }
 
 #[test]
 fn compare_measures_each_method_against_the_tight_reference() {
     use grainsort::compare::{compare, Status};
-    let mut s = scene(Method::BdfBand, 50);
+    let mut s = scene(Configuration::BDF_BAND, 50);
     s.time.stop_at_progress = Some(0.9);
     s.solver.rtol = 1e-6;
     s.solver.atol = 1e-9;
-    let methods = [Method::BdfBand, Method::Erk, Method::ExplicitFixed];
+    let methods = [Configuration::BDF_BAND, Configuration::ERK, Configuration::EXPLICIT_FIXED];
     let mut seen = Vec::new();
     let c = compare(&s, &methods, Some(60.0), &mut |r| seen.push(r.method)).unwrap();
     assert_eq!(seen, methods);
@@ -141,12 +142,14 @@ fn compare_measures_each_method_against_the_tight_reference() {
 
 #[test]
 fn step_budget_failures_are_typed_with_their_counts() {
-    for (method, flag) in [(Method::Erk, "ARK_TOO_MUCH_WORK"), (Method::ExplicitFixed, "EXPLICIT_TOO_MUCH_WORK")] {
+    for (method, flag) in
+        [(Configuration::ERK, "ARK_TOO_MUCH_WORK"), (Configuration::EXPLICIT_FIXED, "EXPLICIT_TOO_MUCH_WORK")]
+    {
         let mut s = scene(method, 50);
         s.solver.max_steps = 50;
         match simulate(&s) {
             Err(Error::Solver { failure, partial }) => {
-                assert_eq!(failure.kind, FailureKind::StepBudget { max_steps: 50, method }, "{method}");
+                assert_eq!(failure.kind, FailureKind::StepBudget { max_steps: 50, method: method.method }, "{method}");
                 assert_eq!(failure.flag_name(), flag, "{method}");
                 assert_eq!(partial.stats.steps, 50, "{method}");
                 assert!(failure.tau > 0.0 && failure.tau == partial.tau_end, "{method}: τ = {}", failure.tau);

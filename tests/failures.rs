@@ -3,7 +3,7 @@
 mod common;
 
 use grainsort::scene::ProfileOutput;
-use grainsort::solver::{self, BandSink, FailureKind, Method, Observer, Options, Problem, RhsError};
+use grainsort::solver::{self, BandSink, Configuration, FailureKind, Observer, Options, Problem, RhsError, System};
 use grainsort::{simulate, simulate_with, Error, StopReason};
 use std::cell::Cell;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -19,7 +19,7 @@ fn max_steps_gives_a_typed_error_with_partial_results() {
     s.solver.max_steps = 5;
     let err = simulate(&s).unwrap_err();
     let Error::Solver { failure, partial } = &err else { panic!("{err}") };
-    assert_eq!(failure.kind, FailureKind::StepBudget { max_steps: 5, method: Method::BdfBand });
+    assert_eq!(failure.kind, FailureKind::StepBudget { max_steps: 5, method: solver::Method::Bdf });
     assert_eq!((failure.flag_name(), failure.code()), ("CV_TOO_MUCH_WORK", Some(-1)));
     assert!(failure.tau > 0.0 && failure.tau < 6000.0 && failure.step > 0.0, "{failure:?}");
     assert_eq!(partial.stats.steps, 5);
@@ -37,7 +37,7 @@ struct Decay {
     fail_once: Cell<bool>,
 }
 
-impl Problem for Decay {
+impl System for Decay {
     fn len(&self) -> usize {
         3
     }
@@ -64,7 +64,7 @@ impl Problem for Decay {
 
 fn solve(problem: &Decay) -> Vec<f64> {
     let options = Options { rtol: 1e-8, atol: 1e-12, ..Options::default() };
-    let mut integ = solver::integrator(problem, &(), &options).unwrap();
+    let mut integ = solver::integrator(Problem::new(problem), &(), &options).unwrap();
     solver::integrate(integ.as_mut(), &[1.0], &[], &[], &mut ()).unwrap();
     integ.state().to_vec()
 }
@@ -106,12 +106,18 @@ impl Observer for InterruptAt {
 /// and the results up to it; the flag is not a panic, a recoverable error nor a retry.
 #[test]
 fn an_interrupt_ends_every_method_with_its_results_kept() {
-    for method in [Method::BdfBand, Method::BdfBandDq, Method::Adams, Method::Erk, Method::ExplicitFixed] {
+    for method in [
+        Configuration::BDF_BAND,
+        Configuration::BDF_BAND_DQ,
+        Configuration::ADAMS,
+        Configuration::ERK,
+        Configuration::EXPLICIT_FIXED,
+    ] {
         let mut s = common::scene(25.0, 50, 6000.0);
         s.time.output_count = Some(10);
         s.time.spacing = grainsort::scene::Spacing::Linear;
         s.output.profiles = ProfileOutput::All;
-        s.solver.method = method;
+        s.solver = s.solver.with_configuration(method);
         let times = s.output_times();
         let mut observer = InterruptAt(3, Arc::new(AtomicBool::new(false)), 0);
         let err = simulate_with(&s, &mut observer).unwrap_err();

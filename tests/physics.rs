@@ -4,7 +4,7 @@ mod common;
 
 use common::scene;
 use grainsort::model::{continuous_constant, steady_profile};
-use grainsort::solver::Method;
+use grainsort::solver::Configuration;
 use grainsort::{simulate, Physics, Scene, StopReason};
 
 /// The same scene in the wet model on its default domain.
@@ -121,13 +121,13 @@ fn larger_grains_rise_and_heavier_grains_sink_above_the_critical_restitution() {
 fn methods_agree_at_tight_tolerance() {
     let run = |method| {
         let mut s = scene(25.0, 50, 1000.0);
-        s.solver.method = method;
+        s.solver = s.solver.with_configuration(method);
         s.solver.rtol = 1e-8;
         s.solver.atol = 1e-10;
         simulate(&s).unwrap()
     };
-    let reference = run(Method::BdfBand);
-    for method in Method::ALL {
+    let reference = run(Configuration::BDF_BAND);
+    for method in Configuration::ALL {
         let other = run(method);
         let d = max_diff(&reference.final_state, &other.final_state);
         assert!(d <= 1e-5, "{method} differs from bdf-band by {d:e}");
@@ -139,7 +139,7 @@ fn methods_agree_at_tight_tolerance() {
     // evaluations) perturbs the columns in min(ml + mu + 1, N) groups of structurally
     // independent columns, one evaluation each, so 3 per Jacobian for the tridiagonal fitted
     // flux (ml = mu = 1).
-    let dq = run(Method::BdfBandDq);
+    let dq = run(Configuration::BDF_BAND_DQ);
     assert_eq!(reference.stats.rhs_evals_jacobian, 0);
     assert!(dq.stats.jacobian_evals > 0);
     assert_eq!(dq.stats.rhs_evals_jacobian, 3 * dq.stats.jacobian_evals, "{:?}", dq.stats);

@@ -7,7 +7,7 @@ mod common;
 
 use grainsort::model::{CoefficientSet, Model};
 use grainsort::scene::{CellSpacing, ProfileOutput, SceneError, Spacing};
-use grainsort::solver::Method;
+use grainsort::solver::Configuration;
 use grainsort::{simulate, Error, Physics, Scene, Solution};
 use proptest::prelude::*;
 use proptest::test_runner::{RngSeed, TestCaseError, TestRunner};
@@ -116,7 +116,7 @@ fn any_scene() -> impl Strategy<Value = Scene> {
         proptest::collection::vec(0.0..=1.0f64, 1..20).prop_map(Outputs::List),
     ];
     let stops = (proptest::option::weighted(0.3, 0.05..0.99f64), proptest::option::weighted(0.3, -8.0..-2.0f64));
-    let solver = (proptest::sample::select(Method::ALL.to_vec()), -10.0..-2.0f64, -12.0..-4.0f64);
+    let solver = (proptest::sample::select(Configuration::ALL.to_vec()), -10.0..-2.0f64, -12.0..-4.0f64);
     let output =
         (proptest::sample::select(vec![ProfileOutput::All, ProfileOutput::Final, ProfileOutput::None]), any::<bool>());
     (
@@ -153,7 +153,7 @@ fn any_scene() -> impl Strategy<Value = Scene> {
                 }
                 s.time.stop_at_progress = progress;
                 s.time.stop_at_steady = steady.map(|e| 10f64.powf(e));
-                s.solver.method = method;
+                s.solver = s.solver.with_configuration(method);
                 s.solver.rtol = 10f64.powf(rtol);
                 s.solver.atol = 10f64.powf(atol);
                 // Budgets keep every case short; running out of them is a typed failure.
@@ -192,12 +192,12 @@ const MAX_STEPS: u64 = 20_000;
 fn check_solution(scene: &Scene, s: &Solution) -> Result<(), TestCaseError> {
     prop_assert_eq!(s.non_finite(), None);
     let local = scene.solver.local_error_bound(scene.grid.cells, 0.5);
-    let conservation = if scene.solver.method == Method::BdfBandDq { local } else { 1e-10 };
+    let conservation = if scene.solver.configuration() == Configuration::BDF_BAND_DQ { local } else { 1e-10 };
     prop_assert!(s.conservation_error <= conservation, "conservation error {:e}", s.conservation_error);
     prop_assert!(s.tau_end <= scene.horizon(), "τ_end {} past {}", s.tau_end, scene.horizon());
-    let bound = match scene.solver.method {
-        Method::ExplicitFixed => 0.0,
-        Method::Adams | Method::Erk => s.stats.steps as f64 * local,
+    let bound = match scene.solver.configuration() {
+        Configuration::EXPLICIT_FIXED => 0.0,
+        Configuration::ADAMS | Configuration::ERK => s.stats.steps as f64 * local,
         _ => local,
     };
     prop_assert!(s.overshoot() <= bound, "X in [{}, {}], bound {bound:e}", s.x_min, s.x_max);
@@ -225,14 +225,16 @@ impl Tally {
             Ok(s) => {
                 check_solution(scene, &s)?;
                 let local = scene.solver.local_error_bound(scene.grid.cells, 0.5);
-                match scene.solver.method {
-                    Method::Adams | Method::Erk => {
+                match scene.solver.configuration() {
+                    Configuration::ADAMS | Configuration::ERK => {
                         self.unprojected_overshoot = self.unprojected_overshoot.max(s.overshoot() / local)
                     }
-                    Method::BdfBandDq => self.dq_conservation = self.dq_conservation.max(s.conservation_error / local),
+                    Configuration::BDF_BAND_DQ => {
+                        self.dq_conservation = self.dq_conservation.max(s.conservation_error / local)
+                    }
                     _ => {}
                 }
-                if scene.solver.method != Method::BdfBandDq {
+                if scene.solver.configuration() != Configuration::BDF_BAND_DQ {
                     self.conservation = self.conservation.max(s.conservation_error);
                 }
                 self.ok += 1;

@@ -1,11 +1,12 @@
-//! CVODES' quadratures behind `Problem::quadrature` and `Integrator::quadratures`: the
+//! CVODES' quadratures behind `Problem::with_quadrature` and `Integrator::quadratures`: the
 //! integrals of a linear ODE's components against their closed forms at outputs and at an
 //! event, for every method that has them; `None` for those that do not; and on the default
 //! scene, a velocity-like integrand against the trapezoid rule over dense outputs.
 
 use grainsort::discretise::FiniteVolume;
 use grainsort::solver::{
-    integrate, integrator, BandSink, Events, Integrator, Method, Observer, Options, Problem, RhsError,
+    integrate, integrator, BandSink, Configuration, Events, Integrator, Observer, Options, Problem, Quadrature,
+    RhsError, System,
 };
 use grainsort::Scene;
 
@@ -20,7 +21,7 @@ impl Linear {
     }
 }
 
-impl Problem for Linear {
+impl System for Linear {
     fn len(&self) -> usize {
         2
     }
@@ -40,10 +41,13 @@ impl Problem for Linear {
         jac.set(0, 1, 1.0);
         jac.set(1, 1, -2.0);
     }
-    fn quadrature_count(&self) -> usize {
+}
+
+impl Quadrature for Linear {
+    fn count(&self) -> usize {
         2
     }
-    fn quadrature(&self, _t: f64, y: &[f64], q: &mut [f64]) -> Result<(), RhsError> {
+    fn integrand(&self, _t: f64, y: &[f64], q: &mut [f64]) -> Result<(), RhsError> {
         q[0] = y[0];
         q[1] = y[1] * y[1];
         Ok(())
@@ -75,20 +79,22 @@ impl Observer for Seen {
 #[test]
 fn quadratures_match_the_closed_form_at_outputs_and_events() {
     let outputs = [0.0, 0.5, 1.0, 2.0, 5.0];
-    for method in Method::ALL {
-        let options = Options { method, rtol: 1e-9, atol: 1e-12, ..Options::default() };
-        let mut integ = integrator(&Linear, &Linear, &options).unwrap();
+    for method in Configuration::ALL {
+        let options = Options { rtol: 1e-9, atol: 1e-12, ..Options::default() }.with_configuration(method);
+        let mut integ = integrator(Problem::new(&Linear).with_quadrature(&Linear), &Linear, &options).unwrap();
         let mut seen = Seen::default();
         integrate(integ.as_mut(), &outputs, &[], &[], &mut seen).unwrap();
         // The event at y₁ = 0.1, t = ln(10)/2, is reported between the outputs 1 and 2.
         let times: Vec<f64> = seen.0.iter().map(|(t, _)| *t).collect();
         assert_eq!(times.len(), 6, "{method}: {times:?}");
         // explicit-fixed's steps are set by its stability limit, not the tolerances.
-        let located = if method == Method::ExplicitFixed { 0.1 } else { 1e-7 };
+        let located = if method == Configuration::EXPLICIT_FIXED { 0.1 } else { 1e-7 };
         assert!((times[3] - 10f64.ln() / 2.0).abs() < located, "{method}: event at {}", times[3]);
         match method {
             // ERKStep has no quadratures, nor has the fixed-step RK4.
-            Method::Erk | Method::ExplicitFixed => assert!(seen.0.iter().all(|(_, q)| q.is_none()), "{method}"),
+            Configuration::ERK | Configuration::EXPLICIT_FIXED => {
+                assert!(seen.0.iter().all(|(_, q)| q.is_none()), "{method}")
+            }
             _ => {
                 for (t, q) in &seen.0 {
                     let q = q.as_ref().unwrap_or_else(|| panic!("{method}: no quadratures at {t}"));
@@ -106,7 +112,7 @@ fn quadratures_match_the_closed_form_at_outputs_and_events() {
 #[test]
 fn a_stopping_event_is_reached_once() {
     let options = Options { rtol: 1e-9, atol: 1e-12, ..Options::default() };
-    let mut integ = integrator(&Linear, &Linear, &options).unwrap();
+    let mut integ = integrator(Problem::new(&Linear).with_quadrature(&Linear), &Linear, &options).unwrap();
     let mut seen = Seen::default();
     integrate(integ.as_mut(), &[0.0, 0.5, 1.0, 2.0, 5.0], &[], &[0], &mut seen).unwrap();
     let times: Vec<f64> = seen.0.iter().map(|(t, _)| *t).collect();
@@ -129,32 +135,11 @@ impl Travelled {
     }
 }
 
-impl Problem for Travelled {
-    fn len(&self) -> usize {
-        self.op.len()
-    }
-    fn initial_state(&self) -> Vec<f64> {
-        self.op.initial_state()
-    }
-    fn bandwidths(&self) -> (usize, usize) {
-        self.op.bandwidths()
-    }
-    fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<(), RhsError> {
-        self.op.rhs(t, y, dy)
-    }
-    fn jacobian<S: BandSink>(&self, t: f64, y: &[f64], jac: &mut S) {
-        self.op.jacobian(t, y, jac)
-    }
-    fn has_projection(&self) -> bool {
-        true
-    }
-    fn project(&self, y: &mut [f64]) -> bool {
-        self.op.project(y)
-    }
-    fn quadrature_count(&self) -> usize {
+impl Quadrature for Travelled {
+    fn count(&self) -> usize {
         1
     }
-    fn quadrature(&self, _t: f64, y: &[f64], q: &mut [f64]) -> Result<(), RhsError> {
+    fn integrand(&self, _t: f64, y: &[f64], q: &mut [f64]) -> Result<(), RhsError> {
         q[0] = self.velocity(y);
         Ok(())
     }
@@ -181,7 +166,9 @@ fn a_velocity_quadrature_on_the_default_scene_matches_the_trapezoid_rule() {
     let end = 6000.0; // the source's "final" time, well into the steady state at 25°
     let outputs: Vec<f64> = (0..=20_000).map(|k| end * k as f64 / 20_000.0).collect();
 
-    let mut with = integrator(&travelled, &(), &scene.solver).unwrap();
+    let op = &travelled.op;
+    let projected = Problem::new(op).with_projection(op);
+    let mut with = integrator(projected.with_quadrature(&travelled), &(), &scene.solver).unwrap();
     let mut rec = Recorder(&travelled, Vec::new());
     integrate(with.as_mut(), &outputs, &[], &[], &mut rec).unwrap();
     let rows = rec.1;
@@ -192,7 +179,7 @@ fn a_velocity_quadrature_on_the_default_scene_matches_the_trapezoid_rule() {
     assert!(rel < 1e-6, "∫ ū dτ: quadrature {quadrature}, trapezoid {trapezoid} (rel {rel:e})");
 
     // The quadrature's error control costs at most a few steps (docs/stability.md, "Quadratures").
-    let mut plain = integrator(&travelled.op, &(), &scene.solver).unwrap();
+    let mut plain = integrator(projected, &(), &scene.solver).unwrap();
     integrate(plain.as_mut(), &outputs, &[], &[], &mut ()).unwrap();
     let (a, b) = (with.stats().steps, plain.stats().steps);
     println!("steps with the quadrature {a}, without {b}");

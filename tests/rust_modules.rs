@@ -11,19 +11,19 @@
 //! exactly at a bound, where the two roundings part sooner; docs/benchmarks/rust-modules.md,
 //! "Per-step cost").
 
-use grainsort::solver::Method;
+use grainsort::solver::Configuration;
 use grainsort::{scene, simulate, Scene, Solution};
 
-fn run(slope_deg: f64, cells: usize, method: Method) -> Solution {
+fn run(slope_deg: f64, cells: usize, method: Configuration) -> Solution {
     run_with(slope_deg, cells, method, None)
 }
 
-fn run_with(slope_deg: f64, cells: usize, method: Method, jacobian_steps: Option<u64>) -> Solution {
+fn run_with(slope_deg: f64, cells: usize, method: Configuration, jacobian_steps: Option<u64>) -> Solution {
     let mut s = Scene::default();
     s.solver.jacobian_steps = jacobian_steps;
     s.physics.slope_deg = slope_deg;
     s.grid.cells = cells;
-    s.solver.method = method;
+    s.solver = s.solver.with_configuration(method);
     s.time.end = Some(1e9);
     s.time.stop_at_progress = Some(0.99);
     s.time.output_count = Some(100);
@@ -34,8 +34,8 @@ fn run_with(slope_deg: f64, cells: usize, method: Method, jacobian_steps: Option
 #[test]
 fn same_steps_and_answer_as_debians_modules() {
     for (slope, cells) in [(25.0, 200), (15.0, 400)] {
-        let ours = run(slope, cells, Method::BdfBand);
-        let debian = run(slope, cells, Method::BdfBandSundials);
+        let ours = run(slope, cells, Configuration::BDF_BAND);
+        let debian = run(slope, cells, Configuration::BDF_BAND_SUNDIALS);
         let (a, b) = (&ours.stats, &debian.stats);
         println!("{slope}°, N = {cells}: {a:?}\n{b:?}");
         let rel = |x: u64, y: u64| (x as f64 - y as f64).abs() / y as f64;
@@ -59,7 +59,12 @@ fn same_steps_and_answer_as_debians_modules() {
 fn jacobian_steps_lets_the_linear_system_reuse_its_jacobian() {
     // `solver.jacobian_steps` reaches CVODE: with 51, CVODE's own default, the Jacobian saved
     // by our linear-system function serves several setups, on every BDF method alike.
-    for method in [Method::BdfBand, Method::BdfBandSundials, Method::BdfBandDq, Method::BdfDense] {
+    for method in [
+        Configuration::BDF_BAND,
+        Configuration::BDF_BAND_SUNDIALS,
+        Configuration::BDF_BAND_DQ,
+        Configuration::BDF_DENSE,
+    ] {
         let kept = run_with(25.0, 200, method, Some(51)).stats;
         let fresh = run_with(25.0, 200, method, None).stats;
         println!("{method}: kept {kept:?}\nfresh {fresh:?}");
@@ -84,13 +89,13 @@ fn difference_quotients_and_the_dense_lu_agree_with_bdf_band() {
     let before = [(25.0, 200, [270, 270]), (15.0, 400, [1810, 1730])];
     let rel = |x: u64, y: u64| (x as f64 - y as f64).abs() / y as f64;
     for (slope, cells, steps) in before {
-        let reference = run(slope, cells, Method::BdfBand);
-        for (method, before) in [Method::BdfBandDq, Method::BdfDense].into_iter().zip(steps) {
+        let reference = run(slope, cells, Configuration::BDF_BAND);
+        for (method, before) in [Configuration::BDF_BAND_DQ, Configuration::BDF_DENSE].into_iter().zip(steps) {
             let sol = run(slope, cells, method);
             let s = &sol.stats;
             println!("{slope}°, N = {cells}, {method}: {s:?}");
             assert!(rel(s.steps, before) <= 0.03, "{method}: {} steps, {before} on Debian's modules", s.steps);
-            let per_jacobian = if method == Method::BdfBandDq { 3 } else { 0 };
+            let per_jacobian = if method == Configuration::BDF_BAND_DQ { 3 } else { 0 };
             assert_eq!(s.rhs_evals_jacobian, per_jacobian * s.jacobian_evals, "{method}: {s:?}");
             // Both are BDF on the same error test: the tolerance, not the Jacobian, sets the
             // error, so the answers agree as bdf-band's and bdf-band-sundials' do (above).
@@ -110,8 +115,8 @@ fn difference_quotients_and_the_dense_lu_agree_with_bdf_band() {
 fn adams_on_grainsorts_vector_agrees_with_bdf_band() {
     // Adams' fixed-point iteration is all vector operations, so it runs on grainsort's vector
     // alone; its answer must match bdf-band's to the tolerance.
-    let adams = run(25.0, 50, Method::Adams);
-    let bdf = run(25.0, 50, Method::BdfBand);
+    let adams = run(25.0, 50, Configuration::ADAMS);
+    let bdf = run(25.0, 50, Configuration::BDF_BAND);
     println!("adams {:?}\nbdf-band {:?}", adams.stats, bdf.stats);
     assert!(adams.stats.steps > bdf.stats.steps, "adams is the non-stiff method: {:?}", adams.stats);
     assert_eq!(adams.stats.jacobian_evals, 0);

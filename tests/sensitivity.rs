@@ -156,7 +156,7 @@ fn elasticities_are_undefined_at_zero() {
 #[test]
 fn methods_without_sensitivities_are_refused() {
     let mut s = scene(Model::Dry, 25.0, 0.0);
-    s.solver.method = grainsort::Method::Erk;
+    s.solver.method = grainsort::solver::Method::Erk;
     let e = sensitivity(&s, &[Parameter::SlopeDeg]).unwrap_err().to_string();
     assert!(e.contains("solver.method") && e.contains("erk"), "{e}");
     assert_eq!(
@@ -175,14 +175,16 @@ fn every_cvode_method_gives_the_same_sensitivities() {
     s.solver.atol = 1e-11;
     let run = |method| {
         let mut t = s.clone();
-        t.solver.method = method;
+        t.solver = t.solver.with_configuration(method);
         sensitivity(&t, &[Parameter::SlopeDeg, Parameter::MeanX]).unwrap()
     };
-    use grainsort::Method;
-    let reference = run(Method::BdfBand);
-    for method in [Method::BdfBandSundials, Method::BdfBandDq, Method::BdfDense, Method::Adams] {
+    use grainsort::solver::Configuration;
+    let reference = run(Configuration::BDF_BAND);
+    for method in
+        [Configuration::BDF_BAND_SUNDIALS, Configuration::BDF_BAND_DQ, Configuration::BDF_DENSE, Configuration::ADAMS]
+    {
         let other = run(method);
-        if method == Method::BdfBandSundials {
+        if method == Configuration::BDF_BAND_SUNDIALS {
             // Debian's band LU pivots differently from ours: the same steps to round-off.
             let (a, b) = (other.solution.stats.steps as f64, reference.solution.stats.steps as f64);
             assert!((a / b - 1.0).abs() < 0.02, "{a} vs {b} steps");

@@ -5,7 +5,7 @@
 #![allow(dead_code)]
 
 use grainsort::discretise::FiniteVolume;
-use grainsort::solver::Problem;
+use grainsort::solver::System;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::Command;

@@ -15,7 +15,7 @@ mod grid;
 pub use grid::{Grid, MIN_CELL_WIDTH};
 
 use crate::model::{Coefficients, Physics, Scalar};
-use crate::solver::{lane_fold, BandSink, Problem, RhsError};
+use crate::solver::{lane_fold, BandSink, Projection, RhsError, System};
 use num_dual::Dual64;
 
 /// Largest drift of the weighted mean of X from X̄ that the projection leaves alone: 10³ times
@@ -210,7 +210,7 @@ fn flux(a: f64, t: f64, xl: f64, xr: f64) -> f64 {
     -a * (xr - xl) - t * (1.0 - 4.0 * xl * xr)
 }
 
-impl Problem for FiniteVolume {
+impl System for FiniteVolume {
     fn len(&self) -> usize {
         self.grid.len()
     }
@@ -270,11 +270,10 @@ impl Problem for FiniteVolume {
             jac.set(i, i, diag * self.inv_weights[i]);
         }
     }
+}
 
-    fn has_projection(&self) -> bool {
-        true
-    }
-
+/// [−½, ½] and the conserved weighted mean X̄.
+impl Projection for FiniteVolume {
     fn is_admissible(&self, x: &[f64]) -> bool {
         FiniteVolume::is_admissible(self, x)
     }

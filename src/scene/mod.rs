@@ -13,7 +13,7 @@ pub use validate::{
 
 use crate::discretise::{Grid, MIN_CELL_WIDTH};
 use crate::model::{continuous_constant, interface_height, Physics};
-use crate::solver::Options;
+use crate::solver::{Configuration, Options};
 use serde::{Deserialize, Serialize};
 
 /// The embedded default scene (`scenes/default.toml`): docs/model.md §1 with 200 cells.
@@ -276,6 +276,9 @@ impl Scene {
             None => None,
         };
         let physics: Physics = typed(table)?;
+        if let Some(toml::Value::Table(solver)) = tables.get_mut("solver") {
+            split_configuration(solver)?;
+        }
         let Tables { grid, time, solver, output } = typed(tables)?;
         Ok(Scene { physics, grid, time, solver, output, accuracy })
     }
@@ -305,7 +308,7 @@ impl Scene {
         if s.time.outputs.is_none() && s.time.output_count.is_none() {
             s.time.output_count = Some(DEFAULT_OUTPUT_COUNT);
         }
-        s.solver.max_order = Some(self.solver.max_order.unwrap_or(self.solver.method.max_order_limit()));
+        s.solver.max_order = Some(self.solver.max_order.unwrap_or(self.solver.method.info().max_order));
         s
     }
 
@@ -427,6 +430,25 @@ fn late_count(top: f64, end: f64) -> usize {
     } else {
         0
     }
+}
+
+/// `solver.method` given as BDF with its linear solver (`"bdf-band-sundials"`, one of the
+/// names of [`Configuration`]) becomes `method` and `linear_solver`; a `linear_solver` given
+/// beside it must agree.
+fn split_configuration(solver: &mut toml::Table) -> Result<(), SceneError> {
+    let combined = solver.get("method").and_then(|m| m.as_str()).and_then(Configuration::parse);
+    let Some(c) = combined.filter(|c| c.name() != c.method.name()) else { return Ok(()) };
+    let named = c.linear_solver.name();
+    if solver.get("linear_solver").is_some_and(|v| v.as_str() != Some(named)) {
+        return Err(SceneError::Conflict {
+            field: "solver.method",
+            other: "solver.linear_solver",
+            why: "the method's name gives its linear solver: give the method as \"bdf\" beside solver.linear_solver",
+        });
+    }
+    solver.insert("method".into(), c.method.name().into());
+    solver.insert("linear_solver".into(), named.into());
+    Ok(())
 }
 
 /// Parses the TOML text of a scene into its table, for [`apply_overrides`] and then

@@ -10,7 +10,7 @@
 use super::{CellSpacing, ProfileOutput, Scene};
 use crate::discretise::{Grid, MIN_CELL_WIDTH};
 use crate::model::{Grains, Numbers, NumericLimit, Physics};
-use crate::solver::Method;
+use crate::solver::LinearSolver;
 use std::ops::Bound::{self, Excluded, Included, Unbounded};
 use std::ops::RangeBounds;
 
@@ -169,7 +169,7 @@ impl Scene {
         within("grid.cluster_fraction", self.grid.cluster_fraction, (Excluded(0.0), Excluded(1.0)))?;
         self.validate_time()?;
         self.validate_solver()?;
-        if self.solver.method == Method::BdfDense && self.grid.cells > MAX_DENSE_CELLS {
+        if self.solver.configuration().linear_solver == LinearSolver::Dense && self.grid.cells > MAX_DENSE_CELLS {
             return Err(dense_cells(self.grid.cells));
         }
         let cells = self.grid.cells as f64;
@@ -312,9 +312,17 @@ impl Scene {
         let s = &self.solver;
         within("solver.rtol", s.rtol, (Excluded(0.0), Excluded(1.0)))?;
         within("solver.atol", s.atol, (Excluded(0.0), Excluded(1.0)))?;
-        let limit = s.method.max_order_limit();
+        let info = s.method.info();
+        let limit = info.max_order;
+        if s.linear_solver != LinearSolver::Band && !info.implicit {
+            return Err(range(
+                "solver.linear_solver",
+                s.linear_solver.name(),
+                format!("\"band\" (unset) for {}, which solves no linear system", s.method),
+            ));
+        }
         if let Some(q) = s.max_order {
-            if s.method.fixed_order() && q != limit {
+            if info.fixed_order && q != limit {
                 return Err(range("solver.max_order", q, format!("{limit}, the fixed order of {}", s.method)));
             }
             if q < 1 || q > limit {
@@ -324,7 +332,7 @@ impl Scene {
         if s.max_steps < 1 {
             return Err(range("solver.max_steps", s.max_steps, "an integer ≥ 1"));
         }
-        if s.stability_limit_detection && !s.method.is_bdf() {
+        if s.stability_limit_detection && !info.implicit {
             return Err(range(
                 "solver.stability_limit_detection",
                 true,
@@ -332,14 +340,14 @@ impl Scene {
             ));
         }
         if let Some(k) = s.jacobian_steps {
-            if !s.method.is_bdf() {
+            if !info.implicit {
                 return Err(range("solver.jacobian_steps", k, format!("unset for {} (it applies to BDF)", s.method)));
             }
             if k < 1 {
                 return Err(range("solver.jacobian_steps", k, "an integer ≥ 1"));
             }
         }
-        if s.norm != crate::solver::Norm::Rms && s.method == crate::solver::Method::ExplicitFixed {
+        if s.norm != crate::solver::Norm::Rms && !info.error_test {
             return Err(range(
                 "solver.norm",
                 s.norm.name(),

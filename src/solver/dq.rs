@@ -13,7 +13,7 @@
 //! RMS norm with w. grainsort sets no inequality constraints, so the sign of δ_j is never
 //! flipped (CVODE's `cv_constraintsSet` branch).
 
-use super::{BandSink, Problem, RhsError};
+use super::{BandSink, Problem, RhsError, System};
 
 /// SUNDIALS' unit roundoff (`UNIT_ROUNDOFF`, `DBL_EPSILON` for double precision).
 const UROUND: f64 = f64::EPSILON;
@@ -65,8 +65,8 @@ impl Point<'_> {
 /// side adds one to `evals`, a failing one included (as CVODE counts them). A failure
 /// returns at once, with the columns of the earlier groups written and the others not; a
 /// scratch of the wrong length is [`RhsError::NonFinite`], which no valid call makes.
-pub(crate) fn band_jacobian<P: Problem, S: BandSink>(
-    problem: &P,
+pub(crate) fn band_jacobian<Sys: System, S: BandSink>(
+    problem: &Problem<'_, Sys>,
     at: &Point<'_>,
     ytemp: &mut [f64],
     ftemp: &mut [f64],
@@ -77,7 +77,7 @@ pub(crate) fn band_jacobian<P: Problem, S: BandSink>(
     if [at.fy.len(), at.ewt.len(), ytemp.len(), ftemp.len()].iter().any(|&len| len != n) {
         return Err(RhsError::NonFinite);
     }
-    let (ml, mu) = problem.bandwidths();
+    let (ml, mu) = problem.system().bandwidths();
     ytemp.copy_from_slice(at.y);
     let srur = UROUND.sqrt();
     let min_inc = at.min_increment();
@@ -125,7 +125,7 @@ mod tests {
     }
 
     /// The DQ and the analytic Jacobian of `problem` at `y`, and the evaluations taken.
-    fn both<P: Problem>(problem: &P, y: &[f64], h: f64) -> (Dense, Dense, u64) {
+    fn both<P: System>(problem: &P, y: &[f64], h: f64) -> (Dense, Dense, u64) {
         let n = y.len();
         let mut fy = vec![0.0; n];
         problem.rhs(0.0, y, &mut fy).unwrap();
@@ -133,7 +133,7 @@ mod tests {
         let at = Point { t: 0.0, y, fy: &fy, ewt: &ewt, h, fnorm: wrms(&fy, &ewt) };
         let (mut dq, mut exact) = (Dense(vec![vec![0.0; n]; n]), Dense(vec![vec![0.0; n]; n]));
         let (mut ytemp, mut ftemp, mut evals) = (vec![0.0; n], vec![0.0; n], 0);
-        band_jacobian(problem, &at, &mut ytemp, &mut ftemp, &mut dq, &mut evals).unwrap();
+        band_jacobian(&Problem::new(problem), &at, &mut ytemp, &mut ftemp, &mut dq, &mut evals).unwrap();
         assert_eq!(ytemp, y, "the scratch state ends restored");
         problem.jacobian(0.0, y, &mut exact);
         (dq, exact, evals)
@@ -190,7 +190,7 @@ mod tests {
         fail_at: Option<usize>,
     }
 
-    impl Problem for Linear {
+    impl System for Linear {
         fn len(&self) -> usize {
             self.m.len()
         }
@@ -276,7 +276,7 @@ mod tests {
         let (ewt, fy) = (weights(&y), [0.0; 3]);
         let at = Point { t: 0.0, y: &y, fy: &fy, ewt: &ewt, h, fnorm: 0.0 };
         let (mut sink, mut evals) = (Dense(vec![vec![1.0; 3]; 3]), 0);
-        band_jacobian(&zero, &at, &mut [0.0; 3], &mut [0.0; 3], &mut sink, &mut evals).unwrap();
+        band_jacobian(&Problem::new(&zero), &at, &mut [0.0; 3], &mut [0.0; 3], &mut sink, &mut evals).unwrap();
         let first = &zero.seen.borrow()[0];
         assert_eq!(first[0], 0.5 + 1.0 / ewt[0]);
         // The band is written (f = 0), what lies outside it is not.
@@ -292,10 +292,10 @@ mod tests {
         let at = Point { t: 0.0, y: &y, fy: &fy, ewt: &ewt, h: 1.0, fnorm: wrms(&fy, &ewt) };
         let (mut sink, mut evals) = (Dense(vec![vec![0.0; 6]; 6]), 0);
         let (mut ytemp, mut ftemp) = ([0.0; 6], [0.0; 6]);
-        let result = band_jacobian(&p, &at, &mut ytemp, &mut ftemp, &mut sink, &mut evals);
+        let result = band_jacobian(&Problem::new(&p), &at, &mut ytemp, &mut ftemp, &mut sink, &mut evals);
         assert_eq!((result, evals), (Err(RhsError::NonFinite), 2));
         // Scratch of the wrong length is refused before any evaluation.
-        let result = band_jacobian(&p, &at, &mut [0.0; 5], &mut ftemp, &mut sink, &mut evals);
+        let result = band_jacobian(&Problem::new(&p), &at, &mut [0.0; 5], &mut ftemp, &mut sink, &mut evals);
         assert_eq!((result, evals), (Err(RhsError::NonFinite), 2));
     }
 }

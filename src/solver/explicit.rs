@@ -3,7 +3,7 @@
 //! on a diffusion problem.
 //!
 //! On the real negative axis RK4 is stable for h·ρ ≤ 2.785, ρ the spectral radius of ∂f/∂y.
-//! ρ is bounded by Gershgorin's theorem, max_i Σ_j |J_ij|, from [`Problem::jacobian`] at the
+//! ρ is bounded by Gershgorin's theorem, max_i Σ_j |J_ij|, from [`System::jacobian`] at the
 //! current state, recomputed every [`ESTIMATE_EVERY`] steps, and the step is
 //! h = [`SAFETY`] · 2.785 / ρ. For a conservative diffusion operator ρ ∝ 1/Δz², hence
 //! steps ∝ N². Steps are shortened to land exactly on every requested time; an event is
@@ -12,6 +12,7 @@
 //! budget (`max_seconds`) is checked at each estimate.
 
 use super::budget::Clock;
+use super::System;
 use super::{Advance, BandSink, Events, Failure, FailureKind, Integrator, Method, Options, Problem, RhsError, Stats};
 
 /// Stability interval of classical RK4 on the real negative axis, h·ρ.
@@ -33,8 +34,8 @@ impl BandSink for Gershgorin {
 }
 
 /// Fixed-step RK4 over a [`Problem`] and its [`Events`].
-pub(crate) struct ExplicitFixed<'a, P, E> {
-    problem: &'a P,
+pub(crate) struct ExplicitFixed<'a, S, E> {
+    problem: Problem<'a, S>,
     events: &'a E,
     directions: Vec<i32>,
     t: f64,
@@ -55,17 +56,17 @@ pub(crate) struct ExplicitFixed<'a, P, E> {
     budget: Option<Clock>,
 }
 
-impl<'a, P: Problem, E: Events> ExplicitFixed<'a, P, E> {
+impl<'a, S: System, E: Events> ExplicitFixed<'a, S, E> {
     /// Starts at t = 0 from the problem's initial state; only `max_steps` and
     /// `max_seconds` apply.
-    pub fn new(problem: &'a P, events: &'a E, options: &Options) -> Result<Self, Failure> {
-        let n = problem.len();
+    pub fn new(problem: Problem<'a, S>, events: &'a E, options: &Options) -> Result<Self, Failure> {
+        let n = problem.system().len();
         let mut s = ExplicitFixed {
             problem,
             events,
             directions: events.directions(),
             t: 0.0,
-            y: problem.initial_state(),
+            y: problem.system().initial_state(),
             g: vec![0.0; events.count()],
             h: 0.0,
             estimated_at: None,
@@ -121,7 +122,7 @@ impl<'a, P: Problem, E: Events> ExplicitFixed<'a, P, E> {
             clock.check(self.t, self.h)?;
         }
         let mut rows = Gershgorin(vec![0.0; self.y.len()]);
-        self.problem.jacobian(self.t, &self.y, &mut rows);
+        self.problem.system().jacobian(self.t, &self.y, &mut rows);
         self.stats.jacobian_evals += 1;
         let rho = rows.0.iter().fold(0.0f64, |m, &r| m.max(r));
         self.h = if rho > 0.0 { SAFETY * RK4_REAL_LIMIT / rho } else { f64::INFINITY };
@@ -211,7 +212,7 @@ impl<'a, P: Problem, E: Events> ExplicitFixed<'a, P, E> {
     /// Makes `trial` (a step of length `s`, or the landing time `t_end` exactly) the state.
     fn accept(&mut self, s: f64, t_end: Option<f64>) -> Result<(), Failure> {
         std::mem::swap(&mut self.y, &mut self.trial);
-        let projected = self.problem.has_projection() && self.problem.project(&mut self.y);
+        let projected = self.problem.project(&mut self.y);
         self.t = t_end.unwrap_or(self.t + s);
         self.stats.steps += 1;
         self.stats.last_step = s;
@@ -224,7 +225,7 @@ impl<'a, P: Problem, E: Events> ExplicitFixed<'a, P, E> {
     }
 }
 
-impl<P: Problem, E: Events> Integrator for ExplicitFixed<'_, P, E> {
+impl<S: System, E: Events> Integrator for ExplicitFixed<'_, S, E> {
     fn advance(&mut self, tout: f64) -> Result<Advance, Failure> {
         while self.t < tout {
             if self.stats.steps >= self.max_steps {

@@ -11,10 +11,12 @@ pub mod dense;
 pub(crate) mod dq;
 mod executor;
 mod explicit;
-mod interrupt;
+mod method;
+mod problem;
 
 pub use executor::{integrate, Halt, Observer};
-pub use interrupt::Interruptible;
+pub use method::{Configuration, LinearSolver, Method, MethodInfo};
+pub use problem::{Problem, Projection, Quadrature, Sensitivity, System};
 
 use serde::{Deserialize, Serialize, Serializer};
 use std::fmt;
@@ -53,7 +55,7 @@ pub(crate) fn lane_fold<U: Copy, T: Copy>(x: &[f64], y: &[U], init: T, f: impl F
 pub enum RhsError {
     /// The state held a NaN or an infinity.
     NonFinite,
-    /// The run was interrupted from outside ([`Interruptible`]): not recoverable.
+    /// The run was interrupted from outside ([`Problem::with_interrupt`]): not recoverable.
     Interrupted,
 }
 
@@ -61,107 +63,6 @@ pub enum RhsError {
 pub trait BandSink {
     /// Sets the entry in row `i`, column `j`; only entries within the problem's bandwidths are set.
     fn set(&mut self, i: usize, j: usize, value: f64);
-}
-
-/// In an `impl Problem` for a type that extends another problem, reached as `self.$inner`:
-/// the methods of the state (size, initial state, bandwidths, Jacobian, projection) forwarded
-/// to it, so that only what the extension adds or changes is written out. The right-hand side
-/// is left to the impl (an extension may add to it, or refuse to evaluate it).
-macro_rules! forward_state {
-    ($($inner:tt).+) => {
-        fn len(&self) -> usize {
-            self.$($inner).+.len()
-        }
-        fn initial_state(&self) -> Vec<f64> {
-            self.$($inner).+.initial_state()
-        }
-        fn bandwidths(&self) -> (usize, usize) {
-            self.$($inner).+.bandwidths()
-        }
-        fn jacobian<S: $crate::solver::BandSink>(&self, t: f64, y: &[f64], jac: &mut S) {
-            self.$($inner).+.jacobian(t, y, jac)
-        }
-        fn has_projection(&self) -> bool {
-            self.$($inner).+.has_projection()
-        }
-        fn is_admissible(&self, y: &[f64]) -> bool {
-            self.$($inner).+.is_admissible(y)
-        }
-        fn project(&self, y: &mut [f64]) -> bool {
-            self.$($inner).+.project(y)
-        }
-    };
-}
-pub(crate) use forward_state;
-
-/// A stiff ODE system dy/dt = f(t, y) with a banded Jacobian.
-pub trait Problem {
-    /// Number of unknowns.
-    fn len(&self) -> usize;
-    /// Whether the system has no unknowns.
-    fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
-    /// y(0).
-    fn initial_state(&self) -> Vec<f64>;
-    /// Lower and upper bandwidths of ∂f/∂y.
-    fn bandwidths(&self) -> (usize, usize);
-    /// Writes f(t, y) into `dy`.
-    fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<(), RhsError>;
-    /// Writes the band of ∂f/∂y at (t, y).
-    fn jacobian<S: BandSink>(&self, t: f64, y: &[f64], jac: &mut S);
-    /// Whether [`Problem::project`] does anything; integrators that support projection
-    /// (CVODE's BDF) call it after every step when it does.
-    fn has_projection(&self) -> bool {
-        false
-    }
-    /// Whether `y` is admissible as it is, so that [`Problem::project`] would leave it
-    /// unchanged: a test without a copy of `y`, which the integrators make after every step
-    /// before they copy `y` for [`Problem::project`]. Default false: always project.
-    fn is_admissible(&self, _y: &[f64]) -> bool {
-        false
-    }
-    /// Moves `y` onto the admissible set if it has left it, returning whether it did.
-    fn project(&self, _y: &mut [f64]) -> bool {
-        false
-    }
-    /// Number of quadrature integrands q_k(t, y), whose integrals Q_k(t) = ∫₀ᵗ q_k(s, y(s)) ds
-    /// CVODE's methods integrate alongside y (CVODES' quadratures, with error control at the
-    /// run's `rtol` and `atol`); read them with [`Integrator::quadratures`]. Default 0: none.
-    fn quadrature_count(&self) -> usize {
-        0
-    }
-    /// Writes the `quadrature_count()` integrands q(t, y) into `q`. A recoverable error makes
-    /// the integrator retry with a smaller step, as for [`Problem::rhs`].
-    fn quadrature(&self, _t: f64, _y: &[f64], _q: &mut [f64]) -> Result<(), RhsError> {
-        Ok(())
-    }
-    /// Number of parameters θ_j whose forward sensitivities s_j = ∂y/∂θ_j CVODE's methods
-    /// integrate with y (CVODES' staggered corrector, the s_j in the error test); read them
-    /// with [`Integrator::sensitivity`]. Default 0: none.
-    fn sensitivity_count(&self) -> usize {
-        0
-    }
-    /// Writes s_j(0) = ∂y(0)/∂θ_j into `s0`, which holds zeros.
-    fn initial_sensitivity(&self, _j: usize, _s0: &mut [f64]) {}
-    /// A typical size of θ_j, not zero (CVODES' `pbar`): s_j's error weights are those that y
-    /// would have at θ_j·s_j, times θ_j, so that a relative change of θ_j is resolved as
-    /// finely as y itself (`CVodeSensEEtolerances`, with [`Options::norm`]'s weights).
-    fn sensitivity_scale(&self, _j: usize) -> f64 {
-        1.0
-    }
-    /// Writes ṡ_j = (∂f/∂y)(t, y)·s_j + (∂f/∂θ_j)(t, y) into `sdot[j]` for every j, given
-    /// `ydot` = f(t, y). A recoverable error makes the integrator retry with a smaller step.
-    fn sensitivity_rhs(
-        &self,
-        _t: f64,
-        _y: &[f64],
-        _ydot: &[f64],
-        _s: &[&[f64]],
-        _sdot: &mut [&mut [f64]],
-    ) -> Result<(), RhsError> {
-        Ok(())
-    }
 }
 
 /// Scalar functions g_k(t, y) whose zero crossings the integrator locates (CVODE's roots).
@@ -183,82 +84,6 @@ impl Events for () {
         Vec::new()
     }
     fn eval(&self, _: f64, _: &[f64], _: &mut [f64]) {}
-}
-
-/// Integration method.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize, Default)]
-#[serde(rename_all = "kebab-case")]
-pub enum Method {
-    /// CVODE BDF, Newton with the analytic band Jacobian, on grainsort's own vector and
-    /// band LU (compiled optimised, unlike Debian's -O0 modules). The LU does not pivot,
-    /// which Jacobians like the fitted flux's allow (see `band.rs`).
-    #[default]
-    BdfBand,
-    /// As `bdf-band`, on Debian's `NVECTOR_SERIAL`, `SUNBandMatrix` and `SUNLinSol_Band`.
-    BdfBandSundials,
-    /// As `bdf-band`, with CVODE's banded difference-quotient Jacobian (its `cvLsBandDQJac`,
-    /// computed in Rust: `dq.rs`) instead of the analytic one.
-    BdfBandDq,
-    /// CVODE BDF with a dense matrix, nalgebra's LU with partial pivoting, and the analytic
-    /// Jacobian, on grainsort's vector (`dense.rs`).
-    BdfDense,
-    /// CVODE Adams–Moulton with fixed-point iteration (non-stiff), on grainsort's vector.
-    Adams,
-    /// ARKODE ERKStep: adaptive explicit Runge–Kutta, Dormand–Prince 5(4).
-    Erk,
-    /// Classical RK4 at a fixed step set by its stability limit (the explicit baseline).
-    ExplicitFixed,
-}
-
-impl Method {
-    /// All methods, in the order the CLI lists them.
-    pub const ALL: [Method; 7] = [
-        Method::BdfBand,
-        Method::BdfBandSundials,
-        Method::BdfBandDq,
-        Method::BdfDense,
-        Method::Adams,
-        Method::Erk,
-        Method::ExplicitFixed,
-    ];
-
-    /// The name used in scenes and on the command line.
-    pub fn name(self) -> &'static str {
-        match self {
-            Method::BdfBand => "bdf-band",
-            Method::BdfBandSundials => "bdf-band-sundials",
-            Method::BdfBandDq => "bdf-band-dq",
-            Method::BdfDense => "bdf-dense",
-            Method::Adams => "adams",
-            Method::Erk => "erk",
-            Method::ExplicitFixed => "explicit-fixed",
-        }
-    }
-
-    /// Highest order the method supports; the explicit methods have a fixed order.
-    pub fn max_order_limit(self) -> u32 {
-        match self {
-            Method::Adams => 12,
-            Method::ExplicitFixed => 4,
-            _ => 5,
-        }
-    }
-
-    /// Whether the order is fixed (the explicit Runge–Kutta methods).
-    pub fn fixed_order(self) -> bool {
-        matches!(self, Method::Erk | Method::ExplicitFixed)
-    }
-
-    /// Whether the method is one of CVODE's BDF variants.
-    pub fn is_bdf(self) -> bool {
-        matches!(self, Method::BdfBand | Method::BdfBandSundials | Method::BdfBandDq | Method::BdfDense)
-    }
-}
-
-impl fmt::Display for Method {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
 }
 
 /// The norm of the local error test.
@@ -297,10 +122,14 @@ pub const DEFAULT_JACOBIAN_STEPS: u64 = 1;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Options {
-    /// Method: "bdf-band" (default), "bdf-band-sundials", "bdf-band-dq", "bdf-dense", "adams",
-    /// "erk" (ARKODE's Dormand–Prince) or "explicit-fixed" (RK4 at its stability limit;
-    /// tolerances unused).
+    /// Method: "bdf" (default), "adams", "erk" (ARKODE's Dormand–Prince) or "explicit-fixed"
+    /// (RK4 at its stability limit; tolerances unused). A scene may also name BDF with its
+    /// linear solver in one ([`Configuration`]: "bdf-band", "bdf-band-sundials", "bdf-band-dq",
+    /// "bdf-dense").
     pub method: Method,
+    /// The linear solver of BDF: "band" (default), "sundials-band", "dq-band" or "dense"
+    /// ([`LinearSolver`]); only "band" for the other methods, which solve none.
+    pub linear_solver: LinearSolver,
     /// Relative tolerance in (0, 1). Default 1e-6.
     pub rtol: f64,
     /// Absolute tolerance in (0, 1). Default 1e-9.
@@ -320,8 +149,8 @@ pub struct Options {
     /// needs a looser rtol for the same error but takes as many steps, so the default stays
     /// SUNDIALS' own.
     pub norm: Norm,
-    /// BDF methods: the most steps one Jacobian serves before a linear-solver setup evaluates
-    /// it afresh (CVODE's `CVodeSetJacEvalFrequency`), at least 1. Default (`None`):
+    /// BDF: the most steps one Jacobian serves before a linear-solver setup evaluates it afresh
+    /// (CVODE's `CVodeSetJacEvalFrequency`), at least 1. Default (`None`):
     /// [`DEFAULT_JACOBIAN_STEPS`].
     pub jacobian_steps: Option<u64>,
     /// Wall-clock budget in seconds; the run stops with a [`FailureKind::WallBudget`]
@@ -334,6 +163,7 @@ impl Default for Options {
     fn default() -> Self {
         Options {
             method: Method::default(),
+            linear_solver: LinearSolver::default(),
             rtol: 1e-6,
             atol: 1e-9,
             max_order: None,
@@ -348,6 +178,17 @@ impl Default for Options {
 }
 
 impl Options {
+    /// The method with its linear solver, as one name (`bdf-band`, `adams`, …).
+    pub fn configuration(&self) -> Configuration {
+        let linear_solver = if self.method.info().implicit { self.linear_solver } else { LinearSolver::Band };
+        Configuration { method: self.method, linear_solver }
+    }
+
+    /// `configuration`'s method and linear solver.
+    pub fn with_configuration(self, configuration: Configuration) -> Options {
+        Options { method: configuration.method, linear_solver: configuration.linear_solver, ..self }
+    }
+
     /// The largest error in one of `cells` components near `value` that the local error test
     /// accepts. With [`Norm::Rms`] CVODE bounds the weighted RMS norm of the error by 1, with
     /// weights 1/(rtol·|y| + atol), so one component alone may reach √N·(rtol·|value| + atol);
@@ -435,8 +276,15 @@ pub enum FailureKind {
     /// step (`EXPLICIT_RHS_FAIL`).
     ExplicitRhs(RhsError),
     /// The run was interrupted from outside (`INTERRUPTED`): the flag of
-    /// [`Observer::interrupt`] was set.
+    /// [`Problem::with_interrupt`] was set.
     Interrupted,
+    /// The method cannot integrate what the problem asks of it (`UNSUPPORTED`).
+    Unsupported {
+        /// The method.
+        method: Method,
+        /// What it lacks, e.g. "sensitivities".
+        capability: &'static str,
+    },
 }
 
 impl FailureKind {
@@ -450,6 +298,7 @@ impl FailureKind {
             FailureKind::Setup { .. } => "setup",
             FailureKind::ExplicitRhs(_) => "explicit-rhs",
             FailureKind::Interrupted => "interrupted",
+            FailureKind::Unsupported { .. } => "unsupported",
         }
     }
 }
@@ -546,12 +395,22 @@ pub trait Integrator {
     }
 }
 
-/// Builds the integrator for `options.method`, within `options.max_seconds` if given.
-pub fn integrator<'a, P: Problem, E: Events>(
-    problem: &'a P,
+/// Builds the integrator for `options.method` on `problem`, within `options.max_seconds` if given.
+///
+/// The methods without quadratures integrate none ([`Integrator::quadratures`] is `None`);
+/// sensitivities asked of a method without them are a [`FailureKind::Unsupported`] failure
+/// (callers refuse the request before, naming the method: this is the backstop).
+pub fn integrator<'a, S: System, E: Events>(
+    problem: Problem<'a, S>,
     events: &'a E,
     options: &Options,
 ) -> Result<Box<dyn Integrator + 'a>, Failure> {
+    let info = options.method.info();
+    if problem.sensitivity().is_some() && !info.sensitivities {
+        let message = format!("{} integrates no sensitivities", options.method);
+        let kind = FailureKind::Unsupported { method: options.method, capability: "sensitivities" };
+        return Err(Failure { kind, tau: 0.0, step: 0.0, message });
+    }
     let integ: Box<dyn Integrator + 'a> = match options.method {
         Method::Erk => cvode::erk(problem, events, options)?,
         // It checks its budget between steps itself.

@@ -4,7 +4,7 @@ use super::{load, prepare_out, report_written, Exit, Outcome, SceneArgs};
 use clap::Args;
 use grainsort::compare::{compare, Status};
 use grainsort::output::{write_compare, Contents};
-use grainsort::solver::Method;
+use grainsort::solver::Configuration;
 use std::io::{IsTerminal, Write};
 
 #[derive(Args)]
@@ -12,18 +12,11 @@ pub struct CompareArgs {
     #[command(flatten)]
     scene: SceneArgs,
     /// Methods to run, comma-separated. Default: all.
-    #[arg(long, value_delimiter = ',', value_parser = parse_method)]
-    methods: Vec<Method>,
+    #[arg(long, value_delimiter = ',', value_parser = str::parse::<Configuration>)]
+    methods: Vec<Configuration>,
     /// Wall-clock budget per method, seconds; a method that exceeds it is stopped.
     #[arg(long, default_value_t = 60.0)]
     max_seconds: f64,
-}
-
-fn parse_method(name: &str) -> Result<Method, String> {
-    Method::ALL.into_iter().find(|m| m.name() == name).ok_or_else(|| {
-        let names: Vec<&str> = Method::ALL.iter().map(|m| m.name()).collect();
-        format!("unknown method `{name}`; the methods are {}", names.join(", "))
-    })
 }
 
 /// Exits 1 when a method failed; a method stopped by its wall-clock budget did what was asked.
@@ -36,7 +29,7 @@ pub fn run(args: &CompareArgs, quiet: bool) -> Outcome {
     }
     let scene = load(&args.scene)?;
     prepare_out(&args.scene.out, Contents::Single)?;
-    let methods = if args.methods.is_empty() { Method::ALL.to_vec() } else { args.methods.clone() };
+    let methods = if args.methods.is_empty() { Configuration::ALL.to_vec() } else { args.methods.clone() };
     // Progress, like the bars: only for a person watching.
     let show = !quiet && std::io::stderr().is_terminal();
     let mut done = |r: &grainsort::compare::MethodRun| {

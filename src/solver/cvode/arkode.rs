@@ -11,7 +11,7 @@ use super::flags::{ark, arkode_return, arkode_setup, Return};
 use super::{
     got, Call, Context, Engine, ErrHandlerFn, EwtFn, LongGetter, Memory, Null, RhsFn, RootFn, SensRhsFn, Vector,
 };
-use crate::solver::{Events, FailureKind, Options, Problem, Stats};
+use crate::solver::{Events, FailureKind, Options, Problem, Stats, System};
 use std::ffi::{c_int, c_long, c_void};
 use sundials_sys as sys;
 
@@ -144,7 +144,13 @@ impl Engine for Erk {
         check("ERKStepSetNoInactiveRootWarn", unsafe { ERKStepSetNoInactiveRootWarn(self.mem()) })
     }
 
-    unsafe fn configure<P: Problem, E: Events>(&mut self, _: &Context, _: &Vector, _: &P, _: &Options) -> Call {
+    unsafe fn configure<S: System, E: Events>(
+        &mut self,
+        _: &Context,
+        _: &Vector,
+        _: &Problem<'_, S>,
+        _: &Options,
+    ) -> Call {
         // SAFETY: live memory.
         check("ERKStepSetTableNum", unsafe { ERKStepSetTableNum(self.mem(), DORMAND_PRINCE_7_4_5) })
     }

@@ -2,9 +2,9 @@
 //! [`UserData`], and the `extern "C"` trampolines over them (see the parent's notes on
 //! the pointer and on panics).
 
-use super::linsys::{self, Jacobian, Lu, System};
+use super::linsys::{self, Jacobian, Lu, NewtonSystem};
 use super::{raw_slice_mut, slice, slice_mut};
-use crate::solver::{dq, lane_fold, BandSink, Events, Problem, RhsError};
+use crate::solver::{dq, lane_fold, BandSink, Events, Problem, RhsError, System};
 use std::any::Any;
 use std::cell::Cell;
 use std::ffi::{c_char, c_int, c_void, CStr};
@@ -14,8 +14,8 @@ use sundials_sys as sys;
 
 /// What the trampolines see through SUNDIALS' user-data pointer. Only ever shared: what
 /// changes is in `Cell`s.
-pub(super) struct Callbacks<'a, P, E> {
-    problem: &'a P,
+pub(super) struct Callbacks<'a, S, E> {
+    problem: Problem<'a, S>,
     events: &'a E,
     /// Length of the state vectors SUNDIALS passes.
     n: usize,
@@ -31,10 +31,10 @@ pub(super) struct Callbacks<'a, P, E> {
     pub interrupted: Cell<bool>,
 }
 
-impl<'a, P, E> Callbacks<'a, P, E> {
+impl<'a, S, E> Callbacks<'a, S, E> {
     /// Callbacks over state vectors of length `n` and `n_events` event functions, with the
     /// error weights' `[s, rtol, atol]`.
-    pub fn new(problem: &'a P, events: &'a E, n: usize, n_events: usize, weights: [f64; 3]) -> Self {
+    pub fn new(problem: Problem<'a, S>, events: &'a E, n: usize, n_events: usize, weights: [f64; 3]) -> Self {
         Callbacks {
             problem,
             events,
@@ -56,10 +56,10 @@ impl<'a, P, E> Callbacks<'a, P, E> {
 }
 
 /// Owns the [`Callbacks`] through the pointer SUNDIALS keeps as its user data.
-pub(super) struct UserData<'a, P, E>(NonNull<Callbacks<'a, P, E>>);
+pub(super) struct UserData<'a, S, E>(NonNull<Callbacks<'a, S, E>>);
 
-impl<'a, P, E> UserData<'a, P, E> {
-    pub fn new(callbacks: Callbacks<'a, P, E>) -> Self {
+impl<'a, S, E> UserData<'a, S, E> {
+    pub fn new(callbacks: Callbacks<'a, S, E>) -> Self {
         UserData(NonNull::from(Box::leak(Box::new(callbacks))))
     }
 
@@ -68,7 +68,7 @@ impl<'a, P, E> UserData<'a, P, E> {
         self.0.as_ptr().cast()
     }
 
-    pub fn get(&self) -> &Callbacks<'a, P, E> {
+    pub fn get(&self) -> &Callbacks<'a, S, E> {
         // SAFETY: allocated in `new` and freed only in `drop`, which needs `&mut self`, so
         // alive while this borrow lasts; every reference to it (the trampolines' included)
         // is shared, so this one aliases no `&mut`.
@@ -76,7 +76,7 @@ impl<'a, P, E> UserData<'a, P, E> {
     }
 }
 
-impl<P, E> Drop for UserData<'_, P, E> {
+impl<S, E> Drop for UserData<'_, S, E> {
     fn drop(&mut self) {
         // SAFETY: the pointer came from `Box::leak` in `new` and is freed once, here; its
         // owner frees the integrator memory, the only other holder of the pointer, first,
@@ -89,11 +89,11 @@ impl<P, E> Drop for UserData<'_, P, E> {
 /// reported to SUNDIALS as −1; after one, every callback returns −1 without running.
 ///
 /// # Safety
-/// `data` is the pointer of a live [`UserData<P, E>`], as SUNDIALS passes it back to the
+/// `data` is the pointer of a live [`UserData<S, E>`], as SUNDIALS passes it back to the
 /// callbacks the driver registered.
-unsafe fn guard<P, E>(data: *mut c_void, body: impl FnOnce(&Callbacks<'_, P, E>) -> c_int) -> c_int {
+unsafe fn guard<S, E>(data: *mut c_void, body: impl FnOnce(&Callbacks<'_, S, E>) -> c_int) -> c_int {
     // SAFETY: a live `Callbacks<P, E>` per the contract; only shared references are made.
-    let cb = unsafe { &*(data as *const Callbacks<'_, P, E>) };
+    let cb = unsafe { &*(data as *const Callbacks<'_, S, E>) };
     if cb.panicked() {
         return -1;
     }
@@ -106,7 +106,7 @@ unsafe fn guard<P, E>(data: *mut c_void, body: impl FnOnce(&Callbacks<'_, P, E>)
     }
 }
 
-impl<P: Problem, E: Events> Callbacks<'_, P, E> {
+impl<S: System, E: Events> Callbacks<'_, S, E> {
     /// SUNDIALS' return value for a right-hand side's result, the same for the state, the
     /// quadratures and the sensitivities.
     fn status(&self, result: Result<(), RhsError>) -> c_int {
@@ -123,13 +123,13 @@ impl<P: Problem, E: Events> Callbacks<'_, P, E> {
     }
 }
 
-pub(super) unsafe extern "C" fn rhs_trampoline<P: Problem, E: Events>(
+pub(super) unsafe extern "C" fn rhs_trampoline<S: System, E: Events>(
     t: f64,
     y: sys::N_Vector,
     ydot: sys::N_Vector,
     data: *mut c_void,
 ) -> c_int {
-    let body = |cb: &Callbacks<'_, P, E>| {
+    let body = |cb: &Callbacks<'_, S, E>| {
         // SAFETY: y (read) and ydot (written) are distinct live vectors of length n.
         let (y, dy) = unsafe { (slice(y, cb.n), slice_mut(ydot, cb.n)) };
         cb.status(cb.problem.rhs(t, y, dy))
@@ -139,17 +139,18 @@ pub(super) unsafe extern "C" fn rhs_trampoline<P: Problem, E: Events>(
 }
 
 /// CVODES' `CVQuadRhsFn`: the problem's quadrature integrands q(t, y).
-pub(super) unsafe extern "C" fn quadrature_trampoline<P: Problem, E: Events>(
+pub(super) unsafe extern "C" fn quadrature_trampoline<S: System, E: Events>(
     t: f64,
     y: sys::N_Vector,
     yqdot: sys::N_Vector,
     data: *mut c_void,
 ) -> c_int {
-    let body = |cb: &Callbacks<'_, P, E>| {
+    let body = |cb: &Callbacks<'_, S, E>| {
+        let Some(quadrature) = cb.problem.quadrature() else { return -1 };
         // SAFETY: y (read) is a live vector of length n, yqdot (written) a distinct one of the
-        // problem's quadrature count, the length the driver made it.
-        let (y, q) = unsafe { (slice(y, cb.n), slice_mut(yqdot, cb.problem.quadrature_count())) };
-        cb.status(cb.problem.quadrature(t, y, q))
+        // quadrature's count, the length the driver made it.
+        let (y, q) = unsafe { (slice(y, cb.n), slice_mut(yqdot, quadrature.count())) };
+        cb.status(quadrature.integrand(t, y, q))
     };
     // SAFETY: SUNDIALS passes back the user data the driver registered.
     unsafe { guard(data, body) }
@@ -157,7 +158,7 @@ pub(super) unsafe extern "C" fn quadrature_trampoline<P: Problem, E: Events>(
 
 /// CVODES' `CVSensRhsFn`: all the sensitivity right-hand sides at once.
 #[allow(clippy::too_many_arguments)]
-pub(super) unsafe extern "C" fn sensitivity_trampoline<P: Problem, E: Events>(
+pub(super) unsafe extern "C" fn sensitivity_trampoline<S: System, E: Events>(
     ns: c_int,
     t: f64,
     y: sys::N_Vector,
@@ -168,7 +169,7 @@ pub(super) unsafe extern "C" fn sensitivity_trampoline<P: Problem, E: Events>(
     _tmp1: sys::N_Vector,
     _tmp2: sys::N_Vector,
 ) -> c_int {
-    let body = |cb: &Callbacks<'_, P, E>| {
+    let body = |cb: &Callbacks<'_, S, E>| {
         let ns = usize::try_from(ns).unwrap_or(0);
         if ns > 0 && (ys.is_null() || ysdot.is_null()) {
             return -1;
@@ -189,7 +190,10 @@ pub(super) unsafe extern "C" fn sensitivity_trampoline<P: Problem, E: Events>(
                 ysdot.iter().map(|&v| slice_mut(v, cb.n)).collect::<Vec<_>>(),
             )
         };
-        cb.status(cb.problem.sensitivity_rhs(t, y, ydot, &s, &mut sdot))
+        match cb.problem.sensitivity() {
+            Some(sensitivity) => cb.status(sensitivity.rhs(t, y, ydot, &s, &mut sdot)),
+            None => -1,
+        }
     };
     // SAFETY: SUNDIALS passes back the user data the driver registered.
     unsafe { guard(data, body) }
@@ -202,12 +206,12 @@ pub(super) unsafe extern "C" fn sensitivity_trampoline<P: Problem, E: Events>(
 /// weighted RMS norm of an error e is (Σ (e_i/(rtol·|y_i| + atol))²)^½, which bounds every
 /// |e_i|/(rtol·|y_i| + atol). A weight that is not finite and positive (a NaN in y) fails
 /// the call.
-pub(super) unsafe extern "C" fn error_weights<P: Problem, E: Events>(
+pub(super) unsafe extern "C" fn error_weights<S: System, E: Events>(
     y: sys::N_Vector,
     ewt: sys::N_Vector,
     data: *mut c_void,
 ) -> c_int {
-    let body = |cb: &Callbacks<'_, P, E>| {
+    let body = |cb: &Callbacks<'_, S, E>| {
         // SAFETY: y (read) and ewt (written) are distinct live vectors of length n.
         let (y, w) = unsafe { (slice(y, cb.n), slice_mut(ewt, cb.n)) };
         let [spread, rtol, atol] = cb.weights;
@@ -259,8 +263,8 @@ impl BandStorage<'_> {
 }
 
 /// CVODE's Jacobian function for SUNDIALS' band matrix (`bdf-band-sundials`):
-/// [`Problem::jacobian`] into the matrix's storage.
-pub(super) unsafe extern "C" fn jacobian<P: Problem, E: Events>(
+/// [`System::jacobian`] into the matrix's storage.
+pub(super) unsafe extern "C" fn jacobian<S: System, E: Events>(
     t: f64,
     y: sys::N_Vector,
     _fy: sys::N_Vector,
@@ -270,11 +274,11 @@ pub(super) unsafe extern "C" fn jacobian<P: Problem, E: Events>(
     _tmp2: sys::N_Vector,
     _tmp3: sys::N_Vector,
 ) -> c_int {
-    let body = |cb: &Callbacks<'_, P, E>| {
+    let body = |cb: &Callbacks<'_, S, E>| {
         // SAFETY: y is a live vector of length n, only read; `jac` is the band matrix we
         // attached, zeroed by CVODE, whose storage nothing else touches during the call.
         let (y, mut storage) = unsafe { (slice(y, cb.n), BandStorage::of(jac)) };
-        cb.problem.jacobian(t, y, &mut storage);
+        cb.problem.system().jacobian(t, y, &mut storage);
         0
     };
     // SAFETY: SUNDIALS passes back the user data the driver registered.
@@ -282,13 +286,13 @@ pub(super) unsafe extern "C" fn jacobian<P: Problem, E: Events>(
 }
 
 /// CVODE's linear-system hook for grainsort's systems (`bdf-band`, `bdf-band-dq`,
-/// `bdf-dense`): sets the [`System`] in `a` to I − γJ. Like CVODE's own (`cvLsLinSys`), it
+/// `bdf-dense`): sets the [`NewtonSystem`] in `a` to I − γJ. Like CVODE's own (`cvLsLinSys`), it
 /// evaluates J afresh unless `jok` says that the saved one is recent enough for this γ, and
 /// tells CVODE through `jcur` before evaluating it, so that a failed evaluation is counted as
 /// one. A difference quotient's right-hand side returns its status as the hook's: positive
 /// (recoverable) makes CVODE retry with a smaller step, negative ends the run.
 #[allow(clippy::too_many_arguments)]
-pub(super) unsafe extern "C" fn linear_system<P: Problem, E: Events>(
+pub(super) unsafe extern "C" fn linear_system<S: System, E: Events>(
     t: f64,
     y: sys::N_Vector,
     fy: sys::N_Vector,
@@ -301,7 +305,7 @@ pub(super) unsafe extern "C" fn linear_system<P: Problem, E: Events>(
     tmp2: sys::N_Vector,
     tmp3: sys::N_Vector,
 ) -> c_int {
-    let body = |cb: &Callbacks<'_, P, E>| {
+    let body = |cb: &Callbacks<'_, S, E>| {
         if jcur.is_null() {
             return -1;
         }
@@ -321,8 +325,8 @@ pub(super) unsafe extern "C" fn linear_system<P: Problem, E: Events>(
                     // SAFETY: y is a live vector of length n, only read.
                     let y = unsafe { slice(y, cb.n) };
                     match &mut system.lu {
-                        Lu::Band(lu) => cb.problem.jacobian(t, y, &mut lu.jacobian()),
-                        Lu::Dense(lu) => cb.problem.jacobian(t, y, &mut lu.jacobian()),
+                        Lu::Band(lu) => cb.problem.system().jacobian(t, y, &mut lu.jacobian()),
+                        Lu::Dense(lu) => cb.problem.system().jacobian(t, y, &mut lu.jacobian()),
                     }
                     0
                 }
@@ -351,12 +355,12 @@ pub(super) unsafe extern "C" fn linear_system<P: Problem, E: Events>(
 /// `memory` is the live CVODE memory that is calling the linear-system hook; `vectors` are
 /// the hook's y, fy, tmp1, tmp2 and tmp3: distinct live vectors of length n, which nothing
 /// else reads or writes during the call.
-unsafe fn difference_quotients<P: Problem, E: Events>(
-    cb: &Callbacks<'_, P, E>,
+unsafe fn difference_quotients<S: System, E: Events>(
+    cb: &Callbacks<'_, S, E>,
     memory: *mut c_void,
     t: f64,
     vectors: [sys::N_Vector; 5],
-    system: &mut System,
+    system: &mut NewtonSystem,
 ) -> c_int {
     let [y, fy, tmp1, tmp2, tmp3] = vectors;
     // SAFETY: a live memory, which copies its error weights into tmp3, one of its own scratch
@@ -383,19 +387,19 @@ unsafe fn difference_quotients<P: Problem, E: Events>(
     let at = dq::Point { t, y, fy, ewt, h, fnorm };
     let evals = &mut system.rhs_evals;
     let result = match &mut system.lu {
-        Lu::Band(lu) => dq::band_jacobian(cb.problem, &at, ytemp, ftemp, &mut lu.jacobian(), evals),
-        Lu::Dense(lu) => dq::band_jacobian(cb.problem, &at, ytemp, ftemp, &mut lu.jacobian(), evals),
+        Lu::Band(lu) => dq::band_jacobian(&cb.problem, &at, ytemp, ftemp, &mut lu.jacobian(), evals),
+        Lu::Dense(lu) => dq::band_jacobian(&cb.problem, &at, ytemp, ftemp, &mut lu.jacobian(), evals),
     };
     cb.status(result)
 }
 
-pub(super) unsafe extern "C" fn root_trampoline<P: Problem, E: Events>(
+pub(super) unsafe extern "C" fn root_trampoline<S: System, E: Events>(
     t: f64,
     y: sys::N_Vector,
     gout: *mut f64,
     data: *mut c_void,
 ) -> c_int {
-    let body = |cb: &Callbacks<'_, P, E>| {
+    let body = |cb: &Callbacks<'_, S, E>| {
         // SAFETY: y is a live vector of length n, only read; gout is SUNDIALS' array of
         // one slot per event function given to root finding, written here alone.
         let (y, out) = unsafe { (slice(y, cb.n), raw_slice_mut(gout, cb.n_events)) };
@@ -409,7 +413,7 @@ pub(super) unsafe extern "C" fn root_trampoline<P: Problem, E: Events>(
 /// CVODE's `CVProjFn`. `ycur` is only read: CVODE itself adds the correction `corr`, the
 /// output, so that ycur + corr is admissible. `err` is null, as error projection is
 /// switched off (`CVodeSetProjErrEst`).
-pub(super) unsafe extern "C" fn projection<P: Problem, E: Events>(
+pub(super) unsafe extern "C" fn projection<S: System, E: Events>(
     _t: f64,
     ycur: sys::N_Vector,
     corr: sys::N_Vector,
@@ -417,15 +421,16 @@ pub(super) unsafe extern "C" fn projection<P: Problem, E: Events>(
     _err: sys::N_Vector,
     data: *mut c_void,
 ) -> c_int {
-    let body = |cb: &Callbacks<'_, P, E>| {
+    let body = |cb: &Callbacks<'_, S, E>| {
         // SAFETY: ycur (read) and corr (written) are distinct live vectors of length n.
         let (y, corr) = unsafe { (slice(ycur, cb.n), slice_mut(corr, cb.n)) };
-        if cb.problem.is_admissible(y) {
+        let Some(projection) = cb.problem.projection() else { return -1 };
+        if projection.is_admissible(y) {
             corr.fill(0.0);
             return 0;
         }
         corr.copy_from_slice(y);
-        if cb.problem.project(corr) {
+        if projection.project(corr) {
             corr.iter_mut().zip(y).for_each(|(c, y)| *c -= y);
         } else {
             corr.fill(0.0);
@@ -436,14 +441,14 @@ pub(super) unsafe extern "C" fn projection<P: Problem, E: Events>(
     unsafe { guard(data, body) }
 }
 
-pub(super) unsafe extern "C" fn error_handler<P: Problem, E: Events>(
+pub(super) unsafe extern "C" fn error_handler<S: System, E: Events>(
     code: c_int,
     module: *const c_char,
     function: *const c_char,
     msg: *mut c_char,
     data: *mut c_void,
 ) {
-    let body = |cb: &Callbacks<'_, P, E>| {
+    let body = |cb: &Callbacks<'_, S, E>| {
         let text = |p: *const c_char| {
             if p.is_null() {
                 return String::new();
@@ -470,20 +475,40 @@ mod tests {
     //! with `MIRIFLAGS=-Zmiri-tree-borrows` under Tree Borrows (the other tests call C).
     use super::*;
 
+    /// Three unknowns that never change.
+    struct Still;
+
+    impl System for Still {
+        fn len(&self) -> usize {
+            3
+        }
+        fn initial_state(&self) -> Vec<f64> {
+            vec![0.0; 3]
+        }
+        fn rhs(&self, _: f64, _: &[f64], dy: &mut [f64]) -> Result<(), RhsError> {
+            dy.fill(0.0);
+            Ok(())
+        }
+        fn bandwidths(&self) -> (usize, usize) {
+            (0, 0)
+        }
+        fn jacobian<B: BandSink>(&self, _: f64, _: &[f64], _: &mut B) {}
+    }
+
     #[test]
     fn the_user_data_pointer_outlives_callbacks_panics_and_driver_borrows() {
-        let (problem, events) = (3.0f64, ());
-        let data = UserData::new(Callbacks::new(&problem, &events, 3, 0, [1.0, 1e-6, 1e-9]));
+        let (problem, events) = (Still, ());
+        let data = UserData::new(Callbacks::new(Problem::new(&problem), &events, 3, 0, [1.0, 1e-6, 1e-9]));
         // What SUNDIALS keeps, and a reference the driver holds across its calls.
         let (kept, held) = (data.as_ptr(), data.get());
-        let run = |body: fn(&Callbacks<'_, f64, ()>) -> c_int| {
+        let run = |body: fn(&Callbacks<'_, Still, ()>) -> c_int| {
             // SAFETY: `kept` is the pointer of the live `data`.
-            unsafe { guard::<f64, ()>(kept, body) }
+            unsafe { guard::<Still, ()>(kept, body) }
         };
         assert_eq!(
             run(|cb| {
                 cb.message.set("said".into());
-                *cb.problem as c_int
+                cb.problem.system().len() as c_int
             }),
             3
         );

@@ -55,7 +55,7 @@ pub(super) fn arkode_setup(call: &'static str, code: i32) -> FailureKind {
 impl FailureKind {
     /// The readable flag: SUNDIALS' name for a SUNDIALS flag (`CV_CONV_FAILURE`,
     /// `ARK_TOO_MUCH_WORK`, `CVLS_ILL_INPUT`, …) or grainsort's (`EXPLICIT_TOO_MUCH_WORK`,
-    /// `EXPLICIT_RHS_FAIL`, `WALL_BUDGET_EXCEEDED`, `INTERRUPTED`). A used-up step budget keeps the name
+    /// `EXPLICIT_RHS_FAIL`, `WALL_BUDGET_EXCEEDED`, `INTERRUPTED`, `UNSUPPORTED`). A used-up step budget keeps the name
     /// of the integrator's own step limit, so files and messages read as before.
     pub fn flag_name(&self) -> &'static str {
         match *self {
@@ -68,6 +68,7 @@ impl FailureKind {
             FailureKind::Setup { flag, .. } => flag,
             FailureKind::ExplicitRhs(_) => "EXPLICIT_RHS_FAIL",
             FailureKind::Interrupted => "INTERRUPTED",
+            FailureKind::Unsupported { .. } => "UNSUPPORTED",
         }
     }
 
@@ -80,7 +81,10 @@ impl FailureKind {
             FailureKind::StepBudget { method: Method::Erk, .. } => Some(ark::ARK_TOO_MUCH_WORK),
             FailureKind::StepBudget { method: Method::ExplicitFixed, .. } => None,
             FailureKind::StepBudget { .. } => Some(sys::CV_TOO_MUCH_WORK),
-            FailureKind::WallBudget { .. } | FailureKind::ExplicitRhs(_) | FailureKind::Interrupted => None,
+            FailureKind::WallBudget { .. }
+            | FailureKind::ExplicitRhs(_)
+            | FailureKind::Interrupted
+            | FailureKind::Unsupported { .. } => None,
         }
     }
 }
@@ -230,7 +234,7 @@ mod tests {
     fn step_budgets_keep_their_integrators_names() {
         let budget = |method| FailureKind::StepBudget { max_steps: 5, method };
         let named = |method| (budget(method).flag_name(), budget(method).code());
-        assert_eq!(named(Method::BdfBand), ("CV_TOO_MUCH_WORK", Some(-1)));
+        assert_eq!(named(Method::Bdf), ("CV_TOO_MUCH_WORK", Some(-1)));
         assert_eq!(named(Method::Adams), ("CV_TOO_MUCH_WORK", Some(-1)));
         assert_eq!(named(Method::Erk), ("ARK_TOO_MUCH_WORK", Some(-1)));
         assert_eq!(named(Method::ExplicitFixed), ("EXPLICIT_TOO_MUCH_WORK", None));

@@ -1,4 +1,4 @@
-//! A custom SUNMatrix holding a [`System`], grainsort's band ([`BandLu`]) or dense
+//! A custom SUNMatrix holding a [`NewtonSystem`], grainsort's band ([`BandLu`]) or dense
 //! ([`DenseLu`]) Newton matrix with where its Jacobian comes from, and a direct
 //! SUNLinearSolver that factors and solves with it. CVODE's linear-system hook
 //! (`CVodeSetLinSysFn`, `callbacks::linear_system`) fills the matrix with I − γJ; CVODE
@@ -34,7 +34,7 @@ pub(super) enum Jacobian {
 }
 
 /// What the linear-system hook works on.
-pub(super) struct System {
+pub(super) struct NewtonSystem {
     pub lu: Lu,
     pub jacobian: Jacobian,
     /// Whether `lu` holds a J that was evaluated completely: not before the first evaluation,
@@ -46,9 +46,9 @@ pub(super) struct System {
     pub rhs_evals: u64,
 }
 
-impl System {
+impl NewtonSystem {
     pub fn new(lu: Lu, jacobian: Jacobian) -> Self {
-        System { lu, jacobian, current: false, rhs_evals: 0 }
+        NewtonSystem { lu, jacobian, current: false, rhs_evals: 0 }
     }
 
     fn len(&self) -> usize {
@@ -85,7 +85,7 @@ impl System {
 ///
 /// # Safety
 /// `ctx` must be a live context that outlives the matrix.
-pub(super) unsafe fn matrix(system: System, ctx: sys::SUNContext) -> sys::SUNMatrix {
+pub(super) unsafe fn matrix(system: NewtonSystem, ctx: sys::SUNContext) -> sys::SUNMatrix {
     // SAFETY: a live context; the new matrix has a zeroed ops table and no content.
     unsafe {
         let a = sys::SUNMatNewEmpty(ctx);
@@ -106,16 +106,16 @@ pub(super) unsafe fn matrix(system: System, ctx: sys::SUNContext) -> sys::SUNMat
 /// # Safety
 /// `a` is null or a live matrix, and a matrix made by [`matrix`] is not otherwise borrowed
 /// for `'a`.
-pub(super) unsafe fn system<'a>(a: sys::SUNMatrix) -> Option<&'a mut System> {
+pub(super) unsafe fn system<'a>(a: sys::SUNMatrix) -> Option<&'a mut NewtonSystem> {
     // SAFETY: a live matrix answers its ID through its own ops table.
     if a.is_null() || unsafe { sys::SUNMatGetID(a) } != sys::SUNMatrix_ID_SUNMATRIX_CUSTOM {
         return None;
     }
-    // SAFETY: its content is the boxed System (or null once destroyed), not borrowed elsewhere.
-    unsafe { ((*a).content as *mut System).as_mut() }
+    // SAFETY: its content is the boxed NewtonSystem (or null once destroyed), not borrowed elsewhere.
+    unsafe { ((*a).content as *mut NewtonSystem).as_mut() }
 }
 
-/// [`System::rhs_evals`] of a matrix made by [`matrix`]; 0 for any other matrix.
+/// [`NewtonSystem::rhs_evals`] of a matrix made by [`matrix`]; 0 for any other matrix.
 ///
 /// # Safety
 /// `a` is null or a live matrix, and a matrix made by [`matrix`] is not mutably borrowed.
@@ -124,8 +124,8 @@ pub(super) unsafe fn rhs_evals(a: sys::SUNMatrix) -> u64 {
     if a.is_null() || unsafe { sys::SUNMatGetID(a) } != sys::SUNMatrix_ID_SUNMATRIX_CUSTOM {
         return 0;
     }
-    // SAFETY: its content is the boxed System (or null once destroyed), only read here.
-    unsafe { ((*a).content as *const System).as_ref() }.map_or(0, |s| s.rhs_evals)
+    // SAFETY: its content is the boxed NewtonSystem (or null once destroyed), only read here.
+    unsafe { ((*a).content as *const NewtonSystem).as_ref() }.map_or(0, |s| s.rhs_evals)
 }
 
 unsafe extern "C" fn matrix_id(_a: sys::SUNMatrix) -> sys::SUNMatrix_ID {
@@ -138,7 +138,7 @@ unsafe extern "C" fn matrix_destroy(a: sys::SUNMatrix) {
     }
     // SAFETY: the content came from Box::into_raw in `matrix` and is taken once (cleared).
     unsafe {
-        let content = std::mem::replace(&mut (*a).content, null_mut()) as *mut System;
+        let content = std::mem::replace(&mut (*a).content, null_mut()) as *mut NewtonSystem;
         if !content.is_null() {
             drop(Box::from_raw(content));
         }
@@ -184,7 +184,7 @@ unsafe extern "C" fn solver_initialize(_s: sys::SUNLinearSolver) -> c_int {
 
 unsafe extern "C" fn solver_setup(_s: sys::SUNLinearSolver, a: sys::SUNMatrix) -> c_int {
     // SAFETY: CVODE passes the matrix it was given, one of ours, borrowed by nothing else.
-    match unsafe { system(a) }.map(System::factor) {
+    match unsafe { system(a) }.map(NewtonSystem::factor) {
         Some(true) => 0,
         Some(false) => sys::SUNLS_LUFACT_FAIL as c_int, // recoverable: CVODE retries a smaller step
         None => sys::SUNLS_MEM_NULL,

@@ -50,7 +50,7 @@ mod linsys;
 mod multistep;
 mod nvector;
 
-use super::{Advance, Events, Failure, FailureKind, Integrator, Method, Norm, Options, Problem, Stats};
+use super::{Advance, Events, Failure, FailureKind, Integrator, Method, Norm, Options, Problem, Stats, System};
 use callbacks::{
     error_handler, error_weights, quadrature_trampoline, rhs_trampoline, root_trampoline, sensitivity_trampoline,
     Callbacks, UserData,
@@ -294,7 +294,7 @@ impl Drop for Memory {
 /// # Safety
 /// The methods that register callbacks or their user data are `unsafe`: every trampoline
 /// registered with one memory must be for the same `P, E`, and the user data given must
-/// be the pointer of a [`UserData<P, E>`] that is freed after the engine.
+/// be the pointer of a [`UserData<S, E>`] that is freed after the engine.
 trait Engine: Sized {
     /// The flag of a failed allocation (`CV_MEM_FAIL`, `ARK_MEM_FAIL`), for constructors
     /// that return null.
@@ -352,11 +352,11 @@ trait Engine: Sized {
     ///
     /// # Safety
     /// See the trait's.
-    unsafe fn configure<P: Problem, E: Events>(
+    unsafe fn configure<S: System, E: Events>(
         &mut self,
         ctx: &Context,
         y: &Vector,
-        problem: &P,
+        problem: &Problem<'_, S>,
         options: &Options,
     ) -> Call;
 
@@ -407,7 +407,7 @@ trait Engine: Sized {
 
 /// An [`Engine`] over a [`Problem`] and its [`Events`], with the logic they share: the
 /// set-up, a step budget for the whole run, panics resumed, events and failures reported.
-struct Driver<'a, En, P, E> {
+struct Driver<'a, En, S, E> {
     // Freed in this order; see the module notes.
     engine: En,
     y: Vector,
@@ -415,7 +415,7 @@ struct Driver<'a, En, P, E> {
     quad: Option<Vector>,
     /// The sensitivities at `t`, likewise; empty when there are none.
     sens: Vec<Vector>,
-    data: UserData<'a, P, E>,
+    data: UserData<'a, S, E>,
     ctx: Context,
     t: f64,
     max_steps: u64,
@@ -425,23 +425,23 @@ struct Driver<'a, En, P, E> {
 }
 
 /// CVODE for `options.method`, one of its BDF or Adams variants.
-pub(crate) fn cvode<'a, P: Problem, E: Events>(
-    problem: &'a P,
+pub(crate) fn cvode<'a, S: System, E: Events>(
+    problem: Problem<'a, S>,
     events: &'a E,
     options: &Options,
 ) -> Result<Box<dyn Integrator + 'a>, Failure> {
-    Ok(Box::new(Driver::<multistep::Cvode, P, E>::new(problem, events, options)?))
+    Ok(Box::new(Driver::<multistep::Cvode, S, E>::new(problem, events, options)?))
 }
 
 /// ERKStep with the Dormand–Prince 5(4) table. `rtol`, `atol`, `max_steps` and
 /// `initial_step` apply; the order is the table's. The problem's projection is not
 /// applied: ERKStep has no projection interface.
-pub(crate) fn erk<'a, P: Problem, E: Events>(
-    problem: &'a P,
+pub(crate) fn erk<'a, S: System, E: Events>(
+    problem: Problem<'a, S>,
     events: &'a E,
     options: &Options,
 ) -> Result<Box<dyn Integrator + 'a>, Failure> {
-    Ok(Box::new(Driver::<arkode::Erk, P, E>::new(problem, events, options)?))
+    Ok(Box::new(Driver::<arkode::Erk, S, E>::new(problem, events, options)?))
 }
 
 /// The failure of a set-up call, with what SUNDIALS said about it if anything.
@@ -454,13 +454,13 @@ fn setup_failure(kind: FailureKind, said: String) -> Failure {
     Failure { kind, tau: 0.0, step: 0.0, message }
 }
 
-impl<'a, En: Engine, P: Problem, E: Events> Driver<'a, En, P, E> {
+impl<'a, En: Engine, S: System, E: Events> Driver<'a, En, S, E> {
     /// Sets the integrator up at t = 0 from the problem's initial state.
-    fn new(problem: &'a P, events: &'a E, options: &Options) -> Result<Self, Failure> {
+    fn new(problem: Problem<'a, S>, events: &'a E, options: &Options) -> Result<Self, Failure> {
         let null = |Null(call)| setup_failure(En::failed(call, En::MEM_FAIL), String::new());
         // Declared in the reverse of the order of freeing (see the module notes).
         let ctx = Context::new().map_err(null)?;
-        let initial = problem.initial_state();
+        let initial = problem.system().initial_state();
         let n_events = events.count();
         let spread = match options.norm {
             Norm::Rms => 1.0,
@@ -469,21 +469,24 @@ impl<'a, En: Engine, P: Problem, E: Events> Driver<'a, En, P, E> {
         let weights = [spread, options.rtol, options.atol];
         let data = UserData::new(Callbacks::new(problem, events, initial.len(), n_events, weights));
         let y = Vector::new(&initial, &ctx, En::rust_vector(options)).map_err(null)?;
-        let n_quad = problem.quadrature_count();
+        let n_quad = problem.quadrature().map_or(0, |q| q.count());
         let quad = (n_quad > 0)
             .then(|| Vector::new(&vec![0.0; n_quad], &ctx, En::rust_vector(options)))
             .transpose()
             .map_err(null)?;
-        let sens = (0..problem.sensitivity_count())
+        let sensitivity = problem.sensitivity();
+        let sens = (0..sensitivity.map_or(0, |s| s.count()))
             .map(|j| {
                 let mut s0 = vec![0.0; initial.len()];
-                problem.initial_sensitivity(j, &mut s0);
+                if let Some(s) = sensitivity {
+                    s.initial(j, &mut s0);
+                }
                 Vector::new(&s0, &ctx, En::rust_vector(options))
             })
             .collect::<Result<Vec<_>, _>>()
             .map_err(null)?;
         // SAFETY: the trampoline for P, E, whose user data will be `data`.
-        let engine = unsafe { En::create(&ctx, &y, rhs_trampoline::<P, E>, options) }
+        let engine = unsafe { En::create(&ctx, &y, rhs_trampoline::<S, E>, options) }
             .map_err(|kind| setup_failure(kind, data.get().message.take()))?;
         let mut driver = Driver {
             engine,
@@ -497,35 +500,35 @@ impl<'a, En: Engine, P: Problem, E: Events> Driver<'a, En, P, E> {
             method: options.method,
             n_events,
         };
-        match driver.set_up(problem, events, options) {
+        match driver.set_up(&problem, events, options) {
             Ok(()) => Ok(driver),
             Err(kind) => Err(setup_failure(kind, driver.data.get().message.take())),
         }
     }
 
-    fn set_up(&mut self, problem: &P, events: &E, options: &Options) -> Call {
+    fn set_up(&mut self, problem: &Problem<'_, S>, events: &E, options: &Options) -> Call {
         let data = self.data.as_ptr();
         let e = &mut self.engine;
-        // SAFETY: the driver's own UserData<P, E>, freed after the engine (field order),
+        // SAFETY: the driver's own UserData<S, E>, freed after the engine (field order),
         // and trampolines for P, E alone.
         unsafe {
             // Before CVodeInit, so that its errors are captured with their messages.
-            e.set_error_handler(error_handler::<P, E>, data)?;
+            e.set_error_handler(error_handler::<S, E>, data)?;
             e.set_user_data(data)?;
-            e.init(&self.y, rhs_trampoline::<P, E>)?;
-            e.configure::<P, E>(&self.ctx, &self.y, problem, options)?;
+            e.init(&self.y, rhs_trampoline::<S, E>)?;
+            e.configure::<S, E>(&self.ctx, &self.y, problem, options)?;
         }
         // SUNDIALS' tolerance setter checks them; the weight function then replaces the
         // weights it would compute.
         e.set_tolerances(options.rtol, options.atol)?;
         // SAFETY: as above; the weights read the tolerances from the driver's user data.
-        unsafe { e.set_weight_function(error_weights::<P, E>)? };
+        unsafe { e.set_weight_function(error_weights::<S, E>)? };
         if let Some(h0) = options.initial_step {
             e.set_init_step(h0)?;
         }
         if self.n_events > 0 {
             // SAFETY: as above.
-            unsafe { e.root_init(self.n_events, root_trampoline::<P, E>)? };
+            unsafe { e.root_init(self.n_events, root_trampoline::<S, E>)? };
             // SUNDIALS reads one direction per event function: missing ones are both (0).
             let mut directions = events.directions();
             directions.resize(self.n_events, 0);
@@ -534,14 +537,15 @@ impl<'a, En: Engine, P: Problem, E: Events> Driver<'a, En, P, E> {
         }
         if let Some(q) = &self.quad {
             // SAFETY: the trampoline for P, E, as above.
-            let on = unsafe { e.quadrature_init(q, quadrature_trampoline::<P, E>, options.rtol, options.atol)? };
+            let on = unsafe { e.quadrature_init(q, quadrature_trampoline::<S, E>, options.rtol, options.atol)? };
             if !on {
                 self.quad = None;
             }
         }
         if !self.sens.is_empty() {
-            let mut scales: Vec<f64> = (0..self.sens.len()).map(|j| problem.sensitivity_scale(j)).collect();
-            let fs = sensitivity_trampoline::<P, E>;
+            let scale = |j| problem.sensitivity().map_or(1.0, |s| s.scale(j));
+            let mut scales: Vec<f64> = (0..self.sens.len()).map(scale).collect();
+            let fs = sensitivity_trampoline::<S, E>;
             // SAFETY: the trampoline for P, E, as above.
             if !unsafe { e.sensitivity_init(&self.ctx, &self.y, &self.sens, fs, &mut scales)? } {
                 self.sens.clear();
@@ -568,7 +572,7 @@ impl<'a, En: Engine, P: Problem, E: Events> Driver<'a, En, P, E> {
     }
 }
 
-impl<En: Engine, P: Problem, E: Events> Integrator for Driver<'_, En, P, E> {
+impl<En: Engine, S: System, E: Events> Integrator for Driver<'_, En, S, E> {
     fn advance(&mut self, tout: f64) -> Result<Advance, Failure> {
         // max_steps is a budget for the whole run, while SUNDIALS counts per call.
         let taken = self.engine.num_steps().map_err(|kind| self.failure(kind))?;
@@ -642,7 +646,7 @@ impl<En: Engine, P: Problem, E: Events> Integrator for Driver<'_, En, P, E> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::solver::{integrate, integrator, BandSink, RhsError};
+    use crate::solver::{integrate, integrator, BandSink, Configuration, LinearSolver, Projection, RhsError};
     use std::panic::{catch_unwind, AssertUnwindSafe};
 
     /// Where [`Decay`] panics.
@@ -674,7 +678,7 @@ mod tests {
         }
     }
 
-    impl Problem for Decay {
+    impl System for Decay {
         fn len(&self) -> usize {
             3
         }
@@ -694,14 +698,29 @@ mod tests {
             self.check(Site::Jacobian, y);
             (0..y.len()).for_each(|i| jac.set(i, i, -1.0));
         }
-        fn has_projection(&self) -> bool {
-            true
+    }
+
+    impl Projection for Decay {
+        fn is_admissible(&self, _: &[f64]) -> bool {
+            false
         }
         fn project(&self, y: &mut [f64]) -> bool {
             self.check(Site::Projection, y);
             false
         }
     }
+
+    /// The problem of a [`Decay`]: itself, projected onto itself.
+    fn problem(decay: &Decay) -> Problem<'_, Decay> {
+        Problem::new(decay).with_projection(decay)
+    }
+
+    const BAND: Configuration = Configuration::bdf(LinearSolver::Band);
+    const SUNDIALS_BAND: Configuration = Configuration::bdf(LinearSolver::SundialsBand);
+    const DQ_BAND: Configuration = Configuration::bdf(LinearSolver::DqBand);
+    const DENSE: Configuration = Configuration::bdf(LinearSolver::Dense);
+    const ADAMS: Configuration = Configuration::of(Method::Adams);
+    const ERK: Configuration = Configuration::of(Method::Erk);
 
     impl Events for Decay {
         fn count(&self) -> usize {
@@ -716,19 +735,19 @@ mod tests {
         }
     }
 
-    fn options(method: Method) -> Options {
-        Options { method, rtol: 1e-8, atol: 1e-12, ..Options::default() }
+    fn options(method: Configuration) -> Options {
+        Options { rtol: 1e-8, atol: 1e-12, ..Options::default() }.with_configuration(method)
     }
 
     /// Integrates to t = 2, recording event times.
-    fn run(problem: &Decay, method: Method) -> Result<(Vec<f64>, Vec<f64>, Stats), Failure> {
+    fn run(decay: &Decay, method: Configuration) -> Result<(Vec<f64>, Vec<f64>, Stats), Failure> {
         struct Seen(Vec<f64>);
         impl crate::solver::Observer for Seen {
             fn event(&mut self, t: f64, _: usize) {
                 self.0.push(t);
             }
         }
-        let mut integ = integrator(problem, problem, &options(method))?;
+        let mut integ = integrator(problem(decay), decay, &options(method))?;
         let mut seen = Seen(Vec::new());
         integrate(integ.as_mut(), &[0.5, 2.0], &[], &[], &mut seen)?;
         Ok((integ.state().to_vec(), seen.0, integ.stats()))
@@ -736,9 +755,7 @@ mod tests {
 
     #[test]
     fn every_method_solves_the_decay_and_finds_its_event() {
-        for method in
-            [Method::BdfBand, Method::BdfBandSundials, Method::BdfBandDq, Method::BdfDense, Method::Adams, Method::Erk]
-        {
+        for method in [BAND, SUNDIALS_BAND, DQ_BAND, DENSE, ADAMS, ERK] {
             let (y, events, stats) = run(&Decay(None), method).unwrap();
             for (i, yi) in y.iter().enumerate() {
                 let exact = (i + 1) as f64 * (-2.0f64).exp();
@@ -754,11 +771,11 @@ mod tests {
     /// problem, and reach at least the same accuracy.
     #[test]
     fn the_max_norm_tightens_every_methods_test() {
-        for method in [Method::BdfBand, Method::BdfBandSundials, Method::Adams, Method::Erk] {
+        for method in [BAND, SUNDIALS_BAND, ADAMS, ERK] {
             let problem = Decay(None);
             let steps_and_error = |norm| {
                 let options = Options { norm, rtol: 1e-5, atol: 1e-8, ..options(method) };
-                let mut integ = integrator(&problem, &(), &options).unwrap();
+                let mut integ = integrator(Problem::new(&problem), &(), &options).unwrap();
                 integ.advance(2.0).unwrap();
                 let exact = |i: usize| (i + 1) as f64 * (-2.0f64).exp();
                 let error = integ.state().iter().enumerate().fold(0.0f64, |m, (i, y)| m.max((y - exact(i)).abs()));
@@ -775,24 +792,14 @@ mod tests {
     #[test]
     fn a_panic_in_any_callback_is_resumed_after_sundials_returns() {
         let cases = [
-            (
-                Site::Rhs,
-                &[
-                    Method::BdfBand,
-                    Method::BdfBandSundials,
-                    Method::BdfBandDq,
-                    Method::BdfDense,
-                    Method::Adams,
-                    Method::Erk,
-                ][..],
-            ),
+            (Site::Rhs, &[BAND, SUNDIALS_BAND, DQ_BAND, DENSE, ADAMS, ERK][..]),
             // The linear-system hook with the analytic Jacobian (band and dense), and
             // Debian's band Jacobian function.
-            (Site::Jacobian, &[Method::BdfBand, Method::BdfBandSundials, Method::BdfDense]),
-            (Site::Events, &[Method::BdfBand, Method::Adams, Method::Erk]),
-            (Site::Projection, &[Method::BdfBand, Method::BdfBandSundials]),
+            (Site::Jacobian, &[BAND, SUNDIALS_BAND, DENSE]),
+            (Site::Events, &[BAND, ADAMS, ERK]),
+            (Site::Projection, &[BAND, SUNDIALS_BAND]),
             // The right-hand side inside the linear-system hook.
-            (Site::DifferenceQuotient, &[Method::BdfBandDq]),
+            (Site::DifferenceQuotient, &[DQ_BAND]),
         ];
         for (site, methods) in cases {
             for &method in methods {
@@ -802,9 +809,9 @@ mod tests {
                 assert!(msg.starts_with(&format!("injected {site:?} panic")), "{method}, {site:?}: {msg:?}");
             }
         }
-        assert!(run(&Decay(None), Method::BdfBand).is_ok());
+        assert!(run(&Decay(None), BAND).is_ok());
         // Only the difference quotients reach their site.
-        for method in [Method::BdfBand, Method::BdfBandSundials, Method::BdfDense, Method::Adams, Method::Erk] {
+        for method in [BAND, SUNDIALS_BAND, DENSE, ADAMS, ERK] {
             assert!(run(&Decay(Some(Site::DifferenceQuotient)), method).is_ok(), "{method}");
         }
     }
@@ -815,35 +822,36 @@ mod tests {
             let mut o = options(method);
             change(&mut o);
             let problem = Decay(None);
-            integrator(&problem, &problem, &o).err().expect("the set-up fails")
+            integrator(Problem::new(&problem), &problem, &o).err().expect("the set-up fails")
         };
-        let f = setup(Method::BdfBand, |o| o.rtol = -1.0);
+        let f = setup(BAND, |o| o.rtol = -1.0);
         assert_eq!(
             f.kind,
             FailureKind::Setup { call: "CVodeSStolerances", flag: "CV_ILL_INPUT", code: sys::CV_ILL_INPUT }
         );
         // The error handler is installed before anything can fail.
         assert_eq!(f.message, "CVodeSStolerances failed during set-up: reltol < 0 illegal.");
-        let f = setup(Method::Adams, |o| o.max_order = Some(0));
+        let f = setup(ADAMS, |o| o.max_order = Some(0));
         assert_eq!(
             f.kind,
             FailureKind::Setup { call: "CVodeSetMaxOrd", flag: "CV_ILL_INPUT", code: sys::CV_ILL_INPUT }
         );
-        let f = setup(Method::Erk, |o| o.atol = -1.0);
+        let f = setup(ERK, |o| o.atol = -1.0);
         assert_eq!(f.kind, FailureKind::Setup { call: "ERKStepSStolerances", flag: "ARK_ILL_INPUT", code: -22 });
         assert_eq!((f.flag_name(), f.code(), f.tau, f.step), ("ARK_ILL_INPUT", Some(-22), 0.0, 0.0));
         let problem = Decay(None);
-        let f = Driver::<multistep::Cvode, _, _>::new(&problem, &problem, &options(Method::Erk)).err().unwrap();
+        let f = Driver::<multistep::Cvode, _, _>::new(Problem::new(&problem), &problem, &options(ERK)).err().unwrap();
         assert_eq!(f.kind, FailureKind::Setup { call: "CVodeCreate", flag: "CV_ILL_INPUT", code: sys::CV_ILL_INPUT });
     }
 
     #[test]
     fn the_step_budget_spans_calls_and_is_typed() {
-        for method in [Method::BdfBand, Method::Erk] {
+        for method in [BAND, ERK] {
             let problem = Decay(None);
-            let mut integ = integrator(&problem, &(), &Options { max_steps: 8, ..options(method) }).unwrap();
+            let mut integ =
+                integrator(Problem::new(&problem), &(), &Options { max_steps: 8, ..options(method) }).unwrap();
             let f = integ.advance(2.0).unwrap_err();
-            assert_eq!(f.kind, FailureKind::StepBudget { max_steps: 8, method });
+            assert_eq!(f.kind, FailureKind::StepBudget { max_steps: 8, method: method.method });
             assert_eq!(integ.stats().steps, 8);
             assert!(f.tau > 0.0 && f.tau < 2.0 && f.tau == integ.time() && f.step > 0.0, "{f:?}");
             // Nothing is left for a second call, which does not step at all.

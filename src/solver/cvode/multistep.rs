@@ -4,14 +4,16 @@
 
 use super::callbacks::{jacobian, linear_system, projection};
 use super::flags::{cvls_setup, cvode_return, cvode_setup, Return};
-use super::linsys::{self, Jacobian, Lu, System};
+use super::linsys::{self, Jacobian, Lu, NewtonSystem};
 use super::{
     freed, got, non_null, Call, Context, Engine, ErrHandlerFn, EwtFn, LongGetter, Memory, Null, RhsFn, RootFn,
     SensRhsFn, Vector,
 };
 use crate::solver::band::BandLu;
 use crate::solver::dense::DenseLu;
-use crate::solver::{Events, FailureKind, Method, Options, Problem, Stats, DEFAULT_JACOBIAN_STEPS};
+use crate::solver::{
+    Configuration, Events, FailureKind, LinearSolver, Method, Options, Problem, Stats, System, DEFAULT_JACOBIAN_STEPS,
+};
 use std::ffi::{c_int, c_long, c_void};
 use sundials_sys as sys;
 
@@ -45,9 +47,9 @@ impl Drop for Matrix {
     }
 }
 
-struct LinearSolver(sys::SUNLinearSolver);
+struct LinearSolverHandle(sys::SUNLinearSolver);
 
-impl Drop for LinearSolver {
+impl Drop for LinearSolverHandle {
     fn drop(&mut self) {
         // SAFETY: created by SUNLinSol_Band or `linsys::solver`; CVODE does not free it.
         freed("SUNLinSolFree", unsafe { sys::SUNLinSolFree(self.0) });
@@ -70,7 +72,7 @@ pub(super) struct Cvode {
     nonlinear: Option<NonlinearSolver>,
     /// Adams' fixed-point iteration for the sensitivities; BDF's Newton one is CVODES' own.
     nonlinear_sens: Option<NonlinearSolver>,
-    linear: Option<LinearSolver>,
+    linear: Option<LinearSolverHandle>,
     matrix: Option<Matrix>,
 }
 
@@ -89,7 +91,7 @@ impl Cvode {
         let a = matrix.map_err(null)?;
         self.matrix = Some(Matrix(a));
         let ls = solver(a).map_err(null)?;
-        self.linear = Some(LinearSolver(ls));
+        self.linear = Some(LinearSolverHandle(ls));
         // SAFETY: live memory, and a matrix and solver that it uses and that outlive it.
         check_ls("CVodeSetLinearSolver", unsafe { sys::CVodeSetLinearSolver(self.mem(), ls, a) })
     }
@@ -109,7 +111,7 @@ impl Engine for Cvode {
     fn rust_vector(options: &Options) -> bool {
         // Debian's band linear solver accepts only its own serial vector; every other method
         // has grainsort's linear solver, or none.
-        options.method != Method::BdfBandSundials
+        options.configuration() != Configuration::bdf(LinearSolver::SundialsBand)
     }
 
     unsafe fn create(ctx: &Context, _y: &Vector, _rhs: RhsFn, options: &Options) -> Result<Self, FailureKind> {
@@ -170,49 +172,49 @@ impl Engine for Cvode {
         check("CVodeSetNoInactiveRootWarn", unsafe { sys::CVodeSetNoInactiveRootWarn(self.mem()) })
     }
 
-    unsafe fn configure<P: Problem, E: Events>(
+    unsafe fn configure<S: System, E: Events>(
         &mut self,
         ctx: &Context,
         y: &Vector,
-        problem: &P,
+        problem: &Problem<'_, S>,
         options: &Options,
     ) -> Call {
         let mem = self.mem();
-        let order = options.max_order.unwrap_or(options.method.max_order_limit());
+        let order = options.max_order.unwrap_or(options.method.info().max_order);
         let order = c_int::try_from(order).map_err(|_| cvode_setup("CVodeSetMaxOrd", sys::CV_ILL_INPUT))?;
         // SAFETY: live memory.
         check("CVodeSetMaxOrd", unsafe { sys::CVodeSetMaxOrd(mem, order) })?;
-        if options.method != Method::Adams {
+        if options.method.info().implicit {
             let on = options.stability_limit_detection.into();
             // SAFETY: live memory.
             check("CVodeSetStabLimDet", unsafe { sys::CVodeSetStabLimDet(mem, on) })?;
         }
         let n = y.len();
-        let (lower, upper) = problem.bandwidths();
+        let (lower, upper) = problem.system().bandwidths();
         // Every constructor below gets a live context, which outlives what is made
         // with it; `y` is a live serial vector where Debian's solver is used.
-        match options.method {
-            Method::BdfBand | Method::BdfBandDq | Method::BdfDense => {
-                let lu = match options.method {
-                    Method::BdfDense => Lu::Dense(DenseLu::new(n)),
+        match (options.method, options.linear_solver) {
+            (Method::Bdf, LinearSolver::Band | LinearSolver::DqBand | LinearSolver::Dense) => {
+                let lu = match options.linear_solver {
+                    LinearSolver::Dense => Lu::Dense(DenseLu::new(n)),
                     _ => Lu::Band(BandLu::new(n, lower, upper)),
                 };
                 // The difference quotients read the error weights and step size from this
                 // memory, which is freed before the matrix (field order).
-                let source = match options.method {
-                    Method::BdfBandDq => Jacobian::DifferenceQuotient { memory: mem },
+                let source = match options.linear_solver {
+                    LinearSolver::DqBand => Jacobian::DifferenceQuotient { memory: mem },
                     _ => Jacobian::Analytic,
                 };
                 // SAFETY: as above.
-                let a = unsafe { linsys::matrix(System::new(lu, source), ctx.0) };
+                let a = unsafe { linsys::matrix(NewtonSystem::new(lu, source), ctx.0) };
                 self.attach(non_null("SUNMatNewEmpty", a), |_| {
                     // SAFETY: as above.
                     non_null("SUNLinSolNewEmpty", unsafe { linsys::solver(ctx.0) })
                 })?;
                 // SAFETY: live memory with the linear solver attached.
-                check_ls("CVodeSetLinSysFn", unsafe { sys::CVodeSetLinSysFn(mem, Some(linear_system::<P, E>)) })?;
+                check_ls("CVodeSetLinSysFn", unsafe { sys::CVodeSetLinSysFn(mem, Some(linear_system::<S, E>)) })?;
             }
-            Method::BdfBandSundials => {
+            (Method::Bdf, LinearSolver::SundialsBand) => {
                 let (n, lower, upper) =
                     (n as sys::sunindextype, lower as sys::sunindextype, upper as sys::sunindextype);
                 // SAFETY: as above.
@@ -220,9 +222,9 @@ impl Engine for Cvode {
                 // SAFETY: as above.
                 self.attach(a, |a| non_null("SUNLinSol_Band", unsafe { sys::SUNLinSol_Band(y.0, a, ctx.0) }))?;
                 // SAFETY: live memory with the linear solver attached.
-                check_ls("CVodeSetJacFn", unsafe { sys::CVodeSetJacFn(mem, Some(jacobian::<P, E>)) })?;
+                check_ls("CVodeSetJacFn", unsafe { sys::CVodeSetJacFn(mem, Some(jacobian::<S, E>)) })?;
             }
-            Method::Adams => {
+            (Method::Adams, _) => {
                 // SAFETY: as above.
                 let nls = non_null("SUNNonlinSol_FixedPoint", unsafe { sys::SUNNonlinSol_FixedPoint(y.0, 0, ctx.0) })
                     .map_err(null)?;
@@ -231,18 +233,18 @@ impl Engine for Cvode {
                 check("CVodeSetNonlinearSolver", unsafe { sys::CVodeSetNonlinearSolver(mem, nls) })?;
             }
             // Refused by `create`.
-            Method::Erk | Method::ExplicitFixed => return Err(cvode_setup("CVodeCreate", sys::CV_ILL_INPUT)),
+            _ => return Err(cvode_setup("CVodeCreate", sys::CV_ILL_INPUT)),
         }
-        if options.method.is_bdf() {
+        if options.method.info().implicit {
             let steps = options.jacobian_steps.unwrap_or(DEFAULT_JACOBIAN_STEPS);
             let steps =
                 c_long::try_from(steps).map_err(|_| cvode_setup("CVodeSetJacEvalFrequency", sys::CV_ILL_INPUT))?;
             // SAFETY: live memory with the linear solver attached.
             check_ls("CVodeSetJacEvalFrequency", unsafe { sys::CVodeSetJacEvalFrequency(mem, steps) })?;
         }
-        if problem.has_projection() && options.method != Method::Adams {
+        if problem.projection().is_some() && options.method.info().projects {
             // SAFETY: live memory.
-            check("CVodeSetProjFn", unsafe { sys::CVodeSetProjFn(mem, Some(projection::<P, E>)) })?;
+            check("CVodeSetProjFn", unsafe { sys::CVodeSetProjFn(mem, Some(projection::<S, E>)) })?;
             // The correction only clips overshoots of the size of the local error;
             // the error estimate stays as computed.
             // SAFETY: live memory with a projection function.
@@ -386,7 +388,8 @@ impl Engine for Cvode {
 mod tests {
     //! The linear-system hook's difference quotients through CVODE: what they count and how
     //! the right-hand side's failures inside them reach CVODE.
-    use crate::solver::{integrator, BandSink, FailureKind, Method, Options, Problem, RhsError, Stats};
+    use crate::solver::{integrator, BandSink, Configuration, FailureKind, LinearSolver, Options, Problem, RhsError};
+    use crate::solver::{Stats, System};
     use std::cell::Cell;
 
     /// dy/dt = −y from (1, 2, 3), counting its right-hand sides. Every state CVODE forms keeps
@@ -405,7 +408,7 @@ mod tests {
         }
     }
 
-    impl Problem for Decay {
+    impl System for Decay {
         fn len(&self) -> usize {
             3
         }
@@ -429,21 +432,23 @@ mod tests {
         }
     }
 
-    fn run(problem: &Decay, method: Method) -> Result<(Vec<f64>, Stats), crate::solver::Failure> {
-        let options = Options { method, rtol: 1e-8, atol: 1e-12, ..Options::default() };
-        let mut integ = integrator(problem, &(), &options)?;
+    const DQ: Configuration = Configuration::bdf(LinearSolver::DqBand);
+
+    fn run(problem: &Decay, method: Configuration) -> Result<(Vec<f64>, Stats), crate::solver::Failure> {
+        let options = Options { rtol: 1e-8, atol: 1e-12, ..Options::default() }.with_configuration(method);
+        let mut integ = integrator(Problem::new(problem), &(), &options)?;
         integ.advance(2.0)?;
         Ok((integ.state().to_vec(), integ.stats()))
     }
 
     #[test]
     fn every_right_hand_side_is_counted() {
-        for method in [Method::BdfBand, Method::BdfBandDq, Method::BdfDense, Method::BdfBandSundials] {
+        for method in LinearSolver::ALL.map(Configuration::bdf) {
             let problem = Decay::new(0, RhsError::NonFinite);
             let (y, stats) = run(&problem, method).unwrap();
             assert!((y[2] - 3.0 * (-2.0f64).exp()).abs() < 1e-7, "{method}: {y:?}");
             assert_eq!(stats.rhs_evals, problem.calls.get(), "{method}: {stats:?}");
-            let per_jacobian = if method == Method::BdfBandDq { 3 } else { 0 };
+            let per_jacobian = if method == DQ { 3 } else { 0 };
             assert_eq!(stats.rhs_evals_jacobian, per_jacobian * stats.jacobian_evals, "{method}: {stats:?}");
         }
     }
@@ -454,9 +459,9 @@ mod tests {
     /// evaluations untaken.
     #[test]
     fn a_recoverable_failure_in_the_difference_quotients_is_retried() {
-        let clean = run(&Decay::new(0, RhsError::NonFinite), Method::BdfBandDq).unwrap().1;
+        let clean = run(&Decay::new(0, RhsError::NonFinite), DQ).unwrap().1;
         let problem = Decay::new(2, RhsError::NonFinite);
-        let (y, stats) = run(&problem, Method::BdfBandDq).unwrap();
+        let (y, stats) = run(&problem, DQ).unwrap();
         assert_eq!(problem.failures.get(), 0, "both failures happened");
         assert!((y[2] - 3.0 * (-2.0f64).exp()).abs() < 1e-7, "{y:?}");
         assert_eq!(stats.rhs_evals, problem.calls.get(), "{stats:?}");
@@ -468,7 +473,7 @@ mod tests {
     #[test]
     fn an_interrupt_in_the_difference_quotients_ends_the_run() {
         let problem = Decay::new(1, RhsError::Interrupted);
-        let failure = run(&problem, Method::BdfBandDq).unwrap_err();
+        let failure = run(&problem, DQ).unwrap_err();
         assert_eq!(failure.kind, FailureKind::Interrupted, "{failure:?}");
         assert!(failure.tau > 0.5 && failure.tau < 2.0, "{failure:?}");
     }
