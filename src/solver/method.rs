@@ -264,7 +264,7 @@ mod tests {
         for m in Method::ALL {
             let i = m.info();
             assert_eq!(i.implicit, m == Method::Bdf);
-            assert!(!(i.sensitivities && !i.error_test), "{m}: sensitivities need the error test");
+            assert!(!i.sensitivities || i.error_test, "{m}: sensitivities need the error test");
         }
     }
 }
