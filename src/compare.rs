@@ -7,7 +7,8 @@
 
 use crate::scene::ProfileOutput;
 use crate::solver::{Configuration, FailureKind, Stats};
-use crate::{simulate, CentroidRow, Error, Scene, Solution};
+use crate::scene::SceneError;
+use crate::{CentroidRow, Mode, Outcome, Run, Scene, Solution};
 use serde::Serialize;
 use std::collections::HashMap;
 use std::fmt;
@@ -54,7 +55,7 @@ pub struct MethodRun {
 
 /// Runs `scene` with `method`, within `max_seconds` of wall time if given. Only a scene
 /// error is an `Err`; a solver failure or a budget stop is a [`MethodRun`] with its counts.
-pub fn run_method(scene: &Scene, method: Configuration, max_seconds: Option<f64>) -> Result<MethodRun, Error> {
+pub fn run_method(scene: &Scene, method: Configuration, max_seconds: Option<f64>) -> Result<MethodRun, SceneError> {
     let mut s = scene.clone();
     s.solver = s.solver.with_configuration(method);
     let info = method.method.info();
@@ -64,16 +65,13 @@ pub fn run_method(scene: &Scene, method: Configuration, max_seconds: Option<f64>
     s.solver.max_seconds = max_seconds;
     s.output.profiles = ProfileOutput::None;
     s.output.centroids = true;
-    let (solution, status, outcome) = match simulate(&s) {
-        Ok(solution) => {
-            let outcome = format!("{} at τ = {:.6e}", solution.stop, solution.tau_end);
-            (solution, Status::Completed, outcome)
+    let Outcome { solution, failure, .. } = Run::new(&s).mode(Mode::Plain).execute()?;
+    let (status, outcome) = match failure {
+        None => (Status::Completed, format!("{} at τ = {:.6e}", solution.stop, solution.tau_end)),
+        Some(f) if matches!(f.kind, FailureKind::WallBudget { .. }) => {
+            (Status::BudgetExceeded, format!("budget exceeded at τ = {:.6e}", f.tau))
         }
-        Err(Error::Solver { failure, partial }) if matches!(failure.kind, FailureKind::WallBudget { .. }) => {
-            (*partial, Status::BudgetExceeded, format!("budget exceeded at τ = {:.6e}", failure.tau))
-        }
-        Err(Error::Solver { failure, partial }) => (*partial, Status::Failed, failure.to_string()),
-        Err(e) => return Err(e),
+        Some(f) => (Status::Failed, f.to_string()),
     };
     let Solution { tau_end, stats, wall_seconds, final_state, centroids, .. } = solution;
     Ok(MethodRun {
@@ -101,7 +99,7 @@ impl Reference {
     /// Runs `bdf-band` at [`REFERENCE_TOLERANCE`] on `scene`'s grid to the latest
     /// `tau_end` of `runs`, with outputs at the scene's output times before it and at
     /// every `tau_end`.
-    pub fn new(scene: &Scene, runs: &[MethodRun]) -> Result<Reference, Error> {
+    pub fn new(scene: &Scene, runs: &[MethodRun]) -> Result<Reference, crate::Error> {
         let end = runs.iter().map(|r| r.tau_end).fold(0.0, f64::max);
         let mut times: Vec<f64> = scene.output_times().into_iter().filter(|&t| t > 0.0 && t <= end).collect();
         times.extend(runs.iter().map(|r| r.tau_end).filter(|&t| t > 0.0));
@@ -120,7 +118,7 @@ impl Reference {
         s.time.stop_at_steady = None;
         s.output.profiles = ProfileOutput::All;
         s.output.centroids = true;
-        let solution = simulate(&s)?;
+        let solution = crate::simulate(&s)?;
         let rows = solution.tau.iter().enumerate().map(|(i, t)| (t.to_bits(), i)).collect();
         Ok(Reference { solution, rows })
     }
@@ -165,7 +163,7 @@ pub fn compare(
     methods: &[Configuration],
     max_seconds: Option<f64>,
     done: &mut dyn FnMut(&MethodRun),
-) -> Result<Comparison, Error> {
+) -> Result<Comparison, SceneError> {
     scene.validate()?;
     let scene = scene.resolved();
     let mut runs = Vec::new();

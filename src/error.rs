@@ -1,31 +1,15 @@
-//! The crate's error type.
+//! The error of [`crate::simulate`], the shorthand that drops a failed run's partial solution.
 
 use crate::scene::SceneError;
 use crate::solver::Failure;
-use crate::Solution;
 
-/// Why a run could not complete.
-#[derive(Debug, thiserror::Error)]
+/// Why [`crate::simulate`] returned no solution.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum Error {
     /// The scene is invalid.
     #[error(transparent)]
     Scene(#[from] SceneError),
-    /// The integrator failed; `partial` holds everything computed up to `failure.tau`.
-    #[error("solver failed: {failure}")]
-    Solver {
-        /// Flag, τ, step size and message.
-        failure: Failure,
-        /// The outputs up to the failure, and the state at it.
-        partial: Box<Solution>,
-    },
-}
-
-impl Error {
-    /// The results computed before a solver failure.
-    pub fn partial(&self) -> Option<&Solution> {
-        match self {
-            Error::Solver { partial, .. } => Some(partial),
-            Error::Scene(_) => None,
-        }
-    }
+    /// The run failed; [`crate::Run`] keeps its partial solution in the [`crate::Outcome`].
+    #[error("solver failed: {0}")]
+    Solver(#[from] Failure),
 }

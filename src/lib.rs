@@ -7,7 +7,7 @@
 //! with a banded Jacobian, in the CVODES library), which keeps slow slopes (10°–20°) and long horizons practical.
 //!
 //! ```
-//! use grainsort::{simulate, steady_state, Scene, StopReason};
+//! use grainsort::{steady_state, Run, Scene, StopReason};
 //!
 //! // The docs/model.md defaults at 20°, on 100 cells, stopped at 95 % sorting progress.
 //! let mut scene = Scene::default();
@@ -16,7 +16,9 @@
 //! scene.time.end = Some(1e5);
 //! scene.time.stop_at_progress = Some(0.95);
 //!
-//! let solution = simulate(&scene)?;
+//! // A failed run is an outcome too: its `failure` says why, its `solution` is kept.
+//! let outcome = Run::new(&scene).execute()?;
+//! let solution = outcome.into_completed()?;
 //! assert_eq!(solution.stop, StopReason::Progress { level: 0.95 });
 //! assert!(solution.conservation_error < 1e-12);
 //! let t95 = solution.time_to_progress(0.95).expect("the run stopped there");
@@ -33,10 +35,13 @@
 //! ```
 //!
 //! Modules: [`model`] (coefficients, steady state), [`discretise`] (finite volumes and the
-//! band Jacobian), [`solver`] (the [`solver::Problem`] trait, CVODE and the executor),
-//! [`scene`] (validated configuration), [`mod@sensitivity`] (forward sensitivities), [`mod@fit`] (calibration to measurements), [`sweep`] (parameter studies), [`stress`] (the
-//! stability grid), [`compare`] (one scene with several methods, measured against a tight
-//! reference), [`mod@verify`] (error estimates of a run, and refinement to an accuracy) and [`output`] (files).
+//! band Jacobian), [`solver`] (the capabilities a [`solver::Problem`] is made of, CVODE and the
+//! executor), [`scene`] (configuration and its validation), [`run`] (the one entry point of a
+//! run, and its [`Solution`]), [`mod@sensitivity`] (forward sensitivities), [`mod@fit`]
+//! (calibration to measurements), [`sweep`] (parameter studies), [`stress`] (the stability
+//! grid), [`compare`] (one scene with several methods, measured against a tight reference),
+//! [`mod@verify`] (error estimates of a run, and refinement to an accuracy) and [`output`]
+//! (files).
 
 #![warn(missing_docs)]
 #![deny(unsafe_code)]
@@ -49,7 +54,7 @@ pub mod model;
 pub mod output;
 pub mod scene;
 pub mod sensitivity;
-mod simulate;
+pub mod run;
 pub mod solver;
 pub mod stress;
 pub mod sweep;
@@ -61,13 +66,13 @@ pub use fit::{fit, FitError, FitOptions, FitProblem, FitResult};
 pub use model::{CoefficientSet, Coefficients, Model, Physics};
 pub use ndarray;
 pub use scene::{CellSpacing, ProfileOutput, Scene, SceneError, Spacing};
-pub use sensitivity::{sensitivity, sensitivity_with, Parameter, Sensitivities};
-pub use simulate::{
-    simulate, simulate_with, steady_state, CentroidRow, ProgressTime, Solution, SteadyState, StopReason, TransportRow,
-    PROGRESS_LEVELS,
+pub use run::{
+    simulate, steady_state, CentroidRow, Mode, Outcome, Prepared, ProgressTime, Run, Solution, SteadyState,
+    StopReason, TransportRow, PROGRESS_LEVELS,
 };
-pub use solver::{Failure, Method, Observer, Options, Stats};
-pub use verify::{estimate, estimate_with, refine, refine_with, verify, verify_with, ErrorEstimate, Verified};
+pub use sensitivity::{Parameter, Sensitivities};
+pub use solver::{Failure, FailureKind, Method, Observer, Options, Stats};
+pub use verify::{AccuracyReport, ErrorEstimate, EstimateFailure};
 pub use warning::Warning;
 
 /// Version of the SUNDIALS that grainsort was built against, e.g. "6.4.1".

@@ -32,9 +32,9 @@
 use crate::discretise::FiniteVolume;
 use crate::model::{centroids, steady_x, Centroids, Grains, Inputs, Physics};
 use crate::scene::{self, FieldRange, Scene, SceneError};
-use crate::simulate::{simulate_extended, steady_constant};
-use crate::solver::{BandSink, Integrator, Method, Observer, RhsError, Sensitivity, Stats, System};
-use crate::{Error, Solution, StopReason};
+use crate::run::{self, Context, Prepared};
+use crate::solver::{BandSink, Failure, Integrator, Method, Observer, RhsError, Sensitivity, Stats, System};
+use crate::{Solution, StopReason};
 use ndarray::{Array1, Array2};
 use num_dual::{Dual64, DualNum};
 use serde::{Deserialize, Serialize};
@@ -293,11 +293,10 @@ pub struct ProgressSensitivity {
     pub tau: Derivatives,
 }
 
-/// What [`sensitivity`] computed: the run and its sensitivities.
+/// The sensitivities of a run's results ([`crate::Run::sensitivities`]; the run's solution is
+/// the [`crate::Outcome`]'s).
 #[derive(Debug, Clone)]
 pub struct Sensitivities {
-    /// The run itself, as [`crate::simulate`] gives it.
-    pub solution: Solution,
     /// The parameters θ_j, in the order of every per-parameter list below.
     pub params: Vec<Parameter>,
     /// Their values.
@@ -326,47 +325,54 @@ impl Sensitivities {
     /// The sensitivities of t_p at `level`, if the run reached it (levels matched as in
     /// [`Solution::time_to_progress`]).
     pub fn time_to_progress(&self, level: f64) -> Option<&Derivatives> {
-        let close = |l: f64| (l - level).abs() <= 4.0 * f64::EPSILON * level.abs();
-        self.t_progress.iter().find(|p| close(p.level)).map(|p| &p.tau)
+        self.t_progress.iter().find(|p| run::same_level(p.level, level)).map(|p| &p.tau)
     }
 }
 
-/// Runs `scene` with the forward sensitivities of X with respect to `params`. The scene's
-/// method must be one of CVODE's: `erk` and `explicit-fixed` have no sensitivities. A solver
-/// failure is [`Error::Solver`] with the run's partial solution, as for [`crate::simulate`].
-pub fn sensitivity(scene: &Scene, params: &[Parameter]) -> Result<Sensitivities, Error> {
-    sensitivity_with(scene, params, &mut ())
-}
-
-/// [`sensitivity`], reporting the run to `observer` as [`crate::simulate_with`] does (its
-/// [`Observer::interrupt`] flag included).
-pub fn sensitivity_with(
-    scene: &Scene,
-    params: &[Parameter],
-    observer: &mut dyn Observer,
-) -> Result<Sensitivities, Error> {
-    if !scene.solver.method.info().sensitivities {
+/// Refuses sensitivities a run of `prepared` cannot give: with a method that has none, or
+/// with respect to a field of `[grains]` in a scene that gives the ratios.
+pub(crate) fn check(prepared: &Prepared, params: &[Parameter]) -> Result<(), SceneError> {
+    let method = prepared.scene.solver.method;
+    if !params.is_empty() && !method.info().sensitivities {
         let with: Vec<&str> = Method::ALL.into_iter().filter(|m| m.info().sensitivities).map(Method::name).collect();
-        return Err(Error::Scene(SceneError::Range {
+        return Err(SceneError::Range {
             field: "solver.method",
-            value: format!("{:?}", scene.solver.method.name()),
-            allowed: format!("a method with sensitivities ({}): {} has none", with.join(", "), scene.solver.method),
-        }));
+            value: format!("{:?}", method.name()),
+            allowed: format!("a method with sensitivities ({}): {method} has none", with.join(", ")),
+        });
     }
-    if let Some(p) = params.iter().find(|p| p.of_grains() && scene.physics.grains.is_none()) {
-        return Err(Error::Scene(SceneError::Range {
+    if let Some(p) = params.iter().find(|p| p.of_grains() && prepared.scene.physics.grains.is_none()) {
+        return Err(SceneError::Range {
             field: p.key(),
             value: "a sensitivity parameter".into(),
             allowed: "only in a scene that gives [grains] (this one gives the ratios)".into(),
-        }));
+        });
     }
-    let mut collector = Collector { records: Vec::new(), pending_output: false, outer: observer };
-    // The ratios that [grains] gives, as the run (on the resolved scene) uses them.
-    let chain = Chain::new(&scene.physics.with_grains(), params);
-    let solution = simulate_extended(scene, |scene, _, op| Sensitive::new(&scene.physics, op, &chain), &mut collector)?;
-    let derive = Derive::new(&solution, params)?;
-    chain.expand(&mut collector.records, &derive.op);
-    Ok(derive.all(collector.records, solution))
+    Ok(())
+}
+
+/// Integrates `prepared` with the forward sensitivities of X with respect to `params` (checked
+/// by [`check`]), reporting to `context`: the solution, its failure if any, and the
+/// sensitivities of a run that completed.
+pub(crate) fn integrate(
+    prepared: &Prepared,
+    params: &[Parameter],
+    context: Context,
+) -> (Solution, Option<Failure>, Option<Sensitivities>) {
+    let physics = &prepared.scene.physics;
+    let op = &prepared.layer.op;
+    let chain = Chain::new(physics, params);
+    let sensitive = Sensitive::new(physics, op, &chain);
+    let mut collector = Collector { records: Vec::new(), pending_output: false, outer: context.observer };
+    let inner = Context { observer: &mut collector, interrupt: context.interrupt };
+    let (solution, failure) = run::integrate(prepared, Some(&sensitive), inner);
+    if failure.is_some() {
+        return (solution, failure, None);
+    }
+    let derive = Derive::new(prepared, &solution, params);
+    chain.expand(&mut collector.records, op);
+    let sensitivities = derive.all(collector.records, &solution);
+    (solution, None, Some(sensitivities))
 }
 
 /// How every parameter's sensitivity is made from the few that CVODES integrates.
@@ -450,8 +456,8 @@ impl Chain {
 }
 
 /// The scene's operator with the forward sensitivity equations of a [`Chain`]'s bases.
-struct Sensitive {
-    op: FiniteVolume,
+struct Sensitive<'a> {
+    op: &'a FiniteVolume,
     /// Per base, the operator whose right-hand side is ∂f/∂θ_j; `None` where it is zero.
     derivatives: Vec<Option<FiniteVolume>>,
     /// The initial sensitivity of every cell, per base.
@@ -462,8 +468,8 @@ struct Sensitive {
     band: RefCell<Tridiagonal>,
 }
 
-impl Sensitive {
-    fn new(physics: &Physics, op: &FiniteVolume, chain: &Chain) -> Self {
+impl<'a> Sensitive<'a> {
+    fn new(physics: &Physics, op: &'a FiniteVolume, chain: &Chain) -> Self {
         let (mut derivatives, mut initial, mut scales) = (Vec::new(), Vec::new(), Vec::new());
         for &base in &chain.bases {
             // ∂f/∂K at fixed P; ∂f/∂X̄ = 0 at fixed K and P, X̄ entering through the initial state.
@@ -475,11 +481,11 @@ impl Sensitive {
             scales.push(if base == Base::K && chain.k != 0.0 { chain.k.abs() } else { 1.0 });
         }
         let band = RefCell::new(Tridiagonal::new(op.len()));
-        Sensitive { op: op.clone(), derivatives, initial, scales, band }
+        Sensitive { op, derivatives, initial, scales, band }
     }
 }
 
-impl Sensitivity for Sensitive {
+impl Sensitivity for Sensitive<'_> {
     fn count(&self) -> usize {
         self.derivatives.len()
     }
@@ -581,9 +587,6 @@ impl Observer for Collector<'_> {
         self.outer.reached(integ);
     }
 
-    fn interrupt(&self) -> Option<Arc<AtomicBool>> {
-        self.outer.interrupt()
-    }
 }
 
 /// One parameter's dual-number view of the scene: the coefficients, c(z) and r_A/r_B with
@@ -599,13 +602,13 @@ struct Seeded {
 }
 
 /// Derives every result from the records of a run.
-struct Derive {
+struct Derive<'a> {
     z: Vec<f64>,
     widths: Vec<f64>,
     steady_state: Vec<f64>,
     stop: StopReason,
     params: Vec<Parameter>,
-    op: FiniteVolume,
+    op: &'a FiniteVolume,
     seeded: Vec<Seeded>,
     /// c(z) and r_A/r_B without derivatives, for rates in τ.
     conc: Vec<Dual64>,
@@ -617,15 +620,14 @@ fn duals(x: &[f64], dx: &[f64]) -> Vec<Dual64> {
     x.iter().zip(dx).map(|(&x, &d)| Dual64::new(x, d)).collect()
 }
 
-impl Derive {
-    fn new(solution: &Solution, params: &[Parameter]) -> Result<Self, SceneError> {
-        let scene = &solution.scene;
-        let physics = &scene.physics;
-        let co = solution.coefficients;
-        let op = FiniteVolume::new(physics, &co, scene.grid()?);
+impl<'a> Derive<'a> {
+    fn new(prepared: &'a Prepared, solution: &Solution, params: &[Parameter]) -> Self {
+        let physics = &prepared.scene.physics;
+        let co = prepared.coefficients;
+        let op = &prepared.layer.op;
         let z = solution.z.as_slice().unwrap_or(&[]);
         let widths = solution.widths.as_slice().unwrap_or(&[]);
-        let c_inf = steady_constant(&op, co.k, physics.mean_x)?;
+        let c_inf = prepared.layer.steady_constant;
         let total: f64 = op.weights().iter().sum();
         // Σ W_i X∞(z_i; C, K) − X̄ Σ W_i, whose zero defines C.
         let mass = |c: Dual64, k: Dual64, mean: Dual64| {
@@ -649,7 +651,7 @@ impl Derive {
             .collect();
         let conc = solution.concentration.iter().map(|&c| Dual64::from(c)).collect();
         let size_ratio = Dual64::from(physics.size_ratio);
-        Ok(Derive {
+        Derive {
             z: z.to_vec(),
             widths: widths.to_vec(),
             steady_state: solution.steady_state.to_vec(),
@@ -659,7 +661,7 @@ impl Derive {
             seeded,
             conc,
             size_ratio,
-        })
+        }
     }
 
     fn grid(&self) -> (&[f64], &[f64]) {
@@ -727,7 +729,7 @@ impl Derive {
         }
     }
 
-    fn all(self, mut records: Vec<Record>, solution: Solution) -> Sensitivities {
+    fn all(self, mut records: Vec<Record>, solution: &Solution) -> Sensitivities {
         let m = self.params.len();
         let theta: Vec<f64> = self.params.iter().map(|p| p.value(&solution.scene.physics)).collect();
         if records.is_empty() {
@@ -794,7 +796,6 @@ impl Derive {
             final_z_a,
             final_z_b,
             final_separation,
-            solution,
         }
     }
 }

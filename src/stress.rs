@@ -5,7 +5,7 @@
 use crate::model::Model;
 use crate::scene::{CellSpacing, ProfileOutput, Scene};
 use crate::solver::FailureKind;
-use crate::{simulate, Error, Solution, StopReason};
+use crate::{Mode, Outcome as RunOutcome, Run, StopReason};
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -204,18 +204,18 @@ pub fn evaluate(case: &Case) -> Report {
     scene.time.outputs = Some(output_times(first, 1e6 * unit));
     scene.time.stop_at_steady = Some(MAX_STEADY_STATE_ERROR);
 
-    let record = |report: &mut Report, run: Result<Solution, Error>| {
-        let (solution, outcome) = match run {
-            Ok(s) => {
-                let stop = s.stop;
-                (s, Ok(stop))
-            }
-            Err(Error::Solver { failure, partial }) => (*partial, Err(failure)),
-            Err(Error::Scene(e)) => {
+    let record = |report: &mut Report, scene: &Scene| {
+        let RunOutcome { solution, failure, .. } = match Run::new(scene).mode(Mode::Plain).execute() {
+            Ok(outcome) => outcome,
+            Err(e) => {
                 report.outcome = Outcome::Violation("invalid-scene".into());
                 report.message = e.to_string();
                 return None;
             }
+        };
+        let outcome = match failure {
+            None => Ok(solution.stop),
+            Some(f) => Err(f),
         };
         report.steps += solution.stats.steps;
         report.wall_seconds += solution.wall_seconds;
@@ -233,7 +233,7 @@ pub fn evaluate(case: &Case) -> Report {
         }
     };
 
-    let Some((t_steady, reason)) = record(&mut report, simulate(&scene)) else { return report };
+    let Some((t_steady, reason)) = record(&mut report, &scene) else { return report };
     if !matches!(reason, StopReason::SteadyState { .. }) {
         report.outcome = Outcome::Violation("no-steady-state".into());
         report.message = format!("max |X − X∞| = {:.2e} at τ_end = {t_steady:.3e}", report.steady_state_error);
@@ -245,7 +245,7 @@ pub fn evaluate(case: &Case) -> Report {
     scene.time.end = Some(report.horizon);
     scene.time.outputs = Some(output_times(first.min(0.01 * report.horizon), report.horizon));
     scene.time.stop_at_steady = None;
-    if record(&mut report, simulate(&scene)).is_none() {
+    if record(&mut report, &scene).is_none() {
         return report;
     }
     let violations = [

@@ -39,12 +39,11 @@
 //!
 //! docs/stability.md ("Error estimates") checks these estimates against converged runs.
 
-use crate::model::centroids;
+use crate::run::{integrate, Context, Outcome, Prepared};
 use crate::scene::{ProfileOutput, Scene, SceneError, MAX_CELLS};
-use crate::solver::Observer;
-use crate::{simulate_with, Error, Solution, StopReason};
+use crate::solver::Failure;
+use crate::{Solution, StopReason};
 use serde::Serialize;
-use std::collections::BTreeMap;
 
 /// The spatial and temporal differences are taken between runs at the base's tolerances
 /// divided by this, so that what is left of their temporal error (about 1/100 of the base's
@@ -119,8 +118,10 @@ pub struct RunCost {
 /// `summary.json`'s `error_estimate`: the estimated error of the base run's results.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ErrorEstimate {
-    /// Absolute error of each progress time t_p, in τ, keyed as [`Solution::t_progress`].
-    pub t_progress: BTreeMap<String, Estimate>,
+    /// Absolute error of each progress time t_p, in τ, by level (in the files keyed as the
+    /// levels of `t_progress`, "0.5", …).
+    #[serde(with = "crate::run::by_level")]
+    pub t_progress: Vec<(f64, Estimate)>,
     /// Error of the final centroid of A.
     pub z_a: Estimate,
     /// Error of the final centroid of B.
@@ -132,16 +133,22 @@ pub struct ErrorEstimate {
 }
 
 impl ErrorEstimate {
+    /// The estimated error of t_p at `level`, if the base reached it (levels matched as in
+    /// [`Solution::time_to_progress`]).
+    pub fn time_to_progress(&self, level: f64) -> Option<&Estimate> {
+        self.t_progress.iter().find(|(l, _)| crate::run::same_level(*l, level)).map(|(_, e)| e)
+    }
+
     /// The largest relative error of the progress times and the final centroids, with
     /// its spatial and temporal parts: what [`refine`] drives below its target.
     pub fn worst_relative(&self, solution: &Solution) -> Relative {
         let mut worst = Relative { total: 0.0, spatial: 0.0, temporal: 0.0 };
-        let finals = final_centroids(solution);
+        let finals = solution.final_centroids();
         let values = self
             .t_progress
             .iter()
-            .filter_map(|(k, e)| solution.t_progress().get(k).map(|&t| (t, e)))
-            .chain([(finals.0, &self.z_a), (finals.1, &self.z_b)]);
+            .filter_map(|(level, e)| solution.time_to_progress(*level).map(|t| (t, e)))
+            .chain([(finals.z_a, &self.z_a), (finals.z_b, &self.z_b)]);
         for (value, e) in values {
             let scale = value.abs().max(f64::MIN_POSITIVE);
             worst.spatial = worst.spatial.max(e.spatial.abs() / scale);
@@ -163,41 +170,46 @@ pub struct Relative {
     pub temporal: f64,
 }
 
-/// A run with the estimate of its error.
-#[derive(Debug, Clone)]
-pub struct Verified {
-    /// The base run, as [`crate::simulate()`] returns it.
-    pub solution: Solution,
-    /// Its estimated error.
-    pub estimate: ErrorEstimate,
-}
-
-/// Runs `scene` and estimates the error of its results (see the module's documentation).
-pub fn verify(scene: &Scene) -> Result<Verified, Error> {
-    verify_with(scene, &mut ())
-}
-
-/// [`verify`], reporting the base run and then each comparison run to `observer`, as
-/// [`crate::simulate_with`] does: its [`Observer::interrupt`] flag stops whichever is under way.
-pub fn verify_with(scene: &Scene, observer: &mut dyn Observer) -> Result<Verified, Error> {
-    let solution = simulate_with(scene, observer)?;
-    let estimate = estimate_with(&solution, observer)?;
-    Ok(Verified { solution, estimate })
+/// Why an error estimate could not be made: a comparison run was refused or failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum EstimateFailure {
+    /// The comparison run's scene was refused (2N cells past a limit, say).
+    #[error("the comparison run on {cells} cells at rtol {rtol:.1e} is refused: {error}")]
+    Refused {
+        /// Its cells.
+        cells: usize,
+        /// Its relative tolerance.
+        rtol: f64,
+        /// Why.
+        error: SceneError,
+    },
+    /// The comparison run failed.
+    #[error("the comparison run on {cells} cells at rtol {rtol:.1e} failed: {failure}")]
+    Failed {
+        /// Its cells.
+        cells: usize,
+        /// Its relative tolerance.
+        rtol: f64,
+        /// Its failure.
+        failure: Failure,
+    },
 }
 
 /// The estimated error of a completed run, from the comparison runs of the module's
 /// documentation (four of them: N/2, N and 2N cells at tight tolerances, N cells at the
-/// tolerances ÷ 10).
-pub fn estimate(base: &Solution) -> Result<ErrorEstimate, Error> {
-    estimate_with(base, &mut ())
-}
-
-/// [`estimate`], reporting each comparison run to `observer` ([`verify_with`]).
-pub fn estimate_with(base: &Solution, observer: &mut dyn Observer) -> Result<ErrorEstimate, Error> {
+/// tolerances ÷ 10), each reported to `context`'s observer and stopped by its interrupt.
+pub(crate) fn estimate(base: &Solution, mut context: Context) -> Result<ErrorEstimate, EstimateFailure> {
     let n = base.scene.grid.cells;
     let mut runs = Vec::new();
-    let mut run = |cells: usize, divisor: f64| -> Result<Solution, Error> {
-        let s = simulate_with(&comparison_scene(base, cells, divisor), observer)?;
+    let mut run = |cells: usize, divisor: f64| -> Result<Solution, EstimateFailure> {
+        let scene = comparison_scene(base, cells, divisor);
+        let rtol = scene.solver.rtol;
+        let prepared = Prepared::new(&scene).map_err(|error| EstimateFailure::Refused { cells, rtol, error })?;
+        let (s, failure) = integrate(&prepared, None, context.reborrow());
+        if let Some(failure) = failure {
+            return Err(EstimateFailure::Failed { cells, rtol, failure });
+        }
         runs.push(RunCost {
             cells,
             rtol: s.scene.solver.rtol,
@@ -225,10 +237,10 @@ pub fn estimate_with(base: &Solution, observer: &mut dyn Observer) -> Result<Err
         Some(Estimate::new(spatial, temporal))
     };
     let nan = Estimate::unavailable();
-    let mut t_progress = BTreeMap::new();
+    let mut t_progress = Vec::new();
     for (i, p) in base.progress.iter().enumerate() {
         if let Some(e) = one(&|s: &Scalars| s.t_progress.get(i).copied().flatten()) {
-            t_progress.insert(p.level.to_string(), e);
+            t_progress.push((p.level, e));
         }
     }
     let z_a = one(&|s: &Scalars| Some(s.z_a)).unwrap_or(nan);
@@ -307,17 +319,9 @@ impl Scalars {
                 (false, false) => s.time_to_progress(p.level).or_else(|| extrapolated_time(s, p.level)),
             })
             .collect();
-        let (z_a, z_b) = final_centroids(s);
-        Scalars { t_progress, z_a, z_b }
+        let c = s.final_centroids();
+        Scalars { t_progress, z_a: c.z_a, z_b: c.z_b }
     }
-}
-
-/// The centroids of the final state.
-fn final_centroids(s: &Solution) -> (f64, f64) {
-    let x = s.final_state.as_slice().unwrap_or(&[]);
-    let (z, w, c) = (s.z.as_slice().unwrap_or(&[]), s.widths.as_slice().unwrap_or(&[]), s.concentration.as_slice());
-    let c = centroids(x, z, w, c.unwrap_or(&[]), s.scene.physics.size_ratio);
-    (c.z_a, c.z_b)
 }
 
 /// t_p of a run that has not reached `level` by its end (or passed it there), from its
@@ -468,31 +472,35 @@ impl Estimate {
     }
 }
 
-/// Most refinements [`refine`] makes before it gives up.
+/// Most refinements [`Mode::Accuracy`](crate::Mode::Accuracy) makes before it gives up.
 pub const MAX_REFINEMENTS: usize = 8;
 
-/// The tightest base rtol [`refine`] goes to: its estimate runs at ÷ 100 of it, near what
+/// The tightest base rtol the refinement goes to: its estimate runs at ÷ 100 of it, near what
 /// doubles can integrate.
 pub const MIN_REFINED_RTOL: f64 = 1e-10;
 
-/// What [`refine`] used to meet its target, for the console and `summary.json`'s `accuracy`.
+/// What the refinement to an accuracy used, for the console and `summary.json`'s `accuracy`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct AccuracyReport {
     /// The target: every t_p and final centroid within this relative error.
     pub target: f64,
-    /// The cells of the run returned.
+    /// Whether the last run's estimate meets it.
+    pub reached: bool,
+    /// Why the refinement stopped short of it: the limit reached, a failed run or estimate.
+    pub limit: Option<String>,
+    /// The cells of the last run.
     pub cells: usize,
     /// Its relative tolerance.
     pub rtol: f64,
     /// Its absolute tolerance.
     pub atol: f64,
-    /// Its estimated largest relative error.
+    /// Its estimated largest relative error (NaN when it has none).
     pub achieved: Relative,
     /// Each run tried, in order, and what was refined after it.
     pub steps: Vec<RefinementStep>,
 }
 
-/// One run of [`refine`]'s loop.
+/// One run of the refinement.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct RefinementStep {
     /// Cells.
@@ -505,114 +513,99 @@ pub struct RefinementStep {
     pub refined: Option<&'static str>,
 }
 
-/// A verified run that meets its accuracy target.
-#[derive(Debug, Clone)]
-pub struct Refined {
-    /// The run and its estimate.
-    pub verified: Verified,
-    /// What was used.
-    pub report: AccuracyReport,
-}
-
-/// Why [`refine`] did not return a run.
-#[derive(Debug, thiserror::Error)]
-pub enum AccuracyError {
-    /// A run failed (or the scene is invalid).
-    #[error(transparent)]
-    Run(#[from] Error),
-    /// The target could not be reached within the limits of the refinement.
-    #[error(
-        "accuracy {target:e} not reached: estimated relative error {achieved:.3e} at N = {cells}, rtol = {rtol:e} \
-         after {refinements} refinements; {why}"
-    )]
-    Unreachable {
-        /// The target.
-        target: f64,
-        /// The best estimated relative error reached.
-        achieved: f64,
-        /// Cells of the last run.
-        cells: usize,
-        /// rtol of the last run.
-        rtol: f64,
-        /// Refinements made.
-        refinements: usize,
-        /// Which limit stopped the loop.
-        why: String,
-        /// The last run and what was tried, kept for the files.
-        last: Box<Refined>,
-    },
-}
-
-/// Refines `scene` — doubling `grid.cells` when the spatial part of the estimate dominates,
+/// Refines `prepared` — doubling `grid.cells` when the spatial part of the estimate dominates,
 /// dividing the tolerances by 10 when the temporal part does — until the estimated relative
 /// error of every progress time and of the final centroids is at most `target`. At most
 /// [`MAX_REFINEMENTS`] refinements, within [`MAX_CELLS`]/2 cells (the estimate runs 2N) and
-/// rtol ≥ [`MIN_REFINED_RTOL`], and within what scene validation allows.
-pub fn refine(scene: &Scene, target: f64) -> Result<Refined, AccuracyError> {
-    refine_with(scene, target, &mut ())
-}
-
-/// [`refine`], reporting every run to `observer` ([`verify_with`]).
-pub fn refine_with(scene: &Scene, target: f64, observer: &mut dyn Observer) -> Result<Refined, AccuracyError> {
+/// rtol ≥ [`MIN_REFINED_RTOL`], and within what scene validation allows. The outcome is the
+/// last run's, with its estimate and the report; a run or an estimate that fails ends the
+/// refinement there.
+pub(crate) fn refine(prepared: Prepared, target: f64, mut context: Context) -> Result<Outcome, SceneError> {
     if !(target > 0.0 && target < 1.0) {
-        return Err(Error::Scene(SceneError::Range {
-            field: "accuracy",
-            value: format!("{target:?}"),
-            allowed: "(0, 1)".into(),
-        })
-        .into());
+        let value = format!("{target:?}");
+        return Err(SceneError::Range { field: "accuracy", value, allowed: "(0, 1)".into() });
     }
-    let mut current = scene.clone();
-    current.accuracy = None;
+    let mut prepared = prepared;
+    prepared.scene.accuracy = None;
     let mut steps: Vec<RefinementStep> = Vec::new();
     loop {
-        let verified = verify_with(&current, observer)?;
-        let relative = verified.estimate.worst_relative(&verified.solution);
-        let s = &verified.solution.scene;
+        let (solution, failure) = integrate(&prepared, None, context.reborrow());
+        let estimate = match &failure {
+            None => Some(estimate(&solution, context.reborrow())),
+            Some(_) => None,
+        };
+        let relative = match &estimate {
+            Some(Ok(e)) => e.worst_relative(&solution),
+            _ => Relative { total: f64::NAN, spatial: f64::NAN, temporal: f64::NAN },
+        };
+        let s = &solution.scene;
         steps.push(RefinementStep { cells: s.grid.cells, rtol: s.solver.rtol, relative, refined: None });
-        let report = |steps: &[RefinementStep]| AccuracyReport {
-            target,
-            cells: s.grid.cells,
-            rtol: s.solver.rtol,
-            atol: s.solver.atol,
-            achieved: relative,
-            steps: steps.to_vec(),
+        let next = match (&failure, &estimate) {
+            (Some(f), _) => Err(format!("the run on N = {} failed: {f}", s.grid.cells)),
+            (_, Some(Err(e))) => Err(format!("the estimate failed: {e}")),
+            _ if relative.total <= target => Err(String::new()),
+            _ => refined(&solution.scene, relative, steps.len() - 1),
         };
-        if relative.total <= target {
-            let report = report(&steps);
-            return Ok(Refined { verified, report });
+        match next {
+            Ok((scene, grid)) => {
+                if let Some(step) = steps.last_mut() {
+                    step.refined = Some(if grid { "grid" } else { "tolerance" });
+                }
+                prepared = Prepared::new(&scene)?;
+            }
+            Err(limit) => {
+                let s = &solution.scene;
+                let report = AccuracyReport {
+                    target,
+                    reached: limit.is_empty(),
+                    limit: Some(limit).filter(|l| !l.is_empty()),
+                    cells: s.grid.cells,
+                    rtol: s.solver.rtol,
+                    atol: s.solver.atol,
+                    achieved: relative,
+                    steps,
+                };
+                return Ok(Outcome { solution, failure, estimate, accuracy: Some(report), sensitivities: None });
+            }
         }
-        let grid = relative.spatial >= relative.temporal || relative.temporal.is_nan();
-        let mut next = current.clone();
-        let limit = if grid {
-            next.grid.cells *= 2;
-            (next.grid.cells > MAX_CELLS / 2).then(|| format!("N would pass {} cells", MAX_CELLS / 2))
-        } else {
-            next.solver.rtol /= 10.0;
-            next.solver.atol /= 10.0;
-            (next.solver.rtol < MIN_REFINED_RTOL).then(|| format!("rtol would pass {MIN_REFINED_RTOL:e}"))
-        };
-        let refinements = steps.len() - 1;
-        let limit = limit
-            .or_else(|| (refinements >= MAX_REFINEMENTS).then(|| format!("at most {MAX_REFINEMENTS} refinements")))
-            .or_else(|| next.validate().err().map(|e| format!("the refined scene is refused: {e}")));
-        if let Some(why) = limit {
-            let (cells, rtol) = (s.grid.cells, s.solver.rtol);
-            let last = Box::new(Refined { report: report(&steps), verified });
-            return Err(AccuracyError::Unreachable {
-                target,
-                achieved: relative.total,
-                cells,
-                rtol,
-                refinements,
-                why,
-                last,
-            });
-        }
-        if let Some(step) = steps.last_mut() {
-            step.refined = Some(if grid { "grid" } else { "tolerance" });
-        }
-        current = next;
+    }
+}
+
+/// The next scene of the refinement after `scene`, whose estimate is `relative`, and whether it
+/// refines the grid (else the tolerances); or the limit that stops it after `refinements`.
+fn refined(scene: &Scene, relative: Relative, refinements: usize) -> Result<(Scene, bool), String> {
+    let grid = relative.spatial >= relative.temporal || relative.temporal.is_nan();
+    let mut next = scene.clone();
+    let limit = if grid {
+        next.grid.cells *= 2;
+        (next.grid.cells > MAX_CELLS / 2).then(|| format!("N would pass {} cells", MAX_CELLS / 2))
+    } else {
+        next.solver.rtol /= 10.0;
+        next.solver.atol /= 10.0;
+        (next.solver.rtol < MIN_REFINED_RTOL).then(|| format!("rtol would pass {MIN_REFINED_RTOL:e}"))
+    };
+    let limit = limit
+        .or_else(|| (refinements >= MAX_REFINEMENTS).then(|| format!("at most {MAX_REFINEMENTS} refinements")))
+        .or_else(|| next.validate().err().map(|e| format!("the refined scene is refused: {e}")));
+    match limit {
+        None => Ok((next, grid)),
+        Some(why) => Err(why),
+    }
+}
+
+impl AccuracyReport {
+    /// The one-line account of a target not reached: the estimate, the last run and the limit.
+    pub fn shortfall(&self) -> Option<String> {
+        let why = self.limit.as_deref().filter(|_| !self.reached)?;
+        Some(format!(
+            "accuracy {:e} not reached: estimated relative error {:.3e} at N = {}, rtol = {:e} after {} \
+             refinements; {why}",
+            self.target,
+            self.achieved.total,
+            self.cells,
+            self.rtol,
+            self.steps.len().saturating_sub(1)
+        ))
     }
 }
 

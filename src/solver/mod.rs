@@ -233,7 +233,7 @@ pub struct Stats {
 /// What went wrong, typed. The readable flag names and numeric codes are
 /// [`FailureKind::flag_name`] and [`FailureKind::code`]; JSON holds the kind as its
 /// kebab-case name ("cvode", "arkode", "step-budget", "wall-budget", "setup", "explicit-rhs",
-/// "interrupted").
+/// "interrupted", "non-finite", "unsupported").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 #[non_exhaustive]
 pub enum FailureKind {
@@ -278,6 +278,13 @@ pub enum FailureKind {
     /// The run was interrupted from outside (`INTERRUPTED`): the flag of
     /// [`Problem::with_interrupt`] was set.
     Interrupted,
+    /// The run completed, but a figure of its solution is not a finite number
+    /// (`NON_FINITE_RESULT`): the physics, grid and tolerances together are beyond what
+    /// doubles resolve. A rerun repeats it.
+    NonFinite {
+        /// The figure, e.g. "centroids: z_a".
+        figure: &'static str,
+    },
     /// The method cannot integrate what the problem asks of it (`UNSUPPORTED`).
     Unsupported {
         /// The method.
@@ -298,6 +305,7 @@ impl FailureKind {
             FailureKind::Setup { .. } => "setup",
             FailureKind::ExplicitRhs(_) => "explicit-rhs",
             FailureKind::Interrupted => "interrupted",
+            FailureKind::NonFinite { .. } => "non-finite",
             FailureKind::Unsupported { .. } => "unsupported",
         }
     }
@@ -343,6 +351,8 @@ impl fmt::Display for Failure {
         Ok(())
     }
 }
+
+impl std::error::Error for Failure {}
 
 /// `{ "kind", "flag", "code", "tau", "step", "message" }`, as in `summary.json`.
 impl Serialize for Failure {

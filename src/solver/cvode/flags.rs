@@ -68,6 +68,7 @@ impl FailureKind {
             FailureKind::Setup { flag, .. } => flag,
             FailureKind::ExplicitRhs(_) => "EXPLICIT_RHS_FAIL",
             FailureKind::Interrupted => "INTERRUPTED",
+            FailureKind::NonFinite { .. } => "NON_FINITE_RESULT",
             FailureKind::Unsupported { .. } => "UNSUPPORTED",
         }
     }
@@ -84,6 +85,7 @@ impl FailureKind {
             FailureKind::WallBudget { .. }
             | FailureKind::ExplicitRhs(_)
             | FailureKind::Interrupted
+            | FailureKind::NonFinite { .. }
             | FailureKind::Unsupported { .. } => None,
         }
     }
