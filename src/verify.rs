@@ -43,7 +43,7 @@ use crate::run::{integrate, Context, Outcome, Prepared};
 use crate::scene::{ProfileOutput, Scene, SceneError, MAX_CELLS};
 use crate::solver::Failure;
 use crate::{Solution, StopReason};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// The spatial and temporal differences are taken between runs at the base's tolerances
 /// divided by this, so that what is left of their temporal error (about 1/100 of the base's
@@ -70,7 +70,7 @@ const ROUNDING_ULPS: f64 = 64.0;
 /// is the error bar: the parts' signs differ from scene to scene, and where they differ the
 /// errors cancel in the run too. For the profile they are max-norms over the cells:
 /// `spatial` = max |s_i|, `temporal` = max |t_i| and `total` = max |s_i + t_i| ≤ spatial + temporal.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Estimate {
     /// The error from the grid, in the quantity's units.
     pub spatial: f64,
@@ -89,7 +89,7 @@ pub struct Estimate {
 }
 
 /// How the order of a Richardson extrapolation was found.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum OrderKind {
     /// Measured from three runs, within the allowed range.
@@ -101,7 +101,7 @@ pub enum OrderKind {
 }
 
 /// One comparison run of an estimate: its grid, tolerances and cost.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct RunCost {
     /// Cells.
     pub cells: usize,
@@ -116,7 +116,7 @@ pub struct RunCost {
 }
 
 /// `summary.json`'s `error_estimate`: the estimated error of the base run's results.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ErrorEstimate {
     /// Absolute error of each progress time t_p, in τ, by level (in the files keyed as the
     /// levels of `t_progress`, "0.5", …).
@@ -160,7 +160,7 @@ impl ErrorEstimate {
 }
 
 /// Relative errors: the largest over the quantities, of the total and of each part.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Relative {
     /// Largest relative total error.
     pub total: f64,
@@ -480,7 +480,7 @@ pub const MAX_REFINEMENTS: usize = 8;
 pub const MIN_REFINED_RTOL: f64 = 1e-10;
 
 /// What the refinement to an accuracy used, for the console and `summary.json`'s `accuracy`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct AccuracyReport {
     /// The target: every t_p and final centroid within this relative error.
     pub target: f64,
@@ -501,7 +501,7 @@ pub struct AccuracyReport {
 }
 
 /// One run of the refinement.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct RefinementStep {
     /// Cells.
     pub cells: usize,
@@ -510,7 +510,27 @@ pub struct RefinementStep {
     /// Its estimated largest relative error.
     pub relative: Relative,
     /// "grid" or "tolerance": which part dominated and was refined next; `None` for the last.
-    pub refined: Option<&'static str>,
+    pub refined: Option<Refined>,
+}
+
+/// What one refinement made finer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Refined {
+    /// Twice the cells.
+    Grid,
+    /// A tenth of the tolerances.
+    Tolerance,
+}
+
+impl Refined {
+    /// "grid" or "tolerance".
+    pub fn name(self) -> &'static str {
+        match self {
+            Refined::Grid => "grid",
+            Refined::Tolerance => "tolerance",
+        }
+    }
 }
 
 /// Refines `prepared` — doubling `grid.cells` when the spatial part of the estimate dominates,
@@ -549,7 +569,7 @@ pub(crate) fn refine(prepared: Prepared, target: f64, mut context: Context) -> R
         match next {
             Ok((scene, grid)) => {
                 if let Some(step) = steps.last_mut() {
-                    step.refined = Some(if grid { "grid" } else { "tolerance" });
+                    step.refined = Some(if grid { Refined::Grid } else { Refined::Tolerance });
                 }
                 prepared = Prepared::new(&scene)?;
             }

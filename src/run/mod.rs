@@ -24,6 +24,7 @@ mod prepared;
 mod recorder;
 mod solution;
 mod steady;
+mod summary;
 
 pub use events::{Event, PROGRESS_LEVELS};
 pub use prepared::{Prepared, Requests};
@@ -31,6 +32,7 @@ pub use solution::{
     by_level, same_level, CentroidRow, ProgressTime, Solution, StopReason, TransportRow, INCOMPLETE_PROGRESS,
 };
 pub use steady::{steady_state, SteadyState};
+pub use summary::{FailureRecord, Summary, TransportSummary};
 
 pub(crate) use layer::{steady_constant, Layer};
 

@@ -297,4 +297,27 @@ pub mod by_level {
         pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
         Ok(pairs)
     }
+
+    /// The same for an optional map.
+    pub mod optional {
+        use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+        /// Writes the pairs as a map, or null.
+        pub fn serialize<T: Serialize, S: Serializer>(pairs: &Option<Vec<(f64, T)>>, s: S) -> Result<S::Ok, S::Error> {
+            match pairs {
+                Some(p) => super::serialize(p, s),
+                None => s.serialize_none(),
+            }
+        }
+
+        /// Reads a map, or null.
+        pub fn deserialize<'de, T: Deserialize<'de>, D: Deserializer<'de>>(
+            d: D,
+        ) -> Result<Option<Vec<(f64, T)>>, D::Error> {
+            #[derive(Deserialize)]
+            #[serde(bound = "T: Deserialize<'de>")]
+            struct Wrap<T>(#[serde(with = "super")] Vec<(f64, T)>);
+            Ok(Option::<Wrap<T>>::deserialize(d)?.map(|w| w.0))
+        }
+    }
 }

@@ -1,0 +1,199 @@
+//! The figures of one run, typed once: what `summary.json` holds beside the scene, what each
+//! line of a sweep's `results.jsonl` holds beside the scene's key and axis values, and what
+//! Python's `Run.summary` and sweep records are. A figure added here reaches all of them.
+
+use super::solution::{by_level, CentroidRow, Solution};
+use super::Outcome;
+use crate::model::{interface_width, Grains};
+use crate::solver::{Failure, Stats};
+use crate::verify::{AccuracyReport, ErrorEstimate};
+use serde::{Deserialize, Serialize};
+
+/// The scalar results of a run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// "end-time", "progress", "steady-state" or "solver-failure".
+    pub stop_reason: String,
+    /// τ at which the run ended (the failure's τ for a failed run).
+    pub tau_end: f64,
+    /// The first τ of each progress level reached, by level.
+    #[serde(with = "by_level")]
+    pub t_progress: Vec<(f64, f64)>,
+    /// The time unit √(r_AB/g) in seconds, with `[grains]` (docs/model.md §10); else null.
+    #[serde(default)]
+    pub time_scale_seconds: Option<f64>,
+    /// `t_progress` in seconds, with `[grains]`; else null.
+    #[serde(default, with = "by_level::optional")]
+    pub t_progress_seconds: Option<Vec<(f64, f64)>>,
+    /// Transport of each fraction at the end, and the distance travelled (docs/model.md §9).
+    #[serde(default)]
+    pub transport: Option<TransportSummary>,
+    /// The centroids at the end, when the run computed them.
+    pub final_centroids: Option<CentroidRow>,
+    /// z_A − z_B at the end.
+    #[serde(default)]
+    pub separation: Option<f64>,
+    /// Width of the final profile's interface, X from −0.4 to 0.4 (`model::interface_width`);
+    /// `None` without a saturated profile.
+    #[serde(default)]
+    pub interface_width: Option<f64>,
+    /// Integrator counters.
+    pub stats: Stats,
+    /// Drift of the weighted mean of X (docs/model.md §7), max over output times.
+    pub conservation_error: f64,
+    /// Smallest X over output times, before the bound projection.
+    #[serde(default)]
+    pub x_min: f64,
+    /// Largest X over output times, before the bound projection.
+    #[serde(default)]
+    pub x_max: f64,
+    /// Largest change the bound projection made to an output state.
+    #[serde(default)]
+    pub projection_correction: f64,
+    /// max |X − X∞| at the end.
+    pub steady_state_error: f64,
+    /// Cells across the sorted interface (0.05 < X∞ + ½ < 0.95): the resolution achieved.
+    #[serde(default)]
+    pub interface_cells: usize,
+    /// Integration wall time, seconds.
+    pub wall_seconds: f64,
+    /// Warnings about the physics or the request, one sentence each.
+    pub warnings: Vec<String>,
+    /// The failure that ended the run early, if any.
+    pub failure: Option<FailureRecord>,
+    /// With `--verify` or `--accuracy`: the estimated error of `t_progress`, the final
+    /// centroids and the final profile ([`mod@crate::verify`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error_estimate: Option<ErrorEstimate>,
+    /// Why the error estimate asked for could not be made.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error_estimate_failure: Option<String>,
+    /// With `--accuracy`: the target, the N and tolerances used, the estimate reached and the
+    /// refinements made.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub accuracy: Option<AccuracyReport>,
+}
+
+/// `transport` of a [`Summary`]: q_A, q_B and ū of the final state and the distance x'(τ_end),
+/// dimensionless, and in SI units with `[grains]` (docs/model.md §9–10).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TransportSummary {
+    /// q_A / (h √(g r_AB)).
+    pub q_a: f64,
+    /// q_B / (h √(g r_AB)).
+    pub q_b: f64,
+    /// ū / √(g r_AB).
+    pub mean_velocity: f64,
+    /// x'(τ_end) = x / r_AB; null when the run did not integrate it (`output.transport = false`,
+    /// or a method without quadratures).
+    pub distance: Option<f64>,
+    /// q_A in m²/s, with `[grains]`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub q_a_m2_per_s: Option<f64>,
+    /// q_B in m²/s, with `[grains]`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub q_b_m2_per_s: Option<f64>,
+    /// ū in m/s, with `[grains]`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mean_velocity_m_per_s: Option<f64>,
+    /// The distance travelled in m, with `[grains]` and a distance.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub distance_m: Option<f64>,
+}
+
+impl TransportSummary {
+    /// The summary of the final state of `solution`.
+    pub fn new(solution: &Solution) -> Self {
+        let t = solution.transport_of(solution.final_state.as_slice().unwrap_or(&[]));
+        let distance = solution.distance();
+        let g = solution.scene.physics.grains;
+        let si = |scale: fn(&Grains) -> f64, v: f64| g.as_ref().map(|g| scale(g) * v);
+        TransportSummary {
+            q_a: t.q_a,
+            q_b: t.q_b,
+            mean_velocity: t.mean_velocity,
+            distance,
+            q_a_m2_per_s: si(Grains::transport_scale, t.q_a),
+            q_b_m2_per_s: si(Grains::transport_scale, t.q_b),
+            mean_velocity_m_per_s: si(Grains::velocity_scale, t.mean_velocity),
+            distance_m: distance.and_then(|d| si(Grains::r_ab, d)),
+        }
+    }
+}
+
+impl Summary {
+    /// The summary of a run that ended with `failure` (if any).
+    pub fn of(solution: &Solution, failure: Option<&Failure>) -> Self {
+        let seconds = solution.scene.physics.grains.map(|g| g.time_scale());
+        let t_progress = solution.progress_times();
+        let final_centroids = solution.centroids.last().copied();
+        Summary {
+            stop_reason: solution.stop.kind().into(),
+            tau_end: solution.tau_end,
+            time_scale_seconds: seconds,
+            t_progress_seconds: seconds.map(|s| t_progress.iter().map(|&(l, t)| (l, t * s)).collect()),
+            t_progress,
+            transport: Some(TransportSummary::new(solution)),
+            final_centroids,
+            separation: final_centroids.map(|c| c.z_a - c.z_b),
+            interface_width: interface_width(&solution.final_state.to_vec(), &solution.z.to_vec()),
+            stats: solution.stats,
+            conservation_error: solution.conservation_error,
+            x_min: solution.x_min,
+            x_max: solution.x_max,
+            projection_correction: solution.projection_correction,
+            steady_state_error: solution.steady_state_error,
+            interface_cells: solution.interface_cells,
+            wall_seconds: solution.wall_seconds,
+            warnings: solution.warnings.iter().map(ToString::to_string).collect(),
+            failure: failure.map(FailureRecord::from),
+            error_estimate: None,
+            error_estimate_failure: None,
+            accuracy: None,
+        }
+    }
+
+    /// The summary of an outcome: its solution and failure, and its estimate and accuracy
+    /// report where asked.
+    pub fn new(outcome: &Outcome) -> Self {
+        let mut summary = Summary::of(&outcome.solution, outcome.failure.as_ref());
+        match &outcome.estimate {
+            Some(Ok(e)) => summary.error_estimate = Some(e.clone()),
+            Some(Err(e)) => summary.error_estimate_failure = Some(e.to_string()),
+            None => {}
+        }
+        summary.accuracy = outcome.accuracy.clone();
+        summary
+    }
+}
+
+/// A [`Failure`] as the files hold it: `{ "kind", "flag", "code", "tau", "step", "message" }`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FailureRecord {
+    /// The kind's name: "cvode", "arkode", "step-budget", "wall-budget", "setup",
+    /// "explicit-rhs", "interrupted", "non-finite" or "unsupported".
+    pub kind: String,
+    /// The readable flag, e.g. `CV_TOO_MUCH_WORK`.
+    pub flag: String,
+    /// SUNDIALS' numeric flag; null for grainsort's own.
+    pub code: Option<i32>,
+    /// τ reached.
+    pub tau: f64,
+    /// The step size being attempted.
+    pub step: f64,
+    /// The integrator's message.
+    pub message: String,
+}
+
+impl From<&Failure> for FailureRecord {
+    fn from(f: &Failure) -> Self {
+        FailureRecord {
+            kind: f.kind.name().into(),
+            flag: f.flag_name().into(),
+            code: f.code(),
+            tau: f.tau,
+            step: f.step,
+            message: f.message.clone(),
+        }
+    }
+}
