@@ -20,19 +20,20 @@ pub use results::{
 };
 pub use sensitivity::{sensitivity_record, write_sensitivity};
 
-use crate::model::{Coefficients, Grains};
+use crate::model::Coefficients;
 use crate::scene::{ProfileOutput, Scene};
-use crate::solver::{Failure, Stats};
-use crate::{Solution, SteadyState, Warning};
+use crate::run;
+use crate::{Outcome, Solution, SteadyState, Warning};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fs;
 use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
 
-/// The contents of a run's `summary.json`.
+/// The contents of a run's `summary.json`: the versions, the resolved scene and its
+/// coefficients, then the run's [`run::Summary`].
 #[derive(Debug, Clone, Serialize)]
-pub struct Summary<'a> {
+pub struct SummaryFile<'a> {
     /// grainsort version.
     pub grainsort: &'static str,
     /// SUNDIALS version linked.
@@ -41,126 +42,20 @@ pub struct Summary<'a> {
     pub scene: &'a Scene,
     /// J, G, c, H, K, P.
     pub coefficients: Coefficients,
-    /// "end-time", "progress", "steady-state" or "solver-failure".
-    pub stop_reason: String,
-    /// τ at which the run ended.
-    pub tau_end: f64,
-    /// First τ of each progress level reached, keyed by level.
-    pub t_progress: BTreeMap<String, f64>,
-    /// The time unit √(r_AB/g) in seconds, with `[grains]` (docs/model.md §10); else null.
-    pub time_scale_seconds: Option<f64>,
-    /// `t_progress` in seconds, with `[grains]`; else null.
-    pub t_progress_seconds: Option<BTreeMap<String, f64>>,
-    /// Transport of each fraction at the end, and the distance travelled (docs/model.md §9).
-    pub transport: TransportSummary,
-    /// Integrator counters.
-    pub stats: Stats,
-    /// Drift of the weighted mean of X (docs/model.md §7), max over output times.
-    pub conservation_error: f64,
-    /// Smallest X over output times, before the bound projection.
-    pub x_min: f64,
-    /// Largest X over output times, before the bound projection.
-    pub x_max: f64,
-    /// Largest change the bound projection made to an output state.
-    pub projection_correction: f64,
-    /// max |X − X∞| at the end.
-    pub steady_state_error: f64,
-    /// Cells across the sorted interface (0.05 < X∞ + ½ < 0.95): the resolution achieved.
-    pub interface_cells: usize,
-    /// Final centroids, when computed.
-    pub final_centroids: Option<crate::CentroidRow>,
-    /// Integration wall time, seconds.
-    pub wall_seconds: f64,
-    /// Warnings about the physics or the request.
-    pub warnings: &'a [Warning],
-    /// The solver failure, if the run ended with one: `{ "kind", "flag", "code", "tau",
-    /// "step", "message" }` (see [`Failure`]'s `Serialize`).
-    pub failure: Option<Failure>,
-    /// With `--verify` or `--accuracy`: the estimated error of t_progress, the final centroids
-    /// and the final profile, each `{ "spatial", "temporal", "total", … }` ([`mod@crate::verify`]).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub error_estimate: Option<&'a crate::verify::ErrorEstimate>,
-    /// With `--accuracy`: the target, the N and tolerances used, the estimate reached and
-    /// the refinements made.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub accuracy: Option<&'a crate::verify::AccuracyReport>,
+    /// The run's figures.
+    #[serde(flatten)]
+    pub summary: run::Summary,
 }
 
-/// `summary.json`'s `transport`: q_A, q_B and ū of the final state and the distance x'(τ_end),
-/// dimensionless, and in SI units with `[grains]` (docs/model.md §9–10).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct TransportSummary {
-    /// q_A / (h √(g r_AB)).
-    pub q_a: f64,
-    /// q_B / (h √(g r_AB)).
-    pub q_b: f64,
-    /// ū / √(g r_AB).
-    pub mean_velocity: f64,
-    /// x'(τ_end) = x / r_AB; null when the run did not integrate it (`output.transport = false`,
-    /// or a method without quadratures).
-    pub distance: Option<f64>,
-    /// q_A in m²/s, with `[grains]`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub q_a_m2_per_s: Option<f64>,
-    /// q_B in m²/s, with `[grains]`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub q_b_m2_per_s: Option<f64>,
-    /// ū in m/s, with `[grains]`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub mean_velocity_m_per_s: Option<f64>,
-    /// The distance travelled in m, with `[grains]` and a distance.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub distance_m: Option<f64>,
-}
-
-impl TransportSummary {
-    /// The summary of the final state of `solution`.
-    pub fn new(solution: &Solution) -> Self {
-        let t = solution.transport_of(solution.final_state.as_slice().unwrap_or(&[]));
-        let distance = solution.distance();
-        let g = solution.scene.physics.grains;
-        let si = |scale: fn(&Grains) -> f64, v: f64| g.as_ref().map(|g| scale(g) * v);
-        TransportSummary {
-            q_a: t.q_a,
-            q_b: t.q_b,
-            mean_velocity: t.mean_velocity,
-            distance,
-            q_a_m2_per_s: si(Grains::transport_scale, t.q_a),
-            q_b_m2_per_s: si(Grains::transport_scale, t.q_b),
-            mean_velocity_m_per_s: si(Grains::velocity_scale, t.mean_velocity),
-            distance_m: distance.and_then(|d| si(Grains::r_ab, d)),
-        }
-    }
-}
-
-impl<'a> Summary<'a> {
-    /// The summary of a run; `failure` is the solver failure that ended a partial solution.
-    pub fn new(solution: &'a Solution, failure: Option<&Failure>) -> Self {
-        let seconds = solution.scene.physics.grains.map(|g| g.time_scale());
-        Summary {
+impl<'a> SummaryFile<'a> {
+    /// `summary.json` of `solution`, summarised in `summary`.
+    pub fn new(solution: &'a Solution, summary: run::Summary) -> Self {
+        SummaryFile {
             grainsort: env!("CARGO_PKG_VERSION"),
             sundials: crate::sundials_version(),
             scene: &solution.scene,
             coefficients: solution.coefficients,
-            stop_reason: solution.stop.kind().into(),
-            tau_end: solution.tau_end,
-            t_progress: solution.t_progress(),
-            time_scale_seconds: seconds,
-            t_progress_seconds: seconds.map(|s| solution.t_progress().into_iter().map(|(k, t)| (k, t * s)).collect()),
-            transport: TransportSummary::new(solution),
-            stats: solution.stats,
-            conservation_error: solution.conservation_error,
-            x_min: solution.x_min,
-            x_max: solution.x_max,
-            projection_correction: solution.projection_correction,
-            steady_state_error: solution.steady_state_error,
-            interface_cells: solution.interface_cells,
-            final_centroids: solution.centroids.last().copied(),
-            wall_seconds: solution.wall_seconds,
-            warnings: &solution.warnings,
-            failure: failure.cloned(),
-            error_estimate: None,
-            accuracy: None,
+            summary,
         }
     }
 }
@@ -391,46 +286,28 @@ fn write_transport(w: &mut dyn Write, solution: &Solution) -> io::Result<()> {
     w.flush()
 }
 
-/// Writes the files a run's scene asks for, and `summary.json` last; returns their paths.
-/// `failure` is the solver failure that ended a partial solution. Each file is whole or
+/// Writes the files a run's scene asks for, and `summary.json` last (with the outcome's
+/// failure, estimate and accuracy report); returns their paths. Each file is whole or
 /// absent; the files of an earlier result in `dir` are removed once any of these is written.
-pub fn write_run(dir: &Path, solution: &Solution, failure: Option<&Failure>) -> io::Result<Vec<PathBuf>> {
+pub fn write_run(dir: &Path, outcome: &Outcome) -> io::Result<Vec<PathBuf>> {
     let mut out = OutDir::new(dir, Contents::Single)?;
-    run_files(&mut out, solution, failure);
+    run_files(&mut out, &outcome.solution, run::Summary::new(outcome));
     out.finish()
-}
-
-/// [`write_run`] for a run with an error estimate (`--verify`) and what `--accuracy` used:
-/// `summary.json` gains `error_estimate` and `accuracy`.
-pub fn write_verified_run(
-    dir: &Path,
-    solution: &Solution,
-    estimate: &crate::verify::ErrorEstimate,
-    accuracy: Option<&crate::verify::AccuracyReport>,
-) -> io::Result<Vec<PathBuf>> {
-    let mut out = OutDir::new(dir, Contents::Single)?;
-    let summary = Summary { error_estimate: Some(estimate), accuracy, ..Summary::new(solution, None) };
-    run_files_with(&mut out, solution, &summary);
-    out.finish()
-}
-
-/// The files of a run, `summary.json` last.
-fn run_files(out: &mut OutDir, solution: &Solution, failure: Option<&Failure>) {
-    run_files_with(out, solution, &Summary::new(solution, failure));
 }
 
 /// The files of a run with its summary, `summary.json` last.
-fn run_files_with(out: &mut OutDir, solution: &Solution, summary: &Summary) {
-    if solution.scene.output.profiles != ProfileOutput::None {
+fn run_files(out: &mut OutDir, solution: &Solution, summary: run::Summary) {
+    let output = &solution.scene.output;
+    if output.profiles != ProfileOutput::None {
         out.write("profiles.csv", |w| write_profiles(w, solution));
     }
-    if solution.scene.output.centroids {
+    if output.centroids {
         out.write("centroids.csv", |w| write_centroids(w, solution));
     }
-    if solution.scene.output.transport {
+    if output.transport {
         out.write("transport.csv", |w| write_transport(w, solution));
     }
-    out.write("summary.json", |w| write_json(w, summary));
+    out.write("summary.json", |w| write_json(w, &SummaryFile::new(solution, summary)));
 }
 
 /// Writes `stress.csv`, one row per scene of a stress run, and returns its path.
@@ -610,7 +487,7 @@ mod tests {
         for room in [0, 10, 100] {
             assert!(write_profiles(&mut Full { inner: &mut sink, room }, &solution).is_err());
             assert!(write_centroids(&mut Full { inner: &mut sink, room }, &solution).is_err());
-            let summary = Summary::new(&solution, None);
+            let summary = SummaryFile::new(&solution, run::Summary::of(&solution, None));
             assert!(write_json(&mut Full { inner: &mut sink, room }, &summary).is_err());
         }
     }

@@ -4,6 +4,7 @@
 
 use super::{csv_io, run_files, write_json, Contents, OutDir};
 use crate::sensitivity::{Derivatives, Sensitivities};
+use crate::{run, Outcome};
 use serde_json::{json, Map, Value};
 use std::io;
 use std::path::{Path, PathBuf};
@@ -33,11 +34,22 @@ pub fn sensitivity_record(sens: &Sensitivities) -> Value {
     })
 }
 
-/// Writes the run's files (as [`super::write_run`]) with `sensitivity.json`, `sensitivity.csv`
-/// and, with plots, `tornado.svg`; returns their paths. Each file is whole or absent.
-pub fn write_sensitivity(dir: &Path, sens: &Sensitivities) -> io::Result<Vec<PathBuf>> {
+/// Writes the run's files (as [`super::write_run`]) with, for a run that completed,
+/// `sensitivity.json`, `sensitivity.csv` and, with plots, `tornado.svg`; returns their paths.
+/// Each file is whole or absent.
+pub fn write_sensitivity(dir: &Path, outcome: &Outcome) -> io::Result<Vec<PathBuf>> {
     let mut out = OutDir::new(dir, Contents::Single)?;
-    run_files(&mut out, &sens.solution, None);
+    let solution = &outcome.solution;
+    run_files(&mut out, solution, run::Summary::new(outcome));
+    if let Some(sens) = &outcome.sensitivities {
+        sensitivity_files(&mut out, sens, solution);
+    }
+    out.finish()
+}
+
+/// `sensitivity.json`, `sensitivity.csv` and the tornado chart of `sens`, the sensitivities of
+/// `solution`.
+fn sensitivity_files(out: &mut OutDir, sens: &Sensitivities, solution: &crate::Solution) {
     let record = sensitivity_record(sens);
     out.write("sensitivity.json", |w| write_json(w, &record));
     out.write("sensitivity.csv", |w| {
@@ -45,7 +57,7 @@ pub fn write_sensitivity(dir: &Path, sens: &Sensitivities) -> io::Result<Vec<Pat
         w.write_record(["tau", "z", "param", "dx"]).map_err(csv_io)?;
         for (j, p) in sens.params.iter().enumerate() {
             for (k, &tau) in sens.tau.iter().enumerate() {
-                for (i, &z) in sens.solution.z.iter().enumerate() {
+                for (i, &z) in solution.z.iter().enumerate() {
                     w.serialize((tau, z, p.key(), sens.dx[j][[k, i]])).map_err(csv_io)?;
                 }
             }
@@ -74,7 +86,7 @@ pub fn write_sensitivity(dir: &Path, sens: &Sensitivities) -> io::Result<Vec<Pat
             panel("elasticity of t_0.95", sens.time_to_progress(0.95)),
             panel("elasticity of the final z_A − z_B", Some(&sens.final_separation)),
         ];
-        let p = &sens.solution.scene.physics;
+        let p = &solution.scene.physics;
         let model = match p.model {
             crate::Model::Dry => "dry",
             crate::Model::Wet => "wet",
@@ -84,5 +96,4 @@ pub fn write_sensitivity(dir: &Path, sens: &Sensitivities) -> io::Result<Vec<Pat
         let svg = super::plot::tornado("Sensitivities: ∂ln Q / ∂ln θ", &scene, &panels);
         out.write("tornado.svg", |w| w.write_all(svg?.as_bytes()));
     }
-    out.finish()
 }
