@@ -8,7 +8,7 @@
 //! `cargo bench --bench fit`; figures are recorded in docs/benchmarks/fit.md.
 
 use grainsort::fit::{fit, CentroidPoint, DataSet, FitOptions, FitProblem, Measurements, ProfilePoint};
-use grainsort::{sensitivity, simulate, Parameter, Scene};
+use grainsort::{simulate, Mode, Parameter, Run, Scene};
 use rand::rngs::StdRng;
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
@@ -83,7 +83,8 @@ fn main() {
         simulate(&model).expect("the model runs");
         plain = plain.min(t.elapsed().as_secs_f64());
         let t = Instant::now();
-        sensitivity(&model, &free).expect("the model runs");
+        let outcome = Run::new(&model).mode(Mode::Plain).sensitivities(&free).execute().expect("a valid scene");
+        assert!(outcome.sensitivities.is_some(), "the model runs");
         sens = sens.min(t.elapsed().as_secs_f64());
         let t = Instant::now();
         let r = fit(&problem, &FitOptions::default()).expect("the fit runs");

@@ -10,7 +10,7 @@
 
 mod common;
 
-use grainsort::{scene, sensitivity, simulate, Parameter, Scene};
+use grainsort::{scene, simulate, Mode, Parameter, Run, Scene};
 use std::time::Instant;
 
 /// φ, N, rounds.
@@ -26,6 +26,13 @@ fn scene(slope_deg: f64, cells: usize) -> Scene {
     s.time.output_count = Some(100);
     s.time.spacing = scene::Spacing::Log;
     s
+}
+
+/// A run of `s` with the sensitivities of `params`.
+fn with_sensitivities(s: &Scene, params: &[Parameter]) -> grainsort::Outcome {
+    let outcome = Run::new(s).mode(Mode::Plain).sensitivities(params).execute().expect("the scene is valid");
+    assert!(outcome.sensitivities.is_some(), "the scene runs");
+    outcome
 }
 
 fn main() {
@@ -48,7 +55,7 @@ fn main() {
                 let stats = if params.is_empty() {
                     simulate(&s).expect("the scene runs").stats
                 } else {
-                    sensitivity(&s, params).expect("the scene runs").solution.stats
+                    with_sensitivities(&s, params).solution.stats
                 };
                 best[k] = best[k].min(start.elapsed().as_secs_f64());
                 steps[k] = stats.steps;
@@ -61,7 +68,7 @@ fn main() {
                 if params.is_empty() {
                     simulate(&s).expect("the scene runs");
                 } else {
-                    sensitivity(&s, params).expect("the scene runs");
+                    with_sensitivities(&s, params);
                 }
                 calls += 1;
             }

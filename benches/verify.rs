@@ -9,7 +9,7 @@
 
 mod common;
 
-use grainsort::{refine, simulate, verify, Scene};
+use grainsort::{simulate, Run, Scene};
 use std::time::Instant;
 
 /// φ, N, the accuracy target, rounds.
@@ -31,13 +31,16 @@ fn call(k: usize, s: &Scene, eps: f64) -> (u64, usize, f64) {
             (r.stats.steps, r.scene.grid.cells, r.scene.solver.rtol)
         }
         1 => {
-            let v = verify(s).expect("the scene runs");
-            let steps = v.solution.stats.steps + v.estimate.runs.iter().map(|r| r.steps).sum::<u64>();
+            let v = Run::new(s).verify().execute().expect("the scene is valid");
+            let estimate = v.estimate.expect("verified").expect("the scene runs");
+            let steps = v.solution.stats.steps + estimate.runs.iter().map(|r| r.steps).sum::<u64>();
             (steps, v.solution.scene.grid.cells, v.solution.scene.solver.rtol)
         }
         _ => {
-            let r = refine(s, eps).expect("the target is reached");
-            (0, r.report.cells, r.report.rtol)
+            let r = Run::new(s).accuracy(eps).execute().expect("the scene is valid");
+            let report = r.accuracy.expect("an accuracy run");
+            assert!(report.reached, "the target is reached");
+            (0, report.cells, report.rtol)
         }
     }
 }

@@ -3,7 +3,7 @@
 //! the N² law of its stability limit. Also the wall-clock budget.
 
 use grainsort::solver::{Configuration, FailureKind};
-use grainsort::{simulate, Error, Scene, Solution};
+use grainsort::{simulate, Run, Scene, Solution};
 
 /// φ = 25°, N cells, to τ = 1000 (past 90 % progress), 10 outputs linearly spaced.
 fn scene(method: Configuration, cells: usize) -> Scene {
@@ -64,15 +64,16 @@ fn budget_stops_a_run_with_its_counts_and_partial_results() {
     let mut s = scene(Configuration::EXPLICIT_FIXED, 800);
     s.time.end = Some(1e5);
     s.solver.max_seconds = Some(0.05);
-    match simulate(&s) {
-        Err(Error::Solver { failure, partial }) => {
+    let outcome = Run::new(&s).execute().unwrap();
+    match (outcome.failure, outcome.solution) {
+        (Some(failure), partial) => {
             assert!(matches!(failure.kind, FailureKind::WallBudget { .. }), "{failure:?}");
             assert_eq!((failure.flag_name(), failure.code()), ("WALL_BUDGET_EXCEEDED", None));
             assert!(failure.tau > 0.0 && failure.tau < s.horizon(), "stopped at τ = {}", failure.tau);
             assert_eq!(partial.tau_end, failure.tau);
             assert!(partial.stats.steps > 0, "counts so far are kept");
         }
-        other => panic!("expected a budget stop, got {:?}", other.map(|s| s.stop)),
+        (None, s) => panic!("expected a budget stop, got {:?}", s.stop),
     }
 }
 
@@ -147,14 +148,15 @@ fn step_budget_failures_are_typed_with_their_counts() {
     {
         let mut s = scene(method, 50);
         s.solver.max_steps = 50;
-        match simulate(&s) {
-            Err(Error::Solver { failure, partial }) => {
+        let outcome = Run::new(&s).execute().unwrap();
+        match (outcome.failure, outcome.solution) {
+            (Some(failure), partial) => {
                 assert_eq!(failure.kind, FailureKind::StepBudget { max_steps: 50, method: method.method }, "{method}");
                 assert_eq!(failure.flag_name(), flag, "{method}");
                 assert_eq!(partial.stats.steps, 50, "{method}");
                 assert!(failure.tau > 0.0 && failure.tau == partial.tau_end, "{method}: τ = {}", failure.tau);
             }
-            other => panic!("{method}: expected a step-budget failure, got {:?}", other.map(|s| s.stop)),
+            (None, s) => panic!("{method}: expected a step-budget failure, got {:?}", s.stop),
         }
     }
 }

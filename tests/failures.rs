@@ -4,7 +4,7 @@ mod common;
 
 use grainsort::scene::ProfileOutput;
 use grainsort::solver::{self, BandSink, Configuration, FailureKind, Observer, Options, Problem, RhsError, System};
-use grainsort::{simulate, simulate_with, Error, StopReason};
+use grainsort::{Run, StopReason};
 use std::cell::Cell;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -17,8 +17,8 @@ fn max_steps_gives_a_typed_error_with_partial_results() {
     s.time.outputs = Some(vec![1e-6, 1e-5, 1e-4, 1e-3, 1e-2]);
     s.time.output_count = None;
     s.solver.max_steps = 5;
-    let err = simulate(&s).unwrap_err();
-    let Error::Solver { failure, partial } = &err else { panic!("{err}") };
+    let outcome = Run::new(&s).execute().unwrap();
+    let (Some(failure), partial) = (&outcome.failure, &outcome.solution) else { panic!("{:?}", outcome.solution.stop) };
     assert_eq!(failure.kind, FailureKind::StepBudget { max_steps: 5, method: solver::Method::Bdf });
     assert_eq!((failure.flag_name(), failure.code()), ("CV_TOO_MUCH_WORK", Some(-1)));
     assert!(failure.tau > 0.0 && failure.tau < 6000.0 && failure.step > 0.0, "{failure:?}");
@@ -27,7 +27,7 @@ fn max_steps_gives_a_typed_error_with_partial_results() {
     assert!(partial.centroids.len() > 1, "outputs before the failure are kept: {failure:?} {:?}", partial.centroids);
     assert!(partial.centroids.iter().all(|c| c.tau <= failure.tau));
     assert_eq!(partial.x.nrows(), 1, "the state at the failure is kept");
-    let msg = err.to_string();
+    let msg = grainsort::Error::from(failure.clone()).to_string();
     assert!(msg.contains("CV_TOO_MUCH_WORK") && msg.contains("τ =") && msg.contains("step size"), "{msg}");
 }
 
@@ -97,9 +97,6 @@ impl Observer for InterruptAt {
         }
         self.2 += 1;
     }
-    fn interrupt(&self) -> Option<Arc<AtomicBool>> {
-        Some(self.1.clone())
-    }
 }
 
 /// Every method stops at the first right-hand side after the interrupt, with a typed failure
@@ -119,9 +116,10 @@ fn an_interrupt_ends_every_method_with_its_results_kept() {
         s.output.profiles = ProfileOutput::All;
         s.solver = s.solver.with_configuration(method);
         let times = s.output_times();
-        let mut observer = InterruptAt(3, Arc::new(AtomicBool::new(false)), 0);
-        let err = simulate_with(&s, &mut observer).unwrap_err();
-        let Error::Solver { failure, partial } = &err else { panic!("{method}: {err}") };
+        let flag = Arc::new(AtomicBool::new(false));
+        let mut observer = InterruptAt(3, flag.clone(), 0);
+        let outcome = Run::new(&s).observer(&mut observer).interrupt(flag).execute().unwrap();
+        let (Some(failure), partial) = (&outcome.failure, &outcome.solution) else { panic!("{method}") };
         assert_eq!(failure.kind, FailureKind::Interrupted, "{method}: {failure:?}");
         assert_eq!(
             (failure.flag_name(), failure.code(), failure.message.as_str()),

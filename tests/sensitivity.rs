@@ -4,7 +4,29 @@
 
 mod common;
 
-use grainsort::{sensitivity, simulate, CoefficientSet, Model, Parameter, Scene, Sensitivities, Solution, StopReason};
+use grainsort::scene::SceneError;
+use grainsort::{simulate, CoefficientSet, Mode, Model, Parameter, Run, Scene, Sensitivities, Solution, StopReason};
+
+/// A completed run with its sensitivities.
+struct WithRun {
+    solution: Solution,
+    sens: Sensitivities,
+}
+
+impl std::ops::Deref for WithRun {
+    type Target = Sensitivities;
+    fn deref(&self) -> &Sensitivities {
+        &self.sens
+    }
+}
+
+/// `scene` run as given with the sensitivities of `params`.
+fn sensitivity(scene: &Scene, params: &[Parameter]) -> Result<WithRun, SceneError> {
+    let outcome = Run::new(scene).mode(Mode::Plain).sensitivities(params).execute()?;
+    assert!(outcome.failure.is_none(), "{:?}", outcome.failure);
+    let sens = outcome.sensitivities.expect("a completed run has its sensitivities");
+    Ok(WithRun { solution: outcome.solution, sens })
+}
 
 /// N = 60, τ to 3000 (past 99 % at 25°), tight tolerances so that the differences resolve.
 fn scene(model: Model, slope: f64, mean_x: f64) -> Scene {

@@ -167,10 +167,11 @@ fn a_run_stopped_at_a_progress_level_is_estimated_too() {
     for spacing in [CellSpacing::Uniform, CellSpacing::Clustered] {
         let mut s = bracket::scene(Model::Dry, 25.0, 150, spacing);
         s.time.stop_at_progress = Some(0.95);
-        let v = grainsort::verify(&s).unwrap();
+        let v = grainsort::Run::new(&s).verify().execute().unwrap();
         assert_eq!(v.solution.stop, grainsort::StopReason::Progress { level: 0.95 });
         let t = v.solution.time_to_progress(0.95).unwrap();
-        let e = &v.estimate.t_progress["0.95"];
+        let estimate = v.estimate.unwrap().unwrap();
+        let e = estimate.time_to_progress(0.95).unwrap();
         let mut r = s.clone();
         r.grid.cells *= bracket::REFERENCE_REFINEMENT;
         r.solver.atol *= bracket::REFERENCE_RTOL / r.solver.rtol;
@@ -189,6 +190,7 @@ fn a_plain_run_says_it_did_not_apply_the_accuracy() {
     s.accuracy = Some(1e-2);
     let plain = grainsort::simulate(&s).unwrap();
     assert!(plain.warnings.contains(&grainsort::Warning::AccuracyNotApplied), "{:?}", plain.warnings);
-    let refined = grainsort::refine(&s, 1e-2).unwrap();
-    assert!(!refined.verified.solution.warnings.contains(&grainsort::Warning::AccuracyNotApplied));
+    let refined = grainsort::Run::new(&s).execute().unwrap();
+    assert!(refined.accuracy.is_some_and(|a| a.reached), "the scene's accuracy is the run's mode");
+    assert!(!refined.solution.warnings.contains(&grainsort::Warning::AccuracyNotApplied));
 }

@@ -8,7 +8,7 @@
 #![allow(dead_code)] // each binary that includes this uses part of it
 
 use grainsort::scene::{CellSpacing, ProfileOutput};
-use grainsort::{simulate, verify, Model, Scene, Solution};
+use grainsort::{simulate, Model, Run, Scene, Solution};
 
 /// Cells of the converged run, as a multiple of the base's.
 pub const REFERENCE_REFINEMENT: usize = 16;
@@ -115,8 +115,9 @@ fn at_centres(reference: &Solution, z: &[f64]) -> Vec<f64> {
 
 /// The rows of one scene: every t_p, z_A, z_B and the final profile.
 pub fn check(scene: &Scene) -> Vec<Row> {
-    let v = verify(scene).expect("the base and its comparison runs complete");
-    let (base, est) = (&v.solution, &v.estimate);
+    let v = Run::new(scene).verify().execute().expect("the scene is valid");
+    let est = v.estimate.clone().expect("a verified run").expect("the base and its comparison runs complete");
+    let (base, est) = (&v.solution, &est);
     let r = reference(base);
     let name = name(scene);
     let mut rows = Vec::new();
@@ -132,7 +133,7 @@ pub fn check(scene: &Scene) -> Vec<Row> {
     };
     for p in &base.progress {
         let key = p.level.to_string();
-        let e = &est.t_progress[&key];
+        let e = est.time_to_progress(p.level).expect("every level the base reached is estimated");
         let t_ref = r.time_to_progress(p.level).expect("the converged run reaches every level the base reached");
         row(format!("t_{key}"), e, (p.tau - t_ref).abs());
     }
