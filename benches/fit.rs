@@ -7,7 +7,7 @@
 //!
 //! `cargo bench --bench fit`; figures are recorded in docs/benchmarks/fit.md.
 
-use grainsort::fit::{fit, CentroidPoint, DataSet, FitOptions, FitProblem, Measurements, ProfilePoint};
+use grainsort::fit::{fit, CentroidPoint, DataSet, FitOptions, FitProblem, Measurements, ProfilePoint, TimeUnit};
 use grainsort::{sensitivity, simulate, Parameter, Scene};
 use rand::rngs::StdRng;
 use rand::SeedableRng;
@@ -40,7 +40,7 @@ fn data() -> Vec<DataSet> {
             let z = sol.z[i] + 0.3 * (sol.z[i + 1] - sol.z[i]);
             let at = |c: &grainsort::ndarray::Array2<f64>| 0.7 * c[[k, i]] + 0.3 * c[[k, i + 1]];
             profiles.push(ProfilePoint {
-                tau,
+                time: tau,
                 z,
                 c_a: at(&sol.c_a) + nc.sample(&mut rng),
                 c_b: Some(at(&sol.c_b) + nc.sample(&mut rng)),
@@ -53,7 +53,7 @@ fn data() -> Vec<DataSet> {
         .map(|&tau| {
             let c = sol.centroids[row(tau)];
             CentroidPoint {
-                tau,
+                time: tau,
                 z_a: c.z_a + nz.sample(&mut rng),
                 z_b: c.z_b + nz.sample(&mut rng),
                 sigma: Some(0.002),
@@ -61,8 +61,12 @@ fn data() -> Vec<DataSet> {
         })
         .collect();
     vec![
-        DataSet { name: "profiles".into(), measurements: Measurements::Profiles(profiles) },
-        DataSet { name: "centroids".into(), measurements: Measurements::Centroids(centroids) },
+        DataSet { name: "profiles".into(), time_unit: TimeUnit::Tau, measurements: Measurements::Profiles(profiles) },
+        DataSet {
+            name: "centroids".into(),
+            time_unit: TimeUnit::Tau,
+            measurements: Measurements::Centroids(centroids),
+        },
     ]
 }
 
@@ -99,7 +103,10 @@ fn main() {
     println!();
     println!(
         "converged: {}, {} iterations, {} runs with sensitivities, χ²_reduced {:.3}",
-        r.converged, r.iterations, r.evaluations, r.chi2_reduced
+        r.converged(),
+        r.iterations,
+        r.evaluations,
+        r.chi2_reduced
     );
     for e in &r.params {
         println!(

@@ -13,6 +13,13 @@
 //! ([`mod@crate::sensitivity`]) of the same run, so every model evaluation gives residuals and
 //! Jacobian together.
 //!
+//! Times are τ, or seconds (`t`) with the scene's `[grains]`: τ = t/√(r_AB/g), and r_AB moves
+//! with a free grain diameter. So every evaluation converts the data's times with its own
+//! parameters ([`TimeUnit::tau`]), and the Jacobian adds the datum's moving time,
+//! ∂m_i/∂θ_j += ṁ_i·∂τ_i/∂θ_j with ṁ_i the model's rate at the datum (from f(X) for a
+//! profile value, the centroids' rates for a centroid). Heights are z = y/h in every data
+//! file, which no parameter converts.
+//!
 //! The minimiser is a projected Levenberg–Marquardt (Marquardt's diagonal scaling, Nielsen's
 //! damping update): a trial step is clipped into the free parameters' valid ranges (the
 //! ranges scene validation allows, [`Parameter::range`]); a parameter on a bound with the
@@ -23,51 +30,132 @@
 //! A trial point that cannot be run (a derived quantity past its limit, a solver failure) is
 //! rejected as a step that does not decrease the cost.
 //!
+//! # Identifiability
+//! A free parameter the data cannot see is not fitted: it stays at its start, its interval is
+//! unbounded, and the fit's status is [`FitStatus::NotIdentifiable`]. Its *visibility* is
+//! measured over a plausible change δ_j of it ([`plausible_change`]: its value, or the width of
+//! its valid range if narrower), as the smallest of three ratios, each of which must be at
+//! least 1:
+//! - **noise**: the change of the weighted model (y − m)/σ over δ_j that no combination of the
+//!   other fitted parameters reproduces, ‖(I − P)·J_w,j‖·δ_j with P the projection onto the
+//!   others' weighted columns: 1 is the noise of the data (it is δ_j/σ_j, the plausible change
+//!   in units of the parameter's standard error);
+//! - **solver**: the largest change of the model at a datum over δ_j, max_i |J_ij|·δ_j, against
+//!   the model's numerical accuracy there, [`ACCURACY_FACTOR`]·(rtol·|m_i| + atol) with the
+//!   scene's tolerances: a sensitivity below it is rounding and truncation error;
+//! - **combination**: the share of the weighted column that the others do not reproduce,
+//!   ‖(I − P)·J_w,j‖/‖J_w,j‖, against [`ACCURACY_FACTOR`]·rtol: a parameter whose effect the
+//!   others match to the model's accuracy cannot be told from them.
+//!
+//! Parameters below the solver's accuracy at the start are held there from the first
+//! iteration (their steps would be steered by noise); at the estimate the least visible
+//! parameter under 1 is reset to its start and the others refitted, until every fitted one
+//! is visible.
+//!
+//! # Uncertainty
 //! Standard errors are the linearised ones, the square roots of the diagonal of
-//! (JᵀWJ)⁻¹ at the estimate, and the 95 % intervals are estimate ± 1.96 standard errors
-//! (normal theory). Without a `sigma` column, a data set's noise is estimated from its
-//! residuals as √(SS/(n − p·n/N)) (its share of the degrees of freedom) and the fit is
+//! (JᵀWJ)⁻¹ over the identifiable parameters at the estimate, and the 95 % intervals are
+//! estimate ± 1.96 standard errors (normal theory). Without a `sigma` column, a data set's
+//! noise is estimated from its residuals as √(SS/(n − p·n/N)) (its share of the degrees of
+//! freedom, p the parameters fitted), at least [`SIGMA_RANGE`]'s lower end, and the fit is
 //! repeated with these weights until they settle; the result says so ([`Noise::estimated`]),
 //! and χ²_reduced is then 1 by construction.
-//!
-//! Times are τ. A data file may give them in seconds (`t`) when the scene gives `[grains]`: the
-//! reader (`output::read_data`) divides them by the time scale √(r_AB/g).
 
-use crate::model::concentrations;
-use crate::scene::{Scene, SceneError};
-use crate::sensitivity::{sensitivity, Parameter, Sensitivities};
+use crate::discretise::FiniteVolume;
+use crate::model::{centroids, concentrations, Physics};
+use crate::scene::{number, Scene, SceneError, MAX_OUTPUTS, MAX_PROFILE_VALUES, MIN_TIME};
+use crate::sensitivity::{repeated, sensitivity, Parameter, Sensitivities};
+use crate::solver::Problem;
 use crate::{simulate, CellSpacing, Error, ProfileOutput, Solution};
 use nalgebra::{DMatrix, DVector};
 use num_dual::Dual64;
 use serde::Serialize;
+use std::collections::HashSet;
 use std::fmt;
 use std::ops::Bound;
 
-/// One measured point of a concentration profile (a row of `tau,z,c_a[,c_b][,sigma]`).
+/// The range of a datum's `sigma`. Below 10⁻¹⁵ a noise is finer than doubles resolve values
+/// of order 1 (and 1/σ² would overflow long before 10⁻¹⁶⁰); above 1 it exceeds the span of
+/// every quantity measured (c_A, c_B, z_A, z_B lie in [0, 1]) and tells nothing.
+pub const SIGMA_RANGE: [f64; 2] = [1e-15, 1.0];
+
+/// A measured concentration lies in [0, c_M] with c_M at most this, the largest
+/// `max_concentration` allowed.
+pub const MAX_MEASURED_CONCENTRATION: f64 = 0.7405;
+
+/// The margin around [0, [`MAX_MEASURED_CONCENTRATION`]] within which a measured c_A or c_B
+/// is accepted, for its noise: the larger of this and 6σ.
+pub const CONCENTRATION_MARGIN: f64 = 0.25;
+
+/// Most data rows of a fit, over all its data sets: each row's values and their Jacobian row
+/// are held in memory (up to about 2 GB at 14 free parameters).
+pub const MAX_DATA_ROWS: usize = 1_000_000;
+
+/// The model's numerical accuracy at a datum, as a multiple of its error test's tolerance
+/// rtol·|m| + atol ([`mod@self`], "Identifiability"): a run's global error is some times the
+/// local error it controls.
+pub const ACCURACY_FACTOR: f64 = 10.0;
+
+/// Output times the fitted model is drawn at, besides the data's.
+const DRAWN_OUTPUTS: usize = 200;
+
+/// The unit of a data set's times.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TimeUnit {
+    /// The dimensionless τ, column `tau`.
+    #[default]
+    Tau,
+    /// Seconds, column `t`: τ = t/√(r_AB/g) with the scene's `[grains]`.
+    Seconds,
+}
+
+impl TimeUnit {
+    /// The name of the time column of a data file in this unit.
+    pub fn column(self) -> &'static str {
+        match self {
+            TimeUnit::Tau => "tau",
+            TimeUnit::Seconds => "t",
+        }
+    }
+
+    /// τ of a time in this unit for `physics`: the time itself, or t/√(r_AB/g) with the
+    /// grains of `physics` (NaN without them). The one conversion of the data's times,
+    /// redone with every model run's own parameters.
+    pub fn tau(self, time: f64, physics: &Physics) -> f64 {
+        match self {
+            TimeUnit::Tau => time,
+            TimeUnit::Seconds => physics.grains.map_or(f64::NAN, |g| time / g.time_scale()),
+        }
+    }
+}
+
+/// One measured point of a concentration profile (a row of `tau,z,c_a[,c_b][,sigma]`, or
+/// `t` for `tau`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct ProfilePoint {
-    /// τ.
-    pub tau: f64,
+    /// The time, in its data set's [`TimeUnit`].
+    pub time: f64,
     /// Height z = y/h, inside the scene's domain.
     pub z: f64,
     /// c_A.
     pub c_a: f64,
     /// c_B, if measured.
     pub c_b: Option<f64>,
-    /// Standard deviation of the noise of c_A (and c_B), if known.
+    /// Standard deviation of the noise of c_A (and c_B), if known, in [`SIGMA_RANGE`].
     pub sigma: Option<f64>,
 }
 
-/// One measured point of a centroid history (a row of `tau,z_a,z_b[,sigma]`).
+/// One measured point of a centroid history (a row of `tau,z_a,z_b[,sigma]`, or `t` for `tau`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct CentroidPoint {
-    /// τ.
-    pub tau: f64,
+    /// The time, in its data set's [`TimeUnit`].
+    pub time: f64,
     /// z_A.
     pub z_a: f64,
     /// z_B.
     pub z_b: f64,
-    /// Standard deviation of the noise of z_A and z_B, if known.
+    /// Standard deviation of the noise of z_A and z_B, if known, in [`SIGMA_RANGE`].
     pub sigma: Option<f64>,
 }
 
@@ -80,11 +168,28 @@ pub enum Measurements {
     Centroids(Vec<CentroidPoint>),
 }
 
+impl Measurements {
+    /// The number of rows.
+    pub fn len(&self) -> usize {
+        match self {
+            Measurements::Profiles(p) => p.len(),
+            Measurements::Centroids(p) => p.len(),
+        }
+    }
+
+    /// Whether there are no rows.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
 /// One set of measurements, e.g. one data file.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DataSet {
     /// Its name in messages and results: the file's path for a file.
     pub name: String,
+    /// The unit of its times.
+    pub time_unit: TimeUnit,
     /// The points.
     pub measurements: Measurements,
 }
@@ -104,80 +209,9 @@ pub struct DataError {
 }
 
 impl DataSet {
-    /// Checks every value against the scene: finite numbers, times in [0, `time.end`],
-    /// heights (and centroids) in the domain, positive `sigma`, and an optional column either
-    /// in every row or in none. The first problem is returned.
+    /// Checks every value against the scene, alone: [`check_data`] of this one set.
     pub fn check(&self, scene: &Scene) -> Result<(), DataError> {
-        let [zb, zt] = scene.domain();
-        let horizon = scene.horizon();
-        let fail = |row: usize, column: &'static str, message: String| {
-            Err(DataError { name: self.name.clone(), row, column, message })
-        };
-        let finite = |row, column, v: f64| {
-            if v.is_finite() {
-                Ok(())
-            } else {
-                fail(row, column, format!("{v} is not a finite number"))
-            }
-        };
-        let time = |row, v: f64| {
-            finite(row, "tau", v)?;
-            if v < 0.0 {
-                return fail(row, "tau", format!("τ = {v} is negative"));
-            }
-            if v > horizon {
-                return fail(row, "tau", format!("τ = {v} is after the scene's horizon time.end = {horizon}"));
-            }
-            Ok(())
-        };
-        let height = |row, column, v: f64| {
-            finite(row, column, v)?;
-            if !(zb..=zt).contains(&v) {
-                return fail(row, column, format!("height {v} is outside the domain [{zb}, {zt}]"));
-            }
-            Ok(())
-        };
-        let sigma = |row, v: Option<f64>| match v {
-            Some(s) if !(s.is_finite() && s > 0.0) => {
-                fail(row, "sigma", format!("{s} is not a positive finite number"))
-            }
-            _ => Ok(()),
-        };
-        // An optional column is in every row or none.
-        let all_or_none = |present: &[bool], column: &'static str| match present.iter().position(|&p| p != present[0]) {
-            Some(row) => fail(row, column, "empty where other rows have a value".into()),
-            None => Ok(()),
-        };
-        match &self.measurements {
-            Measurements::Profiles(points) => {
-                if points.is_empty() {
-                    return fail(0, "tau", "no data rows".into());
-                }
-                for (row, p) in points.iter().enumerate() {
-                    time(row, p.tau)?;
-                    height(row, "z", p.z)?;
-                    finite(row, "c_a", p.c_a)?;
-                    if let Some(c) = p.c_b {
-                        finite(row, "c_b", c)?;
-                    }
-                    sigma(row, p.sigma)?;
-                }
-                all_or_none(&points.iter().map(|p| p.c_b.is_some()).collect::<Vec<_>>(), "c_b")?;
-                all_or_none(&points.iter().map(|p| p.sigma.is_some()).collect::<Vec<_>>(), "sigma")
-            }
-            Measurements::Centroids(points) => {
-                if points.is_empty() {
-                    return fail(0, "tau", "no data rows".into());
-                }
-                for (row, p) in points.iter().enumerate() {
-                    time(row, p.tau)?;
-                    height(row, "z_a", p.z_a)?;
-                    height(row, "z_b", p.z_b)?;
-                    sigma(row, p.sigma)?;
-                }
-                all_or_none(&points.iter().map(|p| p.sigma.is_some()).collect::<Vec<_>>(), "sigma")
-            }
-        }
+        check_data(std::slice::from_ref(self), scene)
     }
 
     /// Whether the data set gives its noise.
@@ -187,6 +221,202 @@ impl DataSet {
             Measurements::Centroids(p) => p.first().is_some_and(|p| p.sigma.is_some()),
         }
     }
+}
+
+/// Checks the data sets of a fit against the scene, with everything a datum can reach
+/// downstream, so that the first problem is named by data set, row and column:
+/// - finite numbers, and an optional column in every row or in none;
+/// - times in seconds only with the scene's `[grains]`; every τ (at the scene's values, for
+///   times in seconds) 0 or in [[`MIN_TIME`], the horizon `time.end`], and the last no earlier
+///   than `solver.initial_step`;
+/// - heights (and centroids) in the domain; c_A and c_B within
+///   [−w, [`MAX_MEASURED_CONCENTRATION`] + w], w the larger of [`CONCENTRATION_MARGIN`] and
+///   6σ; `sigma` in [`SIGMA_RANGE`];
+/// - at most [`MAX_DATA_ROWS`] rows; the distinct times, with τ = 0, the end and the
+///   model's drawn outputs, at most [`MAX_OUTPUTS`], and times grid.cells at most
+///   [`MAX_PROFILE_VALUES`], the profiles the model runs hold.
+pub fn check_data(data: &[DataSet], scene: &Scene) -> Result<(), DataError> {
+    let [zb, zt] = scene.domain();
+    let horizon = scene.horizon();
+    let physics = scene.physics.with_grains();
+    let mut rows = 0usize;
+    let mut distinct: HashSet<u64> = HashSet::new();
+    let cells = scene.grid.cells.max(1);
+    // τ = 0 and the end are output times as well as the drawn ones.
+    let most_times = (MAX_PROFILE_VALUES / cells).min(MAX_OUTPUTS).saturating_sub(DRAWN_OUTPUTS + 2);
+    // The row of the latest time, for solver.initial_step.
+    let mut last: Option<(usize, usize, f64)> = None;
+    for (s, set) in data.iter().enumerate() {
+        let time_column = set.time_unit.column();
+        let fail = |row: usize, column: &'static str, message: String| {
+            Err(DataError { name: set.name.clone(), row, column, message })
+        };
+        let finite = |row, column, v: f64| {
+            if v.is_finite() {
+                Ok(())
+            } else {
+                fail(row, column, format!("{} is not a finite number", number(v)))
+            }
+        };
+        if set.measurements.is_empty() {
+            return fail(0, time_column, "no data rows".into());
+        }
+        if set.time_unit == TimeUnit::Seconds && physics.grains.is_none() {
+            return fail(
+                0,
+                time_column,
+                "times in seconds need the scene's [grains], whose time scale √(r_AB/g) converts them to τ".into(),
+            );
+        }
+        if rows + set.measurements.len() > MAX_DATA_ROWS {
+            return fail(
+                MAX_DATA_ROWS - rows,
+                time_column,
+                format!("more than {MAX_DATA_ROWS} data rows in the fit, the most held in memory"),
+            );
+        }
+        rows += set.measurements.len();
+        let time = |row, t: f64| {
+            finite(row, time_column, t)?;
+            let tau = set.time_unit.tau(t, &physics);
+            // A time in seconds is named with its τ at the scene's values.
+            let what = match set.time_unit {
+                TimeUnit::Tau => format!("τ = {}", number(t)),
+                TimeUnit::Seconds => format!("t = {} s (τ = {} at the scene's grains)", number(t), number(tau)),
+            };
+            if tau < 0.0 {
+                return fail(row, time_column, format!("{what} is negative"));
+            }
+            if tau > 0.0 && tau < MIN_TIME {
+                return fail(
+                    row,
+                    time_column,
+                    format!("{what} is neither 0 nor ≥ {MIN_TIME:e}, the smallest time the integrators step to"),
+                );
+            }
+            if tau > horizon {
+                return fail(
+                    row,
+                    time_column,
+                    format!("{what} is after the scene's horizon time.end = {}", number(horizon)),
+                );
+            }
+            Ok(())
+        };
+        let height = |row, column, v: f64| {
+            finite(row, column, v)?;
+            if !(zb..=zt).contains(&v) {
+                return fail(row, column, format!("height {} is outside the domain [{zb}, {zt}]", number(v)));
+            }
+            Ok(())
+        };
+        let sigma = |row, v: Option<f64>| match v {
+            Some(s) if !(SIGMA_RANGE[0]..=SIGMA_RANGE[1]).contains(&s) => fail(
+                row,
+                "sigma",
+                format!(
+                    "{} is outside [{:e}, {}]: finer than doubles resolve the values, or coarser than their whole \
+                     range [0, 1]",
+                    number(s),
+                    SIGMA_RANGE[0],
+                    SIGMA_RANGE[1]
+                ),
+            ),
+            _ => Ok(()),
+        };
+        let concentration = |row, column, v: f64, sigma: Option<f64>| {
+            finite(row, column, v)?;
+            let w = sigma.map_or(CONCENTRATION_MARGIN, |s| (6.0 * s).max(CONCENTRATION_MARGIN));
+            if !(-w..=MAX_MEASURED_CONCENTRATION + w).contains(&v) {
+                return fail(
+                    row,
+                    column,
+                    format!(
+                        "{} is outside [{}, {}]: a concentration lies in [0, c_M] with c_M ≤ \
+                         {MAX_MEASURED_CONCENTRATION}, widened by {w} for the noise",
+                        number(v),
+                        -w,
+                        MAX_MEASURED_CONCENTRATION + w
+                    ),
+                );
+            }
+            Ok(())
+        };
+        // An optional column is in every row or none.
+        let all_or_none = |present: &[bool], column: &'static str| match present.iter().position(|&p| p != present[0]) {
+            Some(row) => fail(row, column, "empty where other rows have a value".into()),
+            None => Ok(()),
+        };
+        let taus = match &set.measurements {
+            Measurements::Profiles(points) => {
+                let mut taus = Vec::with_capacity(points.len());
+                for (row, p) in points.iter().enumerate() {
+                    time(row, p.time)?;
+                    taus.push(set.time_unit.tau(p.time, &physics));
+                    height(row, "z", p.z)?;
+                    sigma(row, p.sigma)?;
+                    concentration(row, "c_a", p.c_a, p.sigma)?;
+                    if let Some(c) = p.c_b {
+                        concentration(row, "c_b", c, p.sigma)?;
+                    }
+                }
+                all_or_none(&points.iter().map(|p| p.c_b.is_some()).collect::<Vec<_>>(), "c_b")?;
+                all_or_none(&points.iter().map(|p| p.sigma.is_some()).collect::<Vec<_>>(), "sigma")?;
+                taus
+            }
+            Measurements::Centroids(points) => {
+                let mut taus = Vec::with_capacity(points.len());
+                for (row, p) in points.iter().enumerate() {
+                    time(row, p.time)?;
+                    taus.push(set.time_unit.tau(p.time, &physics));
+                    height(row, "z_a", p.z_a)?;
+                    height(row, "z_b", p.z_b)?;
+                    sigma(row, p.sigma)?;
+                }
+                all_or_none(&points.iter().map(|p| p.sigma.is_some()).collect::<Vec<_>>(), "sigma")?;
+                taus
+            }
+        };
+        for (row, &tau) in taus.iter().enumerate() {
+            if tau > 0.0 && distinct.insert(tau.to_bits()) && distinct.len() > most_times {
+                return fail(
+                    row,
+                    time_column,
+                    format!(
+                        "more than {most_times} distinct times: each is an output of the model's runs, which hold \
+                         grid.cells = {cells} × the output times ≤ {MAX_PROFILE_VALUES} profile values and at most \
+                         {MAX_OUTPUTS} output times (with τ = 0, the end and {DRAWN_OUTPUTS} drawn)"
+                    ),
+                );
+            }
+            if last.is_none_or(|l| tau > l.2) {
+                last = Some((s, row, tau));
+            }
+        }
+    }
+    if let (Some(h), Some((s, row, tau))) = (scene.solver.initial_step, last) {
+        if tau > 0.0 && tau < h {
+            let set = &data[s];
+            return Err(DataError {
+                name: set.name.clone(),
+                row,
+                column: set.time_unit.column(),
+                message: format!(
+                    "the last time, τ = {}, ends the model's runs before solver.initial_step = {}: give a smaller \
+                     initial step or none",
+                    number(tau),
+                    number(h)
+                ),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// The parameters a fit can free: every [`Parameter`] but `slip_velocity`, which moves the
+/// grains and not their sorting, so that no profile or centroid depends on it.
+pub fn fittable() -> impl Iterator<Item = Parameter> {
+    Parameter::ALL.into_iter().filter(|&p| p != Parameter::SlipVelocity)
 }
 
 /// What is fitted: a scene (the starting values of the free parameters, and everything
@@ -236,15 +466,20 @@ pub struct Estimate {
     pub param: Parameter,
     /// The scene's value, where the fit started.
     pub start: f64,
-    /// The estimate.
+    /// The estimate; the start when the parameter is not identifiable.
     pub estimate: f64,
-    /// Its linearised standard error; `None` when the parameters are not identifiable from
-    /// the data (a singular JᵀWJ).
+    /// Its linearised standard error; `None` when it is not identifiable.
     pub std_error: Option<f64>,
-    /// estimate ± 1.96 standard errors.
-    pub ci95: Option<[f64; 2]>,
+    /// estimate ± 1.96 standard errors; (−∞, ∞) when it is not identifiable (null ends in
+    /// fit.json, whose JSON has no infinities).
+    pub ci95: [f64; 2],
     /// The bound the estimate lies against, with the cost still falling outwards.
     pub on_bound: Option<Side>,
+    /// Whether the data see the parameter: its visibility is at least 1.
+    pub identifiable: bool,
+    /// How far the data see it, in units of what they can resolve ([`mod@self`],
+    /// "Identifiability"); at least 1 for a fitted parameter.
+    pub visibility: f64,
 }
 
 /// The noise of one data set: given in the data, or estimated from the residuals.
@@ -256,6 +491,42 @@ pub struct Noise {
     pub estimated: bool,
     /// The estimated σ; `None` when given per row.
     pub sigma: Option<f64>,
+}
+
+/// Why the data cannot see a parameter: which of the ratios of its visibility is below 1.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Blind {
+    /// Its effect on the weighted model is below the noise.
+    Noise,
+    /// Its effect on the model is below the model's numerical accuracy.
+    Solver,
+    /// The other free parameters reproduce its effect to within the model's accuracy.
+    Combination,
+}
+
+/// How a fit ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FitStatus {
+    /// Every free parameter is identifiable and the iterations converged.
+    Converged,
+    /// Some free parameter is not identifiable from the data: it was left at its start (the
+    /// others converged).
+    NotIdentifiable,
+    /// The iterations ran out before convergence.
+    NotConverged,
+}
+
+impl FitStatus {
+    /// The name in fit.json and on the console.
+    pub fn name(self) -> &'static str {
+        match self {
+            FitStatus::Converged => "converged",
+            FitStatus::NotIdentifiable => "not identifiable",
+            FitStatus::NotConverged => "not converged",
+        }
+    }
 }
 
 /// Something to know about a fit's result.
@@ -281,9 +552,19 @@ pub enum FitWarning {
         /// Which bound.
         side: Side,
     },
-    /// JᵀWJ is singular: some combination of the parameters does not change the model at
-    /// the data. No standard errors.
-    NotIdentifiable,
+    /// The data do not see a parameter: it was left at its start, with an unbounded interval.
+    NotIdentifiable {
+        /// The parameter.
+        param: Parameter,
+        /// Its start, where it was left.
+        start: f64,
+        /// Its visibility, below 1.
+        visibility: f64,
+        /// The plausible change it was measured over.
+        change: f64,
+        /// Which limit it is below.
+        blind: Blind,
+    },
     /// A data set has no `sigma`: its noise was estimated from the residuals.
     NoiseEstimated {
         /// The data set.
@@ -316,8 +597,17 @@ impl fmt::Display for FitWarning {
                     Side::Upper => "upper",
                 }
             ),
-            FitWarning::NotIdentifiable => {
-                write!(f, "the parameters are not identifiable from these data (JᵀWJ is singular): no standard errors")
+            FitWarning::NotIdentifiable { param, start, visibility, change, blind } => {
+                let why = match blind {
+                    Blind::Noise => "its effect on the weighted model is below the data's noise",
+                    Blind::Solver => "its effect on the model is below the model's numerical accuracy",
+                    Blind::Combination => "the other free parameters reproduce its effect",
+                };
+                write!(
+                    f,
+                    "{param} is not identifiable from these data: over a change of {change:.3e} {why} (visibility \
+                     {visibility:.2e} < 1); left at its start {start}, interval unbounded"
+                )
             }
             FitWarning::NoiseEstimated { data, sigma } => {
                 write!(f, "{data} has no sigma: its noise was estimated from the residuals as σ = {sigma:.4e}")
@@ -337,14 +627,17 @@ impl fmt::Display for FitWarning {
 pub struct FitResult {
     /// The estimates, in the order of [`FitProblem::free`].
     pub params: Vec<Estimate>,
-    /// Correlations of the estimates, in the same order; `None` without standard errors.
-    pub correlation: Option<Vec<Vec<f64>>>,
+    /// Correlations of the estimates, in the same order; `None` in the rows and columns of a
+    /// parameter that is not identifiable (null in fit.json).
+    pub correlation: Vec<Vec<Option<f64>>>,
     /// Root mean square of the residuals y − m, in the data's own units.
     pub residual_rms: f64,
-    /// χ²/(N − p) with the weights 1/σ²: about 1 when the model fits to the noise.
+    /// χ²/(N − p) with the weights 1/σ² and p the identifiable parameters: about 1 when the
+    /// model fits to the noise. Always finite (σ within [`SIGMA_RANGE`], values within their
+    /// ranges).
     pub chi2_reduced: f64,
-    /// Whether the iterations converged.
-    pub converged: bool,
+    /// How the fit ended.
+    pub status: FitStatus,
     /// Levenberg–Marquardt iterations, over every reweighting round.
     pub iterations: usize,
     /// Model runs (each with sensitivities).
@@ -363,6 +656,13 @@ pub struct FitResult {
     /// The model's value at each datum, data set by data set in their rows' order (c_A then
     /// c_B of each profile row, z_A then z_B of each centroid row).
     pub fitted: Vec<Vec<f64>>,
+}
+
+impl FitResult {
+    /// Whether every parameter is identifiable and the iterations converged.
+    pub fn converged(&self) -> bool {
+        self.status == FitStatus::Converged
+    }
 }
 
 /// Why a fit could not be made.
@@ -397,7 +697,9 @@ enum Quantity {
 struct Observation {
     /// Its data set.
     set: usize,
-    tau: f64,
+    /// Its time, in `unit`.
+    time: f64,
+    unit: TimeUnit,
     quantity: Quantity,
     value: f64,
     /// Given σ, or `None` for the data set's estimated noise.
@@ -408,10 +710,12 @@ struct Observation {
 fn observations(data: &[DataSet]) -> Vec<Observation> {
     let mut out = Vec::new();
     for (set, d) in data.iter().enumerate() {
+        let unit = d.time_unit;
         match &d.measurements {
             Measurements::Profiles(points) => {
                 for p in points {
-                    let obs = |quantity, value| Observation { set, tau: p.tau, quantity, value, sigma: p.sigma };
+                    let obs =
+                        |quantity, value| Observation { set, time: p.time, unit, quantity, value, sigma: p.sigma };
                     out.push(obs(Quantity::Ca(p.z), p.c_a));
                     if let Some(c_b) = p.c_b {
                         out.push(obs(Quantity::Cb(p.z), c_b));
@@ -420,7 +724,8 @@ fn observations(data: &[DataSet]) -> Vec<Observation> {
             }
             Measurements::Centroids(points) => {
                 for p in points {
-                    let obs = |quantity, value| Observation { set, tau: p.tau, quantity, value, sigma: p.sigma };
+                    let obs =
+                        |quantity, value| Observation { set, time: p.time, unit, quantity, value, sigma: p.sigma };
                     out.push(obs(Quantity::Za, p.z_a));
                     out.push(obs(Quantity::Zb, p.z_b));
                 }
@@ -430,15 +735,28 @@ fn observations(data: &[DataSet]) -> Vec<Observation> {
     out
 }
 
-/// The scene the model runs: the data's times as outputs, no early stop, every profile kept.
-fn model_scene(scene: &Scene, obs: &[Observation], extra_outputs: usize) -> Scene {
+/// The data's times as τ with the parameters of `scene`, and their derivatives ∂τ_i/∂θ_j
+/// along `free` (nonzero for times in seconds and a parameter that moves √(r_AB/g)).
+fn data_times(scene: &Scene, obs: &[Observation], free: &[Parameter]) -> (Vec<f64>, DMatrix<f64>) {
+    let physics = &scene.physics;
+    let tau: Vec<f64> = obs.iter().map(|o| o.unit.tau(o.time, physics)).collect();
+    // d ln √(r_AB/g)/dθ_j; τ = t/√(r_AB/g) has −τ times it.
+    let dlog: Vec<f64> = free.iter().map(|p| p.time_scale(physics).map_or(0.0, |s| s.eps / s.re)).collect();
+    let dtau = DMatrix::from_fn(obs.len(), free.len(), |i, j| match obs[i].unit {
+        TimeUnit::Tau => 0.0,
+        TimeUnit::Seconds => -tau[i] * dlog[j],
+    });
+    (tau, dtau)
+}
+
+/// The scene the model runs: the data's times `tau` as outputs, no early stop, every profile
+/// kept. Data at τ = 0 alone need no evolution: such a run ends at the evolution time.
+fn model_scene(scene: &Scene, tau: &[f64], extra_outputs: usize) -> Scene {
     let mut s = scene.clone();
-    let last = obs.iter().map(|o| o.tau).fold(0.0, f64::max);
-    if last > 0.0 {
-        s.time.end = Some(last);
-    }
+    let last = tau.iter().copied().fold(0.0, f64::max);
+    s.time.end = Some(if last > 0.0 { last } else { scene.evolution_time().min(scene.horizon()) });
     let end = s.horizon();
-    let mut times: Vec<f64> = obs.iter().map(|o| o.tau).filter(|&t| t > 0.0 && t < end).collect();
+    let mut times: Vec<f64> = tau.iter().copied().filter(|&t| t > 0.0 && t < end).collect();
     times.extend((1..extra_outputs).map(|k| end * k as f64 / extra_outputs as f64));
     times.sort_by(f64::total_cmp);
     times.dedup();
@@ -470,12 +788,19 @@ pub(crate) fn bracket(centres: &[f64], z: f64) -> (usize, usize, f64) {
     }
 }
 
-/// The model values m_i and ∂m_i/∂θ_j at the observations, from a run with sensitivities.
-fn model_at(sens: &Sensitivities, obs: &[Observation]) -> Option<(DVector<f64>, DMatrix<f64>)> {
+/// The model values m_i and ∂m_i/∂θ_j at the observations, at times `tau` moving with θ as
+/// `dtau`, from a run with sensitivities.
+fn model_at(
+    sens: &Sensitivities,
+    obs: &[Observation],
+    tau: &[f64],
+    dtau: &DMatrix<f64>,
+) -> Option<(DVector<f64>, DMatrix<f64>)> {
     let sol = &sens.solution;
     let physics = &sol.scene.physics;
     let m = sens.params.len();
     let z = sol.z.as_slice()?;
+    let widths = sol.widths.as_slice()?;
     let sens_times = sens.tau.as_slice()?;
     let sol_times = sol.tau.as_slice()?;
     // Per parameter, the mixture concentration of each cell and r_A/r_B with their derivatives.
@@ -488,59 +813,87 @@ fn model_at(sens: &Sensitivities, obs: &[Observation]) -> Option<(DVector<f64>, 
             (z.iter().map(|&z| physics.concentration(c, z)).collect(), inputs.size_ratio)
         })
         .collect();
+    // The same without derivatives, for the rates dX/dτ = f(X) where a datum's time moves.
+    let moves = dtau.iter().any(|&d| d != 0.0);
+    let conc: Vec<Dual64> = sol.concentration.iter().map(|&c| Dual64::from(c)).collect();
+    let ratio = Dual64::from(physics.size_ratio);
+    let op = match moves {
+        true => Some(FiniteVolume::new(physics, &sol.coefficients, sol.scene.grid().ok()?)),
+        false => None,
+    };
+    let rate = |k: usize| -> Option<Vec<Dual64>> {
+        let x = sol.x.row(k).to_vec();
+        let mut f = vec![0.0; x.len()];
+        op.as_ref()?.rhs(sol_times[k], &x, &mut f).ok()?;
+        Some(x.iter().zip(&f).map(|(&x, &f)| Dual64::new(x, f)).collect())
+    };
     let mut values = DVector::zeros(obs.len());
     let mut jac = DMatrix::zeros(obs.len(), m);
     for (i, o) in obs.iter().enumerate() {
-        let ks = row_at(sens_times, o.tau)?;
-        let k = row_at(sol_times, o.tau)?;
-        match o.quantity {
+        let ks = row_at(sens_times, tau[i])?;
+        let k = row_at(sol_times, tau[i])?;
+        let rated = if moves && dtau.row(i).iter().any(|&d| d != 0.0) { Some(rate(k)?) } else { None };
+        // dm/dτ at the datum, where its time moves.
+        let mdot = match o.quantity {
             Quantity::Ca(height) | Quantity::Cb(height) => {
                 let (lo, hi, w) = bracket(z, height);
                 let a = matches!(o.quantity, Quantity::Ca(_));
+                let pick = |(ca, cb): (Dual64, Dual64)| if a { ca } else { cb };
                 for j in 0..m {
                     let (conc, ratio) = &seeded[j];
                     let cell = |c: usize| {
                         let x = Dual64::new(sol.x[[k, c]], sens.dx[j][[ks, c]]);
-                        let (ca, cb) = concentrations(x, conc[c], *ratio);
-                        if a {
-                            ca
-                        } else {
-                            cb
-                        }
+                        pick(concentrations(x, conc[c], *ratio))
                     };
                     let v = cell(lo) * (1.0 - w) + cell(hi) * w;
                     values[i] = v.re;
                     jac[(i, j)] = v.eps;
                 }
+                rated.map(|x| {
+                    let cell = |c: usize| pick(concentrations(x[c], conc[c], ratio)).eps;
+                    cell(lo) * (1.0 - w) + cell(hi) * w
+                })
             }
             Quantity::Za | Quantity::Zb => {
                 let c = sol.centroids.get(k)?;
-                let (v, d) = if o.quantity == Quantity::Za { (c.z_a, &sens.dz_a) } else { (c.z_b, &sens.dz_b) };
+                let za = o.quantity == Quantity::Za;
+                let (v, d) = if za { (c.z_a, &sens.dz_a) } else { (c.z_b, &sens.dz_b) };
                 values[i] = v;
                 for j in 0..m {
                     jac[(i, j)] = d[[ks, j]];
                 }
+                rated.map(|x| {
+                    let c = centroids(&x, z, widths, &conc, ratio);
+                    if za {
+                        c.z_a.eps
+                    } else {
+                        c.z_b.eps
+                    }
+                })
+            }
+        };
+        if let Some(mdot) = mdot {
+            for j in 0..m {
+                jac[(i, j)] += mdot * dtau[(i, j)];
             }
         }
     }
     Some((values, jac))
 }
 
-/// One evaluation of the model: unweighted residuals y − m and Jacobian ∂m/∂θ.
+/// One evaluation of the model: its values m, the unweighted residuals y − m and the
+/// Jacobian ∂m/∂θ over every free parameter.
 struct Evaluation {
+    values: DVector<f64>,
     residuals: DVector<f64>,
     jacobian: DMatrix<f64>,
 }
 
 impl Evaluation {
-    /// The weighted residuals (y − m)/σ and Jacobian (∂m/∂θ)/σ.
-    fn weighted(&self, sigma: &[f64]) -> (DVector<f64>, DMatrix<f64>) {
-        let mut r = self.residuals.clone();
-        let mut j = self.jacobian.clone();
-        for (i, &s) in sigma.iter().enumerate() {
-            r[i] /= s;
-            j.row_mut(i).scale_mut(1.0 / s);
-        }
+    /// The weighted residuals (y − m)/σ and Jacobian (∂m/∂θ)/σ, in the columns `columns`.
+    fn weighted(&self, sigma: &[f64], columns: &[usize]) -> (DVector<f64>, DMatrix<f64>) {
+        let r = DVector::from_fn(sigma.len(), |i, _| self.residuals[i] / sigma[i]);
+        let j = DMatrix::from_fn(sigma.len(), columns.len(), |i, c| self.jacobian[(i, columns[c])] / sigma[i]);
         (r, j)
     }
 }
@@ -560,6 +913,71 @@ fn bounds(param: Parameter) -> (f64, f64) {
         Bound::Unbounded => f64::INFINITY,
     };
     (lo, hi)
+}
+
+/// The plausible change δ of a parameter at `value`, over which its visibility is measured:
+/// |value| (a change by a factor of two either way), or the width of the parameter's valid
+/// range if that is narrower (c_M, say), or that width at 0 (X̄ = 0), or 1 where both are
+/// unusable.
+pub fn plausible_change(param: Parameter, value: f64) -> f64 {
+    let (lo, hi) = bounds(param);
+    let width = hi - lo;
+    let delta = match (value != 0.0, width.is_finite()) {
+        (true, true) => value.abs().min(width),
+        (true, false) => value.abs(),
+        (false, true) => width,
+        (false, false) => 1.0,
+    };
+    if delta.is_finite() && delta > 0.0 {
+        delta
+    } else {
+        1.0
+    }
+}
+
+/// The three ratios of a parameter's visibility ([`mod@self`], "Identifiability").
+#[derive(Debug, Clone, Copy)]
+struct Sight {
+    noise: f64,
+    solver: f64,
+    combination: f64,
+}
+
+impl Sight {
+    /// The smallest ratio (a ratio that is not a number, 0/0, sees nothing), and why it is
+    /// under 1, the deepest reason first: below the model's accuracy, the effect is rounding
+    /// whatever the noise.
+    fn limit(&self) -> (f64, Blind) {
+        let ratios = [(self.solver, Blind::Solver), (self.combination, Blind::Combination), (self.noise, Blind::Noise)]
+            .map(|(v, blind)| (if v.is_nan() { 0.0 } else { v }, blind));
+        let visibility = ratios.iter().map(|r| r.0).fold(f64::INFINITY, f64::min);
+        let why = ratios.iter().find(|r| r.0 < 1.0).map_or(Blind::Noise, |r| r.1);
+        (visibility, why)
+    }
+
+    fn visibility(&self) -> f64 {
+        self.limit().0
+    }
+}
+
+/// The visibility of the parameter in column `j` of the evaluation when fitted together with
+/// the columns `others` (`j` among them or not), with the noise `sigma` of each datum, the
+/// plausible changes `delta` and the scene's tolerances (rtol, atol).
+fn sight(e: &Evaluation, sigma: &[f64], delta: &[f64], tolerances: (f64, f64), j: usize, others: &[usize]) -> Sight {
+    let (rtol, atol) = tolerances;
+    let n = sigma.len();
+    let solver = (0..n)
+        .map(|i| e.jacobian[(i, j)].abs() * delta[j] / (ACCURACY_FACTOR * (rtol * e.values[i].abs() + atol)))
+        .fold(0.0, f64::max);
+    // The weighted columns scaled by their δ, j's last: the last diagonal entry of their R is
+    // the part of j's column that the others do not reproduce.
+    let mut columns: Vec<usize> = others.iter().copied().filter(|&c| c != j).collect();
+    columns.push(j);
+    let last = columns.len() - 1;
+    let b = DMatrix::from_fn(n, columns.len(), |i, c| e.jacobian[(i, columns[c])] * delta[columns[c]] / sigma[i]);
+    let norm = b.column(last).norm();
+    let noise = if n > last { b.qr().r()[(last, last)].abs() } else { 0.0 };
+    Sight { noise, solver, combination: noise / norm / (ACCURACY_FACTOR * rtol) }
 }
 
 /// What [`minimise`] ends with.
@@ -586,7 +1004,6 @@ fn held(theta: &[f64], g: &DVector<f64>, lo: &[f64], hi: &[f64]) -> Vec<Option<S
         })
         .collect()
 }
-
 /// Projected Levenberg–Marquardt on ½‖r(θ)‖² within [lo, hi]. `eval` gives the weighted
 /// residuals y − m and Jacobian ∂m/∂θ at θ, or `None` where the model cannot be run (the
 /// step there is rejected); `first` is its value at `theta`.
@@ -668,7 +1085,7 @@ pub fn fit(problem: &FitProblem, options: &FitOptions) -> Result<FitResult, FitE
     if free.is_empty() {
         return Err(FitError::Free("none given".into()));
     }
-    if let Some(p) = free.iter().enumerate().find_map(|(k, p)| free[..k].contains(p).then_some(p)) {
+    if let Some(p) = repeated(free) {
         return Err(FitError::Free(format!("{p} is given twice")));
     }
     // With [grains] the three ratios are derived from the grains on every run, so a fitted
@@ -679,130 +1096,212 @@ pub fn fit(problem: &FitProblem, options: &FitOptions) -> Result<FitResult, FitE
             "{p} follows from the scene's [grains]: fit it in a scene that gives the ratios instead"
         )));
     }
-    if free.contains(&Parameter::SlipVelocity) {
-        return Err(FitError::Free(
-            "slip_velocity moves the grains, not their sorting: no profile or centroid depends on it".into(),
-        ));
+    if let Some(p) = free.iter().find(|&&p| !fittable().any(|q| q == p)) {
+        return Err(FitError::Free(format!(
+            "{p} moves the grains, not their sorting: no profile or centroid depends on it"
+        )));
     }
     if let Some(p) = free.iter().find(|p| p.of_grains() && problem.scene.physics.grains.is_none()) {
         return Err(FitError::Free(format!("{p} is a field of [grains], which the scene does not give")));
     }
     problem.scene.validate().map_err(Error::Scene)?;
-    for d in &problem.data {
-        d.check(&problem.scene)?;
-    }
+    check_data(&problem.data, &problem.scene)?;
     let obs = observations(&problem.data);
     let (n, m) = (obs.len(), free.len());
     if n <= m {
         return Err(FitError::Free(format!("{m} free parameters need more than the {n} data values given")));
     }
-    let base = model_scene(&problem.scene, &obs, 0);
-    let run = |theta: &[f64]| -> Result<Evaluation, Error> {
-        let mut scene = base.clone();
+    let y = DVector::from_iterator(n, obs.iter().map(|o| o.value));
+    let scene_at = |theta: &[f64]| {
+        let mut scene = problem.scene.clone();
         for (p, &v) in free.iter().zip(theta) {
             p.set(&mut scene.physics, v);
         }
-        let sens = sensitivity(&scene, free)?;
-        let (values, jacobian) = model_at(&sens, &obs).ok_or_else(|| {
+        scene
+    };
+    let run = |theta: &[f64]| -> Result<Evaluation, Error> {
+        let scene = scene_at(theta);
+        // The data's times with this run's own parameters.
+        let (tau, dtau) = data_times(&scene, &obs, free);
+        let sens = sensitivity(&model_scene(&scene, &tau, 0), free)?;
+        let (values, jacobian) = model_at(&sens, &obs, &tau, &dtau).ok_or_else(|| {
             Error::Scene(SceneError::not_computable(
                 "the model at the data's times".into(),
                 "time.end and the data's tau",
             ))
         })?;
-        let y = DVector::from_iterator(n, obs.iter().map(|o| o.value));
-        Ok(Evaluation { residuals: y - values, jacobian })
+        Ok(Evaluation { residuals: &y - &values, values, jacobian })
     };
     let (lo, hi): (Vec<f64>, Vec<f64>) = free.iter().map(|&p| bounds(p)).unzip();
     let start: Vec<f64> = free.iter().map(|p| p.value(&problem.scene.physics)).collect();
+    let deltas =
+        |theta: &[f64]| -> Vec<f64> { free.iter().zip(theta).map(|(&p, &v)| plausible_change(p, v)).collect() };
+    let tolerances = (problem.scene.solver.rtol, problem.scene.solver.atol);
     // Each data set without sigma has one unknown σ, estimated between rounds.
     let mut set_sigma = vec![1.0; problem.data.len()];
     let estimated: Vec<bool> = problem.data.iter().map(|d| !d.has_sigma()).collect();
     let sigmas = |set_sigma: &[f64]| -> Vec<f64> { obs.iter().map(|o| o.sigma.unwrap_or(set_sigma[o.set])).collect() };
     let mut theta = start.clone();
-    let (mut iterations, mut evaluations, mut converged) = (0, 1, false);
-    let mut active = vec![None; m];
+    let (mut iterations, mut evaluations, mut converged) = (0, 1, true);
     let mut current = run(&theta)?;
-    for _round in 0..4 {
-        let sigma = sigmas(&set_sigma);
-        // The lowest-cost run of this round, which is the estimate's: taken without running
-        // it again. (Only an estimate that is not, the start of the round, keeps `current`.)
-        let mut best: Option<(f64, Vec<f64>, Evaluation)> = None;
-        let min = minimise(theta.clone(), current.weighted(&sigma), &lo, &hi, options, |t| {
-            evaluations += 1;
-            let e = run(t).ok()?;
-            let w = e.weighted(&sigma);
-            let cost = w.0.norm_squared();
-            if best.as_ref().is_none_or(|b| cost < b.0) {
-                best = Some((cost, t.to_vec(), e));
+    // A parameter below the model's accuracy at the start is held there from the first
+    // iteration: its steps would follow rounding errors. The others are judged at the estimate.
+    let mut blind: Vec<Option<Sight>> = (0..m)
+        .map(|j| {
+            let s = sight(&current, &sigmas(&set_sigma), &deltas(&theta), tolerances, j, &[]);
+            (s.solver < 1.0).then_some(s)
+        })
+        .collect();
+    let mut on_bound = vec![None; m];
+    loop {
+        let active: Vec<usize> = (0..m).filter(|&j| blind[j].is_none()).collect();
+        for _round in 0..4 {
+            if active.is_empty() {
+                break;
             }
-            Some(w)
-        });
-        iterations += min.iterations;
-        converged = min.converged;
-        active = min.active;
-        if let Some((_, t, e)) = best.filter(|b| b.1 == min.theta) {
-            (theta, current) = (t, e);
-        } else if min.theta != theta {
-            evaluations += 1;
-            current = run(&min.theta)?;
-            theta = min.theta;
-        }
-        // The noise of each data set without sigma, from its share of the degrees of freedom.
-        let mut changed = false;
-        for (s, sigma_s) in set_sigma.iter_mut().enumerate() {
-            if !estimated[s] {
-                continue;
+            let sigma = sigmas(&set_sigma);
+            let base = theta.clone();
+            let full = |t: &[f64]| {
+                let mut th = base.clone();
+                for (&j, &v) in active.iter().zip(t) {
+                    th[j] = v;
+                }
+                th
+            };
+            let sub = |v: &[f64]| -> Vec<f64> { active.iter().map(|&j| v[j]).collect() };
+            // The lowest-cost run of this round, which is the estimate's: taken without running
+            // it again. (Only an estimate that is not, the start of the round, keeps `current`.)
+            let mut best: Option<(f64, Vec<f64>, Evaluation)> = None;
+            let first = current.weighted(&sigma, &active);
+            let min = minimise(sub(&theta), first, &sub(&lo), &sub(&hi), options, |t| {
+                evaluations += 1;
+                let th = full(t);
+                let e = run(&th).ok()?;
+                let w = e.weighted(&sigma, &active);
+                let cost = w.0.norm_squared();
+                if best.as_ref().is_none_or(|b| cost < b.0) {
+                    best = Some((cost, th, e));
+                }
+                Some(w)
+            });
+            iterations += min.iterations;
+            converged = min.converged;
+            for (&j, &side) in active.iter().zip(&min.active) {
+                on_bound[j] = side;
             }
-            let idx: Vec<usize> = (0..n).filter(|&i| obs[i].set == s).collect();
-            let ss: f64 = idx.iter().map(|&i| current.residuals[i].powi(2)).sum();
-            let dof = idx.len() as f64 * (n - m) as f64 / n as f64;
-            let new = (ss / dof).sqrt().max(f64::MIN_POSITIVE);
-            changed |= (new / *sigma_s - 1.0).abs() > 1e-3;
-            *sigma_s = new;
+            let estimate = full(&min.theta);
+            if let Some((_, t, e)) = best.filter(|b| b.1 == estimate) {
+                (theta, current) = (t, e);
+            } else if estimate != theta {
+                evaluations += 1;
+                current = run(&estimate)?;
+                theta = estimate;
+            }
+            // The noise of each data set without sigma, from its share of the degrees of freedom.
+            let mut changed = false;
+            for (s, sigma_s) in set_sigma.iter_mut().enumerate() {
+                if !estimated[s] {
+                    continue;
+                }
+                let idx: Vec<usize> = (0..n).filter(|&i| obs[i].set == s).collect();
+                let ss: f64 = idx.iter().map(|&i| current.residuals[i].powi(2)).sum();
+                let dof = idx.len() as f64 * (n - active.len()) as f64 / n as f64;
+                let new = (ss / dof).sqrt().max(SIGMA_RANGE[0]);
+                changed |= (new / *sigma_s - 1.0).abs() > 1e-3;
+                *sigma_s = new;
+            }
+            // One unknown σ for all the data scales every weight alike and leaves the optimum where it is.
+            if !changed || (problem.data.len() == 1 && estimated[0]) {
+                break;
+            }
         }
-        // One unknown σ for all the data scales every weight alike and leaves the optimum where it is.
-        if !changed || (problem.data.len() == 1 && estimated[0]) {
-            break;
-        }
+        // At the estimate, the least visible fitted parameter under 1 goes back to its start,
+        // and the others are fitted again.
+        let (sigma, delta) = (sigmas(&set_sigma), deltas(&theta));
+        let worst = active
+            .iter()
+            .map(|&j| (j, sight(&current, &sigma, &delta, tolerances, j, &active)))
+            .filter(|(_, s)| s.visibility() < 1.0)
+            .min_by(|a, b| a.1.visibility().total_cmp(&b.1.visibility()));
+        let Some((j, s)) = worst else { break };
+        blind[j] = Some(s);
+        on_bound[j] = None;
+        theta[j] = start[j];
+        evaluations += 1;
+        current = match run(&theta) {
+            Ok(e) => e,
+            // The others' estimates with this one's start may not run: all from the start, then.
+            Err(_) => {
+                theta.clone_from(&start);
+                evaluations += 1;
+                run(&theta)?
+            }
+        };
     }
     let sigma = sigmas(&set_sigma);
-    let (r, jac) = current.weighted(&sigma);
-    let covariance = (jac.transpose() * &jac).cholesky().map(|c| c.inverse());
+    let active: Vec<usize> = (0..m).filter(|&j| blind[j].is_none()).collect();
+    let (r, jw) = current.weighted(&sigma, &active);
+    let covariance = (jw.transpose() * &jw).cholesky().map(|c| c.inverse());
+    // The column of each parameter in the covariance, if it has one.
+    let slot = |j: usize| active.iter().position(|&a| a == j).filter(|_| covariance.is_some());
+    let std_errors: Vec<Option<f64>> = (0..m)
+        .map(|j| slot(j).and_then(|a| covariance.as_ref().map(|c| c[(a, a)].sqrt())).filter(|s| s.is_finite()))
+        .collect();
+    let correlation: Vec<Vec<Option<f64>>> = (0..m)
+        .map(|a| {
+            (0..m)
+                .map(|b| {
+                    let (c, sa, sb) = (covariance.as_ref()?, slot(a)?, slot(b)?);
+                    Some(c[(sa, sb)] / (c[(sa, sa)] * c[(sb, sb)]).sqrt()).filter(|v| v.is_finite())
+                })
+                .collect()
+        })
+        .collect();
     let mut warnings = Vec::new();
-    let std_errors: Vec<Option<f64>> =
-        (0..m).map(|j| covariance.as_ref().map(|c| c[(j, j)].sqrt()).filter(|s| s.is_finite())).collect();
-    let correlation: Option<Vec<Vec<f64>>> = covariance.as_ref().map(|c| {
-        (0..m).map(|a| (0..m).map(|b| c[(a, b)] / (c[(a, a)] * c[(b, b)]).sqrt()).collect::<Vec<f64>>()).collect()
-    });
-    if covariance.is_none() || std_errors.iter().any(Option::is_none) {
-        warnings.push(FitWarning::NotIdentifiable);
-    }
-    if let Some(c) = &correlation {
-        for a in 0..m {
-            for b in a + 1..m {
-                let r: f64 = c[a][b];
-                if r.abs() > 0.99 {
-                    warnings.push(FitWarning::Correlated { a: free[a], b: free[b], correlation: r });
-                }
+    for a in 0..m {
+        for b in a + 1..m {
+            if let Some(r) = correlation[a][b].filter(|r| r.abs() > 0.99) {
+                warnings.push(FitWarning::Correlated { a: free[a], b: free[b], correlation: r });
             }
         }
     }
+    let delta = deltas(&theta);
     let params = (0..m)
         .map(|j| {
-            if let Some(side) = active[j] {
+            if let Some(side) = on_bound[j] {
                 let bound = if side == Side::Lower { lo[j] } else { hi[j] };
                 warnings.push(FitWarning::OnBound { param: free[j], bound, side });
             }
+            let identifiable = blind[j].is_none() && std_errors[j].is_some();
+            let sight = blind[j].unwrap_or_else(|| sight(&current, &sigma, &delta, tolerances, j, &active));
+            let (visibility, why) = sight.limit();
+            if !identifiable {
+                let change = delta[j];
+                let blind = if blind[j].is_some() { why } else { Blind::Combination };
+                warnings.push(FitWarning::NotIdentifiable {
+                    param: free[j],
+                    start: start[j],
+                    visibility,
+                    change,
+                    blind,
+                });
+            }
+            let ci95 = match std_errors[j] {
+                Some(s) if identifiable => [theta[j] - 1.96 * s, theta[j] + 1.96 * s],
+                _ => [f64::NEG_INFINITY, f64::INFINITY],
+            };
             Estimate {
                 param: free[j],
                 start: start[j],
                 estimate: theta[j],
-                std_error: std_errors[j],
-                ci95: std_errors[j].map(|s| [theta[j] - 1.96 * s, theta[j] + 1.96 * s]),
-                on_bound: active[j],
+                std_error: std_errors[j].filter(|_| identifiable),
+                ci95,
+                on_bound: on_bound[j],
+                identifiable,
+                visibility,
             }
         })
-        .collect();
+        .collect::<Vec<Estimate>>();
     let noise = problem
         .data
         .iter()
@@ -814,27 +1313,30 @@ pub fn fit(problem: &FitProblem, options: &FitOptions) -> Result<FitResult, FitE
             Noise { data: d.name.clone(), estimated: estimated[s], sigma: estimated[s].then_some(set_sigma[s]) }
         })
         .collect();
-    if !converged {
+    let status = if !converged {
         warnings.push(FitWarning::NotConverged { iterations });
-    }
+        FitStatus::NotConverged
+    } else if params.iter().any(|e| !e.identifiable) {
+        FitStatus::NotIdentifiable
+    } else {
+        FitStatus::Converged
+    };
     if problem.scene.grid.spacing == CellSpacing::Clustered {
         warnings.push(FitWarning::ClusteredGrid);
     }
-    let mut scene = problem.scene.clone();
-    for (p, &v) in free.iter().zip(&theta) {
-        p.set(&mut scene.physics, v);
-    }
-    let model = simulate(&model_scene(&scene, &obs, 200))?;
+    let scene = scene_at(&theta);
+    let (tau, _) = data_times(&scene, &obs, free);
+    let model = simulate(&model_scene(&scene, &tau, DRAWN_OUTPUTS))?;
     let mut fitted = vec![Vec::new(); problem.data.len()];
     for (i, o) in obs.iter().enumerate() {
-        fitted[o.set].push(o.value - current.residuals[i]);
+        fitted[o.set].push(current.values[i]);
     }
     Ok(FitResult {
         params,
         correlation,
         residual_rms: (current.residuals.norm_squared() / n as f64).sqrt(),
-        chi2_reduced: r.norm_squared() / (n - m) as f64,
-        converged,
+        chi2_reduced: r.norm_squared() / (n - active.len()) as f64,
+        status,
         iterations,
         evaluations,
         data_points: n,
@@ -917,14 +1419,17 @@ mod tests {
     fn data_outside_the_scene_is_refused_by_row_and_column() {
         let mut scene = Scene::default();
         scene.time.end = Some(6000.0);
-        let point = ProfilePoint { tau: 10.0, z: 0.5, c_a: 0.2, c_b: None, sigma: None };
-        let set =
-            |points: Vec<ProfilePoint>| DataSet { name: "d.csv".into(), measurements: Measurements::Profiles(points) };
+        let point = ProfilePoint { time: 10.0, z: 0.5, c_a: 0.2, c_b: None, sigma: None };
+        let set = |points: Vec<ProfilePoint>| DataSet {
+            name: "d.csv".into(),
+            time_unit: TimeUnit::Tau,
+            measurements: Measurements::Profiles(points),
+        };
         set(vec![point]).check(&scene).unwrap();
         let e = set(vec![point, ProfilePoint { z: 1.5, ..point }]).check(&scene).unwrap_err();
         assert_eq!((e.row, e.column), (1, "z"));
         assert!(e.to_string().starts_with("d.csv, row 1, column `z`: height 1.5 is outside the domain"), "{e}");
-        let e = set(vec![ProfilePoint { tau: 1e9, ..point }]).check(&scene).unwrap_err();
+        let e = set(vec![ProfilePoint { time: 1e9, ..point }]).check(&scene).unwrap_err();
         assert!(e.message.contains("after the scene's horizon"), "{e}");
         let e = set(vec![ProfilePoint { c_a: f64::NAN, ..point }]).check(&scene).unwrap_err();
         assert_eq!(e.column, "c_a");

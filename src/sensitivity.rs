@@ -219,10 +219,7 @@ impl Parameter {
             Parameter::SlipVelocity => return seeded,
             _ => {
                 if let Some(g) = physics.grains {
-                    let seed = |p: Parameter, v: f64| Dual64::new(v, if p == self { 1.0 } else { 0.0 });
-                    let (da, db) = (seed(Parameter::DiameterA, g.diameter_a), seed(Parameter::DiameterB, g.diameter_b));
-                    let (ra, rb) = (seed(Parameter::DensityA, g.density_a), seed(Parameter::DensityB, g.density_b));
-                    let h = seed(Parameter::Depth, g.depth);
+                    let [da, db, ra, rb, h] = self.seeded_grains(&g);
                     // As Grains::size_ratio, mass_ratio and depth_ratio compute them.
                     seeded.size_ratio = da / db;
                     seeded.mass_ratio = ra / rb * (da / db).powi(3);
@@ -235,6 +232,26 @@ impl Parameter {
         seeded
     }
 
+    /// d_A, d_B, ρ_A, ρ_B and h of `grains` as dual numbers whose derivative part is d/dθ.
+    fn seeded_grains(self, grains: &Grains) -> [Dual64; 5] {
+        let seed = |p: Parameter, v: f64| Dual64::new(v, if p == self { 1.0 } else { 0.0 });
+        [
+            seed(Parameter::DiameterA, grains.diameter_a),
+            seed(Parameter::DiameterB, grains.diameter_b),
+            seed(Parameter::DensityA, grains.density_a),
+            seed(Parameter::DensityB, grains.density_b),
+            seed(Parameter::Depth, grains.depth),
+        ]
+    }
+
+    /// The time unit √(r_AB/g) of `physics`' grains ([`Grains::time_scale`]) with its
+    /// derivative along this θ; `None` without `[grains]`.
+    pub fn time_scale(self, physics: &Physics) -> Option<Dual64> {
+        let g = physics.grains?;
+        let [da, db, ..] = self.seeded_grains(&g);
+        Some(((da + db) * 0.5 / g.gravity).sqrt())
+    }
+
     /// The allowed keys, comma-separated, for messages.
     pub fn allowed() -> String {
         Parameter::ALL.map(Parameter::key).join(", ")
@@ -245,6 +262,13 @@ impl fmt::Display for Parameter {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.key())
     }
+}
+
+/// The first parameter that `params` lists a second time, if any: each parameter is one
+/// direction of the derivatives, asked for once ([`sensitivity`] and [`crate::fit::fit`] refuse a list with
+/// a repeat).
+pub fn repeated(params: &[Parameter]) -> Option<Parameter> {
+    params.iter().enumerate().find_map(|(k, p)| params[..k].contains(p).then_some(*p))
 }
 
 /// A key that names no [`Parameter`].
@@ -352,6 +376,13 @@ pub fn sensitivity_with(
             allowed: "one of CVODE's methods (bdf-band, bdf-band-sundials, bdf-band-dq, bdf-dense, adams): erk and \
                       explicit-fixed have no sensitivities"
                 .into(),
+        }));
+    }
+    if let Some(p) = repeated(params) {
+        return Err(Error::Scene(SceneError::Range {
+            field: "params",
+            value: format!("a list with {p} twice"),
+            allowed: "each parameter once".into(),
         }));
     }
     if let Some(p) = params.iter().find(|p| p.of_grains() && scene.physics.grains.is_none()) {

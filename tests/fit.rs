@@ -3,7 +3,7 @@
 
 mod common;
 
-use grainsort::fit::{fit, CentroidPoint, DataSet, FitOptions, FitProblem, Measurements, ProfilePoint};
+use grainsort::fit::{fit, CentroidPoint, DataSet, FitOptions, FitProblem, Measurements, ProfilePoint, TimeUnit};
 use grainsort::{simulate, Parameter, Scene};
 use rand::rngs::StdRng;
 use rand::SeedableRng;
@@ -43,7 +43,7 @@ fn data_of(truth: &Scene, seed: u64) -> Vec<DataSet> {
         let k = row(tau);
         for i in (1..sol.z.len()).step_by(4) {
             profiles.push(ProfilePoint {
-                tau,
+                time: tau,
                 z: sol.z[i],
                 c_a: sol.c_a[[k, i]] + nc.sample(&mut rng),
                 c_b: Some(sol.c_b[[k, i]] + nc.sample(&mut rng)),
@@ -56,7 +56,7 @@ fn data_of(truth: &Scene, seed: u64) -> Vec<DataSet> {
         .map(|&tau| {
             let c = sol.centroids[row(tau)];
             CentroidPoint {
-                tau,
+                time: tau,
                 z_a: c.z_a + nz.sample(&mut rng),
                 z_b: c.z_b + nz.sample(&mut rng),
                 sigma: Some(SIGMA_Z),
@@ -64,8 +64,12 @@ fn data_of(truth: &Scene, seed: u64) -> Vec<DataSet> {
         })
         .collect();
     vec![
-        DataSet { name: "profiles".into(), measurements: Measurements::Profiles(profiles) },
-        DataSet { name: "centroids".into(), measurements: Measurements::Centroids(centroids) },
+        DataSet { name: "profiles".into(), time_unit: TimeUnit::Tau, measurements: Measurements::Profiles(profiles) },
+        DataSet {
+            name: "centroids".into(),
+            time_unit: TimeUnit::Tau,
+            measurements: Measurements::Centroids(centroids),
+        },
     ]
 }
 
@@ -80,14 +84,14 @@ fn problem(data: Vec<DataSet>) -> FitProblem {
 #[test]
 fn the_fit_recovers_the_truth_within_three_standard_errors() {
     let r = fit(&problem(data(1)), &FitOptions::default()).unwrap();
-    assert!(r.converged, "{:?}", r.warnings);
+    assert!(r.converged(), "{:?}", r.warnings);
     assert!(r.warnings.is_empty(), "{:?}", r.warnings);
     assert_eq!(r.data_points, 4 * 10 * 2 + 10 * 2);
     for (e, truth) in r.params.iter().zip([1.0, 10.0]) {
         let se = e.std_error.unwrap();
         assert!((e.estimate - truth).abs() < 3.0 * se, "{e:?}");
         assert!(se < 0.02 * truth, "the data pin it down: {e:?}");
-        let [lo, hi] = e.ci95.unwrap();
+        let [lo, hi] = e.ci95;
         assert!((hi - lo - 2.0 * 1.96 * se).abs() < 1e-12 * hi.abs());
     }
     // With the noise given, χ² per degree of freedom is about 1 (its spread is √(2/98) ≈ 0.14).
@@ -98,7 +102,7 @@ fn the_fit_recovers_the_truth_within_three_standard_errors() {
     s.time.output_count = None;
     let sol = simulate(&s).unwrap();
     let Measurements::Profiles(points) = &data(1)[0].measurements else { unreachable!() };
-    let k = sol.tau.iter().position(|&t| t == points[0].tau).unwrap();
+    let k = sol.tau.iter().position(|&t| t == points[0].time).unwrap();
     let i = sol.z.iter().position(|&z| z == points[0].z).unwrap();
     assert!((r.fitted[0][0] - sol.c_a[[k, i]]).abs() < 1e-6, "{} against {}", r.fitted[0][0], sol.c_a[[k, i]]);
 }
@@ -138,7 +142,7 @@ fn without_sigma_the_noise_is_estimated_from_the_residuals() {
         }
     }
     let r = fit(&problem(sets), &FitOptions::default()).unwrap();
-    assert!(r.converged);
+    assert!(r.converged());
     let (c, z) = (r.noise[0].sigma.unwrap(), r.noise[1].sigma.unwrap());
     assert!(r.noise.iter().all(|n| n.estimated));
     // 80 and 20 values: σ estimates within about 3/√(2n) of the truth.
@@ -180,7 +184,7 @@ fn parameters_the_data_cannot_separate_are_warned_about() {
     scene.physics.alpha = 1.2;
     let problem = FitProblem { scene, data: sets, free: vec![Parameter::Alpha, Parameter::Restitution] };
     let r = fit(&problem, &FitOptions::default()).unwrap();
-    let c = r.correlation.as_ref().unwrap()[0][1];
+    let c = r.correlation[0][1].unwrap();
     assert!(c < -0.99, "{c}");
     assert!(
         r.warnings
@@ -204,7 +208,7 @@ fn a_field_of_the_grains_is_fitted_through_its_ratios() {
     Parameter::Depth.set(&mut scene.physics, 0.04);
     let problem = FitProblem { scene, data: data_of(&truth, 3), free: vec![Parameter::Depth, Parameter::Alpha] };
     let r = fit(&problem, &FitOptions::default()).unwrap();
-    assert!(r.converged, "{:?}", r.warnings);
+    assert!(r.converged(), "{:?}", r.warnings);
     for (e, truth) in r.params.iter().zip([0.055, 1.0]) {
         let se = e.std_error.unwrap();
         assert!((e.estimate - truth).abs() < 3.0 * se && se < 0.02 * truth, "{e:?}");

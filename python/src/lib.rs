@@ -260,9 +260,7 @@ fn fit<'py>(
         Err(FitError::Run(e)) => return Err(error(py, e)),
         Err(e) => return Err(SceneError::new_err(e.to_string())),
     };
-    let record = to_python(py, &grainsort::output::fit_record(&result))?;
-    record.set_item("scene", to_python(py, &result.scene)?)?;
-    Ok(record)
+    to_python(py, &grainsort::output::fit_record(&result))
 }
 
 /// For the tests: panics on the solver's worker thread, as a bug in grainsort would, to show

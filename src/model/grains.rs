@@ -26,6 +26,18 @@ pub struct Grains {
     pub gravity: f64,
 }
 
+/// The dimensionless ratios that `[grains]` gives ([`Grains::ratios`]), under their scene keys:
+/// a run's summary reports them beside its scene, which leaves them out.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Ratios {
+    /// r_A/r_B = d_A/d_B.
+    pub size_ratio: f64,
+    /// m_A/m_B = ρ_A d_A³/(ρ_B d_B³).
+    pub mass_ratio: f64,
+    /// h/r_AB = 2h/(d_A + d_B).
+    pub depth_ratio: f64,
+}
+
 fn standard_gravity() -> f64 {
     9.81
 }
@@ -64,6 +76,11 @@ impl Grains {
     /// The unit of transport per unit width, h √(g r_AB), m²/s: q = q'·this.
     pub fn transport_scale(&self) -> f64 {
         self.depth * self.velocity_scale()
+    }
+
+    /// The three ratios of docs/model.md §1 that the grains give.
+    pub fn ratios(&self) -> Ratios {
+        Ratios { size_ratio: self.size_ratio(), mass_ratio: self.mass_ratio(), depth_ratio: self.depth_ratio() }
     }
 
     /// The grains with `diameter_a` set so that d_A/d_B is `size_ratio`, d_B kept.

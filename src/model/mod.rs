@@ -6,7 +6,7 @@ mod observables;
 mod steady;
 mod transport;
 
-pub use grains::Grains;
+pub use grains::{Grains, Ratios};
 pub use observables::{centroids, concentrations, interface_width, Centroids};
 pub use steady::{
     continuous_constant, discrete_constant, interface_height, steady_profile, steady_rounding, steady_x, NoConstant,
@@ -66,8 +66,8 @@ pub enum CoefficientSet {
 
 /// Physical parameters of a two-grain mixture and its flow (docs/model.md §1): the top-level
 /// keys of a scene. Each default is given with its field; [`Physics::default`] is the table of
-/// docs/model.md §1.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// docs/model.md §1. Serialised as a scene file gives it ([`Physics::serialize`]).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Physics {
     /// "dry" (uniform concentration) or "wet" (linear concentration). Default "dry".
@@ -102,6 +102,42 @@ pub struct Physics {
     pub coefficients: CoefficientSet,
     /// [z_b, z_t] within [0, 1]. Default (`None`): the model's, [0, 1] dry and [0.1, 0.9] wet.
     pub domain: Option<[f64; 2]>,
+}
+
+impl Serialize for Physics {
+    /// The fields as a scene file gives them, so that what is written reads back as it is:
+    /// with `grains`, not the three ratios it replaces (a scene may not give both; they follow
+    /// from the grains, [`Grains::ratios`]), and neither `grains` nor `domain` when absent (a
+    /// null is no scene value).
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+        let mut s = serializer.serialize_struct("Physics", 13)?;
+        s.serialize_field("model", &self.model)?;
+        s.serialize_field("slope_deg", &self.slope_deg)?;
+        s.serialize_field("restitution", &self.restitution)?;
+        s.serialize_field("max_concentration", &self.max_concentration)?;
+        s.serialize_field("alpha", &self.alpha)?;
+        for (key, value) in
+            [("size_ratio", self.size_ratio), ("mass_ratio", self.mass_ratio), ("depth_ratio", self.depth_ratio)]
+        {
+            match self.grains {
+                None => s.serialize_field(key, &value)?,
+                Some(_) => s.skip_field(key)?,
+            }
+        }
+        match &self.grains {
+            Some(g) => s.serialize_field("grains", g)?,
+            None => s.skip_field("grains")?,
+        }
+        s.serialize_field("slip_velocity", &self.slip_velocity)?;
+        s.serialize_field("mean_x", &self.mean_x)?;
+        s.serialize_field("coefficients", &self.coefficients)?;
+        match &self.domain {
+            Some(d) => s.serialize_field("domain", d)?,
+            None => s.skip_field("domain")?,
+        }
+        s.end()
+    }
 }
 
 impl Default for Physics {

@@ -2,7 +2,7 @@
 //! hold), and `fit.json`, `fitted.toml` and `fit.svg` it writes.
 
 use super::{write_json, Contents, OutDir};
-use crate::fit::{CentroidPoint, DataSet, FitResult, Measurements, ProfilePoint};
+use crate::fit::{CentroidPoint, DataSet, FitResult, Measurements, ProfilePoint, TimeUnit, MAX_DATA_ROWS};
 use crate::scene::Scene;
 use serde_json::{json, Map, Value};
 use std::io;
@@ -58,8 +58,11 @@ fn kind_of(path: &Path, header: &csv::StringRecord) -> io::Result<(Kind, Vec<Opt
 /// heights within its domain; [`DataSet::check`]). Errors are one line naming the file, the
 /// line and the column.
 pub fn read_data(path: &Path, scene: &Scene) -> io::Result<DataSet> {
-    let file = std::fs::File::open(path)
-        .map_err(|e| io::Error::new(e.kind(), format!("cannot read {}: {e}", path.display())))?;
+    let cannot = |e: &dyn std::fmt::Display, kind| io::Error::new(kind, format!("cannot read {}: {e}", path.display()));
+    if path.is_dir() {
+        return Err(cannot(&"it is a directory, not a data file", io::ErrorKind::InvalidInput));
+    }
+    let file = std::fs::File::open(path).map_err(|e| cannot(&e, e.kind()))?;
     let mut reader = csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(file);
     let csv_error = |e: csv::Error| {
         let line = e.position().map_or(1, |p| p.line());
@@ -67,19 +70,24 @@ pub fn read_data(path: &Path, scene: &Scene) -> io::Result<DataSet> {
             csv::ErrorKind::UnequalLengths { expected_len, len, .. } => {
                 format!("{len} fields where the header has {expected_len}")
             }
+            // The file, not a line of it, could not be read.
+            csv::ErrorKind::Io(e) => return cannot(e, e.kind()),
             _ => e.to_string(),
         };
         bad(path, line, None, what)
     };
-    let (header, seconds) = seconds_as_tau(path, reader.headers().map_err(csv_error)?, scene)?;
+    let (header, time_unit) = seconds_as_tau(path, reader.headers().map_err(csv_error)?, scene)?;
     let (kind, columns) = kind_of(path, &header)?;
     // The time column's name in this file, for the messages.
-    let column = |name: &'static str| if name == "tau" && seconds.is_some() { "t" } else { name };
+    let column = |name: &'static str| if name == "tau" { time_unit.column() } else { name };
     let names: &[&str] = if kind == Kind::Profiles { &PROFILE_COLUMNS } else { &CENTROID_COLUMNS };
     let (mut lines, mut values) = (Vec::new(), Vec::new());
     for record in reader.records() {
         let record = record.map_err(csv_error)?;
         let line = record.position().map_or(0, |p| p.line());
+        if values.len() == MAX_DATA_ROWS {
+            return Err(bad(path, line, None, format!("more than {MAX_DATA_ROWS} data rows, the most a fit holds")));
+        }
         let row = columns
             .iter()
             .zip(names)
@@ -104,45 +112,40 @@ pub fn read_data(path: &Path, scene: &Scene) -> io::Result<DataSet> {
     if values.is_empty() {
         return Err(bad(path, 2, None, "no data rows"));
     }
-    // τ = t/√(r_AB/g) in a file in seconds.
-    let scale = seconds.unwrap_or(1.0);
-    let v = |r: &[Option<f64>], k: usize| r[k].unwrap_or(f64::NAN) / if k == 0 { scale } else { 1.0 };
+    // Times stay in the file's unit: a fit converts them with each run's own parameters.
+    let v = |r: &[Option<f64>], k: usize| r[k].unwrap_or(f64::NAN);
     let measurements = match kind {
         Kind::Profiles => Measurements::Profiles(
             values
                 .iter()
-                .map(|r| ProfilePoint { tau: v(r, 0), z: v(r, 1), c_a: v(r, 2), c_b: r[3], sigma: r[4] })
+                .map(|r| ProfilePoint { time: v(r, 0), z: v(r, 1), c_a: v(r, 2), c_b: r[3], sigma: r[4] })
                 .collect(),
         ),
         Kind::Centroids => Measurements::Centroids(
-            values.iter().map(|r| CentroidPoint { tau: v(r, 0), z_a: v(r, 1), z_b: v(r, 2), sigma: r[3] }).collect(),
+            values.iter().map(|r| CentroidPoint { time: v(r, 0), z_a: v(r, 1), z_b: v(r, 2), sigma: r[3] }).collect(),
         ),
     };
-    let data = DataSet { name: path.display().to_string(), measurements };
-    data.check(scene).map_err(|e| bad(path, lines[e.row], Some(column(e.column)), &e.message))?;
+    let data = DataSet { name: path.display().to_string(), time_unit, measurements };
+    data.check(scene).map_err(|e| bad(path, lines.get(e.row).copied().unwrap_or(2), Some(e.column), &e.message))?;
     Ok(data)
 }
 
-/// A header with a time column `t` in seconds, renamed `tau`, and the scene's time scale
-/// √(r_AB/g) to divide it by; a header with `tau` as it is. `t` needs the scene's `[grains]`.
-fn seconds_as_tau(
-    path: &Path,
-    header: &csv::StringRecord,
-    scene: &Scene,
-) -> io::Result<(csv::StringRecord, Option<f64>)> {
+/// A header with a time column `t` in seconds, renamed `tau`, and the unit of its times; a
+/// header with `tau` as it is. `t` needs the scene's `[grains]`.
+fn seconds_as_tau(path: &Path, header: &csv::StringRecord, scene: &Scene) -> io::Result<(csv::StringRecord, TimeUnit)> {
     if !header.iter().any(|n| n == "t") {
-        return Ok((header.clone(), None));
+        return Ok((header.clone(), TimeUnit::Tau));
     }
     if header.iter().any(|n| n == "tau") {
         return Err(bad(path, 1, Some("t"), "give the time as `tau` or as `t` in seconds, not both"));
     }
-    let Some(grains) = &scene.physics.grains else {
+    if scene.physics.grains.is_none() {
         let message = "times in seconds need the scene's [grains], whose time scale √(r_AB/g) converts them to \
                        τ: give [grains] or the dimensionless time `tau`";
         return Err(bad(path, 1, Some("t"), message));
-    };
+    }
     let renamed = header.iter().map(|n| if n == "t" { "tau" } else { n }).collect();
-    Ok((renamed, Some(grains.time_scale())))
+    Ok((renamed, TimeUnit::Seconds))
 }
 
 /// The scene as TOML text, in the layout scene files have.
@@ -168,9 +171,12 @@ pub fn write_fit(dir: &Path, result: &FitResult, data: &[DataSet]) -> io::Result
     out.finish()
 }
 
-/// What `fit.json` holds: per free parameter its estimate, standard error, 95 % interval, start
-/// and bound, then the correlation matrix, the residuals' figures, convergence and warnings.
+/// What `fit.json` holds: per free parameter its estimate, standard error, 95 % interval
+/// (null ends where it is unbounded: JSON has no infinities), start, bound, identifiability and
+/// visibility, then the correlation matrix (null in the rows and columns of a parameter that
+/// is not identifiable), the residuals' figures, the status, warnings and the fitted scene.
 pub fn fit_record(result: &FitResult) -> Value {
+    let finite = |v: f64| v.is_finite().then_some(v);
     let params: Map<String, Value> = result
         .params
         .iter()
@@ -178,9 +184,11 @@ pub fn fit_record(result: &FitResult) -> Value {
             let value = json!({
                 "estimate": e.estimate,
                 "std_error": e.std_error,
-                "ci95": e.ci95,
+                "ci95": e.ci95.map(finite),
                 "start": e.start,
                 "on_bound": e.on_bound,
+                "identifiable": e.identifiable,
+                "visibility": finite(e.visibility),
             });
             (e.param.key().to_string(), value)
         })
@@ -190,12 +198,14 @@ pub fn fit_record(result: &FitResult) -> Value {
         "correlation": result.correlation,
         "residual_rms": result.residual_rms,
         "chi2_reduced": result.chi2_reduced,
-        "converged": result.converged,
+        "status": result.status,
+        "converged": result.converged(),
         "iterations": result.iterations,
         "evaluations": result.evaluations,
         "data_points": result.data_points,
         "noise": result.noise,
         "warnings": result.warnings.iter().map(ToString::to_string).collect::<Vec<_>>(),
+        "scene": result.scene,
     })
 }
 
@@ -206,6 +216,8 @@ fn figure(result: &FitResult, data: &[DataSet]) -> io::Result<String> {
     use super::plot::{fit_figure, ErrorAxis, FitPanel, FitSeries};
     let model = &result.model;
     let row = |tau: f64| model.tau.iter().position(|&t| t == tau);
+    // The data's τ at the estimates, as the model was run at them.
+    let tau_of = |d: &DataSet, time: f64| d.time_unit.tau(time, &result.scene.physics);
     // With [grains], seconds and metres (docs/model.md §10), as the run's own plots.
     let grains = result.scene.physics.grains;
     let (seconds, metres) = grains.map_or((1.0, 1.0), |g| (g.time_scale(), g.depth));
@@ -221,12 +233,12 @@ fn figure(result: &FitResult, data: &[DataSet]) -> io::Result<String> {
             let name = Path::new(&d.name).file_name().map_or(d.name.clone(), |n| n.to_string_lossy().into_owned());
             match &d.measurements {
                 Measurements::Profiles(points) => {
-                    let mut times: Vec<f64> = points.iter().map(|p| p.tau).collect();
+                    let mut times: Vec<f64> = points.iter().map(|p| tau_of(d, p.time)).collect();
                     times.sort_by(f64::total_cmp);
                     times.dedup();
                     let mut series = Vec::new();
                     for (k, &tau) in times.iter().enumerate() {
-                        let at: Vec<&ProfilePoint> = points.iter().filter(|p| p.tau == tau).collect();
+                        let at: Vec<&ProfilePoint> = points.iter().filter(|p| tau_of(d, p.time) == tau).collect();
                         let curve = |c: &ndarray::Array2<f64>| -> Vec<(f64, f64)> {
                             row(tau).map_or(Vec::new(), |r| {
                                 c.row(r).iter().zip(&model.z).map(|(&c, &z)| (c, z * metres)).collect()
@@ -269,7 +281,7 @@ fn figure(result: &FitResult, data: &[DataSet]) -> io::Result<String> {
                             label: "z_A".into(),
                             colour: 0,
                             style: 0,
-                            points: points.iter().map(|p| (p.tau * seconds, p.z_a)).collect(),
+                            points: points.iter().map(|p| (tau_of(d, p.time) * seconds, p.z_a)).collect(),
                             errors: points.iter().map(|p| sigma(p.sigma)).collect(),
                             curve: curve(|c| c.z_a),
                         },
@@ -277,7 +289,7 @@ fn figure(result: &FitResult, data: &[DataSet]) -> io::Result<String> {
                             label: "z_B".into(),
                             colour: 2,
                             style: 1,
-                            points: points.iter().map(|p| (p.tau * seconds, p.z_b)).collect(),
+                            points: points.iter().map(|p| (tau_of(d, p.time) * seconds, p.z_b)).collect(),
                             errors: points.iter().map(|p| sigma(p.sigma)).collect(),
                             curve: curve(|c| c.z_b),
                         },
@@ -298,7 +310,7 @@ fn figure(result: &FitResult, data: &[DataSet]) -> io::Result<String> {
         .iter()
         .map(|e| match e.std_error {
             Some(s) => format!("{} = {:.4} ± {:.2e}", e.param, e.estimate, s),
-            None => format!("{} = {:.4}", e.param, e.estimate),
+            None => format!("{} = {:.4} (not identifiable)", e.param, e.estimate),
         })
         .collect();
     let scene = format!("{}; χ²_red = {:.3}, bars ±σ", estimates.join(", "), result.chi2_reduced);

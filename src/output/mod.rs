@@ -20,7 +20,7 @@ pub use results::{
 };
 pub use sensitivity::{sensitivity_record, write_sensitivity};
 
-use crate::model::{Coefficients, Grains};
+use crate::model::{Coefficients, Grains, Ratios};
 use crate::scene::{ProfileOutput, Scene};
 use crate::solver::{Failure, Stats};
 use crate::{Solution, SteadyState, Warning};
@@ -39,6 +39,9 @@ pub struct Summary<'a> {
     pub sundials: &'static str,
     /// The resolved scene.
     pub scene: &'a Scene,
+    /// With `[grains]`, the ratios they give (which `scene` leaves out, as a scene file does).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ratios: Option<Ratios>,
     /// J, G, c, H, K, P.
     pub coefficients: Coefficients,
     /// "end-time", "progress", "steady-state" or "solver-failure".
@@ -141,6 +144,7 @@ impl<'a> Summary<'a> {
             grainsort: env!("CARGO_PKG_VERSION"),
             sundials: crate::sundials_version(),
             scene: &solution.scene,
+            ratios: solution.scene.physics.grains.map(|g| g.ratios()),
             coefficients: solution.coefficients,
             stop_reason: solution.stop.kind().into(),
             tau_end: solution.tau_end,
@@ -505,6 +509,8 @@ pub fn write_steady(dir: &Path, steady: &SteadyState) -> io::Result<Vec<PathBuf>
     struct SteadySummary<'a> {
         grainsort: &'static str,
         scene: &'a Scene,
+        #[serde(skip_serializing_if = "Option::is_none")]
+        ratios: Option<Ratios>,
         coefficients: Coefficients,
         constant: f64,
         interface: Option<f64>,
@@ -514,6 +520,7 @@ pub fn write_steady(dir: &Path, steady: &SteadyState) -> io::Result<Vec<PathBuf>
     let summary = SteadySummary {
         grainsort: env!("CARGO_PKG_VERSION"),
         scene: &steady.scene,
+        ratios: steady.scene.physics.grains.map(|g| g.ratios()),
         coefficients: steady.coefficients,
         constant: steady.constant,
         interface: steady.interface,

@@ -11,6 +11,8 @@ pub use validate::{
     SIZE_RATIO_RANGE, SLOPE_DEG_RANGE,
 };
 
+pub(crate) use validate::number;
+
 use crate::discretise::{Grid, MIN_CELL_WIDTH};
 use crate::model::{continuous_constant, interface_height, Physics};
 use crate::solver::Options;
@@ -23,7 +25,9 @@ pub const DEFAULT_SCENE: &str = include_str!("../../scenes/default.toml");
 ///
 /// In TOML the fields of [`Physics`] are the top-level keys (`[grains]` among them), and the
 /// others are tables (`[grid]`, `[time]`, `[solver]`, `[output]`). Unknown
-/// keys are errors.
+/// keys are errors. It serialises (to TOML, JSON, Python) in the same layout, with no nulls (an
+/// unset field is absent) and, with `[grains]`, without the ratios it replaces, so that every
+/// scene a command writes reads back as it is.
 #[derive(Debug, Clone, PartialEq, Serialize, Default)]
 pub struct Scene {
     /// The top-level keys: the mixture, its flow and the domain.
@@ -81,6 +85,7 @@ pub struct GridSpec {
     pub spacing: CellSpacing,
     /// Width of the cluster around z*, in [1e-7, 1]. Default: the steady interface's own
     /// width 4(1 − z*)/|K| (docs/model.md §8), at least 1e-7.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub cluster_width: Option<f64>,
     /// Share of the cells put in the cluster, in (0, 1). Default 0.5; half of these lie
     /// within one `cluster_width` of z*.
@@ -140,19 +145,24 @@ pub struct TimeSpec {
     /// Final time τ_end > 0, at most [`MAX_HORIZON`]/P, and with a first output time of at least
     /// [`MIN_TIME`]. Default `None`: the run ends at the steady state (`stop_at_steady`), whatever
     /// the slope, within [`MAX_HORIZON`]/P at most.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub end: Option<f64>,
     /// Explicit output times in [0, end], 0 or at least [`MIN_TIME`], strictly increasing, at most
     /// [`MAX_OUTPUTS`] of them. Exclusive with `output_count`.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub outputs: Option<Vec<f64>>,
     /// Number of output times after τ = 0, spaced by `spacing`, in [1, [`MAX_OUTPUTS`]]. Default 60
     /// when `outputs` is not given.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub output_count: Option<usize>,
     /// Spacing of the `output_count` times. Default "linear".
     pub spacing: Spacing,
     /// Stop when the sorting progress reaches this value, in (0, 1). Default: no stop.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub stop_at_progress: Option<f64>,
     /// Stop at the steady state: when max |X − X∞| falls to this tolerance, in (0, 0.5).
     /// Default: without `end`, [`Scene::default_steady_tolerance`]; with `end`, no stop.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub stop_at_steady: Option<f64>,
 }
 

@@ -656,7 +656,7 @@ fn round_towards(v: f64, towards: f64, digits: i32) -> f64 {
 }
 
 /// A number as short as Rust writes it, in exponent form when far from 1.
-fn number(v: f64) -> String {
+pub(crate) fn number(v: f64) -> String {
     if v != 0.0 && !(1e-4..1e6).contains(&v.abs()) {
         format!("{v:e}")
     } else {

@@ -307,10 +307,12 @@ pub struct Options {
     pub atol: f64,
     /// Maximum order, 1–5 for BDF and 1–12 for Adams; erk (5) and explicit-fixed (4) have a
     /// fixed order. Default (`None`): the method's maximum.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub max_order: Option<u32>,
     /// Step budget for the whole run, at least 1. Default 1 000 000.
     pub max_steps: u64,
     /// First step size > 0. Default (`None`): the integrator's estimate.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub initial_step: Option<f64>,
     /// BDF stability-limit detection (CVODE's `CVodeSetStabLimDet`). Default false.
     pub stability_limit_detection: bool,
@@ -323,10 +325,12 @@ pub struct Options {
     /// BDF methods: the most steps one Jacobian serves before a linear-solver setup evaluates
     /// it afresh (CVODE's `CVodeSetJacEvalFrequency`), at least 1. Default (`None`):
     /// [`DEFAULT_JACOBIAN_STEPS`].
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub jacobian_steps: Option<u64>,
     /// Wall-clock budget in seconds; the run stops with a [`FailureKind::WallBudget`]
     /// failure when it is used up. Any positive value works (a budget beyond
     /// [`Duration::MAX`] is that). `None`: no budget.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub max_seconds: Option<f64>,
 }
 

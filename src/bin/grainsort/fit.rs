@@ -3,7 +3,7 @@
 
 use super::{load, prepare_out, report_written, Exit, Outcome, SceneArgs};
 use clap::Args;
-use grainsort::fit::{fit, FitError, FitOptions, FitProblem};
+use grainsort::fit::{fit, fittable, FitError, FitOptions, FitProblem};
 use grainsort::output::{read_data, write_fit, Contents};
 use grainsort::{Error, Parameter};
 use std::path::PathBuf;
@@ -16,13 +16,22 @@ pub struct FitArgs {
     /// `tau,z_a,z_b[,sigma]` for centroid histories. Repeat for several.
     #[arg(long, required = true, value_name = "FILE")]
     data: Vec<PathBuf>,
-    /// Free parameters, comma-separated, started from the scene's values: slope_deg,
-    /// restitution, alpha, size_ratio, mass_ratio, depth_ratio, max_concentration, mean_x.
-    #[arg(long, value_delimiter = ',', required = true)]
+    #[arg(long, value_delimiter = ',', required = true, help = free_help())]
     free: Vec<String>,
     /// Most Levenberg–Marquardt iterations (each one run with sensitivities).
     #[arg(long, default_value_t = FitOptions::default().max_iterations)]
     max_iterations: usize,
+}
+
+/// The help of `--free`, from the table of parameters.
+fn free_help() -> String {
+    let keys = |grains: bool| fittable().filter(|p| p.of_grains() == grains).map(Parameter::key).collect::<Vec<_>>();
+    format!(
+        "Free parameters, comma-separated, started from the scene's values: {}; with [grains], {} instead of the \
+         ratios",
+        keys(false).join(", "),
+        keys(true).join(", ")
+    )
 }
 
 pub fn run(args: &FitArgs) -> Outcome {
@@ -53,23 +62,20 @@ pub fn run(args: &FitArgs) -> Outcome {
     let written = write_fit(out, &result, &problem.data);
     let width = result.params.iter().map(|e| e.param.key().len()).max().unwrap_or(0).max(5);
     say!("{:width$}  {:>12}  {:>11}  {:>27}  {:>12}", "param", "estimate", "std error", "95 % interval", "start");
-    let or_dash = |v: Option<String>| v.unwrap_or_else(|| "—".into());
     for e in &result.params {
-        say!(
-            "{:width$}  {:>12.6}  {:>11}  {:>27}  {:>12}",
-            e.param.key(),
-            e.estimate,
-            or_dash(e.std_error.map(|s| format!("{s:.3e}"))),
-            or_dash(e.ci95.map(|[lo, hi]| format!("[{lo:.6}, {hi:.6}]"))),
-            e.start
-        );
+        // A parameter the data cannot see has no standard error and an unbounded interval.
+        let (se, ci) = match e.std_error {
+            Some(s) if e.identifiable => (format!("{s:.3e}"), format!("[{:.6}, {:.6}]", e.ci95[0], e.ci95[1])),
+            _ => ("—".into(), "(−∞, ∞) not identifiable".into()),
+        };
+        say!("{:width$}  {:>12.6}  {se:>11}  {ci:>27}  {:>12}", e.param.key(), e.estimate, e.start);
     }
     say!(
         "{} data values, residual rms {:.4e}, χ²_reduced {:.4}, {} after {} iterations ({} runs)",
         result.data_points,
         result.residual_rms,
         result.chi2_reduced,
-        if result.converged { "converged" } else { "not converged" },
+        result.status.name(),
         result.iterations,
         result.evaluations
     );

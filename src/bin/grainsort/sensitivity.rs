@@ -10,10 +10,18 @@ use grainsort::{sensitivity, Error, Parameter};
 pub struct SensitivityArgs {
     #[command(flatten)]
     scene: SceneArgs,
-    /// Parameters, comma-separated: slope_deg, restitution, alpha, size_ratio, mass_ratio,
-    /// depth_ratio, max_concentration, mean_x.
-    #[arg(long, value_delimiter = ',', required = true)]
+    #[arg(long, value_delimiter = ',', required = true, help = params_help())]
     params: Vec<String>,
+}
+
+/// The help of `--params`, from the table of parameters.
+fn params_help() -> String {
+    let keys = |grains: bool| Parameter::ALL.into_iter().filter(move |p| p.of_grains() == grains).map(Parameter::key);
+    format!(
+        "Parameters, comma-separated, each once: {}; with [grains], also {}",
+        keys(false).collect::<Vec<_>>().join(", "),
+        keys(true).collect::<Vec<_>>().join(", ")
+    )
 }
 
 pub fn run(args: &SensitivityArgs) -> Outcome {
