@@ -232,9 +232,10 @@ impl DataSet {
 /// - heights (and centroids) in the domain; c_A and c_B within
 ///   [−w, [`MAX_MEASURED_CONCENTRATION`] + w], w the larger of [`CONCENTRATION_MARGIN`] and
 ///   6σ; `sigma` in [`SIGMA_RANGE`];
-/// - at most [`MAX_DATA_ROWS`] rows; the distinct times, with τ = 0, the end and the
-///   model's drawn outputs, at most [`MAX_OUTPUTS`], and times grid.cells at most
-///   [`MAX_PROFILE_VALUES`], the profiles the model runs hold.
+/// - at most [`MAX_DATA_ROWS`] rows; the distinct times, with τ = 0 and the end, at most
+///   [`MAX_OUTPUTS`], and times grid.cells at most [`MAX_PROFILE_VALUES`], the profiles the
+///   model's runs hold (the fitted model is drawn at fewer extra times where they leave less
+///   room).
 pub fn check_data(data: &[DataSet], scene: &Scene) -> Result<(), DataError> {
     let [zb, zt] = scene.domain();
     let horizon = scene.horizon();
@@ -242,8 +243,8 @@ pub fn check_data(data: &[DataSet], scene: &Scene) -> Result<(), DataError> {
     let mut rows = 0usize;
     let mut distinct: HashSet<u64> = HashSet::new();
     let cells = scene.grid.cells.max(1);
-    // τ = 0 and the end are output times as well as the drawn ones.
-    let most_times = (MAX_PROFILE_VALUES / cells).min(MAX_OUTPUTS).saturating_sub(DRAWN_OUTPUTS + 2);
+    // τ = 0 and the end are output times too.
+    let most_times = (MAX_PROFILE_VALUES / cells).min(MAX_OUTPUTS).saturating_sub(2);
     // The row of the latest time, for solver.initial_step.
     let mut last: Option<(usize, usize, f64)> = None;
     for (s, set) in data.iter().enumerate() {
@@ -384,8 +385,8 @@ pub fn check_data(data: &[DataSet], scene: &Scene) -> Result<(), DataError> {
                     time_column,
                     format!(
                         "more than {most_times} distinct times: each is an output of the model's runs, which hold \
-                         grid.cells = {cells} × the output times ≤ {MAX_PROFILE_VALUES} profile values and at most \
-                         {MAX_OUTPUTS} output times (with τ = 0, the end and {DRAWN_OUTPUTS} drawn)"
+                         grid.cells = {cells} × the output times (τ = 0 and the end besides) ≤ {MAX_PROFILE_VALUES} \
+                         profile values and at most {MAX_OUTPUTS} output times"
                     ),
                 );
             }
@@ -770,6 +771,14 @@ fn model_scene(scene: &Scene, tau: &[f64], extra_outputs: usize) -> Scene {
     s
 }
 
+/// How many output times the fitted model is drawn at besides the data's: [`DRAWN_OUTPUTS`],
+/// or fewer where the data's times leave less room in the profiles a run holds.
+fn drawn_outputs(scene: &Scene, tau: &[f64]) -> usize {
+    let distinct: HashSet<u64> = tau.iter().filter(|&&t| t > 0.0).map(|t| t.to_bits()).collect();
+    let room = (MAX_PROFILE_VALUES / scene.grid.cells.max(1)).min(MAX_OUTPUTS).saturating_sub(distinct.len() + 2);
+    DRAWN_OUTPUTS.min(room)
+}
+
 /// The row of `times` at `tau`: outputs are reported at their requested times exactly.
 fn row_at(times: &[f64], tau: f64) -> Option<usize> {
     let k = times.partition_point(|&t| t < tau);
@@ -1079,6 +1088,27 @@ fn minimise(
     Minimum { theta, converged, iterations, active }
 }
 
+/// The scene of `problem` with its free parameters at `theta`.
+fn scene_at(problem: &FitProblem, theta: &[f64]) -> Scene {
+    let mut scene = problem.scene.clone();
+    for (p, &v) in problem.free.iter().zip(theta) {
+        p.set(&mut scene.physics, v);
+    }
+    scene
+}
+
+/// The model at the observations `obs` (values `y`) with the free parameters at `theta`: one
+/// run with sensitivities, on the data's times converted with these parameters.
+fn evaluate(problem: &FitProblem, obs: &[Observation], y: &DVector<f64>, theta: &[f64]) -> Result<Evaluation, Error> {
+    let scene = scene_at(problem, theta);
+    let (tau, dtau) = data_times(&scene, obs, &problem.free);
+    let sens = sensitivity(&model_scene(&scene, &tau, 0), &problem.free)?;
+    let (values, jacobian) = model_at(&sens, obs, &tau, &dtau).ok_or_else(|| {
+        Error::Scene(SceneError::not_computable("the model at the data's times".into(), "time.end and the data's tau"))
+    })?;
+    Ok(Evaluation { residuals: y - &values, values, jacobian })
+}
+
 /// Fits the free parameters of `problem` to its data; see the [module](self) for the method.
 pub fn fit(problem: &FitProblem, options: &FitOptions) -> Result<FitResult, FitError> {
     let free = &problem.free;
@@ -1112,26 +1142,7 @@ pub fn fit(problem: &FitProblem, options: &FitOptions) -> Result<FitResult, FitE
         return Err(FitError::Free(format!("{m} free parameters need more than the {n} data values given")));
     }
     let y = DVector::from_iterator(n, obs.iter().map(|o| o.value));
-    let scene_at = |theta: &[f64]| {
-        let mut scene = problem.scene.clone();
-        for (p, &v) in free.iter().zip(theta) {
-            p.set(&mut scene.physics, v);
-        }
-        scene
-    };
-    let run = |theta: &[f64]| -> Result<Evaluation, Error> {
-        let scene = scene_at(theta);
-        // The data's times with this run's own parameters.
-        let (tau, dtau) = data_times(&scene, &obs, free);
-        let sens = sensitivity(&model_scene(&scene, &tau, 0), free)?;
-        let (values, jacobian) = model_at(&sens, &obs, &tau, &dtau).ok_or_else(|| {
-            Error::Scene(SceneError::not_computable(
-                "the model at the data's times".into(),
-                "time.end and the data's tau",
-            ))
-        })?;
-        Ok(Evaluation { residuals: &y - &values, values, jacobian })
-    };
+    let run = |theta: &[f64]| evaluate(problem, &obs, &y, theta);
     let (lo, hi): (Vec<f64>, Vec<f64>) = free.iter().map(|&p| bounds(p)).unzip();
     let start: Vec<f64> = free.iter().map(|p| p.value(&problem.scene.physics)).collect();
     let deltas =
@@ -1324,9 +1335,9 @@ pub fn fit(problem: &FitProblem, options: &FitOptions) -> Result<FitResult, FitE
     if problem.scene.grid.spacing == CellSpacing::Clustered {
         warnings.push(FitWarning::ClusteredGrid);
     }
-    let scene = scene_at(&theta);
+    let scene = scene_at(problem, &theta);
     let (tau, _) = data_times(&scene, &obs, free);
-    let model = simulate(&model_scene(&scene, &tau, DRAWN_OUTPUTS))?;
+    let model = simulate(&model_scene(&scene, &tau, drawn_outputs(&scene, &tau)))?;
     let mut fitted = vec![Vec::new(); problem.data.len()];
     for (i, o) in obs.iter().enumerate() {
         fitted[o.set].push(current.values[i]);
@@ -1351,6 +1362,87 @@ pub fn fit(problem: &FitProblem, options: &FitOptions) -> Result<FitResult, FitE
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::Grains;
+
+    /// The grains of docs/model.md §10's check, 30 cells at 25°, tight tolerances.
+    fn grains_scene() -> Scene {
+        let mut s = Scene::default();
+        s.physics.grains = Some(Grains {
+            diameter_a: 0.006,
+            diameter_b: 0.005,
+            density_a: 2650.0,
+            density_b: 2500.0,
+            depth: 0.055,
+            gravity: 9.81,
+        });
+        s.grid.cells = 30;
+        s.time.end = Some(3000.0);
+        s.solver.rtol = 1e-10;
+        s.solver.atol = 1e-13;
+        s
+    }
+
+    /// Profile and centroid data at 2, 5, 10 and 20 s (τ ≈ 84 … 845 at the scene's grains).
+    fn seconds_data(unit: TimeUnit, scale: f64) -> Vec<DataSet> {
+        let times = [2.0, 5.0, 10.0, 20.0].map(|t: f64| t / scale);
+        let profiles = times
+            .iter()
+            .flat_map(|&time| {
+                [0.2, 0.5, 0.85].map(|z| ProfilePoint { time, z, c_a: 0.25, c_b: Some(0.25), sigma: Some(0.01) })
+            })
+            .collect();
+        let centroids =
+            times.iter().map(|&time| CentroidPoint { time, z_a: 0.6, z_b: 0.4, sigma: Some(0.002) }).collect();
+        vec![
+            DataSet { name: "p".into(), time_unit: unit, measurements: Measurements::Profiles(profiles) },
+            DataSet { name: "c".into(), time_unit: unit, measurements: Measurements::Centroids(centroids) },
+        ]
+    }
+
+    /// Data in seconds with free diameters: the Jacobian, with the data's moving times, is the
+    /// central difference of whole runs, whose data times are converted at each θ. The same data
+    /// in τ, fixed at the start's conversion (what the fit did before it converted at every
+    /// evaluation), have a Jacobian that misses ṁ·∂τ/∂θ by far more than that agreement.
+    #[test]
+    fn the_jacobian_of_data_in_seconds_is_the_central_difference_of_whole_runs() {
+        let scene = grains_scene();
+        let free = vec![Parameter::DiameterA, Parameter::DiameterB, Parameter::Alpha];
+        let problem = FitProblem { scene: scene.clone(), data: seconds_data(TimeUnit::Seconds, 1.0), free };
+        check_data(&problem.data, &problem.scene).unwrap();
+        let obs = observations(&problem.data);
+        let y = DVector::from_iterator(obs.len(), obs.iter().map(|o| o.value));
+        let theta: Vec<f64> = problem.free.iter().map(|p| p.value(&scene.physics)).collect();
+        let e = evaluate(&problem, &obs, &y, &theta).unwrap();
+        let mut worst: f64 = 0.0;
+        for j in 0..theta.len() {
+            let h = 1e-5 * theta[j];
+            let at = |d: f64| {
+                let mut t = theta.clone();
+                t[j] += d;
+                evaluate(&problem, &obs, &y, &t).unwrap().values
+            };
+            let fd = (at(h) - at(-h)) / (2.0 * h);
+            let column = e.jacobian.column(j);
+            let scale = column.amax();
+            assert!(scale > 0.0);
+            worst = worst.max((column - &fd).amax() / scale);
+        }
+        eprintln!("Jacobian against central differences: largest difference {worst:.2e} of a column's largest entry");
+        assert!(worst < 1e-5, "Jacobian against central differences: {worst:e}");
+        // In τ at the start's conversion, the times stand still.
+        let scale = scene.physics.grains.unwrap().time_scale();
+        let fixed = FitProblem { data: seconds_data(TimeUnit::Tau, scale), ..problem.clone() };
+        let e_fixed = evaluate(&fixed, &observations(&fixed.data), &y, &theta).unwrap();
+        assert_eq!(e_fixed.values, e.values, "the same model values at the start");
+        let missing =
+            (0..2).map(|j| (e.jacobian.column(j) - e_fixed.jacobian.column(j)).amax() / e.jacobian.column(j).amax());
+        for (j, m) in missing.enumerate() {
+            eprintln!("column {j}: the moving times' term is {m:.2e} of its largest entry");
+            assert!(m > 1e-2, "the moving times' share of column {j}: {m:e}");
+        }
+        // α does not move the time scale: its column is the same.
+        assert_eq!(e.jacobian.column(2), e_fixed.jacobian.column(2));
+    }
 
     #[test]
     fn bracket_is_linear_between_centres_and_flat_beyond() {

@@ -3,7 +3,9 @@
 
 mod common;
 
-use grainsort::fit::{fit, CentroidPoint, DataSet, FitOptions, FitProblem, Measurements, ProfilePoint, TimeUnit};
+use grainsort::fit::{
+    fit, CentroidPoint, DataSet, FitOptions, FitProblem, FitStatus, FitWarning, Measurements, ProfilePoint, TimeUnit,
+};
 use grainsort::{simulate, Parameter, Scene};
 use rand::rngs::StdRng;
 use rand::SeedableRng;
@@ -218,4 +220,159 @@ fn a_field_of_the_grains_is_fitted_through_its_ratios() {
     assert!(fit(&slip, &FitOptions::default()).unwrap_err().to_string().contains("slip_velocity"));
     let plain = FitProblem { scene: self::truth(), data: data(3), free: vec![Parameter::DiameterA] };
     assert!(fit(&plain, &FitOptions::default()).unwrap_err().to_string().contains("grains.diameter_a"));
+}
+
+/// The data sets with their times in seconds, t = τ·√(r_AB/g) at `scale`.
+fn in_seconds(sets: Vec<DataSet>, scale: f64) -> Vec<DataSet> {
+    sets.into_iter()
+        .map(|mut set| {
+            set.time_unit = TimeUnit::Seconds;
+            match &mut set.measurements {
+                Measurements::Profiles(p) => p.iter_mut().for_each(|p| p.time *= scale),
+                Measurements::Centroids(p) => p.iter_mut().for_each(|p| p.time *= scale),
+            }
+            set
+        })
+        .collect()
+}
+
+/// Issue 22, item 3: data in seconds from d_A = 6 mm, fitted with d_A free from 5.7 and
+/// 6.5 mm, either side of the truth. τ = t/√(r_AB/g) moves with d_A; converted once at the
+/// start, the estimate followed the start (0.005995 ± 7.0e-7 and 0.006006 ± 7.1e-7, both
+/// intervals excluding 0.006). Converted at every evaluation, both starts find one optimum,
+/// whose interval holds the truth.
+#[test]
+fn data_in_seconds_with_a_free_diameter_give_one_estimate_from_either_side() {
+    let mut truth = truth();
+    truth.physics.grains = Some(common::check_grains());
+    let scale = common::check_grains().time_scale();
+    let data = in_seconds(data_of(&truth, 5), scale);
+    let from = |d_a: f64| {
+        let mut scene = truth.clone();
+        // No horizon in τ: where the data end in τ depends on d_A.
+        scene.time.end = None;
+        Parameter::DiameterA.set(&mut scene.physics, d_a);
+        let problem = FitProblem { scene, data: data.clone(), free: vec![Parameter::DiameterA, Parameter::Alpha] };
+        fit(&problem, &FitOptions::default()).unwrap()
+    };
+    let (low, high) = (from(0.0057), from(0.0065));
+    for r in [&low, &high] {
+        assert!(r.converged(), "{:?}", r.warnings);
+        for (e, truth) in r.params.iter().zip([0.006, 1.0]) {
+            let [lo, hi] = e.ci95;
+            eprintln!("{} from {}: {} ± {:.2e}", e.param, e.start, e.estimate, e.std_error.unwrap());
+            assert!(lo < truth && truth < hi, "{e:?}");
+        }
+    }
+    for (a, b) in low.params.iter().zip(&high.params) {
+        let se = a.std_error.unwrap();
+        assert!((a.estimate - b.estimate).abs() < 0.01 * se, "{a:?} against {b:?}");
+    }
+}
+
+/// Issue 22, item 4: c_M does not move the centroids of the dry model (uniform c cancels
+/// from them; its sensitivity is −2e-12, rounding): it jumped to its bound 0.490001, std error
+/// 6.75e12, "converged". Now it is left at its start, unbounded, and the fit says it is not
+/// identifiable, while α, which the centroids do see, is fitted beside it.
+#[test]
+fn a_parameter_the_data_cannot_see_is_left_at_its_start_and_not_converged() {
+    let mut sets = data(11);
+    sets.remove(0);
+    let problem = |free| FitProblem { scene: truth(), data: sets.clone(), free };
+    let r = fit(&problem(vec![Parameter::MaxConcentration, Parameter::Alpha]), &FitOptions::default()).unwrap();
+    let (c_m, alpha) = (&r.params[0], &r.params[1]);
+    assert!(!c_m.identifiable && c_m.visibility < 1.0, "{c_m:?}");
+    assert_eq!(c_m.estimate, c_m.start);
+    assert_eq!((c_m.std_error, c_m.ci95), (None, [f64::NEG_INFINITY, f64::INFINITY]));
+    assert_eq!(r.status, FitStatus::NotIdentifiable);
+    assert!(!r.converged());
+    assert!(
+        r.warnings.iter().any(|w| matches!(w, FitWarning::NotIdentifiable { param: Parameter::MaxConcentration, .. })),
+        "{:?}",
+        r.warnings
+    );
+    assert!(alpha.identifiable && alpha.visibility > 10.0, "{alpha:?}");
+    assert!((alpha.estimate - 1.0).abs() < 3.0 * alpha.std_error.unwrap(), "{alpha:?}");
+    assert_eq!(r.correlation[0], [None, None]);
+    assert_eq!(r.correlation[1], [None, Some(1.0)]);
+    assert!(r.chi2_reduced.is_finite());
+    // The record says so: null ends, null correlations, the status.
+    let record = grainsort::output::fit_record(&r);
+    assert_eq!(record["params"]["max_concentration"]["ci95"], serde_json::json!([null, null]));
+    assert_eq!(record["params"]["max_concentration"]["identifiable"], false);
+    assert_eq!(record["status"], "not-identifiable");
+    assert_eq!(record["converged"], false);
+
+    // Data only at τ = 0 see nothing of α: it moved from 1.3 to 0.869 on rounding, "converged".
+    let at_zero = vec![DataSet {
+        name: "initial".into(),
+        time_unit: TimeUnit::Tau,
+        measurements: Measurements::Centroids(
+            (0..5)
+                .map(|k| CentroidPoint { time: 0.0, z_a: 0.5 + 1e-3 * k as f64, z_b: 0.5, sigma: Some(0.002) })
+                .collect(),
+        ),
+    }];
+    let mut scene = truth();
+    scene.physics.alpha = 1.3;
+    let r = fit(&FitProblem { scene, data: at_zero, free: vec![Parameter::Alpha] }, &FitOptions::default()).unwrap();
+    assert_eq!((r.params[0].estimate, r.params[0].identifiable, r.status), (1.3, false, FitStatus::NotIdentifiable));
+}
+
+/// Issue 22, item 5: sigma = 1e-160 gave the start back with std error 0 and χ²_reduced null,
+/// "converged"; c_A = −5 gave α = 332 ± 9.9e9. Values outside what a noise or a model can give
+/// are refused by row and column, as is a time the integrators cannot step to (item 12: τ =
+/// 1e-200 was refused as `time.outputs`, a value not in the file) and more distinct times than
+/// the runs can hold.
+#[test]
+fn values_no_model_or_noise_can_give_are_refused_by_row_and_column() {
+    let scene = truth();
+    let point = ProfilePoint { time: 300.0, z: 0.5, c_a: 0.2, c_b: None, sigma: Some(0.01) };
+    let check = |points: Vec<ProfilePoint>| {
+        DataSet { name: "d.csv".into(), time_unit: TimeUnit::Tau, measurements: Measurements::Profiles(points) }
+            .check(&scene)
+    };
+    let refused = |points: Vec<ProfilePoint>| check(points).unwrap_err();
+    check(vec![point, ProfilePoint { c_a: -0.2, ..point }, ProfilePoint { c_a: 0.98, ..point }]).unwrap();
+    let e = refused(vec![point, ProfilePoint { sigma: Some(1e-160), ..point }]);
+    assert_eq!((e.row, e.column), (1, "sigma"), "{e}");
+    assert!(e.message.contains("1e-15"), "{e}");
+    assert_eq!(refused(vec![ProfilePoint { sigma: Some(2.0), ..point }]).column, "sigma");
+    let e = refused(vec![point, ProfilePoint { c_a: -5.0, sigma: Some(0.01), ..point }]);
+    assert_eq!((e.row, e.column), (1, "c_a"), "{e}");
+    // The margin follows the noise: 6σ beyond [0, 0.7405].
+    check(vec![ProfilePoint { c_a: -0.5, sigma: Some(0.1), ..point }]).unwrap();
+    assert_eq!(refused(vec![ProfilePoint { c_b: Some(1.5), ..point }]).column, "c_b");
+    let e = refused(vec![point, ProfilePoint { time: 1e-200, ..point }]);
+    assert_eq!((e.row, e.column), (1, "tau"), "{e}");
+    assert!(e.message.contains("1e-140"), "{e}");
+    // 40 cells hold 250 000 output times (τ = 0 and the end besides).
+    let many: Vec<ProfilePoint> = (1..=250_000).map(|k| ProfilePoint { time: k as f64 * 1e-3, ..point }).collect();
+    let e = refused(many);
+    assert_eq!((e.row, e.column), (249_998, "tau"), "{e}");
+    // The last time ends the runs: no earlier than the first step asked for.
+    let mut stepped = truth();
+    stepped.solver.initial_step = Some(500.0);
+    let set =
+        DataSet { name: "d.csv".into(), time_unit: TimeUnit::Tau, measurements: Measurements::Profiles(vec![point]) };
+    let e = set.check(&stepped).unwrap_err();
+    assert!(e.message.contains("solver.initial_step"), "{e}");
+}
+
+/// Issue 22, item 6: every scene the fit writes is one the next command reads as it is:
+/// with [grains], not the default ratios beside it, and no nulls (Python's `None`).
+#[test]
+fn the_fitted_scene_of_a_grains_scene_reads_back_as_it_is() {
+    let mut truth = truth();
+    truth.physics.grains = Some(common::check_grains());
+    let problem = FitProblem { scene: truth.clone(), data: data_of(&truth, 4), free: vec![Parameter::Alpha] };
+    let r = fit(&problem, &FitOptions::default()).unwrap();
+    let toml = toml::to_string(&r.scene).unwrap();
+    assert!(!toml.contains("size_ratio") && toml.contains("[grains]"), "{toml}");
+    let again = Scene::from_toml(&toml, &[]).unwrap();
+    assert_eq!(again.physics.with_grains(), r.scene.physics.with_grains());
+    let record = grainsort::output::fit_record(&r);
+    let from_json: Scene = serde_json::from_value(record["scene"].clone()).unwrap();
+    from_json.validate().unwrap();
+    assert_eq!(from_json, again);
 }
