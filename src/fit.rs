@@ -50,7 +50,9 @@
 //! Parameters below the solver's accuracy at the start are held there from the first
 //! iteration (their steps would be steered by noise); at the estimate the least visible
 //! parameter under 1 is reset to its start and the others refitted, until every fitted one
-//! is visible.
+//! is visible. A parameter so reset that the data see again at the others' new estimates
+//! (the iterations had wandered onto a plateau where it did nothing, say) is fitted again
+//! from there, once.
 //!
 //! # Uncertainty
 //! Standard errors are the linearised ones, the square roots of the diagonal of
@@ -1164,6 +1166,7 @@ pub fn fit(problem: &FitProblem, options: &FitOptions) -> Result<FitResult, FitE
         })
         .collect();
     let mut on_bound = vec![None; m];
+    let mut retried = vec![false; m];
     loop {
         let active: Vec<usize> = (0..m).filter(|&j| blind[j].is_none()).collect();
         for _round in 0..4 {
@@ -1234,7 +1237,25 @@ pub fn fit(problem: &FitProblem, options: &FitOptions) -> Result<FitResult, FitE
             .map(|&j| (j, sight(&current, &sigma, &delta, tolerances, j, &active)))
             .filter(|(_, s)| s.visibility() < 1.0)
             .min_by(|a, b| a.1.visibility().total_cmp(&b.1.visibility()));
-        let Some((j, s)) = worst else { break };
+        let Some((j, s)) = worst else {
+            // A parameter that lost sight at an estimate the iterations wandered to (a plateau
+            // where the data see it no more, say) and sees again from here, with the others
+            // fitted at its start, is fitted again from here: once.
+            let again = (0..m).find(|&j| {
+                let mut with = active.clone();
+                with.push(j);
+                blind[j].is_some()
+                    && !retried[j]
+                    && sight(&current, &sigma, &delta, tolerances, j, &with).visibility() >= 1.0
+            });
+            match again {
+                Some(j) => {
+                    (retried[j], blind[j]) = (true, None);
+                    continue;
+                }
+                None => break,
+            }
+        };
         blind[j] = Some(s);
         on_bound[j] = None;
         theta[j] = start[j];
