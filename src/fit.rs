@@ -971,24 +971,36 @@ impl Sight {
     }
 }
 
-/// The visibility of the parameter in column `j` of the evaluation when fitted together with
-/// the columns `others` (`j` among them or not), with the noise `sigma` of each datum, the
-/// plausible changes `delta` and the scene's tolerances (rtol, atol).
-fn sight(e: &Evaluation, sigma: &[f64], delta: &[f64], tolerances: (f64, f64), j: usize, others: &[usize]) -> Sight {
+/// The visibility of each parameter of `columns` of the evaluation when they are fitted
+/// together, with the noise `sigma` of each datum, the plausible changes `delta` and the
+/// scene's tolerances (rtol, atol).
+fn sights(e: &Evaluation, sigma: &[f64], delta: &[f64], tolerances: (f64, f64), columns: &[usize]) -> Vec<Sight> {
     let (rtol, atol) = tolerances;
-    let n = sigma.len();
-    let solver = (0..n)
-        .map(|i| e.jacobian[(i, j)].abs() * delta[j] / (ACCURACY_FACTOR * (rtol * e.values[i].abs() + atol)))
-        .fold(0.0, f64::max);
-    // The weighted columns scaled by their δ, j's last: the last diagonal entry of their R is
-    // the part of j's column that the others do not reproduce.
-    let mut columns: Vec<usize> = others.iter().copied().filter(|&c| c != j).collect();
-    columns.push(j);
-    let last = columns.len() - 1;
-    let b = DMatrix::from_fn(n, columns.len(), |i, c| e.jacobian[(i, columns[c])] * delta[columns[c]] / sigma[i]);
-    let norm = b.column(last).norm();
-    let noise = if n > last { b.qr().r()[(last, last)].abs() } else { 0.0 };
-    Sight { noise, solver, combination: noise / norm / (ACCURACY_FACTOR * rtol) }
+    let (n, k) = (sigma.len(), columns.len());
+    // The weighted columns scaled by their δ, B = QR: distances between B's columns are those
+    // between R's, so each parameter's part that the others do not reproduce is the last
+    // diagonal entry of the QR of R with its column last (k × k, k ≤ 14).
+    let b = DMatrix::from_fn(n, k, |i, c| e.jacobian[(i, columns[c])] * delta[columns[c]] / sigma[i]);
+    let r = if n >= k { Some(b.clone().qr().r()) } else { None };
+    (0..k)
+        .map(|c| {
+            let j = columns[c];
+            let solver = (0..n)
+                .map(|i| e.jacobian[(i, j)].abs() * delta[j] / (ACCURACY_FACTOR * (rtol * e.values[i].abs() + atol)))
+                .fold(0.0, f64::max);
+            let noise = r.as_ref().map_or(0.0, |r| {
+                let order: Vec<usize> = (0..k).filter(|&o| o != c).chain([c]).collect();
+                DMatrix::from_fn(k, k, |p, q| r[(p, order[q])]).qr().r()[(k - 1, k - 1)].abs()
+            });
+            Sight { noise, solver, combination: noise / b.column(c).norm() / (ACCURACY_FACTOR * rtol) }
+        })
+        .collect()
+}
+
+/// The visibility of the parameter in column `j` when fitted with the columns `others`.
+fn sight(e: &Evaluation, sigma: &[f64], delta: &[f64], tolerances: (f64, f64), j: usize, others: &[usize]) -> Sight {
+    let columns: Vec<usize> = others.iter().copied().filter(|&c| c != j).chain([j]).collect();
+    sights(e, sigma, delta, tolerances, &columns)[columns.len() - 1]
 }
 
 /// What [`minimise`] ends with.
@@ -1234,7 +1246,8 @@ pub fn fit(problem: &FitProblem, options: &FitOptions) -> Result<FitResult, FitE
         let (sigma, delta) = (sigmas(&set_sigma), deltas(&theta));
         let worst = active
             .iter()
-            .map(|&j| (j, sight(&current, &sigma, &delta, tolerances, j, &active)))
+            .copied()
+            .zip(sights(&current, &sigma, &delta, tolerances, &active))
             .filter(|(_, s)| s.visibility() < 1.0)
             .min_by(|a, b| a.1.visibility().total_cmp(&b.1.visibility()));
         let Some((j, s)) = worst else {
@@ -1298,6 +1311,7 @@ pub fn fit(problem: &FitProblem, options: &FitOptions) -> Result<FitResult, FitE
         }
     }
     let delta = deltas(&theta);
+    let seen = sights(&current, &sigma, &delta, tolerances, &active);
     let params = (0..m)
         .map(|j| {
             if let Some(side) = on_bound[j] {
@@ -1305,7 +1319,11 @@ pub fn fit(problem: &FitProblem, options: &FitOptions) -> Result<FitResult, FitE
                 warnings.push(FitWarning::OnBound { param: free[j], bound, side });
             }
             let identifiable = blind[j].is_none() && std_errors[j].is_some();
-            let sight = blind[j].unwrap_or_else(|| sight(&current, &sigma, &delta, tolerances, j, &active));
+            let sight = match (blind[j], active.iter().position(|&a| a == j)) {
+                (Some(s), _) => s,
+                (None, Some(a)) => seen[a],
+                (None, None) => unreachable!("a parameter is active or blind"),
+            };
             let (visibility, why) = sight.limit();
             if !identifiable {
                 let change = delta[j];

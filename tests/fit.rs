@@ -350,6 +350,16 @@ fn values_no_model_or_noise_can_give_are_refused_by_row_and_column() {
     let many: Vec<ProfilePoint> = (1..=250_000).map(|k| ProfilePoint { time: k as f64 * 1e-3, ..point }).collect();
     let e = refused(many);
     assert_eq!((e.row, e.column), (249_998, "tau"), "{e}");
+    // Rows are held with their Jacobian rows: at most 10⁶ over all the data.
+    let row = CentroidPoint { time: 300.0, z_a: 0.6, z_b: 0.4, sigma: None };
+    let rows = |n: usize, name: &str| DataSet {
+        name: name.into(),
+        time_unit: TimeUnit::Tau,
+        measurements: Measurements::Centroids(vec![row; n]),
+    };
+    let e = grainsort::fit::check_data(&[rows(600_000, "a.csv"), rows(400_001, "b.csv")], &scene).unwrap_err();
+    assert_eq!((e.name.as_str(), e.row), ("b.csv", 400_000), "{e}");
+    grainsort::fit::check_data(&[rows(600_000, "a.csv"), rows(400_000, "b.csv")], &scene).unwrap();
     // The last time ends the runs: no earlier than the first step asked for.
     let mut stepped = truth();
     stepped.solver.initial_step = Some(500.0);

@@ -189,9 +189,9 @@ fn sweep<'py>(
 
 /// Run a scene with the forward sensitivities of its results with respect to `params`.
 ///
-/// `scene` and `overrides` are as for `simulate`; `params` lists scene keys of the physics
-/// (`slope_deg`, `restitution`, `alpha`, `size_ratio`, `mass_ratio`, `depth_ratio`,
-/// `max_concentration`, `mean_x`). CVODES integrates ∂X/∂θ with the state (the command
+/// `scene` and `overrides` are as for `simulate`; `params` lists scene keys of the physics,
+/// each once: those `grainsort sensitivity --help` lists (the top-level keys, and with
+/// `[grains]` its fields). CVODES integrates ∂X/∂θ with the state (the command
 /// line's `grainsort sensitivity`), so the scene's method must be one of CVODE's, not `erk`
 /// or `explicit-fixed`. The result has the run, ∂X/∂θ as a `len(params) × len(tau) ×
 /// len(z)` array, and the derivatives and elasticities of the progress times and of the final
@@ -228,10 +228,14 @@ fn sensitivity(
 ///
 /// `data` lists CSV files (str or pathlib.Path) whose header says what they hold:
 /// `tau,z,c_a` (optional `c_b`, `sigma`) for concentration profiles, `tau,z_a,z_b` (optional
-/// `sigma`) for centroid histories. Returns a dict shaped as fit.json (`params` with each
-/// estimate, std_error, ci95, start and on_bound; `correlation`, `residual_rms`, `chi2_reduced`,
-/// `converged`, `iterations`, `data_points`, `noise`, `warnings`) plus `scene`, the scene with
-/// the estimates. The GIL is released during the fit. Raises SceneError for a refused scene,
+/// `sigma`) for centroid histories, with `t` in seconds for `tau` when the scene gives
+/// `[grains]`. Returns a dict shaped as fit.json (`params` with each estimate, std_error,
+/// ci95, start, on_bound, identifiable and visibility; `correlation`, `residual_rms`,
+/// `chi2_reduced`, `status`, `converged`, `iterations`, `data_points`, `noise`, `warnings` and
+/// `scene`, the scene with the estimates, which `simulate` runs as it is). A parameter the data
+/// cannot see is left at its start with `identifiable` False, std_error None and ci95 [None,
+/// None] (unbounded), and `status` is "not-identifiable". The GIL is released during the fit.
+/// Raises SceneError for a refused scene,
 /// an unknown parameter or a bad data file (naming file, line and column), and SolverError when
 /// the model fails at the starting values.
 #[pyfunction]

@@ -37,3 +37,56 @@ def test_a_bad_data_file_is_a_scene_error_naming_it(tmp_path):
         grainsort.fit(SCENE, data=[path], free=["alpha"])
     with pytest.raises(grainsort.SceneError, match="free"):
         grainsort.fit(SCENE, data=[path], free=["colour"])
+
+
+GRAINS = {"diameter_a": 0.006, "diameter_b": 0.005, "density_a": 2650.0, "density_b": 2500.0, "depth": 0.055}
+
+
+def centroid_file(tmp_path, scene, name="centroids.csv"):
+    """The centroids of a run of `scene` at τ > 0, as a data file without sigma."""
+    c = grainsort.simulate(scene).centroids
+    path = tmp_path / name
+    rows = "\n".join(f"{t!r},{a!r},{b!r}" for t, a, b in zip(c["tau"][1:], c["z_a"][1:], c["z_b"][1:]))
+    path.write_text("tau,z_a,z_b\n" + rows + "\n")
+    return path
+
+
+def test_a_parameter_the_data_cannot_see_is_left_at_its_start(tmp_path):
+    # Issue 22, item 4: c_M does not move the dry model's centroids.
+    path = centroid_file(tmp_path, SCENE)
+    result = grainsort.fit(SCENE, data=[path], free=["max_concentration", "alpha"], overrides={"alpha": 1.2})
+    c_m = result["params"]["max_concentration"]
+    assert c_m["identifiable"] is False and c_m["estimate"] == c_m["start"] == 0.586
+    assert c_m["std_error"] is None and c_m["ci95"] == [None, None]
+    assert result["status"] == "not-identifiable" and result["converged"] is False
+    assert result["correlation"][0] == [None, None]
+    assert result["params"]["alpha"]["identifiable"] is True
+    assert abs(result["params"]["alpha"]["estimate"] - 1.0) < 1e-4
+    assert any("max_concentration is not identifiable" in w for w in result["warnings"])
+
+
+def test_every_scene_handed_back_is_simulated_as_it_is(tmp_path):
+    # Issue 22, item 6: fit()['scene'] and a Run's summary['scene'] were refused by simulate
+    # (None for grains or domain, the default ratios beside grains).
+    for scene in (SCENE, {**SCENE, "grains": GRAINS}, {**SCENE, "model": "wet"}):
+        path = centroid_file(tmp_path, scene)
+        result = grainsort.fit(scene, data=[path], free=["alpha"], overrides={"alpha": 1.2})
+        again = grainsort.simulate(result["scene"])
+        assert again.summary["scene"]["alpha"] == result["params"]["alpha"]["estimate"]
+        run = grainsort.simulate(scene)
+        rerun = grainsort.simulate(run.summary["scene"])
+        assert rerun.t_progress == run.t_progress
+        assert None not in run.summary["scene"].values()
+        grainsort.simulate(grainsort.steady(scene).scene)
+    with_grains = grainsort.simulate({**SCENE, "grains": GRAINS}).summary
+    assert "size_ratio" not in with_grains["scene"]
+    assert with_grains["ratios"]["size_ratio"] == pytest.approx(1.2)
+
+
+def test_a_repeated_sensitivity_parameter_is_refused_as_fit_refuses_it(tmp_path):
+    # Issue 22, item 13: params=['alpha', 'alpha'] wrote every row twice.
+    with pytest.raises(grainsort.SceneError, match="alpha twice"):
+        grainsort.sensitivity(SCENE, params=["alpha", "alpha"])
+    path = centroid_file(tmp_path, SCENE)
+    with pytest.raises(grainsort.SceneError, match="alpha is given twice"):
+        grainsort.fit(SCENE, data=[path], free=["alpha", "alpha"])
