@@ -1401,19 +1401,11 @@ pub fn fit(problem: &FitProblem, options: &FitOptions) -> Result<FitResult, FitE
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::Grains;
 
     /// The grains of docs/model.md §10's check, 30 cells at 25°, tight tolerances.
     fn grains_scene() -> Scene {
         let mut s = Scene::default();
-        s.physics.grains = Some(Grains {
-            diameter_a: 0.006,
-            diameter_b: 0.005,
-            density_a: 2650.0,
-            density_b: 2500.0,
-            depth: 0.055,
-            gravity: 9.81,
-        });
+        s.physics.grains = Some(crate::model::tests::check_grains());
         s.grid.cells = 30;
         s.time.end = Some(3000.0);
         s.solver.rtol = 1e-10;

@@ -24,6 +24,12 @@ fn refusal(out: &Output) -> String {
     err
 }
 
+/// `grainsort fit --data DATA --free FREE --out OUT` with `extra` arguments.
+fn fit(data: &Path, free: &str, out: &Path, extra: &[&str]) -> Output {
+    let (data, out) = (data.to_str().unwrap(), out.to_str().unwrap());
+    grainsort(&[&["fit", "--data", data, "--free", free, "--out", out][..], extra].concat())
+}
+
 fn json(path: &Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
@@ -50,16 +56,7 @@ fn a_directory_given_as_data_is_named_as_one() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("d");
     std::fs::create_dir(&data).unwrap();
-    let out = dir.path().join("out");
-    let err = refusal(&grainsort(&[
-        "fit",
-        "--data",
-        data.to_str().unwrap(),
-        "--free",
-        "alpha",
-        "--out",
-        out.to_str().unwrap(),
-    ]));
+    let err = refusal(&fit(&data, "alpha", &dir.path().join("out"), &[]));
     assert!(err.contains("cannot read") && err.contains("is a directory") && !err.contains("line 1"), "{err}");
 }
 
@@ -93,18 +90,7 @@ fn impossible_data_values_are_one_line_naming_file_line_and_column() {
     for (name, text, place) in cases {
         let path = dir.path().join(name);
         std::fs::write(&path, text).unwrap();
-        let out = dir.path().join("out");
-        let err = refusal(&grainsort(&[
-            "fit",
-            "--data",
-            path.to_str().unwrap(),
-            "--free",
-            "alpha",
-            "--set",
-            "grid.cells=20",
-            "--out",
-            out.to_str().unwrap(),
-        ]));
+        let err = refusal(&fit(&path, "alpha", &dir.path().join("out"), &["--set", "grid.cells=20"]));
         assert!(err.contains(&format!("{}, {place}", path.display())), "{name}: {err}");
         assert!(!err.contains("time.outputs"), "{name}: {err}");
     }

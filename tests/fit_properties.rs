@@ -13,7 +13,7 @@ use grainsort::fit::{
 use grainsort::model::Model;
 use grainsort::{simulate, Error, Parameter, Scene};
 use proptest::prelude::*;
-use proptest::test_runner::{RngSeed, TestCaseError, TestRunner};
+use proptest::test_runner::TestCaseError;
 use rand::rngs::StdRng;
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
@@ -225,17 +225,6 @@ struct Tally {
     blind_cases: usize,
 }
 
-/// A runner with a fixed seed unless PROPTEST_RNG_SEED asks for another, so that the counts
-/// and the run time are the same from run to run.
-fn runner(cases: u32) -> TestRunner {
-    let mut config = ProptestConfig::with_cases(cases);
-    config.failure_persistence = None;
-    if std::env::var_os("PROPTEST_RNG_SEED").is_none() {
-        config.rng_seed = RngSeed::Fixed(20261222);
-    }
-    TestRunner::new(config)
-}
-
 /// Random fits end in a result whose every figure is finite or explicitly not identifiable,
 /// never "converged" with a parameter the data cannot see; or in a refusal of the data (a
 /// noisy centroid outside the domain, fewer values than free parameters) or a typed failure of
@@ -244,7 +233,7 @@ fn runner(cases: u32) -> TestRunner {
 fn random_fits_end_cleanly_and_never_converge_on_what_the_data_cannot_see() {
     let started = Instant::now();
     let tally = RefCell::new(Tally::default());
-    runner(CASES)
+    common::runner(CASES, 20261222)
         .run(&case(), |case| {
             let check = |ok: bool, what: String| if ok { Ok(()) } else { Err(TestCaseError::fail(what)) };
             let problem = problem(&case);

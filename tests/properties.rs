@@ -10,7 +10,7 @@ use grainsort::scene::{CellSpacing, ProfileOutput, SceneError, Spacing};
 use grainsort::solver::Method;
 use grainsort::{simulate, Error, Physics, Scene, Solution};
 use proptest::prelude::*;
-use proptest::test_runner::{RngSeed, TestCaseError, TestRunner};
+use proptest::test_runner::TestCaseError;
 use std::collections::BTreeMap;
 use std::time::Instant;
 
@@ -284,24 +284,13 @@ fn refusal(e: &SceneError) -> String {
     }
 }
 
-/// A runner with a fixed seed unless PROPTEST_RNG_SEED asks for another, so that the counts
-/// and the run time are the same from run to run.
-fn runner(cases: u32) -> TestRunner {
-    let mut config = ProptestConfig::with_cases(cases);
-    config.failure_persistence = None;
-    if std::env::var_os("PROPTEST_RNG_SEED").is_none() {
-        config.rng_seed = RngSeed::Fixed(20261215);
-    }
-    TestRunner::new(config)
-}
-
 /// Issue 10: over the whole accepted space, every scene either runs to finite, conserving,
 /// bounded figures, or is refused, or fails with a typed solver failure; never a panic.
 #[test]
 fn the_whole_space_runs_or_fails_cleanly() {
     let start = Instant::now();
     let tally = std::cell::RefCell::new(Tally::default());
-    runner(CASES)
+    common::runner(CASES, 20261215)
         .run(&any_scene(), |scene| tally.borrow_mut().record(&scene, simulate(&scene)))
         .unwrap_or_else(|e| panic!("{e}"));
     let tally = tally.into_inner();
@@ -423,7 +412,7 @@ fn scene_text() -> impl Strategy<Value = String> {
 fn random_scene_texts_run_or_fail_cleanly() {
     let start = Instant::now();
     let tally = std::cell::RefCell::new(Tally::default());
-    runner(TEXT_CASES)
+    common::runner(TEXT_CASES, 20261215)
         .run(&scene_text(), |text| {
             let mut tally = tally.borrow_mut();
             match Scene::from_toml(&text, &[]) {

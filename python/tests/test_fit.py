@@ -46,7 +46,9 @@ def centroid_file(tmp_path, scene, name="centroids.csv"):
     """The centroids of a run of `scene` at τ > 0, as a data file without sigma."""
     c = grainsort.simulate(scene).centroids
     path = tmp_path / name
-    rows = "\n".join(f"{t!r},{a!r},{b!r}" for t, a, b in zip(c["tau"][1:], c["z_a"][1:], c["z_b"][1:]))
+    rows = "\n".join(
+        f"{t!r},{a!r},{b!r}" for t, a, b in zip(c["tau"][1:].tolist(), c["z_a"][1:].tolist(), c["z_b"][1:].tolist())
+    )
     path.write_text("tau,z_a,z_b\n" + rows + "\n")
     return path
 

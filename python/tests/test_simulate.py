@@ -211,7 +211,9 @@ def test_grains_give_seconds_and_metres():
     np.testing.assert_allclose(run.t, run.tau * scale, rtol=1e-15)
     np.testing.assert_allclose(run.centroids["t"], run.centroids["tau"] * scale, rtol=1e-15)
     np.testing.assert_allclose(run.y, run.z * 0.055, rtol=1e-15)
-    assert run.summary["scene"]["size_ratio"] == pytest.approx(1.2, rel=1e-12)
+    # The ratios the grains give stand beside the scene, which leaves them out as a scene file does.
+    assert run.summary["ratios"]["size_ratio"] == pytest.approx(1.2, rel=1e-12)
+    assert "size_ratio" not in run.summary["scene"]
     plain = grainsort.simulate(overrides={"grid.cells": 40})
     assert plain.t is None and plain.y is None and "t" not in plain.centroids
 

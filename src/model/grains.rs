@@ -107,14 +107,7 @@ mod tests {
     /// The check of docs/model.md §10.
     #[test]
     fn check_values() {
-        let g = Grains {
-            diameter_a: 0.006,
-            diameter_b: 0.005,
-            density_a: 2650.0,
-            density_b: 2500.0,
-            depth: 0.055,
-            gravity: 9.81,
-        };
+        let g = crate::model::tests::check_grains();
         assert_sig(g.size_ratio(), 1.2, 12);
         assert_sig(g.mass_ratio(), 1.83168, 6);
         assert_sig(g.depth_ratio(), 10.0, 12);

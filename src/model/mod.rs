@@ -511,8 +511,21 @@ impl Physics {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
+
+    /// The grains of docs/model.md §10's check: d = 6 and 5 mm, ρ = 2650 and 2500 kg/m³,
+    /// h = 55 mm (r_A/r_B = 1.2, m_A/m_B = 1.83168, h/r_AB = 10).
+    pub(crate) fn check_grains() -> Grains {
+        Grains {
+            diameter_a: 0.006,
+            diameter_b: 0.005,
+            density_a: 2650.0,
+            density_b: 2500.0,
+            depth: 0.055,
+            gravity: 9.81,
+        }
+    }
 
     pub(super) fn assert_sig(actual: f64, expected: f64, digits: i32) {
         let tol = 0.5 * 10f64.powi(1 - digits) * expected.abs();

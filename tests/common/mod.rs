@@ -36,3 +36,16 @@ pub fn check_grains() -> grainsort::model::Grains {
         gravity: 9.81,
     }
 }
+
+/// A property-test runner with the fixed seed `seed` unless PROPTEST_RNG_SEED asks for
+/// another, so that the counts and the run time are the same from run to run.
+#[allow(dead_code)] // not every test binary that shares this module has property tests
+pub fn runner(cases: u32, seed: u64) -> proptest::test_runner::TestRunner {
+    use proptest::test_runner::{Config, RngSeed, TestRunner};
+    let mut config = Config::with_cases(cases);
+    config.failure_persistence = None;
+    if std::env::var_os("PROPTEST_RNG_SEED").is_none() {
+        config.rng_seed = RngSeed::Fixed(seed);
+    }
+    TestRunner::new(config)
+}
