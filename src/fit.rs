@@ -1182,9 +1182,6 @@ pub fn fit(problem: &FitProblem, options: &FitOptions) -> Result<FitResult, FitE
     loop {
         let active: Vec<usize> = (0..m).filter(|&j| blind[j].is_none()).collect();
         for _round in 0..4 {
-            if active.is_empty() {
-                break;
-            }
             let sigma = sigmas(&set_sigma);
             let base = theta.clone();
             let full = |t: &[f64]| {
@@ -1198,30 +1195,33 @@ pub fn fit(problem: &FitProblem, options: &FitOptions) -> Result<FitResult, FitE
             // The lowest-cost run of this round, which is the estimate's: taken without running
             // it again. (Only an estimate that is not, the start of the round, keeps `current`.)
             let mut best: Option<(f64, Vec<f64>, Evaluation)> = None;
-            let first = current.weighted(&sigma, &active);
-            let min = minimise(sub(&theta), first, &sub(&lo), &sub(&hi), options, |t| {
-                evaluations += 1;
-                let th = full(t);
-                let e = run(&th).ok()?;
-                let w = e.weighted(&sigma, &active);
-                let cost = w.0.norm_squared();
-                if best.as_ref().is_none_or(|b| cost < b.0) {
-                    best = Some((cost, th, e));
+            // With every parameter blind, only the noise is estimated, at the start.
+            if !active.is_empty() {
+                let first = current.weighted(&sigma, &active);
+                let min = minimise(sub(&theta), first, &sub(&lo), &sub(&hi), options, |t| {
+                    evaluations += 1;
+                    let th = full(t);
+                    let e = run(&th).ok()?;
+                    let w = e.weighted(&sigma, &active);
+                    let cost = w.0.norm_squared();
+                    if best.as_ref().is_none_or(|b| cost < b.0) {
+                        best = Some((cost, th, e));
+                    }
+                    Some(w)
+                });
+                iterations += min.iterations;
+                converged = min.converged;
+                for (&j, &side) in active.iter().zip(&min.active) {
+                    on_bound[j] = side;
                 }
-                Some(w)
-            });
-            iterations += min.iterations;
-            converged = min.converged;
-            for (&j, &side) in active.iter().zip(&min.active) {
-                on_bound[j] = side;
-            }
-            let estimate = full(&min.theta);
-            if let Some((_, t, e)) = best.filter(|b| b.1 == estimate) {
-                (theta, current) = (t, e);
-            } else if estimate != theta {
-                evaluations += 1;
-                current = run(&estimate)?;
-                theta = estimate;
+                let estimate = full(&min.theta);
+                if let Some((_, t, e)) = best.filter(|b| b.1 == estimate) {
+                    (theta, current) = (t, e);
+                } else if estimate != theta {
+                    evaluations += 1;
+                    current = run(&estimate)?;
+                    theta = estimate;
+                }
             }
             // The noise of each data set without sigma, from its share of the degrees of freedom.
             let mut changed = false;

@@ -315,8 +315,18 @@ fn a_parameter_the_data_cannot_see_is_left_at_its_start_and_not_converged() {
     }];
     let mut scene = truth();
     scene.physics.alpha = 1.3;
-    let r = fit(&FitProblem { scene, data: at_zero, free: vec![Parameter::Alpha] }, &FitOptions::default()).unwrap();
+    let problem = FitProblem { scene, data: at_zero, free: vec![Parameter::Alpha] };
+    let r = fit(&problem, &FitOptions::default()).unwrap();
     assert_eq!((r.params[0].estimate, r.params[0].identifiable, r.status), (1.3, false, FitStatus::NotIdentifiable));
+    // Without sigma, the noise of data that fit nothing is their residuals' rms, with every
+    // degree of freedom: z_A − ½ = 0, 1, …, 4 ‰ and z_B − ½ = 0 give √(3·10⁻⁶).
+    let mut blind = problem.clone();
+    let Measurements::Centroids(points) = &mut blind.data[0].measurements else { unreachable!() };
+    points.iter_mut().for_each(|p| p.sigma = None);
+    let r = fit(&blind, &FitOptions::default()).unwrap();
+    let sigma = r.noise[0].sigma.unwrap();
+    assert!((sigma / 3e-6f64.sqrt() - 1.0).abs() < 1e-9, "{sigma}");
+    assert!((r.chi2_reduced - 1.0).abs() < 1e-9, "{}", r.chi2_reduced);
 }
 
 /// Issue 22, item 5: sigma = 1e-160 gave the start back with std error 0 and χ²_reduced null,

@@ -101,7 +101,6 @@ impl Grains {
 
 #[cfg(test)]
 mod tests {
-    use super::*;
     use crate::model::tests::assert_sig;
 
     /// The check of docs/model.md §10.
