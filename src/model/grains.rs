@@ -26,6 +26,18 @@ pub struct Grains {
     pub gravity: f64,
 }
 
+/// The dimensionless ratios that `[grains]` gives ([`Grains::ratios`]), under their scene keys:
+/// a run's summary reports them beside its scene, which leaves them out.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Ratios {
+    /// r_A/r_B = d_A/d_B.
+    pub size_ratio: f64,
+    /// m_A/m_B = ρ_A d_A³/(ρ_B d_B³).
+    pub mass_ratio: f64,
+    /// h/r_AB = 2h/(d_A + d_B).
+    pub depth_ratio: f64,
+}
+
 fn standard_gravity() -> f64 {
     9.81
 }
@@ -66,6 +78,11 @@ impl Grains {
         self.depth * self.velocity_scale()
     }
 
+    /// The three ratios of docs/model.md §1 that the grains give.
+    pub fn ratios(&self) -> Ratios {
+        Ratios { size_ratio: self.size_ratio(), mass_ratio: self.mass_ratio(), depth_ratio: self.depth_ratio() }
+    }
+
     /// The grains with `diameter_a` set so that d_A/d_B is `size_ratio`, d_B kept.
     pub fn with_size_ratio(self, size_ratio: f64) -> Grains {
         Grains { diameter_a: size_ratio * self.diameter_b, ..self }
@@ -84,20 +101,12 @@ impl Grains {
 
 #[cfg(test)]
 mod tests {
-    use super::*;
     use crate::model::tests::assert_sig;
 
     /// The check of docs/model.md §10.
     #[test]
     fn check_values() {
-        let g = Grains {
-            diameter_a: 0.006,
-            diameter_b: 0.005,
-            density_a: 2650.0,
-            density_b: 2500.0,
-            depth: 0.055,
-            gravity: 9.81,
-        };
+        let g = crate::model::tests::check_grains();
         assert_sig(g.size_ratio(), 1.2, 12);
         assert_sig(g.mass_ratio(), 1.83168, 6);
         assert_sig(g.depth_ratio(), 10.0, 12);

@@ -20,7 +20,7 @@ pub use results::{
 };
 pub use sensitivity::{sensitivity_record, write_sensitivity};
 
-use crate::model::Coefficients;
+use crate::model::{Coefficients, Ratios};
 use crate::scene::{ProfileOutput, Scene};
 use crate::run;
 use crate::{Outcome, Solution, SteadyState, Warning};
@@ -40,6 +40,9 @@ pub struct SummaryFile<'a> {
     pub sundials: &'static str,
     /// The resolved scene.
     pub scene: &'a Scene,
+    /// With `[grains]`, the ratios they give (which `scene` leaves out, as a scene file does).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ratios: Option<Ratios>,
     /// J, G, c, H, K, P.
     pub coefficients: Coefficients,
     /// The run's figures.
@@ -54,6 +57,7 @@ impl<'a> SummaryFile<'a> {
             grainsort: env!("CARGO_PKG_VERSION"),
             sundials: crate::sundials_version(),
             scene: &solution.scene,
+            ratios: solution.scene.physics.grains.map(|g| g.ratios()),
             coefficients: solution.coefficients,
             summary,
         }
@@ -382,6 +386,8 @@ pub fn write_steady(dir: &Path, steady: &SteadyState) -> io::Result<Vec<PathBuf>
     struct SteadySummary<'a> {
         grainsort: &'static str,
         scene: &'a Scene,
+        #[serde(skip_serializing_if = "Option::is_none")]
+        ratios: Option<Ratios>,
         coefficients: Coefficients,
         constant: f64,
         interface: Option<f64>,
@@ -391,6 +397,7 @@ pub fn write_steady(dir: &Path, steady: &SteadyState) -> io::Result<Vec<PathBuf>
     let summary = SteadySummary {
         grainsort: env!("CARGO_PKG_VERSION"),
         scene: &steady.scene,
+        ratios: steady.scene.physics.grains.map(|g| g.ratios()),
         coefficients: steady.coefficients,
         constant: steady.constant,
         interface: steady.interface,
