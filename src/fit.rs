@@ -63,11 +63,11 @@
 //! repeated with these weights until they settle; the result says so ([`Noise::estimated`]),
 //! and χ²_reduced is then 1 by construction.
 
-use crate::discretise::FiniteVolume;
 use crate::model::{centroids, concentrations, Physics};
 use crate::scene::{number, Scene, SceneError, MAX_OUTPUTS, MAX_PROFILE_VALUES, MIN_TIME};
-use crate::sensitivity::{repeated, sensitivity, Parameter, Sensitivities};
-use crate::solver::Problem;
+use crate::run::{Context, Prepared};
+use crate::sensitivity::{self, repeated, Parameter, Sensitivities};
+use crate::solver::System as _;
 use crate::{simulate, CellSpacing, Error, ProfileOutput, Solution};
 use nalgebra::{DMatrix, DVector};
 use num_dual::Dual64;
@@ -75,6 +75,7 @@ use serde::Serialize;
 use std::collections::HashSet;
 use std::fmt;
 use std::ops::Bound;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// The range of a datum's `sigma`. Below 10⁻¹⁵ a noise is finer than doubles resolve values
 /// of order 1 (and 1/σ² would overflow long before 10⁻¹⁶⁰); above 1 it exceeds the span of
@@ -680,6 +681,9 @@ pub enum FitError {
     /// The scene, or the model run at the start, failed.
     #[error(transparent)]
     Run(#[from] Error),
+    /// The fit was interrupted from outside.
+    #[error("the fit was interrupted")]
+    Interrupted,
 }
 
 /// The quantity a datum measures.
@@ -802,12 +806,13 @@ pub(crate) fn bracket(centres: &[f64], z: f64) -> (usize, usize, f64) {
 /// The model values m_i and ∂m_i/∂θ_j at the observations, at times `tau` moving with θ as
 /// `dtau`, from a run with sensitivities.
 fn model_at(
+    prepared: &Prepared,
+    sol: &Solution,
     sens: &Sensitivities,
     obs: &[Observation],
     tau: &[f64],
     dtau: &DMatrix<f64>,
 ) -> Option<(DVector<f64>, DMatrix<f64>)> {
-    let sol = &sens.solution;
     let physics = &sol.scene.physics;
     let m = sens.params.len();
     let z = sol.z.as_slice()?;
@@ -828,14 +833,11 @@ fn model_at(
     let moves = dtau.iter().any(|&d| d != 0.0);
     let conc: Vec<Dual64> = sol.concentration.iter().map(|&c| Dual64::from(c)).collect();
     let ratio = Dual64::from(physics.size_ratio);
-    let op = match moves {
-        true => Some(FiniteVolume::new(physics, &sol.coefficients, sol.scene.grid().ok()?)),
-        false => None,
-    };
+    let op = &prepared.layer.op;
     let rate = |k: usize| -> Option<Vec<Dual64>> {
         let x = sol.x.row(k).to_vec();
         let mut f = vec![0.0; x.len()];
-        op.as_ref()?.rhs(sol_times[k], &x, &mut f).ok()?;
+        op.rhs(sol_times[k], &x, &mut f).ok()?;
         Some(x.iter().zip(&f).map(|(&x, &f)| Dual64::new(x, f)).collect())
     };
     let mut values = DVector::zeros(obs.len());
@@ -1112,19 +1114,34 @@ fn scene_at(problem: &FitProblem, theta: &[f64]) -> Scene {
 }
 
 /// The model at the observations `obs` (values `y`) with the free parameters at `theta`: one
-/// run with sensitivities, on the data's times converted with these parameters.
-fn evaluate(problem: &FitProblem, obs: &[Observation], y: &DVector<f64>, theta: &[f64]) -> Result<Evaluation, Error> {
+/// run with sensitivities, on the data's times converted with these parameters, stopped by
+/// `interrupt`.
+fn evaluate(
+    problem: &FitProblem,
+    obs: &[Observation],
+    y: &DVector<f64>,
+    theta: &[f64],
+    interrupt: Option<&AtomicBool>,
+) -> Result<Evaluation, Error> {
     let scene = scene_at(problem, theta);
     let (tau, dtau) = data_times(&scene, obs, &problem.free);
-    let sens = sensitivity(&model_scene(&scene, &tau, 0), &problem.free)?;
-    let (values, jacobian) = model_at(&sens, obs, &tau, &dtau).ok_or_else(|| {
+    let prepared = Prepared::new(&model_scene(&scene, &tau, 0))?;
+    let context = Context { observer: &mut (), interrupt };
+    let (solution, failure, sens) = sensitivity::integrate(&prepared, &problem.free, context);
+    let sens = match (failure, sens) {
+        (Some(f), _) => return Err(f.into()),
+        (None, sens) => sens.ok_or_else(|| SceneError::not_computable("the sensitivities".into(), "the scene"))?,
+    };
+    let (values, jacobian) = model_at(&prepared, &solution, &sens, obs, &tau, &dtau).ok_or_else(|| {
         Error::Scene(SceneError::not_computable("the model at the data's times".into(), "time.end and the data's tau"))
     })?;
     Ok(Evaluation { residuals: y - &values, values, jacobian })
 }
 
 /// Fits the free parameters of `problem` to its data; see the [module](self) for the method.
-pub fn fit(problem: &FitProblem, options: &FitOptions) -> Result<FitResult, FitError> {
+/// Once `interrupt` is set (from any thread, e.g. on Ctrl-C) the model run under way stops
+/// within one right-hand side, and the fit with [`FitError::Interrupted`].
+pub fn fit(problem: &FitProblem, options: &FitOptions, interrupt: Option<&AtomicBool>) -> Result<FitResult, FitError> {
     let free = &problem.free;
     if free.is_empty() {
         return Err(FitError::Free("none given".into()));
@@ -1156,7 +1173,11 @@ pub fn fit(problem: &FitProblem, options: &FitOptions) -> Result<FitResult, FitE
         return Err(FitError::Free(format!("{m} free parameters need more than the {n} data values given")));
     }
     let y = DVector::from_iterator(n, obs.iter().map(|o| o.value));
-    let run = |theta: &[f64]| evaluate(problem, &obs, &y, theta);
+    let interrupted = || interrupt.is_some_and(|f| f.load(Ordering::Relaxed));
+    let run = |theta: &[f64]| match evaluate(problem, &obs, &y, theta, interrupt) {
+        _ if interrupted() => Err(FitError::Interrupted),
+        e => e.map_err(FitError::from),
+    };
     let (lo, hi): (Vec<f64>, Vec<f64>) = free.iter().map(|&p| bounds(p)).unzip();
     let start: Vec<f64> = free.iter().map(|p| p.value(&problem.scene.physics)).collect();
     let deltas =
@@ -1209,6 +1230,9 @@ pub fn fit(problem: &FitProblem, options: &FitOptions) -> Result<FitResult, FitE
                     }
                     Some(w)
                 });
+                if interrupted() {
+                    return Err(FitError::Interrupted);
+                }
                 iterations += min.iterations;
                 converged = min.converged;
                 for (&j, &side) in active.iter().zip(&min.active) {

@@ -31,7 +31,7 @@
 
 use crate::discretise::FiniteVolume;
 use crate::model::{centroids, steady_x, Centroids, Grains, Inputs, Physics};
-use crate::scene::{self, FieldRange, Scene, SceneError};
+use crate::scene::{self, FieldRange, SceneError};
 use crate::run::{self, Context, Prepared};
 use crate::solver::{BandSink, Failure, Integrator, Method, Observer, RhsError, Sensitivity, Stats, System};
 use crate::{Solution, StopReason};
@@ -42,8 +42,6 @@ use std::cell::RefCell;
 use std::fmt;
 use std::ops::Bound::Unbounded;
 use std::str::FromStr;
-use std::sync::atomic::AtomicBool;
-use std::sync::Arc;
 
 /// A parameter of the physics that sensitivities can be taken with respect to, named by its
 /// scene key. Adding one takes a variant, its key in [`Parameter::key`] and [`Parameter::ALL`],

@@ -25,7 +25,6 @@ use crate::scene::{ProfileOutput, Scene};
 use crate::run;
 use crate::{Outcome, Solution, SteadyState, Warning};
 use serde::Serialize;
-use std::collections::BTreeMap;
 use std::fs;
 use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};

@@ -34,7 +34,6 @@ pub use solution::{
 pub use steady::{steady_state, SteadyState};
 pub use summary::{FailureRecord, Summary, TransportSummary};
 
-pub(crate) use layer::{steady_constant, Layer};
 
 use crate::scene::{Scene, SceneError};
 use crate::sensitivity::{self, Parameter, Sensitivities};
