@@ -3,6 +3,7 @@
 //! during every solve, Ctrl-C honoured, and the library's errors as Python exceptions.
 
 mod convert;
+mod executor;
 mod release;
 mod results;
 
@@ -282,6 +283,8 @@ fn _grainsort(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sensitivity, m)?)?;
     m.add_function(wrap_pyfunction!(fit, m)?)?;
     m.add_function(wrap_pyfunction!(_panic_in_solver_thread, m)?)?;
+    m.add_function(wrap_pyfunction!(executor::_sweep_chunks, m)?)?;
+    m.add_function(wrap_pyfunction!(executor::_sweep_chunk, m)?)?;
     m.add_class::<Run>()?;
     m.add_class::<Steady>()?;
     m.add_class::<Sensitivity>()?;

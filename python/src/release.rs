@@ -8,7 +8,8 @@
 //! side ([`grainsort::Observer::interrupt`]), so the worker returns within one evaluation, and
 //! the exception is raised in place of the result without waiting for it.
 //!
-//! Each Python thread has its own worker, started at its first solve and ended with it:
+//! Each Python thread has its own worker, started at its first solve (in a forked child, again at
+//! its first solve there) and ended with it:
 //! starting a thread per call cost 4 % of the default scene's run (the thread's start and its
 //! cold allocator), a waiting worker under 1 % (measured interleaved, best of 300).
 
@@ -16,6 +17,7 @@ use grainsort::solver::Observer;
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 use std::any::Any;
+use std::cell::RefCell;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{channel, RecvTimeoutError, Sender};
@@ -37,17 +39,47 @@ impl Observer for Interrupt {
 
 type Job = Box<dyn FnOnce() + Send>;
 
-thread_local! {
-    /// The jobs queue of this thread's worker, which runs them in turn until the queue is dropped
-    /// with the thread. None when the worker could not be started.
-    static WORKER: Option<Sender<Job>> = {
+/// This thread's worker: the process that started it (see [`WORKER`]) and its jobs queue.
+struct Worker {
+    pid: u32,
+    jobs: Sender<Job>,
+}
+
+impl Worker {
+    /// A new worker, which runs jobs in turn until its queue is dropped with the thread; None
+    /// when it could not be started.
+    fn start() -> Option<Worker> {
         let (jobs, queue) = channel::<Job>();
         std::thread::Builder::new()
             .name("grainsort".into())
             .spawn(move || queue.into_iter().for_each(|job| job()))
             .ok()
-            .map(|_| jobs)
-    };
+            .map(|_| Worker { pid: std::process::id(), jobs })
+    }
+
+    /// Hands `job` to this thread's worker, starting one first where there is none in this
+    /// process; false when none could be started.
+    fn send(job: Job) -> bool {
+        WORKER.with(|w| {
+            let mut w = w.borrow_mut();
+            // A process forked from one with a worker (multiprocessing's "fork" start method, the
+            // default of a ProcessPoolExecutor on Linux before Python 3.14) inherits the queue
+            // but not the thread: a job sent there would never run.
+            if w.as_ref().is_none_or(|w| w.pid != std::process::id()) {
+                if let Some(old) = w.take() {
+                    // Left alone: its thread, in the parent, may have held the queue's lock at the fork.
+                    std::mem::forget(old);
+                }
+                *w = Worker::start();
+            }
+            w.as_ref().is_some_and(|w| w.jobs.send(job).is_ok())
+        })
+    }
+}
+
+thread_local! {
+    /// This thread's worker, started at its first solve in this process.
+    static WORKER: RefCell<Option<Worker>> = const { RefCell::new(None) };
 }
 
 /// Runs `work` on this thread's worker with the GIL released, giving it the interrupt flag. A
@@ -62,10 +94,9 @@ pub fn released<T: Send + 'static>(
     let job_flag = flag.clone();
     // The worker outlives a panic of `work`: it is caught here and sent back.
     let job: Job = Box::new(move || drop(done.send(catch_unwind(AssertUnwindSafe(|| work(job_flag))))));
-    WORKER
-        .with(|w| w.as_ref().map(|jobs| jobs.send(job).is_ok()))
-        .filter(|&sent| sent)
-        .ok_or_else(|| PyRuntimeError::new_err("grainsort cannot start its solver thread"))?;
+    if !Worker::send(job) {
+        return Err(PyRuntimeError::new_err("grainsort cannot start its solver thread"));
+    }
     // The worker's result, or the signal's exception, which is raised at once: the worker
     // stops at its next right-hand side (a sweep's remaining scenes at their first), and
     // the thread's next solve waits for it in the queue.

@@ -10,7 +10,8 @@ linear concentration profile) by well-balanced finite volumes and SUNDIALS CVODE
     run.t_progress   # {0.5: ..., 0.9: ..., 0.95: ..., 0.99: ...}
 
 ``simulate`` integrates in time, ``steady`` gives the closed-form sorted state, ``sweep``
-runs a parameter study in parallel, ``sensitivity`` a run with the derivatives of its results
+runs a parameter study in parallel (on grainsort's threads or on any
+``concurrent.futures.Executor``: a process pool, Dask, MPI), ``sensitivity`` a run with the derivatives of its results
 with respect to the physical parameters, ``fit`` calibrates parameters to measured profiles or
 centroid histories. Scenes are dicts with the keys of a TOML scene file (see
 the README's table), the path of such a file, or None for the default scene.
@@ -29,8 +30,8 @@ from grainsort._grainsort import (
     simulate,
     steady,
     sundials_version,
-    sweep,
 )
+from grainsort._sweep import sweep
 
 __all__ = [
     "AccuracyError",
