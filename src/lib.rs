@@ -74,3 +74,11 @@ pub use warning::Warning;
 pub fn sundials_version() -> &'static str {
     solver::cvode::sundials_version()
 }
+
+/// The Rust examples of the README and of the user guide's pages, compiled and run by
+/// `cargo test --doc` so that they stay true.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+#[doc = include_str!("../docs/getting-started.md")]
+#[doc = include_str!("../docs/library.md")]
+pub struct GuideExamples;
