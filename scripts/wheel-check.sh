@@ -117,5 +117,18 @@ if [ -n "$bench" ]; then
         "$tmp/venv/bin/python" -X importtime -c 'import grainsort' 2>&1 | tail -1
     done | awk -F'|' '{ gsub(/ /, "", $2); t = $2 / 1e6; if (NR == 1 || t < best) best = t }
         END { printf "wheel-check: import grainsort (NumPy included), fastest of 5: %.3f s\n", best }'
+    for k in 1 2 3 4 5; do
+        "$tmp/venv/bin/python" -X importtime -c 'import numpy' 2>&1 | tail -1
+    done | awk -F'|' '{ gsub(/ /, "", $2); t = $2 / 1e6; if (NR == 1 || t < best) best = t }
+        END { printf "wheel-check: import numpy alone, fastest of 5: %.3f s\n", best }'
+    # The wheel against the build from source (SOURCE_VENV: a venv with `pip install ./python`).
+    source=${SOURCE_VENV:-target/python-source-venv}
+    if [ -x "$source/bin/python" ]; then
+        "$tmp/venv/bin/python" python/benches/wheel.py "$tmp/venv/bin/python" "$source/bin/python" |
+            sed 's/^/wheel-check: /'
+    else
+        echo "wheel-check: no $source (python3 -m venv $source && $source/bin/pip install ./python): wheel against source skipped"
+    fi
+    echo "wheel-check: load average $(cut -d' ' -f1-3 /proc/loadavg) at the end"
 fi
 echo "wheel-check: 3 passed, 0 failed"

@@ -5,6 +5,7 @@ import concurrent.futures
 import multiprocessing
 import subprocess
 import sys
+import threading
 
 import pytest
 
@@ -151,3 +152,33 @@ def test_dask_local_cluster_gives_the_records_of_threads(threads):
                                   host="127.0.0.1") as cluster, distributed.Client(cluster) as client:
         records = grainsort.sweep(SWEEP, executor=client.get_executor(), chunksize=2)
     assert [strip(r) for r in records] == threads
+
+
+@pytest.mark.skipif(threading.current_thread() is not threading.main_thread(), reason="signals need the main thread")
+def test_ctrl_c_stops_waiting_at_once_and_cancels_what_has_not_started():
+    import os
+    import signal
+    import time
+
+    # Eight scenes of a 1.5 s wall budget each (20 000 cells at 10° need minutes), one per task, on
+    # two workers: Ctrl-C at 0.5 s, while the first two run.
+    slow = {"base": {"grid": {"cells": 20000}, "time": {"end": 1e15, "spacing": "log"},
+                     "solver": {"max_seconds": 1.5}, "output": {"profiles": "final"}},
+            "axes": {"slope_deg": [10.0, 10.5, 11.0, 11.5, 12.0, 12.5, 13.0, 13.5]}}
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with concurrent.futures.ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
+            pool.submit(int).result()  # the workers are up
+            timer = threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGINT))
+            start = time.perf_counter()
+            timer.start()
+            with pytest.raises(KeyboardInterrupt):
+                grainsort.sweep(slow, executor=pool, chunksize=1)
+            caught = time.perf_counter() - start
+            timer.join()
+        ended = time.perf_counter() - start
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert 0.5 <= caught < 0.6, f"KeyboardInterrupt {caught:.2f} s after the start, the signal at 0.5 s"
+    # The two running tasks end by their wall budget; the six others never started (12 s if they had).
+    assert ended < 4.5, f"the pool took {ended:.1f} s to shut down"
