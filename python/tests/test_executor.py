@@ -154,21 +154,35 @@ def test_dask_local_cluster_gives_the_records_of_threads(threads):
     assert [strip(r) for r in records] == threads
 
 
+class Recording(concurrent.futures.ProcessPoolExecutor):
+    """A process pool that keeps the futures it hands out."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.futures = []
+
+    def submit(self, *args, **kwargs):
+        future = super().submit(*args, **kwargs)
+        self.futures.append(future)
+        return future
+
+
 @pytest.mark.skipif(threading.current_thread() is not threading.main_thread(), reason="signals need the main thread")
 def test_ctrl_c_stops_waiting_at_once_and_cancels_what_has_not_started():
     import os
     import signal
     import time
 
-    # Eight scenes of a 1.5 s wall budget each (20 000 cells at 10° need minutes), one per task, on
-    # two workers: Ctrl-C at 0.5 s, while the first two run.
-    slow = {"base": {"grid": {"cells": 20000}, "time": {"end": 1e15, "spacing": "log"},
-                     "solver": {"max_seconds": 1.5}, "output": {"profiles": "final"}},
-            "axes": {"slope_deg": [10.0, 10.5, 11.0, 11.5, 12.0, 12.5, 13.0, 13.5]}}
+    # Eight scenes of 20 000 cells with a budget of 500 steps each (about half a second), one per
+    # task, on two workers: Ctrl-C at 0.5 s, while the first ones run.
+    slow = {"base": {"grid": {"cells": 20000}, "time": {"end": 1e9}, "solver": {"max_steps": 500},
+                     "output": {"profiles": "final"}},
+            "axes": {"slope_deg": [12.0, 12.5, 13.0, 13.5, 14.0, 14.5, 15.0, 15.5]}}
     previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
-        with concurrent.futures.ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
+        with Recording(2, mp_context=multiprocessing.get_context("spawn")) as pool:
             pool.submit(int).result()  # the workers are up
+            pool.futures.clear()
             timer = threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGINT))
             start = time.perf_counter()
             timer.start()
@@ -176,9 +190,11 @@ def test_ctrl_c_stops_waiting_at_once_and_cancels_what_has_not_started():
                 grainsort.sweep(slow, executor=pool, chunksize=1)
             caught = time.perf_counter() - start
             timer.join()
-        ended = time.perf_counter() - start
+            states = [f.cancelled() for f in pool.futures]
     finally:
         signal.signal(signal.SIGINT, previous)
     assert 0.5 <= caught < 0.6, f"KeyboardInterrupt {caught:.2f} s after the start, the signal at 0.5 s"
-    # The two running tasks end by their wall budget; the six others never started (12 s if they had).
-    assert ended < 4.5, f"the pool took {ended:.1f} s to shut down"
+    # The pool hands a few tasks to its workers' queue at once (running, or queued in the
+    # workers' pipe); every other one is cancelled before it starts.
+    started = states.count(False)
+    assert len(states) == 8 and started <= 4 and states == [False] * started + [True] * (8 - started), states

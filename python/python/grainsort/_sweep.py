@@ -9,8 +9,8 @@ from grainsort import _grainsort
 
 #: Without ``chunksize``, an executor's sweep is cut into about this many tasks: enough for the
 #: workers of a laptop or a small cluster to share the load, few enough that a task's own cost
-#: (pickling, scheduling: about 0.1 ms in a ProcessPoolExecutor, about 1 ms in Dask) stays small
-#: beside its scenes (docs/benchmarks/sweep.md).
+#: (pickling, scheduling: about 0.7 ms of CPU in a ProcessPoolExecutor, 6 ms in Dask) stays small
+#: beside its scenes (docs/benchmarks/sweep.md, "Python executors").
 TASKS = 100
 
 
