@@ -13,8 +13,8 @@
 #      wheel is built for baseline x86-64 and the command line for x86-64-v3, whose band solve
 #      rounds once where the baseline rounds twice (fused multiply-adds), so the two agree to
 #      rounding, not to the bit (docs/benchmarks/python.md measures by how much).
-#   Not as root, 3 runs the scene with the system libraries in place (ldd has shown they are not
-#   used) and says so.
+#   Where no private mount namespace can be had (not root, or a container that refuses it), 3 runs
+#   the scene with the system libraries in place (ldd has shown they are not used) and says so.
 #
 # `scripts/wheel-check.sh --bench` instead measures the wheel (size, install time into a fresh
 # venv with and without pip's cache, import time) and the default scene from the wheel against
@@ -89,7 +89,7 @@ EOF
 run_scene() {
     env -i PATH="$tmp/venv/bin:$clean_path" HOME="$tmp" "$tmp/venv/bin/python" "$tmp/scene.py" "$tmp/cli/summary.json"
 }
-if [ "$(id -u)" -eq 0 ] && command -v unshare >/dev/null; then
+if [ "$(id -u)" -eq 0 ] && unshare -m --propagation private true 2>/dev/null; then
     export -f run_scene
     export tmp clean_path
     hidden=$(find /usr/lib /usr/local/lib /lib -name 'libsundials_*.so*' -type f 2>/dev/null | sort -u)
@@ -103,7 +103,7 @@ if [ "$(id -u)" -eq 0 ] && command -v unshare >/dev/null; then
     echo "wheel-check: 3. with $(echo "$hidden" | wc -w) system SUNDIALS files hidden (unshare -m): $out"
 else
     out=$(run_scene 2>&1) || fail "the scene: $out"
-    echo "wheel-check: 3. (not root: the system SUNDIALS libraries stay visible) $out"
+    echo "wheel-check: 3. (no private mount namespace here: not root, or unshare -m refused; the system SUNDIALS libraries stay visible, and ldd showed they are not used) $out"
 fi
 
 if [ -n "$bench" ]; then
