@@ -60,9 +60,10 @@ def test_a_simulation_in_a_forked_child_runs():
 
 
 def test_a_thread_pool_works_too(threads):
-    # The chunks release the GIL, so threads run them in parallel.
+    # The chunks release the GIL, so threads run them in parallel; a NumPy integer is a chunk size.
+    numpy = pytest.importorskip("numpy")
     with concurrent.futures.ThreadPoolExecutor(2) as pool:
-        assert [strip(r) for r in grainsort.sweep(SWEEP, executor=pool, chunksize=2)] == threads
+        assert [strip(r) for r in grainsort.sweep(SWEEP, executor=pool, chunksize=numpy.int64(2))] == threads
 
 
 def test_overrides_and_failures_are_those_of_threads():
@@ -137,6 +138,7 @@ def test_a_bad_sweep_is_refused_before_anything_is_submitted():
         ({"executor": concurrent.futures.ThreadPoolExecutor(1), "jobs": 2}, ValueError, "jobs"),
         ({"executor": concurrent.futures.ThreadPoolExecutor(1), "chunksize": 0}, ValueError, "chunksize"),
         ({"executor": concurrent.futures.ThreadPoolExecutor(1), "chunksize": 1.5}, ValueError, "chunksize"),
+        ({"executor": concurrent.futures.ThreadPoolExecutor(1), "chunksize": True}, ValueError, "chunksize"),
         ({"chunksize": 2}, ValueError, "executor"),
         ({"progress": print}, ValueError, "executor"),
     ],

@@ -2,6 +2,7 @@
 
 import concurrent.futures
 import contextlib
+import operator
 import os
 from typing import Any, Callable, Dict, Iterator, List, Optional, Union
 
@@ -58,8 +59,14 @@ def sweep(
         raise ValueError("jobs is the number of grainsort's own threads: with an executor, its workers decide")
     if not callable(getattr(executor, "submit", None)):
         raise TypeError(f"executor must be a concurrent.futures.Executor (with submit), not {type(executor).__name__}")
-    if chunksize is not None and (isinstance(chunksize, bool) or not isinstance(chunksize, int) or chunksize < 1):
-        raise ValueError(f"chunksize = {chunksize!r}: give an integer of at least 1, or None")
+    if chunksize is not None:
+        try:
+            size = None if isinstance(chunksize, bool) else operator.index(chunksize)  # NumPy integers too
+        except TypeError:
+            size = None
+        if size is None or size < 1:
+            raise ValueError(f"chunksize = {chunksize!r}: give an integer of at least 1, or None")
+        chunksize = size
     chunks, total = _grainsort._sweep_chunks(sweep, chunksize=chunksize, tasks=TASKS, overrides=overrides)
     records: List[Dict[str, Any]] = []
     if progress is not None:
