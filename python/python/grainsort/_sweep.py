@@ -10,7 +10,7 @@ from grainsort import _grainsort
 
 #: Without ``chunksize``, an executor's sweep is cut into about this many tasks: enough for the
 #: workers of a laptop or a small cluster to share the load, few enough that a task's own cost
-#: (pickling, scheduling: about 0.7 ms of CPU in a ProcessPoolExecutor, 6 ms in Dask) stays small
+#: (pickling, scheduling: about 0.4 ms of CPU in a ProcessPoolExecutor, 5 ms in Dask) stays small
 #: beside its scenes (docs/benchmarks/sweep.md, "Python executors").
 TASKS = 100
 
