@@ -116,7 +116,7 @@ if [ -n "$bench" ]; then
     for k in 1 2 3 4 5; do
         "$tmp/venv/bin/python" -X importtime -c 'import grainsort' 2>&1 | tail -1
     done | awk -F'|' '{ gsub(/ /, "", $2); t = $2 / 1e6; if (NR == 1 || t < best) best = t }
-        END { printf "wheel-check: import grainsort (NumPy included), fastest of 5: %.3f s\n", best }'
+        END { printf "wheel-check: import grainsort (NumPy comes at the first call), fastest of 5: %.3f s\n", best }'
     for k in 1 2 3 4 5; do
         "$tmp/venv/bin/python" -X importtime -c 'import numpy' 2>&1 | tail -1
     done | awk -F'|' '{ gsub(/ /, "", $2); t = $2 / 1e6; if (NR == 1 || t < best) best = t }
