@@ -3,6 +3,8 @@ order, with progress, cancellation and refusals."""
 
 import concurrent.futures
 import multiprocessing
+import os
+import signal
 import subprocess
 import sys
 import threading
@@ -54,9 +56,17 @@ print("ok")
 
 
 def test_a_simulation_in_a_forked_child_runs():
-    # In a child process: a forked worker that waited for its parent's solver thread would hang.
-    result = subprocess.run([sys.executable, "-c", FORKED], capture_output=True, text=True, timeout=120)
-    assert result.returncode == 0 and result.stdout == "ok\n", result.stderr
+    # In a child process of its own session: a forked worker that waited for its parent's solver
+    # thread would hang, and is killed with its parent.
+    child = subprocess.Popen([sys.executable, "-c", FORKED], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             text=True, start_new_session=True)
+    try:
+        out, err = child.communicate(timeout=120)
+    except subprocess.TimeoutExpired:
+        os.killpg(child.pid, signal.SIGKILL)
+        child.communicate()
+        raise AssertionError("a forked worker hung") from None
+    assert child.returncode == 0 and out == "ok\n", err
 
 
 def test_a_thread_pool_works_too(threads):
@@ -171,16 +181,20 @@ class Recording(concurrent.futures.ProcessPoolExecutor):
 
 @pytest.mark.skipif(threading.current_thread() is not threading.main_thread(), reason="signals need the main thread")
 def test_ctrl_c_stops_waiting_at_once_and_cancels_what_has_not_started():
-    import os
-    import signal
     import time
 
-    # Eight scenes of 20 000 cells with a budget of 500 steps each (about half a second), one per
-    # task, on two workers: Ctrl-C at 0.5 s, while the first ones run.
-    slow = {"base": {"grid": {"cells": 20000}, "time": {"end": 1e9}, "solver": {"max_steps": 500},
+    # Eight scenes of 20 000 cells with a budget of 3000 steps each (about a second), one per task,
+    # on two workers: Ctrl-C at 0.5 s, while the first ones run.
+    slow = {"base": {"grid": {"cells": 20000}, "time": {"end": 1e9}, "solver": {"max_steps": 3000},
                      "output": {"profiles": "final"}},
             "axes": {"slope_deg": [12.0, 12.5, 13.0, 13.5, 14.0, 14.5, 15.0, 15.5]}}
-    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    done_at_signal = []
+
+    def ctrl_c(signum, frame):
+        done_at_signal.append(sum(f.done() for f in pool.futures))
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGINT, ctrl_c)
     try:
         with Recording(2, mp_context=multiprocessing.get_context("spawn")) as pool:
             pool.submit(int).result()  # the workers are up
@@ -196,7 +210,8 @@ def test_ctrl_c_stops_waiting_at_once_and_cancels_what_has_not_started():
     finally:
         signal.signal(signal.SIGINT, previous)
     assert 0.5 <= caught < 0.6, f"KeyboardInterrupt {caught:.2f} s after the start, the signal at 0.5 s"
-    # The pool hands a few tasks to its workers' queue at once (running, or queued in the
-    # workers' pipe); every other one is cancelled before it starts.
+    # Besides the tasks done by then, the pool had handed a few to its workers (running, or queued
+    # in their pipe: at most four for two workers); every other one is cancelled before it starts.
     started = states.count(False)
-    assert len(states) == 8 and started <= 4 and states == [False] * started + [True] * (8 - started), states
+    assert len(states) == 8 and states == [False] * started + [True] * (8 - started), states
+    assert started <= done_at_signal[0] + 4 and started < 8, (started, done_at_signal)
