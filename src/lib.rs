@@ -53,6 +53,7 @@ mod simulate;
 pub mod solver;
 pub mod stress;
 pub mod sweep;
+pub mod text;
 pub mod verify;
 mod warning;
 
@@ -68,7 +69,7 @@ pub use simulate::{
 };
 pub use solver::{Failure, Method, Observer, Options, Stats};
 pub use verify::{estimate, estimate_with, refine, refine_with, verify, verify_with, ErrorEstimate, Verified};
-pub use warning::Warning;
+pub use warning::{Allowed, Warning};
 
 /// Version of the SUNDIALS that grainsort was built against, e.g. "6.4.1".
 pub fn sundials_version() -> &'static str {

@@ -249,7 +249,7 @@ impl fmt::Display for Parameter {
 
 /// A key that names no [`Parameter`].
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown parameter `{0}`: allowed {allowed}", allowed = Parameter::allowed())]
+#[error("unknown parameter `{}`: allowed {allowed}", crate::text::echo(&self.0), allowed = Parameter::allowed())]
 pub struct UnknownParameter(pub String);
 
 impl FromStr for Parameter {
@@ -361,6 +361,22 @@ pub fn sensitivity_with(
             allowed: "only in a scene that gives [grains] (this one gives the ratios)".into(),
         }));
     }
+    scene.validate()?;
+    // The state and its sensitivities at every output and event (the progress levels and the
+    // stop), held until the run ends, and then their derivatives.
+    let times = scene.output_time_count() + crate::simulate::PROGRESS_LEVELS.len() + 2;
+    let held = scene.grid.cells.saturating_mul(times).saturating_mul(params.len() + 1);
+    if held > MAX_SENSITIVITY_VALUES {
+        return Err(Error::Scene(SceneError::Range {
+            field: "grid.cells",
+            value: scene.grid.cells.to_string(),
+            allowed: format!(
+                "grid.cells × (the {times} output and event times) × (1 + {} parameters) ≤ {MAX_SENSITIVITY_VALUES} \
+                 with sensitivities, the states and sensitivities held in memory: fewer cells, outputs or parameters",
+                params.len()
+            ),
+        }));
+    }
     let mut collector = Collector { records: Vec::new(), pending_output: false, outer: observer };
     // The ratios that [grains] gives, as the run (on the resolved scene) uses them.
     let chain = Chain::new(&scene.physics.with_grains(), params);
@@ -369,6 +385,11 @@ pub fn sensitivity_with(
     chain.expand(&mut collector.records, &derive.op);
     Ok(derive.all(collector.records, solution))
 }
+
+/// Most values a run with sensitivities holds: the state and one sensitivity per parameter at
+/// every output and event, whatever `output.profiles` says (3 × `scene::MAX_PROFILE_VALUES`,
+/// 240 MB, and as much again for their derivatives once the run ends).
+pub const MAX_SENSITIVITY_VALUES: usize = 3 * scene::MAX_PROFILE_VALUES;
 
 /// How every parameter's sensitivity is made from the few that CVODES integrates.
 ///

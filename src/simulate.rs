@@ -8,7 +8,7 @@ use crate::model::{
 };
 use crate::scene::{CellSpacing, ProfileOutput, Scene, SceneError};
 use crate::solver::{self, Events, Failure, Halt, Integrator, Interruptible, Observer, Problem, RhsError, Stats};
-use crate::warning::MIN_INTERFACE_CELLS;
+use crate::warning::{Allowed, MIN_INTERFACE_CELLS};
 use crate::{Error, Warning};
 use ndarray::{Array1, Array2};
 use serde::Serialize;
@@ -778,7 +778,7 @@ impl Recorder<'_> {
         // `Solution::non_finite` reports.
         let at = |v: &[f64], i: usize| v.get(i).copied().unwrap_or(f64::NAN);
         let x = Array2::from_shape_fn((profile_times.len(), n), |(r, i)| at(&profile_rows, r * n + i));
-        let interface_cells = sorting.steady.iter().filter(|x| x.abs() < 0.45).count();
+        let interface_cells = across_interface(&sorting.steady);
         let mut warnings = warnings;
         if stop == Some(StopReason::EndTime) {
             let progress = sorting.progress(sorting.centroids(&final_state).z_a);
@@ -787,9 +787,10 @@ impl Recorder<'_> {
             }
         }
         // Only a saturated steady state has an interface between two sorted parts to resolve.
-        let saturated = sorting.steady.iter().any(|&x| x < -0.45) && sorting.steady.iter().any(|&x| x > 0.45);
+        let saturated =
+            sorting.steady.iter().any(|&x| x < -INTERFACE_X) && sorting.steady.iter().any(|&x| x > INTERFACE_X);
         if saturated && interface_cells < MIN_INTERFACE_CELLS {
-            warnings.push(Warning::UnresolvedInterface { cells: interface_cells, grid_cells: n });
+            warnings.push(unresolved_interface(&scene, &coefficients, interface_cells));
         }
         let size_ratio = scene.physics.size_ratio;
         let split = |(r, i): (usize, usize)| concentrations(x[[r, i]], at(&sorting.concentration, i), size_ratio);
@@ -825,6 +826,85 @@ impl Recorder<'_> {
     }
 }
 
+/// |X∞| below this is the sorted interface (0.05 < X∞ + ½ < 0.95), whose cells
+/// [`Solution::interface_cells`] counts.
+const INTERFACE_X: f64 = 0.45;
+
+/// The cells of a profile across the interface.
+fn across_interface(x: &[f64]) -> usize {
+    x.iter().filter(|x| x.abs() < INTERFACE_X).count()
+}
+
+/// The cells of `scene`'s grid across the interface of its discrete steady state.
+fn interface_cells(scene: &Scene, co: &Coefficients) -> Result<usize, SceneError> {
+    let op = FiniteVolume::new(&scene.physics, co, scene.grid()?);
+    let c = steady_constant(&op, co.k, scene.physics.mean_x)?;
+    Ok(across_interface(&steady_profile(c, co.k, op.grid().centres())))
+}
+
+/// [`Warning::UnresolvedInterface`] for a resolved `scene` whose grid has `cells` across the
+/// interface, with the grids that resolve it. The interface is where |X∞| < 0.45: with
+/// X∞ = ½ tanh(C + (K/2) ln(1 − z)), between 1 − exp(2(±atanh 0.9 − C)/K), about
+/// 5.9 (1 − z*)/|K| wide. The uniform grid puts [`MIN_INTERFACE_CELLS`] + 1 cells across that
+/// width (one for the discrete C, which shifts the interface by a fraction of a cell); the
+/// clustered one (at the default cluster width, the scene's fraction) is the smallest whose
+/// discrete steady state has [`MIN_INTERFACE_CELLS`] across, found by counting them.
+fn unresolved_interface(scene: &Scene, co: &Coefficients, cells: usize) -> Warning {
+    let [zb, zt] = scene.domain();
+    let physics = &scene.physics;
+    let width = crate::model::continuous_constant(physics.model, co.k, physics.mean_x, [zb, zt]).map_or(0.0, |c| {
+        let edge = |x: f64| (1.0 - (2.0 * (x - c) / co.k).exp()).clamp(zb, zt);
+        let a = (2.0 * INTERFACE_X).atanh();
+        (edge(a) - edge(-a)).abs()
+    });
+    let uniform = ((MIN_INTERFACE_CELLS + 1) as f64 * (zt - zb) / width).ceil();
+    // `as` saturates: an interface too thin for doubles asks for usize::MAX cells.
+    let uniform = uniform.max(2.0) as usize;
+    let with = |cells: usize, spacing: CellSpacing| {
+        let mut s = scene.clone();
+        (s.grid.cells, s.grid.spacing, s.grid.cluster_width) = (cells, spacing, None);
+        s
+    };
+    let uniform_allowed = if uniform > crate::scene::MAX_CELLS {
+        Allowed::TooManyCells
+    } else {
+        let mut s = with(uniform, CellSpacing::Uniform);
+        match s.validate() {
+            Ok(()) => Allowed::Yes,
+            Err(_) => {
+                s.output.profiles = ProfileOutput::Final;
+                if s.validate().is_ok() {
+                    Allowed::WithFinalProfile
+                } else {
+                    Allowed::No
+                }
+            }
+        }
+    };
+    let resolves = |n: usize| {
+        let s = with(n, CellSpacing::Clustered);
+        s.validate().is_ok() && interface_cells(&s, co).is_ok_and(|c| c >= MIN_INTERFACE_CELLS)
+    };
+    // Doubling to a grid that resolves it, then bisecting down to the fewest cells that do.
+    let mut hi = 2 * MIN_INTERFACE_CELLS;
+    while hi <= crate::scene::MAX_CELLS / 2 && !resolves(hi) {
+        hi *= 2;
+    }
+    let clustered = resolves(hi).then(|| {
+        let mut lo = hi / 2;
+        while hi - lo > 1 {
+            let mid = lo + (hi - lo) / 2;
+            if resolves(mid) {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        hi
+    });
+    Warning::UnresolvedInterface { cells, width, uniform, uniform_allowed, clustered }
+}
+
 /// The closed-form steady state of a scene, without time integration.
 #[derive(Debug, Clone, Serialize)]
 pub struct SteadyState {
@@ -851,8 +931,9 @@ pub struct SteadyState {
 }
 
 /// X∞ of docs/model.md §5 on the scene's grid, with C from the continuous conservation integral.
+/// The scene is validated for it ([`crate::scene::Scope::Steady`]): its times and solver are not used.
 pub fn steady_state(scene: &Scene) -> Result<SteadyState, Error> {
-    scene.validate()?;
+    scene.validate_for(crate::scene::Scope::Steady)?;
     let scene = scene.resolved();
     let physics = &scene.physics;
     let co = physics.coefficients();

@@ -27,7 +27,7 @@
 //! ```
 
 use crate::model::interface_width;
-use crate::scene::{one_line, set_dotted, Scene, SceneError};
+use crate::scene::{set_dotted, toml_error, Scene, SceneError};
 use crate::solver::{Observer, Stats};
 use crate::{simulate_with, CentroidRow, Error, Solution};
 use rayon::prelude::*;
@@ -112,7 +112,7 @@ pub fn is_sweep(table: &toml::Table) -> bool {
 impl Sweep {
     /// Parses a sweep file; [`Sweep::expand`] validates its scenes.
     pub fn from_toml(text: &str) -> Result<Sweep, SweepError> {
-        Sweep::from_table(text.parse().map_err(|e: toml::de::Error| SweepError::Syntax(one_line(&e)))?)
+        Sweep::from_table(text.parse().map_err(|e: toml::de::Error| SweepError::Syntax(toml_error(text, &e)))?)
     }
 
     /// A sweep from the table of a sweep file, with `base` and `axes`; [`Sweep::expand`]

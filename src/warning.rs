@@ -2,6 +2,7 @@
 //! not do what they seem to. A warned scene still runs.
 
 use crate::model::C_VALID_MIN;
+use crate::text;
 use serde::{Serialize, Serializer};
 use std::fmt;
 
@@ -57,9 +58,31 @@ pub enum Warning {
     UnresolvedInterface {
         /// Cells across the interface (0.05 < X∞ + ½ < 0.95).
         cells: usize,
-        /// grid.cells.
-        grid_cells: usize,
+        /// Its width in z, from the closed form: about 5.9 (1 − z*)/|K|.
+        width: f64,
+        /// The uniform grid.cells that put 8 cells across it.
+        uniform: usize,
+        /// Whether this scene may have that many uniform cells.
+        uniform_allowed: Allowed,
+        /// The fewest grid.cells of a clustered grid (at the default `grid.cluster_width`)
+        /// that resolve it, counted on its discrete steady state; `None` when none the scene
+        /// allows does.
+        clustered: Option<usize>,
     },
+}
+
+/// Whether a scene may have the grid a warning advises.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Allowed {
+    /// As it is.
+    Yes,
+    /// With `output.profiles = "final"`: every profile would not fit in memory
+    /// (`scene::MAX_PROFILE_VALUES`).
+    WithFinalProfile,
+    /// No: more than `scene::MAX_CELLS`.
+    TooManyCells,
+    /// No: another limit of the scene (`bdf-dense`'s cells, the smallest cell).
+    No,
 }
 
 /// Fewer cells than this across the sorted interface draw [`Warning::UnresolvedInterface`]:
@@ -72,7 +95,8 @@ impl fmt::Display for Warning {
             Warning::LowConcentration { c, slope_deg } => write!(
                 f,
                 "c = {c:.4} < {C_VALID_MIN}: the dense radial distribution function G(c) used to find c holds only \
-                 for {C_VALID_MIN} ≤ c < c_M (slope {slope_deg}° is steep for these grains)"
+                 for {C_VALID_MIN} ≤ c < c_M (slope {}° is steep for these grains)",
+                text::number(slope_deg)
             ),
             Warning::FullClosureLowConcentration { c } => write!(
                 f,
@@ -81,11 +105,16 @@ impl fmt::Display for Warning {
             ),
             Warning::NearMassSignChange { restitution, sign_change } => write!(
                 f,
-                "restitution {restitution} is within 0.02 of e = {sign_change:.4}, where mass sorting changes sign: \
-                 its direction is sensitive to e here"
+                "restitution {} is within 0.02 of e = {sign_change:.4}, where mass sorting changes sign: \
+                 its direction is sensitive to e here",
+                text::number(restitution)
             ),
             Warning::SizeRatioUntested { size_ratio } => {
-                write!(f, "size ratio {size_ratio} is beyond 1.4, the largest the source's model was tested at")
+                write!(
+                    f,
+                    "size ratio {} is beyond 1.4, the largest the source's model was tested at",
+                    text::number(size_ratio)
+                )
             }
             Warning::NoDrift => f.write_str("K = 0: the grains are kinetically identical and do not sort"),
             Warning::StopAtProgressIgnored => {
@@ -105,16 +134,43 @@ impl fmt::Display for Warning {
             ),
             Warning::SortingIncomplete { progress, tau_end } => write!(
                 f,
-                "sorting is only {:.1} % done at time.end = {tau_end:e}: set a later time.end (or \
+                "sorting is only {:.1} % done at time.end = {}: set a later time.end (or \
                  time.stop_at_steady with a long one) for the sorted state",
-                100.0 * progress
+                100.0 * progress,
+                text::number(tau_end)
             ),
-            Warning::UnresolvedInterface { cells, grid_cells } => write!(
-                f,
-                "the sorted interface spans {cells} cell(s), fewer than {MIN_INTERFACE_CELLS}: set grid.spacing = \
-                 \"clustered\" or more grid.cells (about {} uniform ones)",
-                grid_cells.saturating_mul(MIN_INTERFACE_CELLS).div_ceil(cells.max(1))
-            ),
+            Warning::UnresolvedInterface { cells, width, uniform, uniform_allowed, clustered } => {
+                write!(
+                    f,
+                    "the sorted interface spans {cells} cell(s), fewer than {MIN_INTERFACE_CELLS}, of its width {}: ",
+                    text::sig(width, 2)
+                )?;
+                match clustered {
+                    Some(n) => write!(f, "set grid.spacing = \"clustered\" with grid.cells = {n}")?,
+                    None => f.write_str("no clustered grid this scene allows resolves it")?,
+                }
+                let most = crate::scene::MAX_CELLS;
+                match uniform_allowed {
+                    Allowed::Yes => {
+                        write!(f, "; or uniform grid.cells = {uniform}, which put {MIN_INTERFACE_CELLS} across it")
+                    }
+                    Allowed::WithFinalProfile => write!(
+                        f,
+                        "; or uniform grid.cells = {uniform}, which put {MIN_INTERFACE_CELLS} across it, with \
+                         output.profiles = \"final\" (every profile would not fit in memory)"
+                    ),
+                    Allowed::TooManyCells => write!(
+                        f,
+                        "; {MIN_INTERFACE_CELLS} uniform cells across it would take grid.cells = {uniform}, more than \
+                         the {most} a grid may have"
+                    ),
+                    Allowed::No => write!(
+                        f,
+                        "; {MIN_INTERFACE_CELLS} uniform cells across it would take grid.cells = {uniform}, more than \
+                         this scene allows"
+                    ),
+                }
+            }
         }
     }
 }

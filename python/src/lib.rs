@@ -8,6 +8,7 @@ mod results;
 
 use convert::Refused;
 use grainsort::fit::{FitError, FitOptions, FitProblem};
+use grainsort::scene::Scope;
 use grainsort::sweep::{run_with, Record, Sweep, SweepError};
 use grainsort::verify::Refined;
 use grainsort::{sensitivity_with, simulate_with, steady_state, Error, Parameter, Scene};
@@ -49,8 +50,13 @@ fn refused(e: Refused) -> PyErr {
 }
 
 fn scene_of(scene: Option<&Bound<'_, PyAny>>, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Scene> {
+    scene_for(scene, overrides, Scope::Run)
+}
+
+/// The scene, validated for what `scope` computes.
+fn scene_for(scene: Option<&Bound<'_, PyAny>>, overrides: Option<&Bound<'_, PyDict>>, scope: Scope) -> PyResult<Scene> {
     let table = convert::scene_table(scene, overrides).map_err(refused)?;
-    Scene::from_table(table).map_err(|e| SceneError::new_err(e.to_string()))
+    Scene::from_table_for(table, scope).map_err(|e| SceneError::new_err(e.to_string()))
 }
 
 /// The Python exception of a library error: SceneError, or SolverError with the partial run.
@@ -143,7 +149,8 @@ fn simulate(
 #[pyfunction]
 #[pyo3(signature = (scene=None, *, overrides=None))]
 fn steady(py: Python<'_>, scene: Option<&Bound<'_, PyAny>>, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Steady> {
-    let scene = scene_of(scene, overrides)?;
+    // Its times, solver and profiles over time are not used, so not checked.
+    let scene = scene_for(scene, overrides, Scope::Steady)?;
     match py.detach(|| steady_state(&scene)) {
         Ok(s) => Steady::new(py, s),
         Err(e) => Err(error(py, e)),

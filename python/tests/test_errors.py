@@ -29,9 +29,19 @@ def test_a_refused_scene_names_its_field(scene, overrides, names):
         assert name in message
     assert "\n" not in message
     assert isinstance(e.value, ValueError)
-    # steady refuses the same scenes with the same message.
+    # steady refuses the same scenes with the same message, but for the times and the solver,
+    # which it does not use.
+    if "`time." in message or "`solver." in message:
+        grainsort.steady(scene, overrides=overrides)
+        return
     with pytest.raises(ValueError, match="^" + message.replace("(", r"\(").replace(")", r"\)").replace("[", r"\[")):
         grainsort.steady(scene, overrides=overrides)
+
+
+def test_steady_is_not_refused_for_what_only_a_run_holds():
+    with pytest.raises(grainsort.SceneError, match="output times"):
+        grainsort.simulate(overrides={"grid.cells": 200000})
+    assert len(grainsort.steady(overrides={"grid.cells": 200000}).x) == 200000
 
 
 def test_bad_toml_and_missing_files(tmp_path):

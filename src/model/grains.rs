@@ -6,22 +6,22 @@ use serde::{Deserialize, Serialize};
 
 /// The `[grains]` table of a scene: the two kinds of grain and the layer in SI units. Every
 /// field but `gravity` is required when the table is given. It replaces the scene keys
-/// `size_ratio`, `mass_ratio` and `depth_ratio` (docs/model.md §10).
+/// `size_ratio`, `mass_ratio` and `depth_ratio` (docs/model.md §10). Each field lies in
+/// [10⁻⁵⁰, 10⁵⁰] in its unit (`scene::GRAIN_RANGE`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Grains {
-    /// Diameter d_A of the A grains, m, finite and > 0.
+    /// Diameter d_A of the A grains, m.
     pub diameter_a: f64,
-    /// Diameter d_B of the B grains, m, finite and > 0.
+    /// Diameter d_B of the B grains, m.
     pub diameter_b: f64,
-    /// Solid density ρ_A of the A grains, kg/m³, finite and > 0 (not reduced by buoyancy,
-    /// in the wet model too).
+    /// Solid density ρ_A of the A grains, kg/m³ (not reduced by buoyancy, in the wet model too).
     pub density_a: f64,
-    /// Solid density ρ_B of the B grains, kg/m³, finite and > 0.
+    /// Solid density ρ_B of the B grains, kg/m³.
     pub density_b: f64,
-    /// Thickness h of the collisional layer, m, finite and > 0.
+    /// Thickness h of the collisional layer, m.
     pub depth: f64,
-    /// Acceleration of gravity g, m/s², finite and > 0. Default 9.81.
+    /// Acceleration of gravity g, m/s². Default 9.81.
     #[serde(default = "standard_gravity")]
     pub gravity: f64,
 }

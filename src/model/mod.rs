@@ -36,6 +36,14 @@ pub enum Model {
 }
 
 impl Model {
+    /// The name scenes give it: "dry" or "wet".
+    pub fn name(self) -> &'static str {
+        match self {
+            Model::Dry => "dry",
+            Model::Wet => "wet",
+        }
+    }
+
     /// Weight w(z) of the conserved quantity ∫ w X dz (proportional to the grain number density).
     pub fn weight(self, z: f64) -> f64 {
         match self {
@@ -62,6 +70,16 @@ pub enum CoefficientSet {
     Simplified,
     /// The full kinetic-theory expressions.
     Full,
+}
+
+impl CoefficientSet {
+    /// The name scenes give it: "simplified" or "full".
+    pub fn name(self) -> &'static str {
+        match self {
+            CoefficientSet::Simplified => "simplified",
+            CoefficientSet::Full => "full",
+        }
+    }
 }
 
 /// Physical parameters of a two-grain mixture and its flow (docs/model.md §1): the top-level
@@ -94,7 +112,8 @@ pub struct Physics {
     /// of the grains: [`Physics::with_grains`] (which `Scene::resolved` and every run apply)
     /// overwrites the three fields.
     pub grains: Option<Grains>,
-    /// Slip velocity u₀' at the bed in units of √(g r_AB) (docs/model.md §9), finite. Default 0.
+    /// Slip velocity u₀' at the bed in units of √(g r_AB) (docs/model.md §9), |u₀'| ≤ 10⁶
+    /// (`scene::MAX_SLIP_VELOCITY`). Default 0.
     pub slip_velocity: f64,
     /// Initial uniform X̄, in [−½ + 10⁻⁶, ½ − 10⁻⁶] (`scene::MEAN_X_MARGIN`). Default 0.
     pub mean_x: f64,
@@ -139,6 +158,11 @@ pub const G_RANGE: [f64; 2] = [1e-100, 1e100];
 /// above the times CVODE can step through (see `scene::MIN_TIME`).
 pub const P_RANGE: [f64; 2] = [1e-100, 1e100];
 
+/// The largest grain velocity |u'| a layer may have ([`Physics::fastest_velocity`]), in units of
+/// √(g r_AB): its transport (≤ c_M |u'|), the distance it travels within `scene::MAX_HORIZON`/P
+/// (≤ 10²¹⁰ with P ≥ 10⁻¹⁰⁰) and these in SI units (`scene::GRAIN_RANGE`) then stay finite.
+pub const MAX_VELOCITY: f64 = 1e100;
+
 /// Why the coefficients or the steady state of a [`Physics`] cannot be computed in doubles.
 #[derive(Debug, Clone, PartialEq)]
 pub enum NumericLimit {
@@ -157,6 +181,8 @@ pub enum NumericLimit {
     },
     /// No steady constant C.
     NoConstant(NoConstant),
+    /// The fastest grains move faster than [`MAX_VELOCITY`] (or not at a finite speed).
+    Velocity(f64),
     /// X∞ carries rounding errors above [`MAX_STEADY_ROUNDING`] near its interface.
     SteadyRounding {
         /// The bound of [`steady_rounding`].
@@ -186,6 +212,11 @@ impl std::fmt::Display for NumericLimit {
                 P_RANGE[0], P_RANGE[1]
             ),
             NumericLimit::Coefficient { name, value } => write!(f, "{name} = {value:e} is not a usable number"),
+            NumericLimit::Velocity(u) => write!(
+                f,
+                "the grains move at up to |u'| = {u:.3e}, beyond {MAX_VELOCITY:e}, where their transport and the \
+                 distance they travel stay far from overflow"
+            ),
             NumericLimit::NoConstant(e) => write!(f, "{e}"),
             NumericLimit::SteadyRounding { rounding, k, c } => write!(
                 f,
@@ -205,7 +236,7 @@ impl NumericLimit {
         match self {
             NumericLimit::CompositionFactor(_) => &["mean_x", "size_ratio", "mass_ratio"],
             NumericLimit::G(_) => &["slope_deg", "alpha", "restitution", "mean_x", "size_ratio", "mass_ratio"],
-            NumericLimit::P(_) => {
+            NumericLimit::P(_) | NumericLimit::Velocity(_) => {
                 &["depth_ratio", "slope_deg", "alpha", "restitution", "mean_x", "size_ratio", "mass_ratio"]
             }
             NumericLimit::Coefficient { .. } => &[
@@ -420,7 +451,8 @@ impl Physics {
     }
 
     /// The coefficients and the steady constant, if every derived quantity can be computed
-    /// in doubles: G in [`G_RANGE`], P in [`P_RANGE`], c, H and K finite, and the steady
+    /// in doubles: G in [`G_RANGE`], P in [`P_RANGE`], c, H and K finite, velocities up to
+    /// [`MAX_VELOCITY`], and the steady
     /// state X∞ rounded by at most [`MAX_STEADY_ROUNDING`] near its interface. Otherwise the
     /// first limit reached.
     pub fn numbers(&self) -> Result<Numbers, NumericLimit> {
@@ -442,6 +474,10 @@ impl Physics {
             if !value.is_finite() {
                 return Err(NumericLimit::Coefficient { name, value });
             }
+        }
+        let fastest = self.fastest_velocity(&co);
+        if fastest.is_nan() || fastest > MAX_VELOCITY {
+            return Err(NumericLimit::Velocity(fastest));
         }
         let domain = self.domain();
         let constant = continuous_constant(self.model, co.k, self.mean_x, domain).map_err(NumericLimit::NoConstant)?;

@@ -15,6 +15,14 @@ impl Physics {
     }
 }
 
+impl Physics {
+    /// The largest |u'| anywhere in the layer, whatever its composition: |u₀'| + V (1 + |δr|/2)
+    /// (X in [−½, ½], and 1 − (1 − z)^(3/2) in [0, 1]).
+    pub fn fastest_velocity(&self, co: &Coefficients) -> f64 {
+        self.slip_velocity.abs() + self.velocity_factor(co).abs() * (1.0 + 0.5 * self.delta_r().abs())
+    }
+}
+
 /// The grain velocity u' at height z with composition x (docs/model.md §9): `u0` is u₀', `v`
 /// is V of [`Physics::velocity_factor`] and `delta_r` is δr.
 pub fn velocity(u0: f64, v: f64, delta_r: f64, z: f64, x: f64) -> f64 {

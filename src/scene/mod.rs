@@ -6,9 +6,9 @@
 mod validate;
 
 pub use validate::{
-    FieldRange, SceneError, MAX_CELLS, MAX_CONCENTRATION_RANGE, MAX_DENSE_CELLS, MAX_HORIZON, MAX_OUTPUTS,
-    MAX_PROFILE_VALUES, MEAN_X_MARGIN, MEAN_X_RANGE, MIN_TIME, POSITIVE, RESTITUTION_RANGE, SIZE_RATIO_BOUNDS,
-    SIZE_RATIO_RANGE, SLOPE_DEG_RANGE,
+    FieldRange, SceneError, Scope, GRAIN_RANGE, MAX_CELLS, MAX_CONCENTRATION_RANGE, MAX_DENSE_CELLS, MAX_HORIZON,
+    MAX_OUTPUTS, MAX_PROFILE_VALUES, MAX_QUADRATURE_RATE, MAX_SLIP_VELOCITY, MEAN_X_MARGIN, MEAN_X_RANGE, MIN_TIME,
+    POSITIVE, RESTITUTION_RANGE, SIZE_RATIO_BOUNDS, SIZE_RATIO_RANGE, SLIP_VELOCITY_RANGE, SLOPE_DEG_RANGE,
 };
 
 use crate::discretise::{Grid, MIN_CELL_WIDTH};
@@ -237,17 +237,27 @@ pub const MAX_STEADY_STOP: f64 = 1e-3;
 impl Scene {
     /// Parses and validates a scene from TOML text, applying `key=value` overrides first.
     pub fn from_toml(text: &str, overrides: &[String]) -> Result<Scene, SceneError> {
+        Self::from_toml_for(text, overrides, Scope::Run)
+    }
+
+    /// [`Scene::from_toml`], validated for what `scope` computes ([`Scene::validate_for`]).
+    pub fn from_toml_for(text: &str, overrides: &[String], scope: Scope) -> Result<Scene, SceneError> {
         let mut table = parse_table(text)?;
         for o in overrides {
             apply_override(&mut table, o)?;
         }
-        Self::from_table(table)
+        Self::from_table_for(table, scope)
     }
 
     /// Deserialises and validates a scene from a TOML table.
     pub fn from_table(table: toml::Table) -> Result<Scene, SceneError> {
+        Self::from_table_for(table, Scope::Run)
+    }
+
+    /// [`Scene::from_table`], validated for what `scope` computes ([`Scene::validate_for`]).
+    pub fn from_table_for(table: toml::Table, scope: Scope) -> Result<Scene, SceneError> {
         let scene = Self::deserialize_table(table)?;
-        scene.validate()?;
+        scene.validate_for(scope)?;
         Ok(scene)
     }
 
@@ -432,7 +442,23 @@ fn late_count(top: f64, end: f64) -> usize {
 /// Parses the TOML text of a scene into its table, for [`apply_overrides`] and then
 /// [`Scene::from_table`]; a syntax error is one line.
 pub fn parse_table(text: &str) -> Result<toml::Table, SceneError> {
-    text.parse().map_err(|e: toml::de::Error| SceneError::Syntax(one_line(&e)))
+    text.parse().map_err(|e: toml::de::Error| SceneError::Syntax(toml_error(text, &e)))
+}
+
+/// A TOML parser's error on `text` in one line: where, what, and the start of the text there
+/// (the parser's own message repeats the whole line, which may be megabytes long).
+pub(crate) fn toml_error(text: &str, e: &toml::de::Error) -> String {
+    /// Characters of the text shown at the error.
+    const NEAR: usize = 40;
+    let what = one_line(&e.message());
+    let Some(start) = e.span().map(|s| s.start).filter(|&s| text.is_char_boundary(s)) else { return what };
+    let (before, after) = text.split_at(start);
+    let line = before.matches('\n').count() + 1;
+    let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    let here = after.lines().next().unwrap_or("");
+    let near: String = here.chars().take(NEAR).collect();
+    let more = if here.chars().nth(NEAR).is_some() { "…" } else { "" };
+    format!("line {line}, column {column}: {what} (at `{near}{more}`)")
 }
 
 /// Condenses a multi-line parser message to one line.

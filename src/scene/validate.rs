@@ -4,13 +4,18 @@
 //!
 //! The limits of the derived quantities were measured (docs/stability.md, "Bad input and
 //! faults"): [`MIN_TIME`], [`MAX_HORIZON`], [`MAX_OUTPUTS`], [`MAX_PROFILE_VALUES`], [`MAX_DENSE_CELLS`],
-//! [`MEAN_X_MARGIN`], [`SIZE_RATIO_RANGE`] here, and `model::G_RANGE`, `model::P_RANGE`,
+//! [`MEAN_X_MARGIN`], [`SIZE_RATIO_RANGE`], [`MAX_SLIP_VELOCITY`], [`GRAIN_RANGE`] and
+//! [`MAX_QUADRATURE_RATE`] here, and `model::G_RANGE`, `model::P_RANGE`, `model::MAX_VELOCITY`,
 //! `model::MAX_STEADY_ROUNDING` and `discretise::MIN_CELL_WIDTH` where they are used.
+//!
+//! A scene is validated for what the command computes ([`Scope`]): a steady state has no
+//! times, no solver and no profiles held over time.
 
 use super::{CellSpacing, ProfileOutput, Scene};
 use crate::discretise::{Grid, MIN_CELL_WIDTH};
 use crate::model::{Grains, Numbers, NumericLimit, Physics};
 use crate::solver::Method;
+use crate::text;
 use std::ops::Bound::{self, Excluded, Included, Unbounded};
 use std::ops::RangeBounds;
 
@@ -49,14 +54,41 @@ pub const MEAN_X_MARGIN: f64 = 1e-6;
 /// with c ≥ 10⁻¹⁰⁰ (see `model::G_RANGE`) each fraction's mass in a 10⁻¹⁴ cell stays a normal double.
 pub const SIZE_RATIO_RANGE: [f64; 2] = [1e-50, 1e50];
 
-/// Why a scene was refused. Each message is one line naming the field.
+/// |slip_velocity| at most this: a slip of 10⁶ √(g r_AB) (10⁵ m/s for 2 mm grains) is beyond
+/// any flow, and within it velocities, transport and the distance travelled stay far from
+/// overflow (with `model::MAX_VELOCITY` and [`MAX_QUADRATURE_RATE`]).
+pub const MAX_SLIP_VELOCITY: f64 = 1e6;
+
+/// Every field of `[grains]` within this range in its SI unit (m, kg/m³, m/s²): the scales
+/// back to seconds and metres, √(r_AB/g), √(g r_AB), h √(g r_AB) and r_AB, then stay within
+/// 10⁻¹⁰⁰…10¹⁰⁰, so that times, velocities, transport and distances in SI units are finite.
+pub const GRAIN_RANGE: [f64; 2] = [1e-50, 1e50];
+
+/// Largest rate of the distance quadrature over `solver.atol`: CVODES weighs the rate ū by
+/// 1/atol when the distance is still 0, and a weighted rate past the largest double (1.8e308)
+/// fails the first step (measured: ū = 10¹⁰ with atol = 10⁻³⁰⁰, and 10³⁰⁰ with 10⁻⁹, fail
+/// with CV_BAD_T; 10⁸ and 10²⁹⁹ run).
+pub const MAX_QUADRATURE_RATE: f64 = 1e300;
+
+/// What a scene is validated for: what the command will compute.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Scope {
+    /// A time integration (`run`, and every command that runs a scene): every field.
+    Run,
+    /// The closed-form steady state on the grid (`steady`): the physics and the grid; the
+    /// times, the solver and the profiles over time are not used, so not checked.
+    Steady,
+}
+
+/// Why a scene was refused. Each message is one line naming the field; what it repeats of
+/// the input is at most [`text::ECHO_LIMIT`] characters of each part.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SceneError {
     /// The text is not valid TOML.
-    #[error("scene is not valid TOML: {0}")]
+    #[error("scene is not valid TOML: {}", text::echo(.0))]
     Syntax(String),
     /// A key is unknown or has the wrong type.
-    #[error("scene field `{field}`: {message}")]
+    #[error("scene field `{}`: {}", text::echo(field), text::echo_quoted(message))]
     Field {
         /// Dotted path of the field (`.` for the top level).
         field: String,
@@ -64,7 +96,7 @@ pub enum SceneError {
         message: String,
     },
     /// A value is outside its allowed range.
-    #[error("scene field `{field}` = {value} is out of range: allowed {allowed}")]
+    #[error("scene field `{field}` = {} is out of range: allowed {allowed}", text::echo(value))]
     Range {
         /// Dotted field name.
         field: &'static str,
@@ -94,7 +126,7 @@ pub enum SceneError {
         why: &'static str,
     },
     /// A `--set` assignment could not be applied.
-    #[error("cannot apply --set {assignment}: {why}")]
+    #[error("cannot apply --set {}: {}", text::echo(assignment), text::echo_quoted(why))]
     Override {
         /// The assignment as given.
         assignment: String,
@@ -109,8 +141,69 @@ impl SceneError {
     }
 }
 
-fn range(field: &'static str, value: impl std::fmt::Debug, allowed: impl Into<String>) -> SceneError {
-    SceneError::Range { field, value: format!("{value:?}"), allowed: allowed.into() }
+/// A field's value as a range error repeats it.
+trait Shown {
+    fn shown(&self) -> String;
+}
+
+impl Shown for f64 {
+    /// Every digit, as given: the value must read as the one refused, and `{:?}` keeps it
+    /// short (an exponent when large or small).
+    fn shown(&self) -> String {
+        format!("{self:?}")
+    }
+}
+
+impl Shown for usize {
+    fn shown(&self) -> String {
+        self.to_string()
+    }
+}
+
+impl Shown for u32 {
+    fn shown(&self) -> String {
+        self.to_string()
+    }
+}
+
+impl Shown for u64 {
+    fn shown(&self) -> String {
+        self.to_string()
+    }
+}
+
+impl Shown for bool {
+    fn shown(&self) -> String {
+        self.to_string()
+    }
+}
+
+impl Shown for &str {
+    fn shown(&self) -> String {
+        format!("{:?}", text::echo(self))
+    }
+}
+
+impl Shown for [f64; 2] {
+    fn shown(&self) -> String {
+        format!("[{}, {}]", self[0].shown(), self[1].shown())
+    }
+}
+
+impl Shown for &[f64] {
+    /// A few of the values, and how many there are.
+    fn shown(&self) -> String {
+        const SHOWN: usize = 6;
+        let first: Vec<String> = self.iter().take(SHOWN).map(Shown::shown).collect();
+        match self.len() {
+            n if n <= SHOWN => format!("[{}]", first.join(", ")),
+            n => format!("[{}, … ({n} times)]", first.join(", ")),
+        }
+    }
+}
+
+fn range(field: &'static str, value: impl Shown, allowed: impl Into<String>) -> SceneError {
+    SceneError::Range { field, value: value.shown(), allowed: allowed.into() }
 }
 
 /// Checks that `v` is finite and within `bounds` (NaN never is).
@@ -148,15 +241,24 @@ pub const RESTITUTION_RANGE: FieldRange = (Excluded(0.0), Excluded(1.0));
 pub const MAX_CONCENTRATION_RANGE: FieldRange = (Excluded(0.49), Included(0.7405));
 /// `size_ratio`: [`SIZE_RATIO_RANGE`].
 pub const SIZE_RATIO_BOUNDS: FieldRange = (Included(SIZE_RATIO_RANGE[0]), Included(SIZE_RATIO_RANGE[1]));
+/// `slip_velocity`: |u₀'| ≤ [`MAX_SLIP_VELOCITY`].
+pub const SLIP_VELOCITY_RANGE: FieldRange = (Included(-MAX_SLIP_VELOCITY), Included(MAX_SLIP_VELOCITY));
 /// `mean_x`: |X̄| ≤ ½ − [`MEAN_X_MARGIN`].
 pub const MEAN_X_RANGE: FieldRange = (Included(MEAN_X_MARGIN - 0.5), Included(0.5 - MEAN_X_MARGIN));
 
 impl Scene {
-    /// Checks every field, then the quantities derived from several of them; the first
-    /// violation is returned.
+    /// Checks every field, then the quantities derived from several of them, for a time
+    /// integration ([`Scope::Run`]); the first violation is returned.
     pub fn validate(&self) -> Result<(), SceneError> {
+        self.validate_for(Scope::Run)
+    }
+
+    /// Checks the fields that what `scope` computes uses, then the quantities derived from
+    /// them; the first violation is returned.
+    pub fn validate_for(&self, scope: Scope) -> Result<(), SceneError> {
+        let run = scope == Scope::Run;
         self.validate_physics_fields()?;
-        if let Some(eps) = self.accuracy {
+        if let (Some(eps), true) = (self.accuracy, run) {
             within("accuracy", eps, (Excluded(0.0), Excluded(1.0)))?;
         }
         let [zb, zt] = self.domain();
@@ -167,10 +269,12 @@ impl Scene {
             within("grid.cluster_width", w, (Included(super::MIN_CLUSTER_WIDTH), Included(1.0)))?;
         }
         within("grid.cluster_fraction", self.grid.cluster_fraction, (Excluded(0.0), Excluded(1.0)))?;
-        self.validate_time()?;
-        self.validate_solver()?;
-        if self.solver.method == Method::BdfDense && self.grid.cells > MAX_DENSE_CELLS {
-            return Err(dense_cells(self.grid.cells));
+        if run {
+            self.validate_time()?;
+            self.validate_solver()?;
+            if self.solver.method == Method::BdfDense && self.grid.cells > MAX_DENSE_CELLS {
+                return Err(dense_cells(self.grid.cells));
+            }
         }
         let cells = self.grid.cells as f64;
         if (zt - zb) / cells < MIN_CELL_WIDTH {
@@ -187,6 +291,15 @@ impl Scene {
         // Derived quantities must be usable, whatever combination of valid fields gave them.
         let physics = self.physics.with_grains();
         let numbers = physics.numbers().map_err(|limit| blame(&physics, &limit))?;
+        if run {
+            self.validate_run(&physics, &numbers)?;
+        }
+        self.validate_cluster(&numbers)
+    }
+
+    /// What only a time integration derives: its horizon, first output and step, the profiles
+    /// it holds in memory, and the distance quadrature.
+    fn validate_run(&self, physics: &Physics, numbers: &Numbers) -> Result<(), SceneError> {
         let longest = MAX_HORIZON / numbers.coefficients.p;
         let end = self.time.end.unwrap_or(longest);
         if end > longest {
@@ -206,7 +319,22 @@ impl Scene {
         }
         self.validate_first_output()?;
         self.validate_memory()?;
-        self.validate_cluster(&numbers)
+        let integrated = self.output.transport && !matches!(self.solver.method, Method::Erk | Method::ExplicitFixed);
+        let fastest = physics.fastest_velocity(&numbers.coefficients);
+        let atol = self.solver.atol;
+        if integrated && fastest / atol > MAX_QUADRATURE_RATE {
+            return Err(range(
+                "solver.atol",
+                atol,
+                format!(
+                    "at least max |u'|/{MAX_QUADRATURE_RATE:e} = {:e} with output.transport = true: the distance \
+                     quadrature weighs the velocity, up to {} here, by 1/atol; or output.transport = false",
+                    fastest / MAX_QUADRATURE_RATE,
+                    text::number(fastest)
+                ),
+            ));
+        }
+        Ok(())
     }
 
     fn validate_physics_fields(&self) -> Result<(), SceneError> {
@@ -223,7 +351,7 @@ impl Scene {
             }
             Some(g) => validate_grains(g)?,
         }
-        within("slip_velocity", p.slip_velocity, (Unbounded, Unbounded))?;
+        within("slip_velocity", p.slip_velocity, SLIP_VELOCITY_RANGE)?;
         within("mean_x", p.mean_x, MEAN_X_RANGE)?;
         let [zb, zt] = self.domain();
         within("domain", zb, (Included(0.0), Excluded(1.0)))?;
@@ -273,8 +401,8 @@ impl Scene {
         }
         // Without an end, listed times may lie anywhere before the horizon, checked with P.
         let end = t.end.unwrap_or(f64::MAX);
-        if t.outputs.is_some() && t.output_count.is_some() {
-            return Err(range("time.output_count", t.output_count, "absent when time.outputs is given"));
+        if let (Some(_), Some(n)) = (&t.outputs, t.output_count) {
+            return Err(range("time.output_count", n, "absent when time.outputs is given"));
         }
         if let Some(list) = &t.outputs {
             if list.len() > MAX_OUTPUTS {
@@ -290,8 +418,18 @@ impl Scene {
                     return Err(range("time.outputs", v, format!("0 or times ≥ {MIN_TIME:e}, {TIME_FLOOR}")));
                 }
             }
-            if list.windows(2).any(|w| w[0] >= w[1]) {
-                return Err(range("time.outputs", list, "strictly increasing times"));
+            if let Some(i) = list.windows(2).position(|w| w[0] >= w[1]) {
+                return Err(range(
+                    "time.outputs",
+                    list.as_slice(),
+                    format!(
+                        "strictly increasing times: time {} ({}) is not after time {} ({})",
+                        i + 2,
+                        list[i + 1].shown(),
+                        i + 1,
+                        list[i].shown()
+                    ),
+                ));
             }
         }
         if let Some(n) = t.output_count {
@@ -415,8 +553,8 @@ fn validate_grains(g: &Grains) -> Result<(), SceneError> {
         ("grains.depth", g.depth, "m"),
         ("grains.gravity", g.gravity, "m/s²"),
     ] {
-        if !(v > 0.0 && v.is_finite()) {
-            return Err(range(field, v, format!("a finite number in (0, ∞) {unit}")));
+        if !(GRAIN_RANGE[0]..=GRAIN_RANGE[1]).contains(&v) {
+            return Err(range(field, v, format!("a number in [{:e}, {:e}] {unit}", GRAIN_RANGE[0], GRAIN_RANGE[1])));
         }
     }
     let [lo, hi] = SIZE_RATIO_RANGE.map(|r| r * g.diameter_b);
@@ -511,10 +649,10 @@ fn default_of(physics: &Physics, field: &str) -> Physics {
 /// A top-level field, as the scene writes it.
 fn read(p: &Physics, field: &str) -> String {
     match (knob(field), field) {
-        (Some(k), _) => format!("{:?}", (k.get)(p)),
-        (None, "domain") => format!("{:?}", p.domain()),
-        (None, "coefficients") => format!("{:?}", p.coefficients).to_lowercase(),
-        (None, _) => format!("{:?}", p.model).to_lowercase(),
+        (Some(k), _) => (k.get)(p).shown(),
+        (None, "domain") => p.domain().shown(),
+        (None, "coefficients") => p.coefficients.name().shown(),
+        (None, _) => p.model.name().shown(),
     }
 }
 
@@ -538,6 +676,9 @@ struct Knob {
     log: bool,
 }
 
+const GRAIN_LO: Bound<f64> = Included(GRAIN_RANGE[0]);
+const GRAIN_HI: Bound<f64> = Included(GRAIN_RANGE[1]);
+
 /// Bisection steps for each end of a working range: a relative 10⁻⁵ of the searched span.
 const RANGE_STEPS: usize = 40;
 
@@ -560,14 +701,12 @@ fn knob(field: &str) -> Option<Knob> {
         "mass_ratio" => k(|p| p.mass_ratio, |p, v| p.mass_ratio = v, Excluded(0.0), Unbounded, true),
         "depth_ratio" => k(|p| p.depth_ratio, |p, v| p.depth_ratio = v, Excluded(0.0), Unbounded, true),
         "grains.diameter_a" => {
-            k(|p| grain(p, |g| g.diameter_a), |p, v| set_grain(p, |g| g.diameter_a = v), Excluded(0.0), Unbounded, true)
+            k(|p| grain(p, |g| g.diameter_a), |p, v| set_grain(p, |g| g.diameter_a = v), GRAIN_LO, GRAIN_HI, true)
         }
         "grains.density_a" => {
-            k(|p| grain(p, |g| g.density_a), |p, v| set_grain(p, |g| g.density_a = v), Excluded(0.0), Unbounded, true)
+            k(|p| grain(p, |g| g.density_a), |p, v| set_grain(p, |g| g.density_a = v), GRAIN_LO, GRAIN_HI, true)
         }
-        "grains.depth" => {
-            k(|p| grain(p, |g| g.depth), |p, v| set_grain(p, |g| g.depth = v), Excluded(0.0), Unbounded, true)
-        }
+        "grains.depth" => k(|p| grain(p, |g| g.depth), |p, v| set_grain(p, |g| g.depth = v), GRAIN_LO, GRAIN_HI, true),
         "mean_x" => {
             k(|p| p.mean_x, |p, v| p.mean_x = v, Included(MEAN_X_MARGIN - 0.5), Included(0.5 - MEAN_X_MARGIN), false)
         }

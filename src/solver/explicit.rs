@@ -92,7 +92,7 @@ impl<'a, P: Problem, E: Events> ExplicitFixed<'a, P, E> {
             }
             RhsError::NonFinite => {
                 let message =
-                    format!("the right-hand side failed ({e:?}): is ρ growing faster than it is re-estimated?");
+                    "the right-hand side is not finite: is ρ growing faster than it is re-estimated?".to_string();
                 Failure { kind: FailureKind::ExplicitRhs(e), tau: t, step: self.h, message }
             }
         })
