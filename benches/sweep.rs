@@ -119,7 +119,7 @@ fn main() {
         .expect("grainsort");
     assert!(status.success());
     let cli = start.elapsed().as_secs_f64();
-    assert_eq!(grainsort::output::read_records(&out).expect("records").len(), n);
+    assert_eq!(grainsort::output::read_records(&out).expect("records").records.len(), n);
     rows.push(("grainsort sweep", (cli, common::cpu_seconds().1 - children)));
     rows.push(("library, again", timed(&points, jobs, |p, r| Record::new(p, &r))));
 

@@ -628,3 +628,237 @@ fn a_fit_with_grains_reads_seconds_and_plots_them() {
     let svg = std::fs::read_to_string(dir.path().join("fit/fit.svg")).unwrap();
     assert!(svg.contains("time t, s") && !svg.contains("dimensionless time"), "the centroid panel in seconds");
 }
+
+/// The entries of `dir` whose names are grainsort's temporary ones.
+fn temporaries(dir: &Path) -> Vec<String> {
+    names(dir).into_iter().filter(|n| n.starts_with(".grainsort-")).collect()
+}
+
+/// A pid that no process has: that of a child that has been reaped.
+fn ended_pid() -> u32 {
+    let mut child = Command::new("true").spawn().unwrap();
+    let pid = child.id();
+    child.wait().unwrap();
+    pid
+}
+
+/// This host's name as temporary names carry it.
+fn host() -> String {
+    let out = Command::new("hostname").output().unwrap();
+    String::from_utf8(out.stdout).unwrap().trim().to_string()
+}
+
+/// Issue 22, item 9: SIGINT or SIGTERM while a 125 MB profiles.csv is being written leaves no
+/// temporary file (the process dies of the signal); after SIGKILL the temporary, named after
+/// its writer, is removed by the next command in that directory, which leaves those of live
+/// writers and of other hosts alone.
+#[test]
+fn a_signal_while_writing_leaves_no_temporary_file() {
+    use std::os::unix::process::ExitStatusExt;
+    let tmp = tempfile::tempdir().unwrap();
+    for (signal, number) in [("INT", 2), ("TERM", 15), ("KILL", 9)] {
+        let out = tmp.path().join(signal);
+        let mut child = Command::new(BIN)
+            .args(["run", "-q", "--out", out.to_str().unwrap(), "--set", "grid.cells=4000"])
+            .args(["--set", "time.output_count=300", "--set", "time.end=1000", "--set", "time.spacing=\"linear\""])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        // Until the profiles are half-way into their temporary file.
+        let temp = loop {
+            let present = if out.is_dir() { temporaries(&out) } else { Vec::new() };
+            let filling = present.into_iter().find(|t| std::fs::metadata(out.join(t)).is_ok_and(|m| m.len() > 1 << 20));
+            if let Some(t) = filling {
+                break t;
+            }
+            assert!(child.try_wait().unwrap().is_none(), "{signal}: the run ended before its write was caught");
+        };
+        assert!(temp.starts_with(&format!(".grainsort-{}-{}-", child.id(), host())), "{temp}");
+        assert!(Command::new("kill").args(["-s", signal, &child.id().to_string()]).status().unwrap().success());
+        let done = child.wait_with_output().unwrap();
+        assert_eq!(done.status.signal(), Some(number), "{signal}: dies of it");
+        if signal == "KILL" {
+            assert_eq!(temporaries(&out), std::slice::from_ref(&temp), "nothing could remove it");
+        } else {
+            let err = String::from_utf8_lossy(&done.stderr);
+            assert_eq!(err, format!("error: interrupted by SIG{signal}; no partial file is left\n"));
+            assert!(temporaries(&out).is_empty(), "{signal}: {:?}", names(&out));
+            assert!(!out.join("profiles.csv").exists(), "{signal}: nothing half-written took its name");
+        }
+    }
+    // The next command in the directory removes the killed writer's, and no other.
+    let out = tmp.path().join("KILL");
+    let keep = [
+        format!(".grainsort-{}-{}-abc123", std::process::id(), host()),
+        format!(".grainsort-{}-elsewhere-abc123", ended_pid()),
+    ];
+    for k in &keep {
+        std::fs::write(out.join(k), "").unwrap();
+    }
+    assert!(grainsort(&["steady", "--out", out.to_str().unwrap()]).status.success());
+    let mut keep = keep.to_vec();
+    keep.sort();
+    assert_eq!(temporaries(&out), keep);
+}
+
+/// Issue 22, item 9: the temporaries a killed sweep or merge leaves (a rewrite of
+/// `results.jsonl`, a scene's files in `runs/NAME/`, a merge's folder in `runs/`) are removed
+/// by the next sweep or merge there.
+#[test]
+fn a_sweep_or_merge_removes_what_killed_writers_left() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("s.toml");
+    std::fs::write(&file, SMALL_SWEEP).unwrap();
+    let (file, host, ended) = (file.to_str().unwrap(), host(), ended_pid());
+    for command in ["sweep", "merge"] {
+        let out = tmp.path().join(command);
+        let o = out.to_str().unwrap();
+        assert!(grainsort(&["sweep", file, "-q", "--out", o]).status.success());
+        let run = out.join("runs").join(&names(&out.join("runs"))[0]);
+        let stale = format!(".grainsort-{ended}-{host}-Xy12Z9");
+        let live = format!(".grainsort-{}-{host}-Xy12Z9", std::process::id());
+        for dir in [&out, &out.join("runs"), &run] {
+            std::fs::write(dir.join(&stale), "part of a file").unwrap();
+            std::fs::write(dir.join(&live), "").unwrap();
+        }
+        std::fs::create_dir(out.join("runs").join(format!(".grainsort-{ended}-{host}-folder"))).unwrap();
+        let args = match command {
+            "sweep" => vec!["sweep", file, "-q", "--out", o],
+            _ => vec!["merge", o, "--out", o],
+        };
+        let done = grainsort(&args);
+        assert!(done.status.success(), "{}", String::from_utf8_lossy(&done.stderr));
+        for dir in [&out, &out.join("runs"), &run] {
+            assert_eq!(temporaries(dir), std::slice::from_ref(&live), "{command}: {}", dir.display());
+        }
+    }
+}
+
+/// Issue 22, item 11: `steady` checks what a steady state computes, not what a run would.
+#[test]
+fn steady_is_not_refused_for_what_only_a_run_holds() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path().to_str().unwrap();
+    let out = grainsort(&["steady", "--set", "grid.cells=200000", "--set", "time.end=-1", "--out", d]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(std::fs::read_to_string(tmp.path().join("steady.csv")).unwrap().lines().count(), 200_001);
+    let err = error_line(&grainsort(&["run", "--set", "grid.cells=200000", "--out", d]), 2);
+    assert!(err.contains("`grid.cells`") && err.contains("output times"), "{err}");
+}
+
+/// Issue 22, items 10 and 16: every number on the console has a bounded width, and tolerances
+/// divided by 10 and 100 are shown as they read (atol 1e-11, not 1.0000000000000001e-11).
+#[test]
+fn numbers_on_the_console_have_bounded_width() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path().to_str().unwrap();
+    for args in [
+        vec!["run", "--set", "depth_ratio=1e40", "--set", "time.end=1e3"],
+        vec!["run", "--set", "slip_velocity=-1e6", "--set", "time.end=10", "--set", "mass_ratio=1e-30"],
+        vec!["run", "--accuracy", "1e-3", "--set", "grid.cells=400", "--set", "solver.rtol=1e-2"],
+        vec!["steady", "--set", "alpha=1e20"],
+    ] {
+        let out = grainsort(&[&args[..], &["--out", d]].concat());
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(out.status.success(), "{args:?}: {stdout}{}", String::from_utf8_lossy(&out.stderr));
+        for line in stdout.lines().filter(|l| !l.starts_with("wrote ") && !l.starts_with("warning: ")) {
+            // No run of digits longer than a double's, in any notation.
+            let longest = line.split(|c: char| !c.is_ascii_digit()).map(str::len).max().unwrap_or(0);
+            assert!(longest <= 17 && !line.contains("00000000"), "{args:?}: {line}");
+        }
+    }
+    let stdout = String::from_utf8_lossy(
+        &grainsort(&["run", "--accuracy", "1e-3", "--set", "grid.cells=400", "--set", "solver.rtol=1e-2", "--out", d])
+            .stdout,
+    )
+    .into_owned();
+    assert!(stdout.contains("atol 1e-11;"), "{stdout}");
+}
+
+/// The number after `key` in `text`.
+fn number_after(text: &str, key: &str) -> usize {
+    let rest = text.split(key).nth(1).unwrap_or_else(|| panic!("no {key:?} in {text}"));
+    rest.chars().take_while(char::is_ascii_digit).collect::<String>().parse().unwrap()
+}
+
+/// Issue 22, item 15: the warning for an unresolved interface advises, from its width, grids
+/// that resolve it: a clustered one, and a uniform one unless that is beyond what the scene
+/// allows, each checked here by the interface_cells of a run on it.
+#[test]
+fn the_unresolved_interface_warning_advises_grids_that_resolve_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path().to_str().unwrap();
+    let short = ["--set", "time.end=1e-3", "--set", "time.output_count=1", "--set", "output.profiles=\"final\""];
+    let run = |slope: &str, more: &[&str]| {
+        let out =
+            grainsort(&[&["run", "-q", "--out", d, "--set", &format!("slope_deg={slope}")][..], &short, more].concat());
+        assert!(out.status.success(), "{slope}° {more:?}: {}", String::from_utf8_lossy(&out.stderr));
+        let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+        let warning = stdout.lines().find(|l| l.contains("the sorted interface spans")).map(str::to_string);
+        (summary(tmp.path())["interface_cells"].as_u64().unwrap(), warning)
+    };
+    let mut advised = Vec::new();
+    for slope in ["15", "10", "8", "5"] {
+        let (cells, warning) = run(slope, &[]);
+        let warning = warning.unwrap_or_else(|| panic!("{slope}°: {cells} cells and no warning"));
+        let clustered = number_after(&warning, "\"clustered\" with grid.cells = ");
+        let n = format!("grid.cells={clustered}");
+        let (across, again) = run(slope, &["--set", "grid.spacing=\"clustered\"", "--set", &n]);
+        assert!(across >= 8 && again.is_none(), "{slope}°: {clustered} clustered cells give {across}: {warning}");
+        let uniform = if warning.contains("or uniform grid.cells = ") {
+            number_after(&warning, "or uniform grid.cells = ")
+        } else {
+            let uniform = number_after(&warning, "would take grid.cells = ");
+            assert!(
+                uniform > 10_000_000 && warning.contains("more than the 10000000 a grid may have"),
+                "{slope}°: {warning}"
+            );
+            continue;
+        };
+        advised.push(uniform);
+        let (across, again) = run(slope, &["--set", &format!("grid.cells={uniform}")]);
+        assert!(across >= 8 && again.is_none(), "{slope}°: {uniform} uniform cells give {across}: {warning}");
+        // Not far more than needed: a tenth fewer cells leave fewer than 8 across it.
+        let (across, _) = run(slope, &["--set", &format!("grid.cells={}", uniform * 8 / 10)]);
+        assert!(across < 9, "{slope}°: {uniform} is more than it takes");
+    }
+    assert!(advised.len() == 3 && advised.windows(2).all(|w| w[1] > 5 * w[0]), "thinner interfaces: {advised:?}");
+}
+
+/// Issue 22, item 14: `plot` on a sweep whose results.jsonl was cut in the middle of a record
+/// plots the whole records and names the cut line; with no whole record it refuses, naming it.
+#[test]
+fn plot_names_a_cut_record_and_plots_the_whole_ones() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("s.toml");
+    std::fs::write(&file, SMALL_SWEEP).unwrap();
+    let out = tmp.path().join("sweep");
+    let o = out.to_str().unwrap();
+    assert!(grainsort(&["sweep", file.to_str().unwrap(), "-q", "--out", o]).status.success());
+    let results = out.join("results.jsonl");
+    let text = std::fs::read_to_string(&results).unwrap();
+    let first = text.lines().next().unwrap();
+    std::fs::write(&results, format!("{first}\n{}", &first[..first.len() / 2])).unwrap();
+    let done = grainsort(&["plot", o]);
+    let stdout = String::from_utf8_lossy(&done.stdout);
+    assert!(done.status.success(), "{stdout}{}", String::from_utf8_lossy(&done.stderr));
+    assert!(stdout.contains("results.jsonl line 2 is cut short") && stdout.contains("profiles.svg"), "{stdout}");
+    std::fs::write(&results, &first[..first.len() / 2]).unwrap();
+    let err = error_line(&grainsort(&["plot", o]), 1);
+    assert!(err.contains("results.jsonl line 1: cut short"), "{err}");
+}
+
+/// The class of issue 22, item 1: a scene or sweep file is not read into memory whatever its
+/// size (100 MB of one line is refused before it is read, naming the limit).
+#[test]
+fn an_oversized_scene_or_sweep_file_is_refused_before_it_is_read() {
+    let tmp = tempfile::tempdir().unwrap();
+    let big = tmp.path().join("big.toml");
+    std::fs::File::create(&big).unwrap().set_len(100 << 20).unwrap();
+    let (b, out) = (big.to_str().unwrap(), tmp.path().join("out"));
+    for args in [vec!["run", b], vec!["steady", b], vec!["sweep", b], vec!["slurm", b, "--shards", "2"]] {
+        let err = error_line(&grainsort(&[&args[..], &["--out", out.to_str().unwrap()]].concat()), 2);
+        assert!(err.contains("104857600 bytes, more than the 67108864"), "{args:?}: {err}");
+    }
+}

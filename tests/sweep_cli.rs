@@ -93,10 +93,11 @@ fn a_merge_joins_into_its_out_and_keeps_the_newest_record() {
     let stdout = grainsort(&["merge", &dir("s1"), &dir("s2"), &dir("s3"), "--out", &dir("m")]);
     assert!(stdout.contains("merged 6 scenes into") && stdout.contains("(6 new, 0 replaced)"), "{stdout}");
     let full = records(&tmp.path().join("m"));
-    // The same shards again: nothing new, and the equally new copies are left out.
+    // The same shards again: nothing new, and the copies of what is there are skipped as such
+    // (issue 22: they were called older).
     let stdout = grainsort(&["merge", &dir("s2"), &dir("s3"), "--out", &dir("m")]);
     assert!(
-        stdout.contains("merged 6 scenes") && stdout.contains("(0 new, 0 replaced, 4 older copies left out)"),
+        stdout.contains("merged 6 scenes") && stdout.contains("(0 new, 0 replaced, 4 identical records skipped)"),
         "{stdout}"
     );
     assert_eq!(records(&tmp.path().join("m")), full);
@@ -111,15 +112,16 @@ fn a_merge_joins_into_its_out_and_keeps_the_newest_record() {
     std::fs::write(&s2, text.lines().skip(1).map(|l| format!("{l}\n")).collect::<String>() + &line + "\n").unwrap();
     let stdout = grainsort(&["merge", &dir("s2"), "--out", &dir("m")]);
     assert!(
-        stdout.contains("merged 6 scenes") && stdout.contains("(0 new, 1 replaced, 1 older copy left out)"),
+        stdout.contains("merged 6 scenes") && stdout.contains("(0 new, 1 replaced, 1 identical record skipped)"),
         "{stdout}"
     );
     let merged = raw_records(&tmp.path().join("m"));
     assert_eq!(merged.len(), 6);
     assert_eq!(merged.iter().filter(|r| r.tau_end == 123.0).map(|r| r.index).collect::<Vec<_>>(), [newer[0].index]);
-    // The older shard record does not win it back.
+    // The older record of the shard it came from does not win it back.
+    std::fs::write(&s2, &text).unwrap();
     let stdout = grainsort(&["merge", &dir("s1"), &dir("s2"), &dir("s3"), "--out", &dir("m")]);
-    assert!(stdout.contains("(0 new, 0 replaced, 6 older copies left out)"), "{stdout}");
+    assert!(stdout.contains("(0 new, 0 replaced, 5 identical records skipped, 1 older record left out)"), "{stdout}");
     assert!(raw_records(&tmp.path().join("m")).iter().any(|r| r.tau_end == 123.0));
 }
 

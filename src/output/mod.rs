@@ -10,15 +10,17 @@ mod compare;
 mod fit;
 mod results;
 mod sensitivity;
+mod temporary;
 
 pub use compare::write_compare;
 pub use fit::{fit_record, read_data, write_fit};
 #[cfg(feature = "plots")]
-pub use plot::plot_dir;
+pub use plot::{plot_dir, Plotted};
 pub use results::{
     read_records, run_dir, write_merged, DirLock, MergeReport, Opened, Results, ResultsError, LOCK, RESULTS,
 };
 pub use sensitivity::{sensitivity_record, write_sensitivity};
+pub use temporary::{remove_stale, remove_temporaries};
 
 use crate::model::{Coefficients, Grains};
 use crate::scene::{ProfileOutput, Scene};
@@ -188,9 +190,6 @@ const SINGLE: [&str; 15] = [
 /// The plots `grainsort plot` draws from a run's or a sweep's files.
 pub const PLOTS: [&str; 3] = ["profiles.svg", "centroids.svg", "sweep.svg"];
 
-/// Temporary files are named so, beside the file they become.
-const TEMP_PREFIX: &str = ".grainsort-";
-
 /// What a command writes into its output directory, which decides what else there is stale.
 ///
 /// A directory never holds the files of two commands: when a command has written its files,
@@ -218,58 +217,57 @@ impl Contents {
 }
 
 /// Makes sure a command can write `dir` before it computes anything: creates the directory,
-/// refuses a sweep's directory for a single result, and tries a file in it.
+/// removes the temporaries of killed writers there ([`remove_stale`]), refuses a sweep's
+/// directory for a single result, and tries a file in it.
 pub fn prepare(dir: &Path, contents: Contents) -> io::Result<()> {
     fs::create_dir_all(dir).map_err(context(dir))?;
+    remove_stale(dir);
     if contents == Contents::Single && dir.join(RESULTS).exists() {
         return Err(io::Error::new(
             io::ErrorKind::AlreadyExists,
             format!("{}: holds a sweep's {RESULTS}, which a single result would mix with", dir.display()),
         ));
     }
-    temp_file(dir, false).map(drop).map_err(context(dir))
+    temporary::file(dir, false).map(drop).map_err(context(dir))
 }
 
-/// A temporary file in `dir`, to become a file of the umask's mode (executable for `script`).
-fn temp_file(dir: &Path, script: bool) -> io::Result<tempfile::NamedTempFile> {
-    let mut builder = tempfile::Builder::new();
-    builder.prefix(TEMP_PREFIX);
-    // The default 0600 of a temporary file would stay with the file it becomes.
-    #[cfg(unix)]
-    builder.permissions(std::os::unix::fs::PermissionsExt::from_mode(if script { 0o777 } else { 0o666 }));
-    #[cfg(not(unix))]
-    let _ = script;
-    builder.tempfile_in(dir)
-}
-
-/// Writes the file at `path` whole or not at all: `write` fills a temporary file beside it,
-/// which is synced and renamed over `path`. When anything fails, the temporary file is
-/// removed and whatever was at `path` is left as it was. Errors name `path`.
+/// Writes the file at `path` whole or not at all: `write` fills a temporary file beside it
+/// (`output::temporary`: removed on SIGINT and SIGTERM by the command line, and after a kill
+/// by the next command there), which is synced and renamed over `path`. When anything fails,
+/// the temporary file is removed and whatever was at `path` is left as it was. Errors name `path`.
 pub fn write_atomic(path: &Path, write: impl FnOnce(&mut dyn Write) -> io::Result<()>) -> io::Result<()> {
-    write_whole(path, false, write)
+    write_whole(path, false, write, || ())
 }
 
 /// [`write_atomic`] for a shell script `text`: executable from the moment it has its name.
 pub fn write_script(path: &Path, text: &str) -> io::Result<()> {
-    write_whole(path, true, |w| w.write_all(text.as_bytes()))
+    write_whole(path, true, |w| w.write_all(text.as_bytes()), || ())
 }
 
-fn write_whole(path: &Path, script: bool, write: impl FnOnce(&mut dyn Write) -> io::Result<()>) -> io::Result<()> {
+/// [`write_atomic`], calling `before_rename` once the file is whole, just before it takes its name.
+fn write_whole(
+    path: &Path,
+    script: bool,
+    write: impl FnOnce(&mut dyn Write) -> io::Result<()>,
+    before_rename: impl FnOnce(),
+) -> io::Result<()> {
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
     };
     let fail = |e: io::Error| io::Error::new(e.kind(), format!("cannot write {}: {e}", path.display()));
-    let mut file = temp_file(dir, script).map_err(fail)?;
-    let mut w = BufWriter::new(file.as_file_mut());
+    let mut file = temporary::file(dir, script).map_err(fail)?;
+    let mut w = BufWriter::new(file.as_file_mut().map_err(fail)?);
     write(&mut w).and_then(|()| w.flush()).map_err(fail)?;
     drop(w);
-    file.as_file().sync_all().map_err(fail)?;
-    file.persist(path).map_err(|e| fail(e.error))?;
-    Ok(())
+    file.as_file_mut().and_then(|f| f.sync_all()).map_err(fail)?;
+    before_rename();
+    file.persist(path).map_err(fail)
 }
 
-/// The files one command writes into its directory, each whole or not at all.
+/// The files one command writes into its directory, each whole or not at all. The files of the
+/// command before are removed just before the first new file takes its name, so that the
+/// directory holds the files of one command at every moment, however this one ends.
 struct OutDir<'a> {
     dir: &'a Path,
     contents: Contents,
@@ -286,21 +284,25 @@ impl<'a> OutDir<'a> {
     /// Writes `name`; a failure is kept for [`OutDir::finish`] and the other files are still written.
     fn write(&mut self, name: &str, write: impl FnOnce(&mut dyn Write) -> io::Result<()>) {
         let path = self.dir.join(name);
-        match write_atomic(&path, write) {
+        // With nothing written the directory still holds one whole earlier result: it stays
+        // until a new file is whole.
+        let first = self.written.is_empty();
+        let mut removed = Ok(());
+        let written = write_whole(&path, false, write, || {
+            if first {
+                removed = remove_replaced(self.dir, self.contents, std::slice::from_ref(&path));
+            }
+        });
+        self.errors.extend(removed.err());
+        match written {
             Ok(()) => self.written.push(path),
             Err(e) => self.errors.push(e),
         }
     }
 
-    /// Removes what the written files replace, and returns their paths, or the first error
-    /// with the files that were written all the same.
-    fn finish(mut self) -> io::Result<Vec<PathBuf>> {
-        // With nothing written the directory still holds one whole earlier result: keep it.
-        if !self.written.is_empty() {
-            if let Err(e) = remove_replaced(self.dir, self.contents, &self.written) {
-                self.errors.push(e);
-            }
-        }
+    /// The paths of the files written, or the first error with the files that were written
+    /// all the same.
+    fn finish(self) -> io::Result<Vec<PathBuf>> {
         match self.errors.first() {
             None => Ok(self.written),
             Some(e) if self.written.is_empty() => Err(io::Error::new(e.kind(), e.to_string())),
@@ -524,6 +526,26 @@ pub fn write_steady(dir: &Path, steady: &SteadyState) -> io::Result<Vec<PathBuf>
     out.finish()
 }
 
+/// Largest scene or sweep file read: 64 MiB, where 10⁶ listed output times (`scene::MAX_OUTPUTS`)
+/// take about 25 MB. A larger file is refused before it is read into memory.
+pub const MAX_INPUT_BYTES: u64 = 64 << 20;
+
+/// The text of a scene or sweep file, at most [`MAX_INPUT_BYTES`] long; errors name the file.
+pub fn read_input(path: &Path) -> io::Result<String> {
+    let file = fs::File::open(path).map_err(context(path))?;
+    let len = file.metadata().map_err(context(path))?.len();
+    if len > MAX_INPUT_BYTES {
+        return Err(io::Error::new(
+            io::ErrorKind::InvalidData,
+            format!("{}: {len} bytes, more than the {MAX_INPUT_BYTES} a scene or sweep file may have", path.display()),
+        ));
+    }
+    let mut text = String::new();
+    // A file that grows while it is read is cut at the limit, and then fails to parse.
+    io::Read::read_to_string(&mut io::Read::take(file, MAX_INPUT_BYTES + 1), &mut text).map_err(context(path))?;
+    Ok(text)
+}
+
 pub(crate) fn context(path: &Path) -> impl Fn(io::Error) -> io::Error + '_ {
     move |e| io::Error::new(e.kind(), format!("{}: {e}", path.display()))
 }
@@ -651,6 +673,31 @@ mod tests {
         out.write("centroids.svg", |w| w.write_all(b"<svg/>"));
         out.finish().unwrap();
         assert_eq!(names(d), ["centroids.svg", "notes.txt", "summary.json"]);
+    }
+
+    /// Issue 22, item 9: killed between two files, a command leaves its own files only, never
+    /// some of its own beside the rest of the result before (the old files go just before the
+    /// first new one takes its name), and until then the old result whole.
+    #[test]
+    fn the_directory_holds_one_commands_files_at_every_moment() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        for name in ["profiles.csv", "centroids.csv", "summary.json", "notes.txt"] {
+            fs::write(d.join(name), "old").unwrap();
+        }
+        let mut out = OutDir::new(d, Contents::Single).unwrap();
+        out.write("profiles.csv", |w| {
+            // Being written: the old result is whole.
+            assert_eq!(names(d).iter().filter(|n| !n.starts_with(".grainsort-")).count(), 4);
+            w.write_all(b"new")
+        });
+        out.write("summary.json", |w| {
+            let seen: Vec<String> = names(d).into_iter().filter(|n| !n.starts_with(".grainsort-")).collect();
+            assert_eq!(seen, ["notes.txt", "profiles.csv"], "no old centroids or summary beside the new profiles");
+            w.write_all(b"new")
+        });
+        out.finish().unwrap();
+        assert_eq!(names(d), ["notes.txt", "profiles.csv", "summary.json"]);
     }
 
     #[test]

@@ -11,8 +11,8 @@
 //! [`UNITS_PER_PIXEL`] SVG units per displayed pixel and shown at their nominal size through
 //! the `viewBox`: curves are placed to a fraction of a pixel and steep ones show no stairs.
 
-use super::{read_records, run_dir, Contents, OutDir};
-use crate::sweep::Record;
+use super::{read_records, run_dir, Contents, Opened, OutDir, RESULTS};
+use crate::sweep::{Damaged, Record};
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -971,15 +971,19 @@ fn csv_error(path: &Path, e: &csv::Error) -> io::Error {
     io::Error::new(io::ErrorKind::InvalidData, format!("{}{at}: {what}", path.display()))
 }
 
-/// The rows of a CSV file, columns by header name; `None` when there is no such file.
-fn read_csv<T: DeserializeOwned>(path: &Path) -> io::Result<Option<Vec<T>>> {
+/// The rows of a CSV file that `keep` keeps, columns by header name; `None` when there is no
+/// such file. `keep` adds each row to those kept, read one at a time, so that what is held is
+/// what is kept, however long the file.
+fn read_csv<T: DeserializeOwned>(path: &Path, mut keep: impl FnMut(&mut Vec<T>, T)) -> io::Result<Option<Vec<T>>> {
     let file = match File::open(path) {
         Ok(f) => f,
         Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(None),
         Err(e) => return Err(super::context(path)(e)),
     };
-    let rows =
-        csv::Reader::from_reader(file).deserialize().collect::<Result<Vec<T>, _>>().map_err(|e| csv_error(path, &e))?;
+    let mut rows = Vec::new();
+    for row in csv::Reader::from_reader(file).deserialize() {
+        keep(&mut rows, row.map_err(|e| csv_error(path, &e))?);
+    }
     if rows.is_empty() {
         return Err(io::Error::new(
             io::ErrorKind::InvalidData,
@@ -1000,10 +1004,15 @@ fn final_profile(dir: &Path, label: String) -> io::Result<Option<ProfileCurve>> 
         t: Option<f64>,
         y: Option<f64>,
     }
-    let Some(rows) = read_csv::<Row>(&dir.join("profiles.csv"))? else { return Ok(None) };
-    let tau = rows[rows.len() - 1].tau;
-    let start = rows.iter().rposition(|r| r.tau != tau).map_or(0, |i| i + 1);
-    let rows = &rows[start..];
+    // The rows of the latest time only.
+    let last = |rows: &mut Vec<Row>, row: Row| {
+        if rows.last().is_some_and(|r| r.tau != row.tau) {
+            rows.clear();
+        }
+        rows.push(row);
+    };
+    let Some(rows) = read_csv(&dir.join("profiles.csv"), last)? else { return Ok(None) };
+    let tau = rows[0].tau;
     Ok(Some(ProfileCurve {
         label,
         tau,
@@ -1022,7 +1031,9 @@ fn centroid_curve(dir: &Path, label: String) -> io::Result<Option<CentroidCurve>
         z_b: f64,
         t: Option<f64>,
     }
-    let Some(rows) = read_csv::<Row>(&dir.join("centroids.csv"))? else { return Ok(None) };
+    let Some(rows) = read_csv(&dir.join("centroids.csv"), |rows: &mut Vec<Row>, row| rows.push(row))? else {
+        return Ok(None);
+    };
     Ok(Some(CentroidCurve {
         label,
         tau: rows.iter().map(|r| r.tau).collect(),
@@ -1046,17 +1057,41 @@ fn with(label: &str, more: &str) -> String {
     }
 }
 
+/// What [`plot_dir`] drew.
+#[derive(Debug, Default)]
+pub struct Plotted {
+    /// The plots written.
+    pub written: Vec<PathBuf>,
+    /// The last line of a sweep's `results.jsonl`, cut short (by an interrupted write, or one
+    /// still being written), that was left out of the plots.
+    pub cut: Option<Damaged>,
+}
+
 /// Draws `profiles.svg`, `centroids.svg` and, for a sweep, `sweep.svg` in `dir` from the
-/// files a run or a sweep wrote there, and removes those of them it could not draw again;
-/// returns the paths written. Titles name the scene, after `title` if given.
+/// files a run or a sweep wrote there, and removes those of them it could not draw again.
+/// Titles name the scene, after `title` if given. A sweep's records are read as a sweep reads
+/// them ([`read_records`]): a last line cut short is left out and returned with the plots;
+/// any other damaged line, or a cut line with no whole record before it, is an error naming
+/// the line.
 ///
 /// An error of kind `NotFound` means there was nothing to plot; a file that cannot be read
 /// (such as a truncated CSV) is named in the error with its line.
-pub fn plot_dir(dir: &Path, title: Option<&str>, log_tau: bool) -> io::Result<Vec<PathBuf>> {
+pub fn plot_dir(dir: &Path, title: Option<&str>, log_tau: bool) -> io::Result<Plotted> {
     if !dir.is_dir() {
         return Err(io::Error::new(io::ErrorKind::NotFound, format!("{}: not a directory", dir.display())));
     }
-    let mut records = read_records(dir)?;
+    let Opened { mut records, cut } = read_records(dir)?;
+    if let (true, Some(cut)) = (records.is_empty(), &cut) {
+        return Err(io::Error::new(
+            io::ErrorKind::InvalidData,
+            format!(
+                "{} line {}: cut short (an interrupted write, or a sweep still writing it), and no whole record \
+                 before it to plot",
+                dir.join(RESULTS).display(),
+                cut.line
+            ),
+        ));
+    }
     records.sort_by_key(|r| r.index);
     let runs: Vec<(String, PathBuf)> = if records.is_empty() {
         vec![(String::new(), dir.to_path_buf())]
@@ -1099,7 +1134,7 @@ pub fn plot_dir(dir: &Path, title: Option<&str>, log_tau: bool) -> io::Result<Ve
         Ok(None) => {}
         Err(e) => out.write("sweep.svg", |_| Err(e)),
     }
-    out.finish()
+    Ok(Plotted { written: out.finish()?, cut })
 }
 
 #[cfg(test)]

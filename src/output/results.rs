@@ -15,7 +15,7 @@
 //! a temporary file in the directory and renamed over `results.jsonl`, so that it is always
 //! either the old file or the new one.
 
-use super::{context, write_atomic};
+use super::{context, remove_stale, temporary, write_atomic};
 use crate::sweep::{join, parse_records, run_name, Damaged, Parsed, Point, Record};
 use std::collections::{HashMap, HashSet};
 use std::fs::{self, File, OpenOptions, TryLockError};
@@ -133,16 +133,17 @@ fn read_text(path: &Path) -> io::Result<String> {
 }
 
 /// The records of `DIR/results.jsonl`, one per scene (the newest), in product order; none
-/// when it does not exist. A last line cut short is left out; any other line that is not a
-/// record is an error. Takes no lock: a sweep may be appending.
-pub fn read_records(dir: &Path) -> io::Result<Vec<Record>> {
+/// when it does not exist. A last line cut short (by an interrupted write, or one still being
+/// written) is left out, and returned as [`Opened::cut`]; any other line that is not a record
+/// is an error naming it. Takes no lock: a sweep may be appending.
+pub fn read_records(dir: &Path) -> io::Result<Opened> {
     let path = dir.join(RESULTS);
     let parsed = parse_records(&read_text(&path)?);
     if let Some(damaged) = parsed.damaged.into_iter().next() {
         let e = ResultsError::Damaged { path, damaged };
         return Err(io::Error::new(io::ErrorKind::InvalidData, e.to_string()));
     }
-    Ok(join([parsed.records]).into_iter().map(|(_, r)| r).collect())
+    Ok(Opened { records: join([parsed.records]).into_iter().map(|(_, r)| r).collect(), cut: parsed.cut })
 }
 
 /// Where the files of `record` are in the sweep directory `dir`.
@@ -186,12 +187,12 @@ struct State {
     doubled: bool,
 }
 
-/// What [`Results::open`] found.
+/// What [`Results::open`] or [`read_records`] found.
 #[derive(Debug)]
 pub struct Opened {
     /// The records, one per scene.
     pub records: Vec<Record>,
-    /// The cut last line that was removed.
+    /// The last line, cut short, that was left out ([`Results::open`] removes it).
     pub cut: Option<Damaged>,
 }
 
@@ -204,6 +205,7 @@ impl Results {
         let path = dir.join(RESULTS);
         let text = read_text(&path)?;
         let Parsed { records, damaged, cut, complete } = parse_records(&text);
+        remove_stale_in_sweep(dir, &records);
         if let Some(damaged) = damaged.into_iter().next() {
             return Err(ResultsError::Damaged { path, damaged });
         }
@@ -271,7 +273,7 @@ impl Results {
     pub fn compact(&self) -> io::Result<()> {
         let mut state = self.state();
         if state.doubled {
-            let records = read_records(&self.dir)?;
+            let records = read_records(&self.dir)?.records;
             rewrite(&self.dir, &records)?;
             // Appends would go to the file that was replaced.
             let path = self.dir.join(RESULTS);
@@ -280,6 +282,23 @@ impl Results {
             state.doubled = false;
         }
         Ok(())
+    }
+}
+
+/// Removes the temporaries of killed writers in a sweep directory ([`remove_stale`]): in it
+/// (a rewrite of `results.jsonl`), in `runs/` (a merge's folders) and in the folders of `runs/`
+/// (a scene's files) but those of the scenes `records` holds as done, whose files were all in
+/// place before their record was written (a failed scene's folder is written again when it
+/// is run again, so it is looked at).
+fn remove_stale_in_sweep(dir: &Path, records: &[Record]) {
+    remove_stale(dir);
+    let runs = dir.join("runs");
+    remove_stale(&runs);
+    let done: HashSet<PathBuf> = records.iter().filter(|r| r.is_ok()).map(|r| run_dir(dir, r)).collect();
+    for entry in fs::read_dir(&runs).into_iter().flatten().flatten() {
+        if entry.file_type().is_ok_and(|t| t.is_dir()) && !done.contains(&entry.path()) {
+            remove_stale(&entry.path());
+        }
     }
 }
 
@@ -310,8 +329,11 @@ pub struct MergeReport {
     pub new: usize,
     /// Scenes whose record was replaced by a newer one.
     pub replaced: usize,
-    /// Records of the inputs left out because the same scene had a newer record, or the
-    /// same one.
+    /// Records of the inputs identical to the one kept for their scene (all but their
+    /// folder): already in `out` from an earlier merge, or in several inputs.
+    pub identical: usize,
+    /// Records of the inputs left out because their scene had a newer record (or an equally
+    /// new, different one, of which the first is kept).
     pub older: usize,
     /// Lines of the inputs that were not records, or were cut short, with their files.
     pub dropped: Vec<(PathBuf, Damaged)>,
@@ -330,6 +352,7 @@ pub fn write_merged(out: &Path, dirs: &[PathBuf]) -> Result<MergeReport, Results
     if let Some(damaged) = existing.damaged.into_iter().next() {
         return Err(ResultsError::Damaged { path: out_path, damaged });
     }
+    remove_stale_in_sweep(out, &existing.records);
     let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
         (Ok(a), Ok(b)) => a == b,
         _ => false,
@@ -350,9 +373,15 @@ pub fn write_merged(out: &Path, dirs: &[PathBuf]) -> Result<MergeReport, Results
         report.dropped.extend(parsed.damaged.into_iter().chain(parsed.cut).map(|damaged| (path.clone(), damaged)));
         sets.push(parsed.records);
     }
-    let total: usize = sets.iter().map(Vec::len).sum();
     let before: HashSet<String> = sets[0].iter().map(|r| r.key.clone()).collect();
+    let prints: Vec<(String, u64)> = sets[1..].iter().flatten().map(|r| (r.key.clone(), fingerprint(r))).collect();
     let joined = join(sets);
+    // The input records that are the one kept for their scene, the kept one itself not counted.
+    let kept: HashMap<&str, u64> = joined.iter().map(|(_, r)| (r.key.as_str(), fingerprint(r))).collect();
+    let copies = prints.iter().filter(|(key, f)| kept.get(key.as_str()) == Some(f)).count();
+    let taken = joined.iter().filter(|(set, _)| *set > 0).count();
+    report.identical = copies - taken;
+    report.older = prints.len() - copies;
     report.scenes = joined.len();
     // The existing records keep their folders; the others get theirs, renamed on a clash.
     let mut names: HashMap<String, String> =
@@ -378,27 +407,30 @@ pub fn write_merged(out: &Path, dirs: &[PathBuf]) -> Result<MergeReport, Results
         }
         records.push(r);
     }
-    // A replaced record's own older copy in `out` is not among the older ones of the inputs.
-    report.older = total - report.scenes - report.replaced;
     rewrite(out, &records)?;
     Ok(report)
 }
 
+/// A hash of a record without its folder: equal for copies of one result, wherever their files are.
+fn fingerprint(record: &Record) -> u64 {
+    use std::hash::{Hash, Hasher};
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    let bare = Record { run_dir: None, ..record.clone() };
+    serde_json::to_string(&bare).unwrap_or_default().hash(&mut h);
+    h.finish()
+}
+
 /// Copies the files of the folder `from` to the folder `to`, replacing it: into a temporary
-/// folder beside `to`, which then takes its place.
+/// folder beside `to`, which then takes its place ([`temporary::TempFolder::replace`]).
 fn copy_run(from: &Path, to: &Path) -> io::Result<()> {
     let parent = to.parent().unwrap_or(Path::new("."));
     fs::create_dir_all(parent).map_err(context(parent))?;
-    let temp = tempfile::Builder::new().prefix(".partial-").tempdir_in(parent).map_err(context(parent))?;
+    let temp = temporary::folder(parent).map_err(context(parent))?;
     for entry in fs::read_dir(from).map_err(context(from))? {
         let entry = entry.map_err(context(from))?;
         if entry.file_type().map_err(context(&entry.path()))?.is_file() {
             fs::copy(entry.path(), temp.path().join(entry.file_name())).map_err(context(&entry.path()))?;
         }
     }
-    match fs::remove_dir_all(to) {
-        Err(e) if e.kind() != io::ErrorKind::NotFound => return Err(context(to)(e)),
-        _ => {}
-    }
-    fs::rename(temp.keep(), to).map_err(context(to))
+    temp.replace(to).map_err(context(to))
 }

@@ -22,7 +22,7 @@ pub struct CompareArgs {
 fn parse_method(name: &str) -> Result<Method, String> {
     Method::ALL.into_iter().find(|m| m.name() == name).ok_or_else(|| {
         let names: Vec<&str> = Method::ALL.iter().map(|m| m.name()).collect();
-        format!("unknown method `{name}`; the methods are {}", names.join(", "))
+        format!("unknown method `{}`; the methods are {}", grainsort::text::echo(name), names.join(", "))
     })
 }
 

@@ -16,6 +16,8 @@ mod sweep;
 
 use clap::{Args, CommandFactory, Parser, Subcommand};
 use grainsort::output::{plot_dir, prepare, write_run, write_steady, write_verified_run, Contents};
+use grainsort::scene::Scope;
+use grainsort::text::{number, sig};
 use grainsort::verify::{AccuracyError, Estimate};
 use grainsort::ErrorEstimate;
 use grainsort::{simulate_with, steady_state, Error, Failure, Scene, Solution, Warning};
@@ -111,18 +113,19 @@ pub enum Exit {
 pub type Outcome = Result<(), Exit>;
 
 fn load(args: &SceneArgs) -> Result<Scene, Exit> {
-    load_with(args, &[])
+    load_with(args, &[], Scope::Run)
 }
 
-/// The scene with `extra` overrides after the `--set` ones.
-fn load_with(args: &SceneArgs, extra: &[String]) -> Result<Scene, Exit> {
+/// The scene with `extra` overrides after the `--set` ones, validated for `scope`.
+fn load_with(args: &SceneArgs, extra: &[String], scope: Scope) -> Result<Scene, Exit> {
     let text = match &args.scene {
-        Some(path) => std::fs::read_to_string(path)
-            .map_err(|e| Exit::BadInput(format!("cannot read scene {}: {e}", path.display())))?,
+        Some(path) => {
+            grainsort::output::read_input(path).map_err(|e| Exit::BadInput(format!("cannot read scene {e}")))?
+        }
         None => grainsort::scene::DEFAULT_SCENE.to_string(),
     };
     let overrides: Vec<String> = args.set.iter().chain(extra).cloned().collect();
-    Scene::from_toml(&text, &overrides).map_err(|e| Exit::BadInput(e.to_string()))
+    Scene::from_toml_for(&text, &overrides, scope).map_err(|e| Exit::BadInput(e.to_string()))
 }
 
 /// Checks `--out` before anything is computed.
@@ -132,6 +135,7 @@ pub fn prepare_out(dir: &Path, contents: Contents) -> Outcome {
 
 fn main() -> ExitCode {
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
+    remove_temporaries_on_signals();
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => return usage_error(&e),
@@ -165,6 +169,31 @@ fn main() -> ExitCode {
     }
 }
 
+/// On SIGINT, SIGTERM or SIGHUP, from a thread of its own: removes the temporary files and
+/// folders being written (`output::remove_temporaries`; the files already in place are whole),
+/// says so, and dies of the signal as it would have without this.
+fn remove_temporaries_on_signals() {
+    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+    let mut signals = match signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP]) {
+        Ok(s) => s,
+        // Without it a signal still ends the process; the next command removes what it left.
+        Err(e) => return log::warn!("cannot handle signals: {e}"),
+    };
+    std::thread::spawn(move || {
+        if let Some(signal) = signals.forever().next() {
+            grainsort::output::remove_temporaries();
+            let name = signal_hook::low_level::signal_name(signal).unwrap_or("a signal");
+            // Over a progress bar, on its line.
+            if std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+                let _ = std::io::Write::write_all(&mut std::io::stderr(), b"\r\x1b[2K");
+            }
+            print::error(&format!("interrupted by {name}; no partial file is left"));
+            let _ = signal_hook::low_level::emulate_default_handler(signal);
+            std::process::exit(128 + signal);
+        }
+    });
+}
+
 /// clap's usage errors in one line with a pointer to the help (exit 2); help and version
 /// as clap prints them (exit 0).
 fn usage_error(e: &clap::Error) -> ExitCode {
@@ -181,7 +210,8 @@ fn usage_error(e: &clap::Error) -> ExitCode {
         let text = e.render().to_string();
         let first: Vec<&str> = text.lines().map(str::trim).take_while(|l| !l.is_empty()).collect();
         let first = first.join(" ");
-        first.strip_prefix("error: ").unwrap_or(&first).to_string()
+        // clap repeats the argument it refuses, which may be of any length.
+        grainsort::text::echo(first.strip_prefix("error: ").unwrap_or(&first))
     };
     let subcommand = std::env::args().skip(1).find(|a| Cli::command().find_subcommand(a).is_some());
     let command = subcommand.map_or("grainsort".to_string(), |s| format!("grainsort {s}"));
@@ -194,7 +224,7 @@ fn run(run_args: &RunArgs, quiet: bool) -> Outcome {
     let toml_float = |eps: f64| if eps.is_nan() { "nan".to_string() } else { format!("{eps:?}") };
     let extra: Vec<String> = run_args.accuracy.map(|eps| format!("accuracy={}", toml_float(eps))).into_iter().collect();
     let args = &run_args.scene;
-    let scene = load_with(args, &extra)?;
+    let scene = load_with(args, &extra, Scope::Run)?;
     prepare_out(&args.out, Contents::Single)?;
     if let Some(eps) = scene.accuracy {
         return accuracy(&scene, eps, &args.out);
@@ -210,12 +240,7 @@ fn run(run_args: &RunArgs, quiet: bool) -> Outcome {
     if let (true, None) = (run_args.verify, failure) {
         return verified(solution, &args.out);
     }
-    let written = write_run(&args.out, solution, failure).and_then(|mut w| {
-        if solution.scene.output.plots {
-            w.extend(plot_dir(&args.out, None, solution.scene.time.spacing.is_geometric())?);
-        }
-        Ok(w)
-    });
+    let written = with_plots(write_run(&args.out, solution, failure), solution, &args.out);
     print_summary(solution, failure);
     let written = report_written(written);
     match (failure, written) {
@@ -249,7 +274,7 @@ fn verified(solution: &Solution, out: &Path) -> Outcome {
 
 /// `--accuracy EPS` (or the scene's `accuracy`): refined runs until the estimate meets EPS.
 fn accuracy(scene: &Scene, eps: f64, out: &Path) -> Outcome {
-    say!("refining until every t_p and final centroid is within a relative {eps:e}");
+    say!("refining until every t_p and final centroid is within a relative {}", number(eps));
     let (refined, error) = match grainsort::refine(scene, eps) {
         Ok(r) => (r, None),
         Err(e) => {
@@ -268,13 +293,19 @@ fn accuracy(scene: &Scene, eps: f64, out: &Path) -> Outcome {
     print_estimate(solution, &refined.verified.estimate);
     for step in &report.steps {
         let next = step.refined.map_or(String::new(), |r| format!(", refined the {r}"));
-        say!("  N = {}, rtol {:e}: estimated relative error {:.2e}{next}", step.cells, step.rtol, step.relative.total);
+        say!(
+            "  N = {}, rtol {}: estimated relative error {:.2e}{next}",
+            step.cells,
+            number(step.rtol),
+            step.relative.total
+        );
     }
     say!(
-        "accuracy {eps:e}: used N = {}, rtol {:e}, atol {:e}; estimated relative error {:.2e} (spatial {:.2e}, temporal {:.2e})",
+        "accuracy {}: used N = {}, rtol {}, atol {}; estimated relative error {:.2e} (spatial {:.2e}, temporal {:.2e})",
+        number(eps),
         report.cells,
-        report.rtol,
-        report.atol,
+        number(report.rtol),
+        number(report.atol),
         report.achieved.total,
         report.achieved.spatial,
         report.achieved.temporal
@@ -290,7 +321,7 @@ fn accuracy(scene: &Scene, eps: f64, out: &Path) -> Outcome {
 fn with_plots(written: io::Result<Vec<PathBuf>>, solution: &Solution, out: &Path) -> io::Result<Vec<PathBuf>> {
     written.and_then(|mut w| {
         if solution.scene.output.plots {
-            w.extend(plot_dir(out, None, solution.scene.time.spacing.is_geometric())?);
+            w.extend(plot_dir(out, None, solution.scene.time.spacing.is_geometric())?.written);
         }
         Ok(w)
     })
@@ -310,16 +341,17 @@ fn print_estimate(s: &Solution, e: &ErrorEstimate) {
 }
 
 fn steady(args: &SceneArgs) -> Outcome {
-    let scene = load(args)?;
+    let scene = load_with(args, &[], Scope::Steady)?;
     prepare_out(&args.out, Contents::Single)?;
     let s = steady_state(&scene).map_err(|e| Exit::BadInput(e.to_string()))?;
     let written = write_steady(&args.out, &s);
     let [zb, zt] = s.scene.domain();
     say!(
-        "closed-form steady state X∞ = ½ tanh(C + (K/2) ln(1 − z)), K = {:.6}, C = {:.7}",
-        s.coefficients.k,
-        s.constant
+        "closed-form steady state X∞ = ½ tanh(C + (K/2) ln(1 − z)), K = {}, C = {}",
+        sig(s.coefficients.k, 7),
+        sig(s.constant, 8)
     );
+    let (zb, zt) = (number(zb), number(zt));
     match s.interface {
         Some(z) => say!("interface z* = {z:.6} in [{zb}, {zt}]"),
         None => say!("no interface inside [{zb}, {zt}]"),
@@ -333,7 +365,18 @@ fn plot(args: &PlotArgs) -> Outcome {
     match plot_dir(&args.dir, args.title.as_deref(), args.log_tau) {
         // Nothing to plot there: the directory is not one that `run` or `sweep` wrote.
         Err(e) if e.kind() == io::ErrorKind::NotFound => Err(Exit::BadInput(e.to_string())),
-        written => report_written(written),
+        Err(e) => Err(Exit::Failed(e.to_string())),
+        Ok(plotted) => {
+            if let Some(cut) = &plotted.cut {
+                say!(
+                    "note: {} line {} is cut short (an interrupted write, or a sweep still writing it): its scene \
+                     is not plotted",
+                    args.dir.join(grainsort::output::RESULTS).display(),
+                    cut.line
+                );
+            }
+            report_written(Ok(plotted.written))
+        }
     }
 }
 
@@ -349,20 +392,17 @@ fn print_summary(s: &Solution, failure: Option<&Failure>) {
     let sc = &s.scene.physics;
     let co = &s.coefficients;
     say!(
-        "{} model, φ = {}°, r_A/r_B = {}, m_A/m_B = {}, e = {}, N = {}, {} (rtol {:e})",
-        match sc.model {
-            grainsort::model::Model::Dry => "dry",
-            grainsort::model::Model::Wet => "wet",
-        },
-        sc.slope_deg,
-        sc.size_ratio,
-        sc.mass_ratio,
-        sc.restitution,
+        "{} model, φ = {}°, r_A/r_B = {}, m_A/m_B = {}, e = {}, N = {}, {} (rtol {})",
+        sc.model.name(),
+        number(sc.slope_deg),
+        number(sc.size_ratio),
+        number(sc.mass_ratio),
+        number(sc.restitution),
         s.scene.grid.cells,
         s.scene.solver.method,
-        s.scene.solver.rtol
+        number(s.scene.solver.rtol)
     );
-    say!("K = {:.6}, P = {:.6e}, c = {:.4}", co.k, co.p, co.c);
+    say!("K = {}, P = {:.6e}, c = {:.4}", sig(co.k, 7), co.p, co.c);
     match failure {
         None => say!("{} at τ = {:.6e}", s.stop, s.tau_end),
         Some(f) => say!("{}: {f}", s.stop),
@@ -373,7 +413,7 @@ fn print_summary(s: &Solution, failure: Option<&Failure>) {
             .progress
             .iter()
             .map(|p| match seconds {
-                Some(unit) => format!("t_{} = {:.4e} ({:.4} s)", p.level, p.tau, p.tau * unit),
+                Some(unit) => format!("t_{} = {:.4e} ({} s)", p.level, p.tau, sig(p.tau * unit, 5)),
                 None => format!("t_{} = {:.4e}", p.level, p.tau),
             })
             .collect();
@@ -384,10 +424,15 @@ fn print_summary(s: &Solution, failure: Option<&Failure>) {
     }
     let t = grainsort::output::TransportSummary::new(s);
     let distance = t.distance.map_or("not integrated".into(), |d| format!("{d:.5e}"));
-    say!("transport q_A = {:.5}, q_B = {:.5}, ū = {:.5}, distance x' = {distance}", t.q_a, t.q_b, t.mean_velocity);
+    say!(
+        "transport q_A = {}, q_B = {}, ū = {}, distance x' = {distance}",
+        sig(t.q_a, 6),
+        sig(t.q_b, 6),
+        sig(t.mean_velocity, 6)
+    );
     if let (Some(qa), Some(qb), Some(u)) = (t.q_a_m2_per_s, t.q_b_m2_per_s, t.mean_velocity_m_per_s) {
-        let metres = t.distance_m.map_or(String::new(), |d| format!(", distance {d:.4} m"));
-        say!("  in SI: q_A = {qa:.4e} m²/s, q_B = {qb:.4e} m²/s, ū = {u:.4} m/s{metres}");
+        let metres = t.distance_m.map_or(String::new(), |d| format!(", distance {} m", sig(d, 5)));
+        say!("  in SI: q_A = {qa:.4e} m²/s, q_B = {qb:.4e} m²/s, ū = {} m/s{metres}", sig(u, 5));
     }
     let st = &s.stats;
     say!(
@@ -399,10 +444,10 @@ fn print_summary(s: &Solution, failure: Option<&Failure>) {
         s.wall_seconds
     );
     say!(
-        "conservation error {:.1e}, X in [{:.6}, {:.6}], max |X − X∞| = {:.2e}",
+        "conservation error {:.1e}, X in [{}, {}], max |X − X∞| = {:.2e}",
         s.conservation_error,
-        s.x_min,
-        s.x_max,
+        sig(s.x_min, 6),
+        sig(s.x_max, 6),
         s.steady_state_error
     );
     print_warnings(&s.warnings);

@@ -34,7 +34,12 @@ pub fn stdout_error() -> Option<String> {
 
 /// Prints `error: MESSAGE` on stderr; a closed stderr leaves nowhere to say more.
 pub fn error(message: &str) {
-    let _ = writeln!(io::stderr(), "error: {message}");
+    warning(&format!("error: {message}"));
+}
+
+/// Prints a line on stderr, which `eprintln!` would panic on when it is a closed pipe.
+pub fn warning(line: &str) {
+    let _ = writeln!(io::stderr(), "{line}");
 }
 
 /// `println!` that a closed stdout cannot break.

@@ -4,6 +4,7 @@
 use super::{load, prepare_out, print_summary, report_written, Exit, Outcome, SceneArgs};
 use clap::Args;
 use grainsort::output::{write_run, write_sensitivity, Contents};
+use grainsort::text::sig;
 use grainsort::{sensitivity, Error, Parameter};
 
 #[derive(Args)]
@@ -45,7 +46,8 @@ pub fn run(args: &SensitivityArgs) -> Outcome {
     say!("{:width$}  dt_0.95/dθ    elasticity  d(z_A − z_B)/dθ  elasticity", "θ");
     let t95 = sens.time_to_progress(0.95);
     // "—" where t_0.95 was not reached or an elasticity is undefined (θ = 0).
-    let show = |e: Option<f64>| e.map_or("—".to_string(), |e| format!("{e:+.4}"));
+    let show =
+        |e: Option<f64>| e.map_or("—".to_string(), |e| format!("{}{}", if e >= 0.0 { "+" } else { "" }, sig(e, 5)));
     for (j, p) in params.iter().enumerate() {
         let d = t95.map_or("—".to_string(), |t| format!("{:+.4e}", t.derivative[j]));
         let e = t95.and_then(|t| t.elasticity[j]);

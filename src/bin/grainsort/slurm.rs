@@ -62,7 +62,7 @@ fn sbatch_path(path: &Path) -> Result<String, Exit> {
 fn quote(s: &str) -> Result<String, Exit> {
     shlex::try_quote(s)
         .map(|q| q.into_owned())
-        .map_err(|_| Exit::BadInput(format!("{s:?} cannot be quoted for a shell")))
+        .map_err(|_| Exit::BadInput(format!("{:?} cannot be quoted for a shell", grainsort::text::echo(s))))
 }
 
 fn absolute(path: &Path) -> Result<PathBuf, Exit> {
@@ -71,13 +71,15 @@ fn absolute(path: &Path) -> Result<PathBuf, Exit> {
 
 pub fn main(args: &SlurmArgs) -> Outcome {
     if !valid_time(&args.time) {
-        return Err(Exit::BadInput(format!("--time {:?}: expected [D-]HH:MM:SS, e.g. 02:30:00", args.time)));
+        let time = grainsort::text::echo(&args.time);
+        return Err(Exit::BadInput(format!("--time {time:?}: expected [D-]HH:MM:SS, e.g. 02:30:00")));
     }
     if let Some(p) = args
         .partition
         .as_deref()
         .filter(|p| p.is_empty() || !p.chars().all(|c| c.is_ascii_alphanumeric() || "_-.,".contains(c)))
     {
+        let p = grainsort::text::echo(p);
         return Err(Exit::BadInput(format!("--partition {p:?}: expected a partition name")));
     }
     let points = super::sweep::load(&args.sweep)?;
@@ -96,6 +98,7 @@ pub fn main(args: &SlurmArgs) -> Outcome {
     let logs = sbatch_path(&scripts.join("logs"))?;
     std::fs::create_dir_all(scripts.join("logs"))
         .map_err(|e| Exit::BadInput(format!("cannot use --out: {}: {e}", scripts.display())))?;
+    grainsort::output::remove_stale(&scripts);
     let name = args.sweep.file_stem().map_or("sweep".into(), |s| s.to_string_lossy().into_owned());
     let name: String =
         name.chars().map(|c| if c.is_ascii_alphanumeric() || "_-.".contains(c) { c } else { '_' }).collect();

@@ -85,9 +85,9 @@ pub fn main(args: &StressArgs, quiet: bool) -> super::Outcome {
     for r in reports.iter().filter(|r| r.outcome != Outcome::Ok) {
         let c = &r.case;
         say!(
-            "{}: {:?} φ = {}°, r = {}, m = {}, e = {}, N = {}: {}",
+            "{}: {} φ = {}°, r = {}, m = {}, e = {}, N = {}: {}",
             r.outcome.kind(),
-            c.model,
+            c.model.name(),
             c.slope_deg,
             c.size_ratio,
             c.mass_ratio,

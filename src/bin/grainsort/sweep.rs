@@ -75,7 +75,7 @@ fn results_error(e: ResultsError) -> Exit {
 
 /// The scenes of a sweep file.
 pub fn load(path: &Path) -> Result<Vec<Point>, Exit> {
-    let text = std::fs::read_to_string(path).map_err(|e| bad(format!("cannot read sweep {}: {e}", path.display())))?;
+    let text = grainsort::output::read_input(path).map_err(|e| bad(format!("cannot read sweep {e}")))?;
     Sweep::from_toml(&text).and_then(|s| s.expand()).map_err(bad)
 }
 
@@ -209,7 +209,9 @@ pub fn sweep(args: &SweepArgs, quiet: bool) -> Outcome {
     }
     if points.first().is_some_and(|p| p.scene.output.plots) {
         let log_tau = points[0].scene.time.spacing.is_geometric();
-        if let Err(Exit::Failed(e) | Exit::BadInput(e)) = super::report_written(plot_dir(&args.out, None, log_tau)) {
+        // Under the lock, after `compact`: no line is cut.
+        let plotted = plot_dir(&args.out, None, log_tau).map(|p| p.written);
+        if let Err(Exit::Failed(e) | Exit::BadInput(e)) = super::report_written(plotted) {
             failures.push(e);
         }
     }
@@ -245,19 +247,22 @@ pub fn merge(args: &MergeArgs) -> Outcome {
         failures.push(e.to_string());
     }
     for (path, d) in &report.dropped {
-        eprintln!("warning: {} line {}: record dropped, {}", path.display(), d.line, d.why);
+        crate::print::warning(&format!("warning: {} line {}: record dropped, {}", path.display(), d.line, d.why));
     }
+    let identical = match report.identical {
+        0 => String::new(),
+        n => format!(", {} skipped", plural(n, "identical record")),
+    };
     let older = match report.older {
         0 => String::new(),
-        1 => ", 1 older copy left out".into(),
-        n => format!(", {n} older copies left out"),
+        n => format!(", {} left out", plural(n, "older record")),
     };
     let dropped = match report.dropped.len() {
         0 => String::new(),
         n => format!("; dropped {}", plural(n, "damaged record")),
     };
     say!(
-        "merged {} into {} ({} new, {} replaced{older}){dropped}",
+        "merged {} into {} ({} new, {} replaced{identical}{older}){dropped}",
         plural(report.scenes, "scene"),
         args.out.join(RESULTS).display(),
         report.new,
