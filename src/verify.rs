@@ -522,8 +522,10 @@ pub enum AccuracyError {
     Run(#[from] Error),
     /// The target could not be reached within the limits of the refinement.
     #[error(
-        "accuracy {target:e} not reached: estimated relative error {achieved:.3e} at N = {cells}, rtol = {rtol:e} \
-         after {refinements} refinements; {why}"
+        "accuracy {} not reached: estimated relative error {achieved:.3e} at N = {cells}, rtol = {} after \
+         {refinements} refinements; {why}",
+        crate::text::number(*target),
+        crate::text::number(*rtol)
     )]
     Unreachable {
         /// The target.

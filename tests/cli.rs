@@ -703,8 +703,8 @@ fn a_signal_while_writing_leaves_no_temporary_file() {
 }
 
 /// Issue 22, item 9: the temporaries a killed sweep or merge leaves (a rewrite of
-/// `results.jsonl`, a scene's files in `runs/NAME/`, a merge's folder in `runs/`) are removed
-/// by the next sweep or merge there.
+/// `results.jsonl`, the files of a scene not done in `runs/NAME/`, a merge's folder in `runs/`)
+/// are removed by the next sweep or merge there.
 #[test]
 fn a_sweep_or_merge_removes_what_killed_writers_left() {
     let tmp = tempfile::tempdir().unwrap();
@@ -715,7 +715,9 @@ fn a_sweep_or_merge_removes_what_killed_writers_left() {
         let out = tmp.path().join(command);
         let o = out.to_str().unwrap();
         assert!(grainsort(&["sweep", file, "-q", "--out", o]).status.success());
-        let run = out.join("runs").join(&names(&out.join("runs"))[0]);
+        // The folder of a scene killed while its files were written, which has no record.
+        let run = out.join("runs").join("0002-slope_deg=25.0");
+        std::fs::create_dir(&run).unwrap();
         let stale = format!(".grainsort-{ended}-{host}-Xy12Z9");
         let live = format!(".grainsort-{}-{host}-Xy12Z9", std::process::id());
         for dir in [&out, &out.join("runs"), &run] {

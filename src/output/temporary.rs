@@ -60,14 +60,15 @@ fn own_prefix() -> String {
 /// Makes a temporary with `make`, which is given the prefix of its name, and lists it, all
 /// under the lock: a signal handler finds every temporary that exists. Refused once
 /// [`remove_temporaries`] has run (the process is about to die).
-fn make<T>(make: impl FnOnce(&str) -> io::Result<T>, path: impl Fn(&T) -> &Path) -> io::Result<T> {
+fn make<T: AsRef<Path>>(make: impl FnOnce(&str) -> io::Result<T>) -> io::Result<Listed<T>> {
     let mut live = live();
     if live.closed {
         return Err(io::Error::other("interrupted by a signal"));
     }
     let made = make(&own_prefix())?;
-    live.paths.push(path(&made).to_path_buf());
-    Ok(made)
+    let path = made.as_ref().to_path_buf();
+    live.paths.push(path.clone());
+    Ok(Listed { path, item: Some(made) })
 }
 
 fn unlist(live: &mut Live, path: &Path) {
@@ -76,113 +77,105 @@ fn unlist(live: &mut Live, path: &Path) {
     }
 }
 
-/// A temporary file in `dir`, to become a file of the umask's mode (executable for `script`).
-pub(crate) fn file(dir: &Path, script: bool) -> io::Result<TempFile> {
-    let file = make(
-        |prefix| {
-            let mut builder = tempfile::Builder::new();
-            builder.prefix(prefix);
-            // The default 0600 of a temporary file would stay with the file it becomes.
-            #[cfg(unix)]
-            builder.permissions(std::os::unix::fs::PermissionsExt::from_mode(if script { 0o777 } else { 0o666 }));
-            #[cfg(not(unix))]
-            let _ = script;
-            builder.tempfile_in(dir)
-        },
-        |f| f.path(),
-    )?;
-    Ok(TempFile { path: file.path().to_path_buf(), file: Some(file) })
+/// A listed temporary: removed (by `T`'s own drop), and then taken off the list, when dropped
+/// unless it took its place.
+pub(crate) struct Listed<T> {
+    path: PathBuf,
+    /// Taken when it takes its place.
+    item: Option<T>,
 }
 
-/// A listed temporary file: removed, and taken off the list, when dropped unless renamed.
-pub(crate) struct TempFile {
-    path: PathBuf,
-    /// Taken by [`TempFile::persist`] only.
-    file: Option<tempfile::NamedTempFile>,
+impl<T> Listed<T> {
+    /// Where it is.
+    pub(crate) fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// `place` puts it in its place (`Ok`) or fails, in which case it is removed; either way it
+    /// is then off the list. Under the lock, so that a signal handler runs before or after.
+    fn place<R>(mut self, place: impl FnOnce(T, &Path) -> io::Result<R>) -> io::Result<R> {
+        let mut live = live();
+        let item = self.item.take().ok_or_else(|| io::Error::other("a temporary used twice"))?;
+        let placed = place(item, &self.path);
+        unlist(&mut live, &self.path);
+        placed
+    }
+}
+
+impl<T> Drop for Listed<T> {
+    fn drop(&mut self) {
+        let mut live = live();
+        drop(self.item.take());
+        unlist(&mut live, &self.path);
+    }
+}
+
+/// A temporary file, to become a file.
+pub(crate) type TempFile = Listed<tempfile::NamedTempFile>;
+
+/// A temporary file in `dir`, to become a file of the umask's mode (executable for `script`).
+pub(crate) fn file(dir: &Path, script: bool) -> io::Result<TempFile> {
+    make(|prefix| {
+        let mut builder = tempfile::Builder::new();
+        builder.prefix(prefix);
+        // The default 0600 of a temporary file would stay with the file it becomes.
+        #[cfg(unix)]
+        builder.permissions(std::os::unix::fs::PermissionsExt::from_mode(if script { 0o777 } else { 0o666 }));
+        #[cfg(not(unix))]
+        let _ = script;
+        builder.tempfile_in(dir)
+    })
 }
 
 impl TempFile {
     /// The open file.
     pub(crate) fn as_file_mut(&mut self) -> io::Result<&mut fs::File> {
-        self.file.as_mut().map(|f| f.as_file_mut()).ok_or_else(|| io::Error::other("a temporary file renamed"))
+        self.item.as_mut().map(|f| f.as_file_mut()).ok_or_else(|| io::Error::other("a temporary file renamed"))
     }
 
     /// Renames the file to `path`, replacing what is there.
-    pub(crate) fn persist(mut self, path: &Path) -> io::Result<()> {
-        let mut live = live();
-        let file = self.file.take().ok_or_else(|| io::Error::other("a temporary file renamed"))?;
-        // On failure the file comes back in the error and is removed with it, before it is unlisted.
-        let renamed = file.persist(path).map(drop).map_err(|e| e.error);
-        unlist(&mut live, &self.path);
-        renamed
+    pub(crate) fn persist(self, path: &Path) -> io::Result<()> {
+        // On failure the file comes back in the error and is removed with it.
+        self.place(|file, _| file.persist(path).map(drop).map_err(|e| e.error))
     }
 }
 
-impl Drop for TempFile {
-    fn drop(&mut self) {
-        let mut live = live();
-        drop(self.file.take());
-        unlist(&mut live, &self.path);
-    }
-}
+/// A temporary folder, to become a folder.
+pub(crate) type TempFolder = Listed<tempfile::TempDir>;
 
 /// A temporary folder in `dir`.
 pub(crate) fn folder(dir: &Path) -> io::Result<TempFolder> {
-    let made = make(|prefix| tempfile::Builder::new().prefix(prefix).tempdir_in(dir), |d| d.path())?;
-    Ok(TempFolder { path: made.path().to_path_buf(), dir: Some(made) })
-}
-
-/// A listed temporary folder: removed with its contents, and taken off the list, when dropped
-/// unless it took the place of another.
-pub(crate) struct TempFolder {
-    path: PathBuf,
-    /// Taken by [`TempFolder::replace`] only.
-    dir: Option<tempfile::TempDir>,
+    make(|prefix| tempfile::Builder::new().prefix(prefix).tempdir_in(dir))
 }
 
 impl TempFolder {
-    /// The folder.
-    pub(crate) fn path(&self) -> &Path {
-        &self.path
-    }
-
     /// Puts the folder in place of `to`, which may exist: the old folder is first renamed
     /// aside (to a temporary name, removed after), so that `to` is missing only between two
     /// renames, and never while [`remove_temporaries`] runs.
-    pub(crate) fn replace(mut self, to: &Path) -> io::Result<()> {
+    pub(crate) fn replace(self, to: &Path) -> io::Result<()> {
         let parent = to.parent().unwrap_or(Path::new("."));
         let aside = folder(parent)?;
-        let mut live = live();
-        // A directory renames over an empty one.
-        let moved = match fs::rename(to, aside.path()) {
-            Ok(()) => true,
-            Err(e) if e.kind() == io::ErrorKind::NotFound => false,
-            Err(e) => return Err(e),
-        };
-        let placed = fs::rename(&self.path, to);
-        match &placed {
-            // It is `to` now: nothing to remove.
-            Ok(()) => drop(self.dir.take().map(tempfile::TempDir::keep)),
-            Err(_) => {
-                if moved {
-                    let _ = fs::rename(aside.path(), to);
-                }
-                drop(self.dir.take());
+        let aside_path = aside.path().to_path_buf();
+        let placed = self.place(|dir, path| {
+            // A directory renames over an empty one.
+            let moved = match fs::rename(to, &aside_path) {
+                Ok(()) => true,
+                Err(e) if e.kind() == io::ErrorKind::NotFound => false,
+                Err(e) => return Err(e),
+            };
+            let placed = fs::rename(path, to);
+            match &placed {
+                // It is `to` now: nothing to remove.
+                Ok(()) => drop(dir.keep()),
+                // The old folder goes back, and the new one is removed with `dir`.
+                Err(_) if moved => drop(fs::rename(&aside_path, to)),
+                Err(_) => {}
             }
-        }
-        unlist(&mut live, &self.path);
-        drop(live);
+            placed
+        });
         // `aside`, the old folder when it was not put back, is removed by its drop.
         drop(aside);
         placed
-    }
-}
-
-impl Drop for TempFolder {
-    fn drop(&mut self) {
-        let mut live = live();
-        drop(self.dir.take());
-        unlist(&mut live, &self.path);
     }
 }
 
@@ -242,6 +235,7 @@ pub fn remove_stale(dir: &Path) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::output::tests::names;
     use std::io::Write;
 
     /// A pid that no process has: that of a child that has been reaped.
@@ -250,13 +244,6 @@ mod tests {
         let pid = child.id();
         child.wait().unwrap();
         pid
-    }
-
-    fn names(dir: &Path) -> Vec<String> {
-        let mut n: Vec<String> =
-            fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
-        n.sort();
-        n
     }
 
     #[test]

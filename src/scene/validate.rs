@@ -154,29 +154,18 @@ impl Shown for f64 {
     }
 }
 
-impl Shown for usize {
-    fn shown(&self) -> String {
-        self.to_string()
-    }
+/// Integers and booleans as written.
+macro_rules! shown_as_written {
+    ($($t:ty),*) => {$(
+        impl Shown for $t {
+            fn shown(&self) -> String {
+                self.to_string()
+            }
+        }
+    )*};
 }
 
-impl Shown for u32 {
-    fn shown(&self) -> String {
-        self.to_string()
-    }
-}
-
-impl Shown for u64 {
-    fn shown(&self) -> String {
-        self.to_string()
-    }
-}
-
-impl Shown for bool {
-    fn shown(&self) -> String {
-        self.to_string()
-    }
-}
+shown_as_written!(usize, u32, u64, bool);
 
 impl Shown for &str {
     fn shown(&self) -> String {
