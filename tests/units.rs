@@ -53,10 +53,10 @@ fn grains_and_ratios_exclude_each_other_and_ranges_are_in_si_units() {
         assert!(e.contains(&format!("`{ratio}`")) && e.contains("`grains`"), "{e}");
     }
     let e = Scene::from_toml(GRAINS, &["grains.depth=-0.01".into()]).unwrap_err().to_string();
-    assert!(e.contains("`grains.depth`") && e.contains(") m"), "{e}");
+    assert!(e.contains("`grains.depth`") && e.contains("[1e-50, 1e50] m"), "{e}");
     let e = Scene::from_toml(GRAINS, &["grains.density_b=0".into()]).unwrap_err().to_string();
     assert!(e.contains("`grains.density_b`") && e.contains("kg/m³"), "{e}");
-    let e = Scene::from_toml(GRAINS, &["grains.diameter_a=1e60".into()]).unwrap_err().to_string();
+    let e = Scene::from_toml(GRAINS, &["grains.diameter_a=1e49".into()]).unwrap_err().to_string();
     assert!(e.contains("`grains.diameter_a`") && e.contains(" m with grains.diameter_b"), "{e}");
     // Every field but gravity is required.
     let e = Scene::from_toml(&GRAINS.replace("depth = 0.055\n", ""), &[]).unwrap_err().to_string();
