@@ -29,9 +29,9 @@ def test_a_refused_scene_names_its_field(scene, overrides, names):
         assert name in message
     assert "\n" not in message
     assert isinstance(e.value, ValueError)
-    # steady refuses the same scenes with the same message, but for the times and the solver,
-    # which it does not use.
-    if "`time." in message or "`solver." in message:
+    # steady refuses the same scenes with the same message, but for values of the times and the
+    # solver out of range, which it does not use (a scene it cannot read is refused all the same).
+    if "out of range" in message and ("`time." in message or "`solver." in message):
         grainsort.steady(scene, overrides=overrides)
         return
     with pytest.raises(ValueError, match="^" + message.replace("(", r"\(").replace(")", r"\)").replace("[", r"\[")):
