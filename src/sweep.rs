@@ -576,8 +576,10 @@ pub fn parse_records(text: &str) -> Parsed {
             continue;
         }
         let record = serde_json::from_str::<Record>(line).map_err(|e| e.to_string()).and_then(|r| match &r.run_dir {
-            Some(d) if !is_run_dir(d) => Err(format!("run_dir {d:?} is not runs/NAME")),
-            _ if !is_run_dir(&format!("runs/{}", r.key)) => Err(format!("key {:?} is not a plain name", r.key)),
+            Some(d) if !is_run_dir(d) => Err(format!("run_dir {:?} is not runs/NAME", crate::text::echo(d))),
+            _ if !is_run_dir(&format!("runs/{}", r.key)) => {
+                Err(format!("key {:?} is not a plain name", crate::text::echo(&r.key)))
+            }
             _ => Ok(r),
         });
         match record {

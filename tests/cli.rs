@@ -849,6 +849,12 @@ fn plot_names_a_cut_record_and_plots_the_whole_ones() {
     std::fs::write(&results, &first[..first.len() / 2]).unwrap();
     let err = error_line(&grainsort(&["plot", o]), 1);
     assert!(err.contains("results.jsonl line 1: cut short"), "{err}");
+    // A damaged line is named, and what it repeats of the line is short.
+    let mut record: Value = serde_json::from_str(first).unwrap();
+    record["run_dir"] = Value::String("x".repeat(100_000));
+    std::fs::write(&results, format!("{record}\n")).unwrap();
+    let err = error_line(&grainsort(&["plot", o]), 1);
+    assert!(err.contains("line 1: not a record (run_dir \"xxx") && err.len() < 400, "{} characters", err.len());
 }
 
 /// The class of issue 22, item 1: a scene or sweep file is not read into memory whatever its
