@@ -27,7 +27,7 @@
 //! ```
 
 use crate::model::interface_width;
-use crate::scene::{one_line, set_dotted, Scene, SceneError};
+use crate::scene::{set_dotted, toml_error, Scene, SceneError};
 use crate::solver::{Observer, Stats};
 use crate::{simulate_with, CentroidRow, Error, Solution};
 use rayon::prelude::*;
@@ -112,7 +112,7 @@ pub fn is_sweep(table: &toml::Table) -> bool {
 impl Sweep {
     /// Parses a sweep file; [`Sweep::expand`] validates its scenes.
     pub fn from_toml(text: &str) -> Result<Sweep, SweepError> {
-        Sweep::from_table(text.parse().map_err(|e: toml::de::Error| SweepError::Syntax(one_line(&e)))?)
+        Sweep::from_table(text.parse().map_err(|e: toml::de::Error| SweepError::Syntax(toml_error(text, &e)))?)
     }
 
     /// A sweep from the table of a sweep file, with `base` and `axes`; [`Sweep::expand`]
@@ -576,8 +576,10 @@ pub fn parse_records(text: &str) -> Parsed {
             continue;
         }
         let record = serde_json::from_str::<Record>(line).map_err(|e| e.to_string()).and_then(|r| match &r.run_dir {
-            Some(d) if !is_run_dir(d) => Err(format!("run_dir {d:?} is not runs/NAME")),
-            _ if !is_run_dir(&format!("runs/{}", r.key)) => Err(format!("key {:?} is not a plain name", r.key)),
+            Some(d) if !is_run_dir(d) => Err(format!("run_dir {:?} is not runs/NAME", crate::text::echo(d))),
+            _ if !is_run_dir(&format!("runs/{}", r.key)) => {
+                Err(format!("key {:?} is not a plain name", crate::text::echo(&r.key)))
+            }
             _ => Ok(r),
         });
         match record {
