@@ -58,6 +58,7 @@ pub mod run;
 pub mod solver;
 pub mod stress;
 pub mod sweep;
+pub mod text;
 pub mod verify;
 mod warning;
 
@@ -73,9 +74,17 @@ pub use run::{
 pub use sensitivity::{Parameter, Sensitivities};
 pub use solver::{Failure, FailureKind, Method, Observer, Options, Stats};
 pub use verify::{AccuracyReport, ErrorEstimate, EstimateFailure};
-pub use warning::Warning;
+pub use warning::{Allowed, Warning};
 
 /// Version of the SUNDIALS that grainsort was built against, e.g. "6.4.1".
 pub fn sundials_version() -> &'static str {
     solver::cvode::sundials_version()
 }
+
+/// The Rust examples of the README and of the user guide's pages, compiled and run by
+/// `cargo test --doc` so that they stay true.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+#[doc = include_str!("../docs/getting-started.md")]
+#[doc = include_str!("../docs/library.md")]
+pub struct GuideExamples;

@@ -271,7 +271,7 @@ pub fn repeated(params: &[Parameter]) -> Option<Parameter> {
 
 /// A key that names no [`Parameter`].
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown parameter `{0}`: allowed {allowed}", allowed = Parameter::allowed())]
+#[error("unknown parameter `{}`: allowed {allowed}", crate::text::echo(&self.0), allowed = Parameter::allowed())]
 pub struct UnknownParameter(pub String);
 
 impl FromStr for Parameter {
@@ -377,6 +377,22 @@ pub(crate) fn check(prepared: &Prepared, params: &[Parameter]) -> Result<(), Sce
             allowed: "only in a scene that gives [grains] (this one gives the ratios)".into(),
         });
     }
+    // The state and its sensitivities at every output and event (the progress levels and the
+    // stop), held until the run ends, and then their derivatives.
+    let scene = &prepared.scene;
+    let times = prepared.outputs.len() + crate::run::PROGRESS_LEVELS.len() + 2;
+    let held = scene.grid.cells.saturating_mul(times).saturating_mul(params.len() + 1);
+    if !params.is_empty() && held > MAX_SENSITIVITY_VALUES {
+        return Err(SceneError::Range {
+            field: "grid.cells",
+            value: scene.grid.cells.to_string(),
+            allowed: format!(
+                "grid.cells × (the {times} output and event times) × (1 + {} parameters) ≤ {MAX_SENSITIVITY_VALUES} \
+                 with sensitivities, the states and sensitivities held in memory: fewer cells, outputs or parameters",
+                params.len()
+            ),
+        });
+    }
     Ok(())
 }
 
@@ -403,6 +419,11 @@ pub(crate) fn integrate(
     let sensitivities = derive.all(collector.records, &solution);
     (solution, None, Some(sensitivities))
 }
+
+/// Most values a run with sensitivities holds: the state and one sensitivity per parameter at
+/// every output and event, whatever `output.profiles` says (3 × `scene::MAX_PROFILE_VALUES`,
+/// 240 MB, and as much again for their derivatives once the run ends).
+pub const MAX_SENSITIVITY_VALUES: usize = 3 * scene::MAX_PROFILE_VALUES;
 
 /// How every parameter's sensitivity is made from the few that CVODES integrates.
 ///

@@ -175,7 +175,7 @@ pub struct Relative {
 #[non_exhaustive]
 pub enum EstimateFailure {
     /// The comparison run's scene was refused (2N cells past a limit, say).
-    #[error("the comparison run on {cells} cells at rtol {rtol:.1e} is refused: {error}")]
+    #[error("the comparison run on {cells} cells at rtol {} is refused: {error}", crate::text::number(*rtol))]
     Refused {
         /// Its cells.
         cells: usize,
@@ -185,7 +185,7 @@ pub enum EstimateFailure {
         error: SceneError,
     },
     /// The comparison run failed.
-    #[error("the comparison run on {cells} cells at rtol {rtol:.1e} failed: {failure}")]
+    #[error("the comparison run on {cells} cells at rtol {} failed: {failure}", crate::text::number(*rtol))]
     Failed {
         /// Its cells.
         cells: usize,
@@ -618,12 +618,12 @@ impl AccuracyReport {
     pub fn shortfall(&self) -> Option<String> {
         let why = self.limit.as_deref().filter(|_| !self.reached)?;
         Some(format!(
-            "accuracy {:e} not reached: estimated relative error {:.3e} at N = {}, rtol = {:e} after {} \
+            "accuracy {} not reached: estimated relative error {:.3e} at N = {}, rtol = {} after {} \
              refinements; {why}",
-            self.target,
+            crate::text::number(self.target),
             self.achieved.total,
             self.cells,
-            self.rtol,
+            crate::text::number(self.rtol),
             self.steps.len().saturating_sub(1)
         ))
     }

@@ -3,11 +3,13 @@
 //! during every solve, Ctrl-C honoured, and the library's errors as Python exceptions.
 
 mod convert;
+mod executor;
 mod release;
 mod results;
 
 use convert::Refused;
 use grainsort::fit::{FitError, FitOptions, FitProblem};
+use grainsort::scene::Scope;
 use grainsort::sweep::{run_with, Record, Sweep, SweepError};
 use grainsort::verify::Refined;
 use grainsort::{sensitivity_with, simulate_with, steady_state, Error, Parameter, Scene};
@@ -49,8 +51,13 @@ fn refused(e: Refused) -> PyErr {
 }
 
 fn scene_of(scene: Option<&Bound<'_, PyAny>>, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Scene> {
+    scene_for(scene, overrides, Scope::Run)
+}
+
+/// The scene, validated for what `scope` computes.
+fn scene_for(scene: Option<&Bound<'_, PyAny>>, overrides: Option<&Bound<'_, PyDict>>, scope: Scope) -> PyResult<Scene> {
     let table = convert::scene_table(scene, overrides).map_err(refused)?;
-    Scene::from_table(table).map_err(|e| SceneError::new_err(e.to_string()))
+    Scene::from_table_for(table, scope).map_err(|e| SceneError::new_err(e.to_string()))
 }
 
 /// The Python exception of a library error: SceneError, or SolverError with the partial run.
@@ -143,7 +150,8 @@ fn simulate(
 #[pyfunction]
 #[pyo3(signature = (scene=None, *, overrides=None))]
 fn steady(py: Python<'_>, scene: Option<&Bound<'_, PyAny>>, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Steady> {
-    let scene = scene_of(scene, overrides)?;
+    // Its times, solver and profiles over time are not used, so not checked.
+    let scene = scene_for(scene, overrides, Scope::Steady)?;
     match py.detach(|| steady_state(&scene)) {
         Ok(s) => Steady::new(py, s),
         Err(e) => Err(error(py, e)),
@@ -284,6 +292,8 @@ fn _grainsort(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sensitivity, m)?)?;
     m.add_function(wrap_pyfunction!(fit, m)?)?;
     m.add_function(wrap_pyfunction!(_panic_in_solver_thread, m)?)?;
+    m.add_function(wrap_pyfunction!(executor::_sweep_chunks, m)?)?;
+    m.add_function(wrap_pyfunction!(executor::_sweep_chunk, m)?)?;
     m.add_class::<Run>()?;
     m.add_class::<Steady>()?;
     m.add_class::<Sensitivity>()?;

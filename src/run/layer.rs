@@ -94,12 +94,13 @@ impl Layer {
 
     /// The cells where 0.05 < X∞ + ½ < 0.95: the resolution of the sorted interface.
     pub fn interface_cells(&self) -> usize {
-        self.steady.iter().filter(|x| x.abs() < 0.45).count()
+        super::prepared::across_interface(&self.steady)
     }
 
     /// Whether the steady state has an interface between two sorted parts to resolve.
     pub fn saturated(&self) -> bool {
-        self.steady.iter().any(|&x| x < -0.45) && self.steady.iter().any(|&x| x > 0.45)
+        let x = super::prepared::INTERFACE_X;
+        self.steady.iter().any(|&v| v < -x) && self.steady.iter().any(|&v| v > x)
     }
 
     pub fn centroids(&self, x: &[f64]) -> Centroids {

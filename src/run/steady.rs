@@ -35,7 +35,7 @@ pub struct SteadyState {
 
 /// X∞ of docs/model.md §5 on the scene's grid, with C from the continuous conservation integral.
 pub fn steady_state(scene: &Scene) -> Result<SteadyState, SceneError> {
-    scene.validate()?;
+    scene.validate_for(crate::scene::Scope::Steady)?;
     let scene = scene.resolved();
     let physics = &scene.physics;
     let co = physics.coefficients();

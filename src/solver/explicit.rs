@@ -93,7 +93,7 @@ impl<'a, S: System, E: Events> ExplicitFixed<'a, S, E> {
             }
             RhsError::NonFinite => {
                 let message =
-                    format!("the right-hand side failed ({e:?}): is ρ growing faster than it is re-estimated?");
+                    "the right-hand side is not finite: is ρ growing faster than it is re-estimated?".to_string();
                 Failure { kind: FailureKind::ExplicitRhs(e), tau: t, step: self.h, message }
             }
         })

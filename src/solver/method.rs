@@ -236,7 +236,8 @@ impl std::str::FromStr for Configuration {
     type Err = String;
 
     fn from_str(name: &str) -> Result<Self, String> {
-        Configuration::parse(name).ok_or_else(|| format!("unknown method `{name}`: allowed {}", Configuration::names()))
+        let unknown = || format!("unknown method `{}`: allowed {}", crate::text::echo(name), Configuration::names());
+        Configuration::parse(name).ok_or_else(unknown)
     }
 }
 
