@@ -67,7 +67,9 @@ pub use simulate::{
     PROGRESS_LEVELS,
 };
 pub use solver::{Failure, Method, Observer, Options, Stats};
-pub use verify::{estimate, estimate_with, refine, refine_with, verify, verify_with, ErrorEstimate, Verified};
+pub use verify::{
+    estimate, estimate_with, refine, refine_with, verify, verify_with, ErrorEstimate, Verified, VerifyError,
+};
 pub use warning::Warning;
 
 /// Version of the SUNDIALS that grainsort was built against, e.g. "6.4.1".

@@ -172,17 +172,36 @@ pub struct Verified {
     pub estimate: ErrorEstimate,
 }
 
+/// Why [`verify`] gave no verified run: the run failed, or it completed and a comparison run of
+/// its estimate failed, which keeps the completed run.
+#[derive(Debug, thiserror::Error)]
+pub enum VerifyError {
+    /// The run itself failed (a solver failure carries its partial solution), or its scene is invalid.
+    #[error(transparent)]
+    Run(#[from] Error),
+    /// The run completed; a comparison run of its estimate failed.
+    #[error("error estimate failed: {error}; the run itself completed")]
+    Estimate {
+        /// The comparison run's failure: a solver failure carries that run's partial solution.
+        error: Error,
+        /// The completed run, without an estimate.
+        base: Box<Solution>,
+    },
+}
+
 /// Runs `scene` and estimates the error of its results (see the module's documentation).
-pub fn verify(scene: &Scene) -> Result<Verified, Error> {
+pub fn verify(scene: &Scene) -> Result<Verified, VerifyError> {
     verify_with(scene, &mut ())
 }
 
 /// [`verify`], reporting the base run and then each comparison run to `observer`, as
 /// [`crate::simulate_with`] does: its [`Observer::interrupt`] flag stops whichever is under way.
-pub fn verify_with(scene: &Scene, observer: &mut dyn Observer) -> Result<Verified, Error> {
+pub fn verify_with(scene: &Scene, observer: &mut dyn Observer) -> Result<Verified, VerifyError> {
     let solution = simulate_with(scene, observer)?;
-    let estimate = estimate_with(&solution, observer)?;
-    Ok(Verified { solution, estimate })
+    match estimate_with(&solution, observer) {
+        Ok(estimate) => Ok(Verified { solution, estimate }),
+        Err(error) => Err(VerifyError::Estimate { error, base: Box::new(solution) }),
+    }
 }
 
 /// The estimated error of a completed run, from the comparison runs of the module's
@@ -514,12 +533,20 @@ pub struct Refined {
     pub report: AccuracyReport,
 }
 
-/// Why [`refine`] did not return a run.
+/// Why [`refine`] did not return a run. Nothing computed is lost: each variant keeps the last
+/// refined run whose estimate completed, and a failure its own runs.
 #[derive(Debug, thiserror::Error)]
 pub enum AccuracyError {
-    /// A run failed (or the scene is invalid).
-    #[error(transparent)]
-    Run(#[from] Error),
+    /// A run of the refinement failed, or a comparison run of its estimate (or the scene is
+    /// invalid).
+    #[error("refinement failed: {error}")]
+    Run {
+        /// What failed, with what it computed.
+        error: VerifyError,
+        /// The last refined run whose estimate completed, with what was tried up to it; `None`
+        /// when the failure came before any estimate completed.
+        last: Option<Box<Refined>>,
+    },
     /// The target could not be reached within the limits of the refinement.
     #[error(
         "accuracy {target:e} not reached: estimated relative error {achieved:.3e} at N = {cells}, rtol = {rtol:e} \
@@ -541,6 +568,12 @@ pub enum AccuracyError {
         /// The last run and what was tried, kept for the files.
         last: Box<Refined>,
     },
+}
+
+impl From<Error> for AccuracyError {
+    fn from(error: Error) -> AccuracyError {
+        AccuracyError::Run { error: error.into(), last: None }
+    }
 }
 
 /// Refines `scene` — doubling `grid.cells` when the spatial part of the estimate dominates,
@@ -565,8 +598,10 @@ pub fn refine_with(scene: &Scene, target: f64, observer: &mut dyn Observer) -> R
     let mut current = scene.clone();
     current.accuracy = None;
     let mut steps: Vec<RefinementStep> = Vec::new();
+    let mut last: Option<Box<Refined>> = None;
     loop {
-        let verified = verify_with(&current, observer)?;
+        let verified =
+            verify_with(&current, observer).map_err(|error| AccuracyError::Run { error, last: last.take() })?;
         let relative = verified.estimate.worst_relative(&verified.solution);
         let s = &verified.solution.scene;
         steps.push(RefinementStep { cells: s.grid.cells, rtol: s.solver.rtol, relative, refined: None });
@@ -612,6 +647,7 @@ pub fn refine_with(scene: &Scene, target: f64, observer: &mut dyn Observer) -> R
         if let Some(step) = steps.last_mut() {
             step.refined = Some(if grid { "grid" } else { "tolerance" });
         }
+        last = Some(Box::new(Refined { report: report(&steps), verified }));
         current = next;
     }
 }

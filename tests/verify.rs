@@ -192,3 +192,83 @@ fn a_plain_run_says_it_did_not_apply_the_accuracy() {
     let refined = grainsort::refine(&s, 1e-2).unwrap();
     assert!(!refined.verified.solution.warnings.contains(&grainsort::Warning::AccuracyNotApplied));
 }
+
+/// The scene of the failed-comparison tests: N = 20 to τ = 200, with a step budget of the most
+/// steps its own run and (with `estimated`) each comparison run of its estimate take.
+fn budgeted(estimated: bool) -> grainsort::Scene {
+    let mut s = bracket::scene(Model::Dry, 25.0, 20, CellSpacing::Uniform);
+    s.time.end = Some(200.0);
+    s.time.output_count = Some(10);
+    let v = grainsort::verify(&s).unwrap();
+    let runs = v.estimate.runs.iter().map(|r| r.steps).filter(|_| estimated);
+    s.solver.max_steps = runs.chain([v.solution.stats.steps]).max().unwrap();
+    s
+}
+
+/// A comparison run that fails keeps what was computed: `verify` the completed run, `refine`
+/// its last verified run (and the refined run whose estimate failed).
+#[test]
+fn a_failed_comparison_run_keeps_the_completed_runs() {
+    use grainsort::verify::{AccuracyError, VerifyError};
+    // The run fits its budget; its comparison at rtol / 10 takes more steps.
+    let s = budgeted(false);
+    let plain = grainsort::simulate(&s).unwrap();
+    match grainsort::verify(&s) {
+        Err(VerifyError::Estimate { error: grainsort::Error::Solver { failure, partial }, base }) => {
+            assert_eq!(base.x, plain.x);
+            assert_eq!(failure.flag_name(), "CV_TOO_MUCH_WORK");
+            assert!(partial.tau_end < 200.0 && partial.scene.solver.rtol == s.solver.rtol / 10.0);
+        }
+        other => panic!("{other:?}"),
+    }
+    // Enough for N = 20 and its estimate, not for the refined N = 40's comparison on 80 cells.
+    let s = budgeted(true);
+    match grainsort::refine(&s, 1e-4) {
+        Err(AccuracyError::Run { error: VerifyError::Estimate { base, .. }, last: Some(last) }) => {
+            assert_eq!((last.verified.solution.scene.grid.cells, base.scene.grid.cells), (20, 40));
+            assert_eq!(last.report.steps.len(), 1);
+            assert!(last.verified.estimate.z_a.total != 0.0);
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+/// `run --accuracy` writes what was computed when a comparison run fails: the last verified
+/// run with its estimate, or before any, the run itself; and fails with one line.
+#[test]
+fn an_accuracy_whose_comparison_fails_writes_what_was_computed() {
+    for (estimated, cells, estimate) in [(true, 20, true), (false, 20, false)] {
+        let s = budgeted(estimated);
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().to_str().unwrap();
+        let budget = format!("solver.max_steps={}", s.solver.max_steps);
+        let o = grainsort(&[
+            "-q",
+            "run",
+            "--accuracy",
+            "1e-4",
+            "--out",
+            out,
+            "--set",
+            "slope_deg=25",
+            "--set",
+            "grid.cells=20",
+            "--set",
+            "time.end=200",
+            "--set",
+            "time.output_count=10",
+            "--set",
+            &budget,
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{err}");
+        assert!(
+            err.starts_with("error: accuracy 1e-4 not reached: refinement failed:") && err.lines().count() == 1,
+            "{err}"
+        );
+        let s = summary(dir.path());
+        assert_eq!(s["scene"]["grid"]["cells"].as_u64(), Some(cells));
+        assert_eq!(s.get("error_estimate").is_some(), estimate, "{s}");
+        assert_eq!(s["stop_reason"], "end-time");
+    }
+}

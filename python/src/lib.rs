@@ -9,7 +9,7 @@ mod results;
 use convert::Refused;
 use grainsort::fit::{FitError, FitOptions, FitProblem};
 use grainsort::sweep::{run_with, Record, Sweep, SweepError};
-use grainsort::verify::Refined;
+use grainsort::verify::{Refined, VerifyError};
 use grainsort::{sensitivity_with, simulate_with, steady_state, Error, Parameter, Scene};
 use pyo3::create_exception;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
@@ -110,7 +110,10 @@ fn simulate(
     if let Some(target) = scene.accuracy {
         return match released(py, move |flag| grainsort::refine_with(&scene, target, &mut Interrupt(flag)))? {
             Ok(r) => Run::verified(py, r.verified.solution, &r.verified.estimate, Some(&r.report)),
-            Err(grainsort::verify::AccuracyError::Run(e)) => Err(error(py, e)),
+            Err(grainsort::verify::AccuracyError::Run { error: VerifyError::Run(e), .. }) => Err(error(py, e)),
+            Err(grainsort::verify::AccuracyError::Run { error: VerifyError::Estimate { error: e, .. }, .. }) => {
+                Err(error(py, e))
+            }
             Err(e @ grainsort::verify::AccuracyError::Unreachable { .. }) => {
                 let err = AccuracyError::new_err(e.to_string());
                 if let grainsort::verify::AccuracyError::Unreachable { last, .. } = e {

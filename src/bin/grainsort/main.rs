@@ -16,7 +16,7 @@ mod sweep;
 
 use clap::{Args, CommandFactory, Parser, Subcommand};
 use grainsort::output::{plot_dir, prepare, write_run, write_steady, write_verified_run, Contents};
-use grainsort::verify::{AccuracyError, Estimate};
+use grainsort::verify::{AccuracyError, Estimate, VerifyError};
 use grainsort::ErrorEstimate;
 use grainsort::{simulate_with, steady_state, Error, Failure, Scene, Solution, Warning};
 use std::io;
@@ -253,12 +253,30 @@ fn accuracy(scene: &Scene, eps: f64, out: &Path) -> Outcome {
     let (refined, error) = match grainsort::refine(scene, eps) {
         Ok(r) => (r, None),
         Err(e) => {
-            let message = e.to_string();
+            let message = match &e {
+                AccuracyError::Unreachable { .. } => e.to_string(),
+                AccuracyError::Run { .. } => format!("accuracy {eps:e} not reached: {e}"),
+            };
             match e {
-                // The last run is written with what was tried, and the command fails.
-                AccuracyError::Unreachable { last, .. } => (*last, Some(message)),
-                AccuracyError::Run(Error::Scene(e)) => return Err(Exit::BadInput(e.to_string())),
-                AccuracyError::Run(e) => return Err(Exit::Failed(format!("accuracy: {e}"))),
+                // The last verified run is written with what was tried, and the command fails.
+                AccuracyError::Unreachable { last, .. } | AccuracyError::Run { last: Some(last), .. } => {
+                    (*last, Some(message))
+                }
+                AccuracyError::Run { error: VerifyError::Run(Error::Scene(e)), last: None } => {
+                    return Err(Exit::BadInput(e.to_string()))
+                }
+                // Before any estimate completed: what the first run computed is written.
+                AccuracyError::Run { error, last: None } => {
+                    let (solution, failure) = match &error {
+                        VerifyError::Run(Error::Solver { failure, partial }) => (&**partial, Some(failure)),
+                        VerifyError::Estimate { base, .. } => (&**base, None),
+                        VerifyError::Run(Error::Scene(_)) => return Err(Exit::Failed(message)),
+                    };
+                    let written = write_run(out, solution, failure);
+                    print_summary(solution, failure);
+                    report_written(with_plots(written, solution, out))?;
+                    return Err(Exit::Failed(format!("{message}; what it computed was written")));
+                }
             }
         }
     };
