@@ -36,7 +36,8 @@
 //! band Jacobian), [`solver`] (the [`solver::Problem`] trait, CVODE and the executor),
 //! [`scene`] (validated configuration), [`mod@sensitivity`] (forward sensitivities), [`mod@fit`] (calibration to measurements), [`sweep`] (parameter studies), [`stress`] (the
 //! stability grid), [`compare`] (one scene with several methods, measured against a tight
-//! reference), [`mod@verify`] (error estimates of a run, and refinement to an accuracy) and [`output`] (files).
+//! reference), [`mod@verify`] (error estimates of a run, and refinement to an accuracy), [`output`] (files) and
+//! [`input`] (the scene and sweep files a user names, read within a size).
 
 #![warn(missing_docs)]
 #![deny(unsafe_code)]
@@ -45,6 +46,7 @@ pub mod compare;
 pub mod discretise;
 mod error;
 pub mod fit;
+pub mod input;
 pub mod model;
 pub mod output;
 pub mod scene;
@@ -56,7 +58,7 @@ pub mod sweep;
 pub mod verify;
 mod warning;
 
-pub use error::Error;
+pub use error::{Error, FailureRecord};
 pub use fit::{fit, FitError, FitOptions, FitProblem, FitResult};
 pub use model::{CoefficientSet, Coefficients, Model, Physics};
 pub use ndarray;

@@ -12,28 +12,46 @@
 //! that an interrupted sweep resumes by skipping the keys already in its results, and
 //! shards run on different machines merge without duplicates.
 //!
-//! [`run`] computes points in parallel ([`run_with`] with an observer per run) and [`Record::new`] turns each result into the line
+//! A sweep has at most [`MAX_SCENES`] scenes, and none of them is held before it runs: a range
+//! axis keeps its four numbers, not its values, and [`Sweep::point`] makes the scene of one
+//! index. [`Sweep::plan`] ([`Sweep::keyed`], then [`Keyed::plan`]) checks what can be checked before the first scene (the first scene
+//! and the last value of every axis validated, and every scene of the shard deserialised and
+//! keyed, about 5 µs of CPU each: a repeated scene is refused there) and finds what is left to run;
+//! [`run`] validates each scene when its turn comes and computes the scenes in parallel
+//! ([`run_with`] with an observer per run). [`Record::new`] turns each result into the line
 //! `results.jsonl` holds, without touching a file: `output` keeps the files.
 //!
 //! ```
 //! use grainsort::sweep::{self, Record, Sweep};
 //!
 //! let sweep = Sweep::from_toml("[base]\ngrid.cells = 20\ntime.end = 50.0\n[axes]\nslope_deg = [24.0, 26.0]")?;
-//! let points = sweep.expand()?;
-//! let records: Vec<Record> = sweep::run(&points, |point, result| Record::new(point, &result));
-//! assert!(records.iter().all(|r| r.is_ok()));
-//! assert_eq!(records[1].parameters["slope_deg"], 26.0);
+//! let plan = sweep.plan(None, &[], false, None)?;
+//! let ran = sweep::run(&sweep, &plan.todo, |point, result| Record::new(point, &result));
+//! assert!(ran.results.iter().all(|r| r.is_ok()));
+//! assert_eq!(ran.results[1].parameters["slope_deg"], 26.0);
 //! # Ok::<(), grainsort::sweep::SweepError>(())
 //! ```
 
+use crate::error::FailureRecord;
 use crate::model::interface_width;
 use crate::scene::{one_line, set_dotted, Scene, SceneError};
 use crate::solver::{Observer, Stats};
 use crate::{simulate_with, CentroidRow, Error, Solution};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use std::borrow::Borrow;
 use std::collections::{BTreeMap, HashMap, HashSet};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+/// Most scenes one sweep may have. Before its first scene a sweep keys every scene it will run
+/// (about 5 µs of CPU and 16 bytes each: 50 s and 160 MB at this size), and each scene leaves a
+/// line of `results.jsonl` (about 1 kB) and a folder, which a merge reads back whole: 10 GB and
+/// 10⁷ folders at this size, as much as one node's disk and memory sensibly hold. It covers the
+/// 10⁶–10⁷ scenes of the largest cluster studies; a larger study is several sweep files.
+pub const MAX_SCENES: usize = 10_000_000;
+
+/// Most threads a sweep (or `grainsort stress`) runs on, the `jobs` of the command line and of
+/// Python: as many as the largest nodes have cores. At least 1; absent means one per core.
+pub const MAX_JOBS: usize = 4096;
 
 /// Why a sweep file was refused. Each message is one line naming the table or axis.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -57,7 +75,18 @@ pub enum SweepError {
         /// What is wrong.
         why: String,
     },
-    /// One scene of the product is invalid.
+    /// The product of the axes has more than [`MAX_SCENES`] scenes.
+    #[error(
+        "sweep axes {axes} give {scenes} scenes, more than the {MAX_SCENES} one sweep may have: split the study \
+         into several sweep files"
+    )]
+    TooLarge {
+        /// Each axis with its count, `slope_deg (1000000) × alpha (1000000)`.
+        axes: String,
+        /// The product, or `more than 3.4e38`.
+        scenes: String,
+    },
+    /// One scene of the product is invalid, or repeats an earlier one.
     #[error("sweep scene {assignment}: {source}")]
     Scene {
         /// The axis values that gave it, `key = value, …`.
@@ -71,6 +100,9 @@ pub enum SweepError {
     /// `--shard auto` outside a SLURM array job, or with an array it cannot split evenly.
     #[error("--shard auto: {0}")]
     Slurm(String),
+    /// The interrupt flag given to [`Sweep::plan`] was set.
+    #[error("sweep interrupted")]
+    Interrupted,
 }
 
 /// One parameter axis: a scene key and the values it takes.
@@ -79,7 +111,70 @@ pub struct Axis {
     /// Dotted scene key, e.g. `slope_deg` or `grid.cells`.
     pub key: String,
     /// Its values, in order.
-    pub values: Vec<toml::Value>,
+    pub values: Values,
+}
+
+/// The values of an axis: a list as given, or a range whose values are computed when asked for.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Values {
+    /// The values as listed.
+    List(Vec<toml::Value>),
+    /// `{ from, to, count[, spacing] }`.
+    Range(Range),
+}
+
+/// `{ from, to, count[, spacing = "linear" | "log"] }`: `count` values from `from` to `to`,
+/// evenly or geometrically spaced; integer ends give rounded integers (for keys such as
+/// `grid.cells`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Range {
+    /// The first value.
+    pub from: f64,
+    /// The last value.
+    pub to: f64,
+    /// How many, in [1, [`MAX_SCENES`]].
+    pub count: usize,
+    /// Geometric spacing.
+    pub log: bool,
+    /// Both ends are integers: the values are rounded to integers.
+    pub integer: bool,
+}
+
+impl Range {
+    /// Value `k` (from 0) of the range; `k` at least `count` gives the last.
+    pub fn get(&self, k: usize) -> toml::Value {
+        let s = if self.count <= 1 { 0.0 } else { k.min(self.count - 1) as f64 / (self.count - 1) as f64 };
+        let v =
+            if self.log { self.from * (self.to / self.from).powf(s) } else { self.from + (self.to - self.from) * s };
+        if self.integer {
+            toml::Value::Integer(v.round() as i64)
+        } else {
+            toml::Value::Float(v)
+        }
+    }
+}
+
+impl Values {
+    /// How many values.
+    pub fn len(&self) -> usize {
+        match self {
+            Values::List(list) => list.len(),
+            Values::Range(r) => r.count,
+        }
+    }
+
+    /// Never true for an axis of a parsed sweep.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Value `k` (from 0), if there is one.
+    pub fn get(&self, k: usize) -> Option<toml::Value> {
+        match self {
+            Values::List(list) => list.get(k).cloned(),
+            Values::Range(r) => (k < r.count).then(|| r.get(k)),
+        }
+    }
 }
 
 /// A parsed sweep file.
@@ -98,7 +193,8 @@ pub struct Point {
     pub index: usize,
     /// The axis values of this scene, in the order of the axes.
     pub parameters: serde_json::Map<String, serde_json::Value>,
-    /// The validated scene.
+    /// The validated scene; not validated only where [`run_with`] hands a point over with the
+    /// result `Err(Error::Scene(_))`, the scene's refusal.
     pub scene: Scene,
     /// Stable identity: a hash of the resolved scene.
     pub key: String,
@@ -109,14 +205,31 @@ pub fn is_sweep(table: &toml::Table) -> bool {
     table.contains_key("base") || table.contains_key("axes")
 }
 
+/// What is left to do of a sweep, or of one shard of it: [`Sweep::plan`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plan {
+    /// Scenes in the sweep.
+    pub total: usize,
+    /// Scenes in the shard (every scene without one).
+    pub shard_scenes: usize,
+    /// The indices of the shard's scenes to run, in order.
+    pub todo: Vec<usize>,
+    /// Scenes of the shard whose record is kept: done, not run again.
+    pub done: usize,
+    /// Of those, the scenes whose record is a failure.
+    pub failed: usize,
+    /// Records given that belong to no scene of the sweep.
+    pub strangers: usize,
+}
+
 impl Sweep {
-    /// Parses a sweep file; [`Sweep::expand`] validates its scenes.
+    /// Parses a sweep file; [`Sweep::plan`] and [`Sweep::point`] validate its scenes.
     pub fn from_toml(text: &str) -> Result<Sweep, SweepError> {
         Sweep::from_table(text.parse().map_err(|e: toml::de::Error| SweepError::Syntax(one_line(&e)))?)
     }
 
-    /// A sweep from the table of a sweep file, with `base` and `axes`; [`Sweep::expand`]
-    /// validates its scenes.
+    /// A sweep from the table of a sweep file, with `base` and `axes`, of at most
+    /// [`MAX_SCENES`] scenes; [`Sweep::plan`] and [`Sweep::point`] validate its scenes.
     pub fn from_table(mut table: toml::Table) -> Result<Sweep, SweepError> {
         let mut take = |name: &str| match table.remove(name) {
             None => Ok(toml::Table::new()),
@@ -140,60 +253,260 @@ impl Sweep {
             });
         }
         let axes = axes_table.into_iter().map(|(key, v)| Axis::parse(key, v)).collect::<Result<_, _>>()?;
-        Ok(Sweep { base, axes })
+        let sweep = Sweep { base, axes };
+        sweep.scenes()?;
+        Ok(sweep)
     }
 
-    /// Number of scenes in the product.
-    pub fn len(&self) -> usize {
-        self.axes.iter().map(|a| a.values.len()).product()
-    }
-
-    /// Never true: every axis has at least one value.
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
-
-    /// Every scene of the product, validated, in order (the first axis varies slowest).
-    pub fn expand(&self) -> Result<Vec<Point>, SweepError> {
-        let mut points = Vec::with_capacity(self.len());
-        let mut seen = HashSet::new();
-        for index in 0..self.len() {
-            let mut table = self.base.clone();
-            let mut parameters = serde_json::Map::new();
-            let mut assignment = Vec::new();
-            let mut rest = index;
-            for (a, stride) in self.axes.iter().zip(self.strides()) {
-                let value = &a.values[rest / stride];
-                rest %= stride;
-                set_dotted(&mut table, &a.key, value.clone())
-                    .map_err(|why| SweepError::Axis { axis: a.key.clone(), why })?;
-                parameters.insert(a.key.clone(), serde_json::to_value(value).expect("TOML values are JSON values"));
-                assignment.push(format!("{} = {value}", a.key));
+    /// The number of scenes, the product of the axes' counts; an error naming each axis with
+    /// its count when it is more than [`MAX_SCENES`].
+    pub fn scenes(&self) -> Result<usize, SweepError> {
+        let product = self.axes.iter().try_fold(1usize, |n, a| n.checked_mul(a.values.len()));
+        match product {
+            Some(n) if n <= MAX_SCENES => Ok(n),
+            _ => {
+                let exact = self.axes.iter().try_fold(1u128, |n, a| n.checked_mul(a.values.len() as u128));
+                Err(SweepError::TooLarge {
+                    axes: self
+                        .axes
+                        .iter()
+                        .map(|a| format!("{} ({})", a.key, a.values.len()))
+                        .collect::<Vec<_>>()
+                        .join(" × "),
+                    scenes: exact.map_or(format!("more than {:.1e}", u128::MAX as f64), |n| n.to_string()),
+                })
             }
-            let assignment = assignment.join(", ");
-            let scene = Scene::from_table(table)
-                .map_err(|source| SweepError::Scene { assignment: assignment.clone(), source })?;
-            let key = scene_key(&scene);
-            if !seen.insert(key.clone()) {
-                return Err(SweepError::Scene {
-                    assignment,
-                    source: SceneError::Field {
-                        field: ".".into(),
-                        message: "the same scene as an earlier one of the sweep".into(),
-                    },
-                });
-            }
-            points.push(Point { index, parameters, scene, key });
         }
-        Ok(points)
     }
 
+    /// The scene at `index` of the product (the first axis varies slowest), validated.
+    pub fn point(&self, index: usize) -> Result<Point, SweepError> {
+        let (point, assignment) = self.unvalidated(index)?;
+        point.scene.validate().map_err(|source| SweepError::Scene { assignment, source })?;
+        Ok(point)
+    }
+
+    /// The point at `index`, its scene deserialised but not validated, and its assignment
+    /// (`key = value, …`) for errors.
+    fn unvalidated(&self, index: usize) -> Result<(Point, String), SweepError> {
+        let mut parameters = serde_json::Map::new();
+        let mut assignment = Vec::new();
+        let table = self.table(index, |key, value| {
+            assignment.push(format!("{key} = {value}"));
+            parameters.insert(key.to_string(), serde_json::to_value(value).expect("TOML values are JSON values"));
+        })?;
+        let assignment = assignment.join(", ");
+        let scene = Scene::deserialize_table(table)
+            .map_err(|source| SweepError::Scene { assignment: assignment.clone(), source })?;
+        let key = format!("{:016x}", scene_hash(&scene));
+        Ok((Point { index, parameters, scene, key }, assignment))
+    }
+
+    /// The scene table at `index`, each axis key and value shown to `label` as it is set.
+    fn table(&self, index: usize, mut label: impl FnMut(&str, &toml::Value)) -> Result<toml::Table, SweepError> {
+        let total = self.scenes()?;
+        let mut table = self.base.clone();
+        let mut rest = index;
+        for (a, stride) in self.axes.iter().zip(self.strides()) {
+            let value = a.values.get(rest / stride).ok_or_else(|| SweepError::Axis {
+                axis: a.key.clone(),
+                why: format!("no scene {index} in a sweep of {total}"),
+            })?;
+            rest %= stride;
+            label(&a.key, &value);
+            set_dotted(&mut table, &a.key, value).map_err(|why| SweepError::Axis { axis: a.key.clone(), why })?;
+        }
+        Ok(table)
+    }
+
+    /// The hash of [`Point::key`] of the scene at `index`, without validating it; the error
+    /// names the scene's axis values.
+    fn key_hash(&self, index: usize) -> Result<u64, SweepError> {
+        match Scene::deserialize_table(self.table(index, |_, _| ())?) {
+            Ok(scene) => Ok(scene_hash(&scene)),
+            Err(_) => self.unvalidated(index).map(|(point, _)| scene_hash(&point.scene)),
+        }
+    }
+
+    /// How many scenes of the product each value of each axis spans.
     fn strides(&self) -> Vec<usize> {
         let mut strides: Vec<usize> =
             self.axes.iter().rev().scan(1, |s, a| Some(std::mem::replace(s, *s * a.values.len()))).collect();
         strides.reverse();
         strides
     }
+
+    /// What is left to run of `shard` (every scene without one), given the records already
+    /// `done`: [`Sweep::keyed`], then [`Keyed::plan`].
+    pub fn plan(
+        &self,
+        shard: Option<Shard>,
+        done: &[Record],
+        retry_failed: bool,
+        interrupt: Option<&AtomicBool>,
+    ) -> Result<Plan, SweepError> {
+        self.keyed(shard, interrupt)?.plan(done, retry_failed, interrupt)
+    }
+
+    /// The scenes of `shard` (every scene without one), checked as far as they can be without
+    /// running them, on rayon's current pool:
+    ///
+    /// - the first scene and the last value of every axis (the other axes at their first) are
+    ///   validated, so that a bad base or a value out of range is refused at once;
+    /// - every scene of the shard is deserialised and keyed (about 5 µs of CPU each, on all
+    ///   the pool's threads): a scene that repeats an earlier one of the shard, or whose values
+    ///   do not make a scene, is refused naming its axis values. The other scenes are validated
+    ///   when they run ([`run_with`]).
+    ///
+    /// Setting `interrupt` stops it with [`SweepError::Interrupted`] within one scene per thread.
+    pub fn keyed(&self, shard: Option<Shard>, interrupt: Option<&AtomicBool>) -> Result<Keyed<'_>, SweepError> {
+        let total = self.scenes()?;
+        let mut edges: Vec<usize> =
+            self.strides().iter().zip(&self.axes).map(|(s, a)| s * a.values.len().saturating_sub(1)).collect();
+        edges.push(0);
+        edges.sort_unstable();
+        edges.dedup();
+        for &i in &edges {
+            self.point(i)?;
+        }
+        let shard = shard.unwrap_or(Shard { k: 1, n: 1 });
+        let keys = key_pass(shard.count(total), interrupt, |j| self.key_hash(shard.index(j)))?;
+        if let Some((first, again)) = first_repeat(&keys) {
+            let (_, assignment) = self.unvalidated(shard.index(again))?;
+            let (_, earlier) = self.unvalidated(shard.index(first))?;
+            return Err(SweepError::Scene {
+                assignment,
+                source: SceneError::Field {
+                    field: ".".into(),
+                    message: format!("the same scene as scene {} ({earlier})", shard.index(first)),
+                },
+            });
+        }
+        Ok(Keyed { sweep: self, shard, total, keys })
+    }
+}
+
+/// The scenes of a shard of a sweep, checked and keyed: [`Sweep::keyed`].
+#[derive(Debug, Clone)]
+pub struct Keyed<'s> {
+    sweep: &'s Sweep,
+    shard: Shard,
+    total: usize,
+    /// The hash of each scene's key, in the shard's order.
+    keys: Vec<u64>,
+}
+
+impl Keyed<'_> {
+    /// Scenes in the sweep.
+    pub fn total(&self) -> usize {
+        self.total
+    }
+
+    /// What is left to run, given the records already `done` (those that are failures run again
+    /// with `retry_failed`). A record belongs to the sweep when its key is a scene's; the other
+    /// shards' scenes are keyed only while some record has not been found among the shard's.
+    pub fn plan(
+        &self,
+        done: &[Record],
+        retry_failed: bool,
+        interrupt: Option<&AtomicBool>,
+    ) -> Result<Plan, SweepError> {
+        let (shard, total) = (self.shard, self.total);
+        // The newest record of each key.
+        let mut records: HashMap<u64, &Record> = HashMap::new();
+        for r in done {
+            let Some(key) = parse_key(&r.key) else { continue };
+            match records.get(&key) {
+                Some(kept) if !r.is_newer(kept) => {}
+                _ => {
+                    records.insert(key, r);
+                }
+            }
+        }
+        let (mut todo, mut kept, mut failed) = (Vec::new(), 0, 0);
+        let mut belong: HashSet<u64> = HashSet::new();
+        for (j, key) in self.keys.iter().enumerate() {
+            match records.get(key) {
+                Some(r) if r.is_ok() || !retry_failed => {
+                    kept += 1;
+                    failed += usize::from(!r.is_ok());
+                    belong.insert(*key);
+                }
+                Some(_) => {
+                    belong.insert(*key);
+                    todo.push(shard.index(j));
+                }
+                None => todo.push(shard.index(j)),
+            }
+        }
+        // The other shards' scenes, a slice at a time, while a record has not been found.
+        let mut start = 0;
+        while shard.n > 1 && start < total && belong.len() < records.len() {
+            let slice: Vec<usize> = (start..total.min(start + (1 << 16))).filter(|&i| !shard.has(i)).collect();
+            start += 1 << 16;
+            let found = key_pass(slice.len(), interrupt, |j| self.sweep.key_hash(slice[j]))?;
+            belong.extend(found.into_iter().filter(|k| records.contains_key(k)));
+        }
+        let strangers = done.iter().filter(|r| !parse_key(&r.key).is_some_and(|k| belong.contains(&k))).count();
+        Ok(Plan { total, shard_scenes: self.keys.len(), todo, done: kept, failed, strangers })
+    }
+}
+
+/// `key(j)` for every j in 0..count, on rayon's current pool; the error of the lowest `j` that
+/// fails (every lower one computed, as a loop would), or [`SweepError::Interrupted`].
+fn key_pass(
+    count: usize,
+    interrupt: Option<&AtomicBool>,
+    key: impl Fn(usize) -> Result<u64, SweepError> + Sync,
+) -> Result<Vec<u64>, SweepError> {
+    let mut keys = vec![0u64; count];
+    let lowest = AtomicUsize::new(usize::MAX);
+    let errors = std::sync::Mutex::new(Vec::new());
+    let stopped = || interrupt.is_some_and(|f| f.load(Ordering::Relaxed));
+    keys.par_iter_mut().enumerate().for_each(|(j, out)| {
+        if j > lowest.load(Ordering::Relaxed) || stopped() {
+            return;
+        }
+        match key(j) {
+            Ok(k) => *out = k,
+            Err(e) => {
+                lowest.fetch_min(j, Ordering::Relaxed);
+                errors.lock().unwrap_or_else(|e| e.into_inner()).push((j, e));
+            }
+        }
+    });
+    if stopped() {
+        return Err(SweepError::Interrupted);
+    }
+    let errors = errors.into_inner().unwrap_or_else(|e| e.into_inner());
+    match errors.into_iter().min_by_key(|(j, _)| *j) {
+        Some((_, e)) => Err(e),
+        None => Ok(keys),
+    }
+}
+
+/// The hash a [`Point::key`] is the hex of: 16 lower-case hex digits.
+fn parse_key(key: &str) -> Option<u64> {
+    let hex = key.len() == 16 && key.bytes().all(|b| b.is_ascii_digit() || (b'a'..=b'f').contains(&b));
+    hex.then(|| u64::from_str_radix(key, 16).ok()).flatten()
+}
+
+/// The first position that repeats an earlier key, with that earlier one's.
+fn first_repeat(keys: &[u64]) -> Option<(usize, usize)> {
+    let mut sorted = keys.to_vec();
+    sorted.par_sort_unstable();
+    let repeated: HashSet<u64> = sorted.windows(2).filter(|w| w[0] == w[1]).map(|w| w[0]).collect();
+    if repeated.is_empty() {
+        return None;
+    }
+    let mut first: HashMap<u64, usize> = HashMap::new();
+    for (j, k) in keys.iter().enumerate().filter(|(_, k)| repeated.contains(k)) {
+        if let Some(&i) = first.get(k) {
+            return Some((i, j));
+        }
+        first.insert(*k, j);
+    }
+    None
 }
 
 impl Axis {
@@ -201,17 +514,16 @@ impl Axis {
         let bad = |why: String| SweepError::Axis { axis: key.clone(), why };
         let values = match value {
             toml::Value::Array(list) if list.is_empty() => return Err(bad("empty list of values".into())),
-            toml::Value::Array(list) => list,
-            toml::Value::Table(range) => range_values(range).map_err(bad)?,
+            toml::Value::Array(list) => Values::List(list),
+            toml::Value::Table(range) => Values::Range(parse_range(range).map_err(bad)?),
             v => return Err(bad(format!("expected a list of values or {{ from, to, count }}, got {}", v.type_str()))),
         };
         Ok(Axis { key, values })
     }
 }
 
-/// The values of `{ from, to, count[, spacing = "linear" | "log"] }`. Integer ends give
-/// rounded integers (for keys such as `grid.cells`).
-fn range_values(mut range: toml::Table) -> Result<Vec<toml::Value>, String> {
+/// A range `{ from, to, count[, spacing] }`, checked: its values are distinct.
+fn parse_range(mut range: toml::Table) -> Result<Range, String> {
     let mut number = |name: &str| match range.remove(name) {
         Some(toml::Value::Float(v)) if v.is_finite() => Ok((v, false)),
         Some(toml::Value::Integer(v)) => Ok((v as f64, true)),
@@ -221,8 +533,12 @@ fn range_values(mut range: toml::Table) -> Result<Vec<toml::Value>, String> {
     let (from, from_int) = number("from")?;
     let (to, to_int) = number("to")?;
     let count = match range.remove("count") {
-        Some(toml::Value::Integer(n)) if (1..=1_000_000).contains(&n) => n as usize,
-        Some(v) => return Err(format!("range `count` = {v} is out of range: allowed an integer in [1, 1000000]")),
+        Some(toml::Value::Integer(n)) if n >= 1 && n as u64 <= MAX_SCENES as u64 => n as usize,
+        Some(v) => {
+            return Err(format!(
+            "range `count` = {v} is out of range: allowed an integer in [1, {MAX_SCENES}], the most scenes of a sweep"
+        ))
+        }
         None => return Err("range needs `count`".into()),
     };
     let log = match range.remove("spacing") {
@@ -240,33 +556,38 @@ fn range_values(mut range: toml::Table) -> Result<Vec<toml::Value>, String> {
     if log && (from <= 0.0 || to <= 0.0) {
         return Err("log spacing needs from > 0 and to > 0".into());
     }
-    let at = |k: usize| {
-        let s = if count == 1 { 0.0 } else { k as f64 / (count - 1) as f64 };
-        if log {
-            from * (to / from).powf(s)
-        } else {
-            from + (to - from) * s
-        }
-    };
-    let values: Vec<toml::Value> = (0..count)
-        .map(
-            |k| if from_int && to_int { toml::Value::Integer(at(k).round() as i64) } else { toml::Value::Float(at(k)) },
-        )
-        .collect();
-    if values.windows(2).any(|w| w[0] == w[1]) {
-        return Err(format!("integer range from {from} to {to} has fewer than {count} distinct values"));
+    let range = Range { from, to, count, log, integer: from_int && to_int };
+    // Value by value, without holding them: at most MAX_SCENES comparisons.
+    if (1..count).any(|k| range.get(k - 1) == range.get(k)) {
+        let kind = if range.integer { "integer range" } else { "range" };
+        return Err(format!("{kind} from {from} to {to} has fewer than {count} distinct values"));
     }
-    Ok(values)
+    Ok(range)
 }
 
 /// A stable identity of a scene: FNV-1a (64 bit) of its resolved scene as JSON, in hex.
 /// `output.plots` is left out: plots do not change the results.
 pub fn scene_key(scene: &Scene) -> String {
+    format!("{:016x}", scene_hash(scene))
+}
+
+/// The hash of [`scene_key`], written into as the JSON is, without holding the text.
+fn scene_hash(scene: &Scene) -> u64 {
+    struct Fnv(u64);
+    impl std::io::Write for Fnv {
+        fn write(&mut self, bytes: &[u8]) -> std::io::Result<usize> {
+            self.0 = bytes.iter().fold(self.0, |h, &b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3));
+            Ok(bytes.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
     let mut scene = scene.resolved();
     scene.output.plots = false;
-    let text = serde_json::to_string(&scene).expect("a scene serialises");
-    let hash = text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3));
-    format!("{hash:016x}")
+    let mut hash = Fnv(0xcbf2_9ce4_8422_2325);
+    serde_json::to_writer(&mut hash, &scene).expect("a scene serialises");
+    hash.0
 }
 
 /// A shard `K/N` (1 ≤ K ≤ N): the points whose index is K − 1 modulo N.
@@ -294,7 +615,22 @@ impl std::str::FromStr for Shard {
 impl Shard {
     /// Whether this shard runs `point`.
     pub fn contains(&self, point: &Point) -> bool {
-        point.index % self.n == self.k - 1
+        self.has(point.index)
+    }
+
+    /// Whether this shard runs the scene at `index`.
+    pub fn has(&self, index: usize) -> bool {
+        index % self.n == self.k - 1
+    }
+
+    /// How many of `total` scenes the shard runs.
+    pub fn count(&self, total: usize) -> usize {
+        total.saturating_sub(self.k - 1).div_ceil(self.n)
+    }
+
+    /// The index of the shard's `j`-th scene (from 0).
+    pub fn index(&self, j: usize) -> usize {
+        self.k - 1 + j * self.n
     }
 
     /// The shard of this task of a SLURM job array, from the variables SLURM sets in each
@@ -384,21 +720,28 @@ pub struct Record {
     /// this field, which count as older than any other.
     #[serde(default)]
     pub finished: Option<String>,
-    /// The solver failure, if any.
-    pub failure: Option<String>,
+    /// Why the scene failed, typed as `summary.json`'s `failure` ([`FailureRecord`]); `None`
+    /// for a scene that ran to its stop. Records written before it was typed hold a sentence,
+    /// which reads back as one of kind `unknown`.
+    pub failure: Option<FailureRecord>,
     /// Warnings about the physics or the request.
     pub warnings: Vec<String>,
 }
 
 impl Record {
-    /// The record of a point's run. A point is a validated scene, but a run can still find its
-    /// numbers not computable (a non-finite solution): that record has the status
-    /// [`RecordStatus::NotComputable`], the reason in `failure`, and no figures (zeros, empty progress).
+    /// The record of a point's run. A run can still find its numbers not computable (a
+    /// non-finite solution), and a scene of [`run_with`] can be refused when it is validated:
+    /// those records have the status [`RecordStatus::NotComputable`] or
+    /// [`RecordStatus::InvalidScene`], the typed reason in `failure`, and no figures (zeros,
+    /// empty progress).
     pub fn new(point: &Point, result: &Result<Solution, Error>) -> Record {
-        let (solution, stop_reason, failure) = match result {
-            Ok(s) => (s, Some(s.stop.kind().to_string()), None),
-            Err(e @ Error::Solver { partial, .. }) => (&**partial, None, Some(e.to_string())),
-            Err(e @ Error::Scene(_)) => return Record::not_computable(point, e.to_string()),
+        let (solution, stop_reason, status) = match result {
+            Ok(s) => (s, Some(s.stop.kind().to_string()), RecordStatus::Ok),
+            Err(Error::Solver { partial, .. }) => (&**partial, None, RecordStatus::SolverFailure),
+            Err(e @ Error::Scene(SceneError::NotComputable { .. })) => {
+                return Record::without_figures(point, RecordStatus::NotComputable, e)
+            }
+            Err(e @ Error::Scene(_)) => return Record::without_figures(point, RecordStatus::InvalidScene, e),
         };
         let final_centroids = solution.centroids.last().copied();
         Record {
@@ -406,7 +749,7 @@ impl Record {
             index: point.index,
             parameters: point.parameters.clone(),
             run_dir: None,
-            status: if failure.is_none() { RecordStatus::Ok } else { RecordStatus::SolverFailure },
+            status,
             stop_reason,
             tau_end: solution.tau_end,
             t_progress: solution.t_progress(),
@@ -418,18 +761,18 @@ impl Record {
             stats: solution.stats,
             wall_seconds: solution.wall_seconds,
             finished: now(),
-            failure,
+            failure: result.as_ref().err().map(FailureRecord::from),
             warnings: solution.warnings.iter().map(|w| w.to_string()).collect(),
         }
     }
 
-    fn not_computable(point: &Point, why: String) -> Record {
+    fn without_figures(point: &Point, status: RecordStatus, error: &Error) -> Record {
         Record {
             key: point.key.clone(),
             index: point.index,
             parameters: point.parameters.clone(),
             run_dir: None,
-            status: RecordStatus::NotComputable,
+            status,
             stop_reason: None,
             tau_end: 0.0,
             t_progress: Default::default(),
@@ -441,7 +784,7 @@ impl Record {
             stats: Stats::default(),
             wall_seconds: 0.0,
             finished: now(),
-            failure: Some(why),
+            failure: Some(error.into()),
             warnings: Vec::new(),
         }
     }
@@ -459,8 +802,8 @@ impl Record {
     }
 }
 
-/// How a sweep's scene ended, [`Record::status`]; in `results.jsonl` as "ok", "solver-failure"
-/// or "not-computable".
+/// How a sweep's scene ended, [`Record::status`]; in `results.jsonl` as "ok", "solver-failure",
+/// "not-computable" or "invalid-scene".
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 #[non_exhaustive]
@@ -471,6 +814,9 @@ pub enum RecordStatus {
     SolverFailure,
     /// The solution was not finite: a failure that a rerun repeats, and a record without figures.
     NotComputable,
+    /// The scene was refused when it was validated, before it ran (a combination of axis values
+    /// that is invalid together): a record without figures.
+    InvalidScene,
 }
 
 /// The time a record is finished, with fixed precision so that the text sorts as the time does.
@@ -509,37 +855,62 @@ pub fn run_name(point: &Point, total: usize) -> String {
     name
 }
 
-/// Computes `points` in parallel on rayon's current thread pool (run it inside
-/// `ThreadPoolBuilder::build()?.install` to choose the number of threads). `each` receives
-/// every point with its result as soon as that is computed, on the thread that computed it,
-/// so it can store or report it at once; what it returns comes back in the order of `points`.
-pub fn run<P, T>(points: &[P], each: impl Fn(&Point, Result<Solution, Error>) -> T + Sync) -> Vec<T>
-where
-    P: Borrow<Point> + Sync,
-    T: Send,
-{
-    run_with(points, |_| (), each)
+/// What [`run_with`] gave: one result per scene it ran, in the order of its indices (the scenes
+/// left when an interrupt came are not run).
+#[derive(Debug)]
+pub struct Ran<T> {
+    /// What `each` returned for each scene run.
+    pub results: Vec<T>,
+    /// Whether the interrupt flag stopped the sweep before every scene had run.
+    pub interrupted: bool,
 }
 
-/// [`run`], with each point's run watched by the observer `observer` makes for it, e.g. one
-/// whose [`Observer::interrupt`] flag stops the whole sweep.
-pub fn run_with<P, T, O>(
-    points: &[P],
+/// Computes the scenes `indices` of `sweep` (e.g. [`Plan::todo`]) in parallel on rayon's
+/// current thread pool (run it inside `ThreadPoolBuilder::build()?.install` to choose the
+/// number of threads). Each scene is made and validated on the thread that runs it, just
+/// before it runs, so the first starts at once. `each` receives every point with its result
+/// as soon as that is computed, on the thread that computed it, so it can store or report it
+/// at once; a scene refused by its validation comes with `Err(Error::Scene(_))` and is not run.
+pub fn run<T: Send>(
+    sweep: &Sweep,
+    indices: &[usize],
+    each: impl Fn(&Point, Result<Solution, Error>) -> T + Sync,
+) -> Result<Ran<T>, SweepError> {
+    run_with(sweep, indices, None, |_| (), each)
+}
+
+/// [`run`], with each point's run watched by the observer `observer` makes for it, and an
+/// `interrupt` flag: once it is set, the scenes not started are left (one whose observer's
+/// [`Observer::interrupt`] is the same flag stops within one right-hand side). Fails only for
+/// a scene whose values do not make a scene at all, which [`Sweep::plan`] refuses first.
+pub fn run_with<T, O>(
+    sweep: &Sweep,
+    indices: &[usize],
+    interrupt: Option<&AtomicBool>,
     observer: impl Fn(&Point) -> O + Sync,
     each: impl Fn(&Point, Result<Solution, Error>) -> T + Sync,
-) -> Vec<T>
+) -> Result<Ran<T>, SweepError>
 where
-    P: Borrow<Point> + Sync,
     T: Send,
     O: Observer,
 {
-    points
+    let stopped = || interrupt.is_some_and(|f| f.load(Ordering::Relaxed));
+    let results = indices
         .par_iter()
-        .map(|p| {
-            let p = p.borrow();
-            each(p, simulate_with(&p.scene, &mut observer(p)))
+        .map(|&index| {
+            if stopped() {
+                return Ok(None);
+            }
+            let (point, _) = sweep.unvalidated(index)?;
+            let result = match point.scene.validate() {
+                Ok(()) => simulate_with(&point.scene, &mut observer(&point)),
+                Err(e) => Err(Error::Scene(e)),
+            };
+            Ok(Some(each(&point, result)))
         })
-        .collect()
+        .collect::<Result<Vec<Option<T>>, SweepError>>()?;
+    let results: Vec<T> = results.into_iter().flatten().collect();
+    Ok(Ran { interrupted: results.len() < indices.len(), results })
 }
 
 /// A line of `results.jsonl` that is not a record.
@@ -598,12 +969,6 @@ fn is_run_dir(dir: &str) -> bool {
     })
 }
 
-/// The points not yet in `done`; with `retry_failed`, also those whose record is a failure.
-pub fn remaining<'a>(points: &'a [Point], done: &[Record], retry_failed: bool) -> Vec<&'a Point> {
-    let keys: HashSet<&str> = done.iter().filter(|r| !retry_failed || r.is_ok()).map(|r| r.key.as_str()).collect();
-    points.iter().filter(|p| !keys.contains(p.key.as_str())).collect()
-}
-
 /// The union of record sets, one record per key: the newest (see [`Record::is_newer`]), and
 /// of equally new ones (copies of one record, as two merges of one shard give) the first. Each comes with the position of its set; they are in product order
 /// (index, then key, since sets from different sweeps can share indices).
@@ -628,8 +993,18 @@ pub fn join(sets: impl IntoIterator<Item = Vec<Record>>) -> Vec<(usize, Record)>
 mod tests {
     use super::*;
 
+    /// Every point of a small sweep, planned and validated.
+    fn expand(s: &Sweep) -> Result<Vec<Point>, SweepError> {
+        s.plan(None, &[], false, None)?;
+        (0..s.scenes()?).map(|i| s.point(i)).collect()
+    }
+
+    fn points(text: &str) -> Vec<Point> {
+        expand(&Sweep::from_toml(text).unwrap()).unwrap()
+    }
+
     fn error(text: &str) -> String {
-        match Sweep::from_toml(text).and_then(|s| s.expand()) {
+        match Sweep::from_toml(text).and_then(|s| expand(&s)) {
             Ok(_) => panic!("{text:?} was accepted"),
             Err(e) => e.to_string(),
         }
@@ -637,13 +1012,15 @@ mod tests {
 
     #[test]
     fn a_scene_found_not_computable_is_a_failed_record_not_a_panic() {
-        let point = Sweep::from_toml("[axes]\nslope_deg = [25.0]").unwrap().expand().unwrap().remove(0);
+        let point = points("[axes]\nslope_deg = [25.0]").remove(0);
         let error = Error::Scene(SceneError::not_computable("the solution's z_a is NaN".into(), "the physics"));
         let r = Record::new(&point, &Err(error));
         assert_eq!((r.status, r.is_ok()), (RecordStatus::NotComputable, false));
-        assert!(r.failure.as_deref().is_some_and(|f| f.contains("z_a is NaN")), "{:?}", r.failure);
+        let failure = r.failure.clone().unwrap();
+        assert_eq!((failure.kind.as_str(), failure.flag.as_str()), ("not-computable", "NOT_COMPUTABLE"));
+        assert!(failure.message.contains("z_a is NaN"), "{failure:?}");
         let back: Record = serde_json::from_str(&serde_json::to_string(&r).unwrap()).unwrap();
-        assert_eq!(back.key, point.key);
+        assert_eq!(back, r);
     }
 
     #[test]
@@ -652,7 +1029,7 @@ mod tests {
             "[base]\nsize_ratio = 1.2\n[axes]\nslope_deg = [20.0, 25.0]\n\"grid.cells\" = { from = 10, to = 30, count = 3 }",
         )
         .unwrap();
-        let p = s.expand().unwrap();
+        let p = expand(&s).unwrap();
         let got: Vec<(f64, usize, f64)> =
             p.iter().map(|p| (p.scene.physics.slope_deg, p.scene.grid.cells, p.scene.physics.size_ratio)).collect();
         let want =
@@ -665,14 +1042,87 @@ mod tests {
     #[test]
     fn ranges_are_linear_or_geometric() {
         let s = Sweep::from_toml("[axes]\nslope_deg = { from = 10.0, to = 30.0, count = 5 }\nmass_ratio = { from = 1, to = 100.0, count = 3, spacing = \"log\" }").unwrap();
-        let f = |a: &Axis| a.values.iter().map(|v| v.as_float().unwrap()).collect::<Vec<_>>();
+        let f =
+            |a: &Axis| (0..a.values.len()).map(|k| a.values.get(k).unwrap().as_float().unwrap()).collect::<Vec<_>>();
         assert_eq!(f(&s.axes[0]), [10.0, 15.0, 20.0, 25.0, 30.0]);
         let m = f(&s.axes[1]);
         assert!((m[1] - 10.0).abs() < 1e-12 && m[2] == 100.0, "{m:?}");
     }
 
+    /// A product beyond MAX_SCENES is refused with the axes and their counts, before anything is
+    /// made; checked arithmetic, so that many axes do not overflow.
+    #[test]
+    fn a_product_beyond_the_limit_names_its_axes() {
+        let range = |key: &str| format!("{key} = {{ from = 1.0, to = 2.0, count = 1000000 }}\n");
+        let keys = ["slope_deg", "alpha", "size_ratio", "mass_ratio", "restitution", "depth_ratio", "mean_x"];
+        for (axes, scenes) in [(2, "1000000000000"), (4, "1000000000000000000000000"), (7, "more than 3.4e38")] {
+            let text = format!("[axes]\n{}", keys[..axes].iter().map(|k| range(k)).collect::<String>());
+            let e = Sweep::from_toml(&text).unwrap_err().to_string();
+            assert!(e.starts_with("sweep axes slope_deg (1000000) × alpha (1000000)"), "{e}");
+            assert!(e.contains(&format!("give {scenes} scenes, more than the 10000000 one sweep may have")), "{e}");
+        }
+        // At the limit, nothing is made until asked for: the last point is the last values.
+        let s = Sweep::from_toml(&format!(
+            "[axes]\n{}{}",
+            range("slope_deg").replace("1000000", "10000"),
+            range("alpha").replace("1000000", "1000")
+        ))
+        .unwrap();
+        assert_eq!(s.scenes(), Ok(MAX_SCENES));
+        let last = s.point(MAX_SCENES - 1).unwrap();
+        assert_eq!((last.scene.physics.slope_deg, last.scene.physics.alpha), (2.0, 2.0));
+        assert!(s.point(MAX_SCENES).unwrap_err().to_string().contains("no scene 10000000 in a sweep of 10000000"));
+    }
+
+    /// The plan of a shard: every scene of the shard once, those with a kept record left out,
+    /// and the records of the other shards' scenes not counted as strangers.
+    #[test]
+    fn a_plan_finds_what_is_left_and_what_belongs() {
+        let s = Sweep::from_toml("[axes]\nslope_deg = [20.0, 21.0, 22.0, 23.0, 24.0]").unwrap();
+        let p = expand(&s).unwrap();
+        let shard = Shard { k: 2, n: 2 };
+        let mut stranger = record("0123456789abcdef", 0, None);
+        stranger.parameters.insert("slope_deg".into(), serde_json::json!(19.0));
+        let done = [record(&p[1].key, 1, None), record(&p[4].key, 4, None), stranger, record("not-a-key", 9, None)];
+        let plan = s.plan(Some(shard), &done, false, None).unwrap();
+        assert_eq!((plan.total, plan.shard_scenes, plan.todo.clone(), plan.done), (5, 2, vec![3], 1));
+        // p[4] is shard 1's: it belongs, but is not this shard's to skip.
+        assert_eq!(plan.strangers, 2);
+        let all = s.plan(None, &done, false, None).unwrap();
+        assert_eq!((all.todo, all.done, all.strangers), (vec![0, 2, 3], 2, 2));
+        // A set interrupt flag stops the keying.
+        let stop = AtomicBool::new(true);
+        assert_eq!(s.plan(None, &[], false, Some(&stop)), Err(SweepError::Interrupted));
+    }
+
+    /// A scene validated only when it runs: refused there, it is a typed record without
+    /// figures, and the others run; an interrupt leaves the scenes not started.
+    #[test]
+    fn a_scene_is_validated_when_it_runs() {
+        let s = Sweep::from_toml("[base]\ngrid.cells = 20\ntime.end = 20.0\n[axes]\nslope_deg = [20.0, 95.0, 25.0]")
+            .unwrap();
+        let plan = s.plan(None, &[], false, None).unwrap();
+        let ran = run(&s, &plan.todo, |point, result| Record::new(point, &result)).unwrap();
+        let status: Vec<RecordStatus> = ran.results.iter().map(|r| r.status).collect();
+        assert_eq!(status, [RecordStatus::Ok, RecordStatus::InvalidScene, RecordStatus::Ok]);
+        let failure = ran.results[1].failure.clone().unwrap();
+        assert_eq!((failure.kind.as_str(), failure.tau), ("invalid-scene", None));
+        assert!(failure.message.contains("`slope_deg` = 95.0"), "{failure:?}");
+        assert_eq!(ran.results[1].key, s.unvalidated(1).unwrap().0.key);
+        assert!(!ran.interrupted);
+        let stop = AtomicBool::new(true);
+        let ran = run_with(&s, &plan.todo, Some(&stop), |_| (), |p, r| Record::new(p, &r)).unwrap();
+        assert!(ran.results.is_empty() && ran.interrupted);
+    }
+
     #[test]
     fn keys_are_stable_and_tell_scenes_apart() {
+        // The hash of the resolved scene's JSON text, as results.jsonl files have always keyed it.
+        let mut resolved = Scene::default().resolved();
+        resolved.output.plots = false;
+        let text = serde_json::to_string(&resolved).unwrap();
+        let hash = text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3));
+        assert_eq!(scene_key(&Scene::default()), format!("{hash:016x}"));
         let a = Scene::default();
         let mut b = Scene::default();
         b.physics.slope_deg = 25.000001;
@@ -689,7 +1139,7 @@ mod tests {
             ("[axes]\nslope_deg = []", &["`slope_deg`", "empty"][..]),
             ("[axes]\nslope_deg = 20", &["`slope_deg`", "list of values"]),
             ("[axes]\nslope_deg = { from = 10, to = 20 }", &["`slope_deg`", "count"]),
-            ("[axes]\nslope_deg = { from = 10, to = 20, count = 0 }", &["`slope_deg`", "[1, 1000000]"]),
+            ("[axes]\nslope_deg = { from = 10, to = 20, count = 0 }", &["`slope_deg`", "[1, 10000000]"]),
             (
                 "[axes]\nslope_deg = { from = 10, to = 20, count = 3, step = 1 }",
                 &["`slope_deg`", "unknown range key `step`"],
@@ -716,8 +1166,7 @@ mod tests {
 
     #[test]
     fn shards_partition_the_points() {
-        let s = Sweep::from_toml("[axes]\nslope_deg = { from = 20.0, to = 30.0, count = 7 }").unwrap();
-        let p = s.expand().unwrap();
+        let p = points("[axes]\nslope_deg = { from = 20.0, to = 30.0, count = 7 }");
         let mut seen: Vec<usize> = (1..=3)
             .flat_map(|k| {
                 let shard: Shard = format!("{k}/3").parse().unwrap();
@@ -797,7 +1246,7 @@ mod tests {
     #[test]
     fn finishing_times_are_utc_to_the_millisecond() {
         let p = Sweep::from_toml("[base]\ngrid.cells = 20\ntime.end = 10.0\n[axes]\nslope_deg = [25.0]").unwrap();
-        let records = run(&p.expand().unwrap(), |point, result| Record::new(point, &result));
+        let records = run(&p, &[0], |point, result| Record::new(point, &result)).unwrap().results;
         let t = records[0].finished.clone().unwrap();
         let digits = |r: std::ops::Range<usize>| t[r].bytes().all(|b| b.is_ascii_digit());
         assert!(t.len() == 24 && &t[19..20] == "." && digits(20..23) && t.ends_with('Z'), "{t}");
@@ -821,12 +1270,13 @@ mod tests {
     #[test]
     fn failed_scenes_are_rerun_only_when_asked() {
         let s = Sweep::from_toml("[axes]\nslope_deg = [20.0, 21.0, 22.0]").unwrap();
-        let p = s.expand().unwrap();
+        let p = expand(&s).unwrap();
         let mut failed = record(&p[1].key, 1, None);
         failed.status = RecordStatus::SolverFailure;
         let done = [record(&p[0].key, 0, None), failed];
-        let left = |retry| remaining(&p, &done, retry).iter().map(|p| p.index).collect::<Vec<_>>();
-        assert_eq!((left(false), left(true)), (vec![2], vec![1, 2]));
+        let plan = |retry| s.plan(None, &done, retry, None).unwrap();
+        assert_eq!((plan(false).todo, plan(true).todo), (vec![2], vec![1, 2]));
+        assert_eq!((plan(false).done, plan(false).failed, plan(true).done, plan(true).failed), (2, 1, 1, 0));
     }
 
     #[test]
@@ -835,7 +1285,7 @@ mod tests {
             "[base]\nmodel = \"wet\"\n[axes]\nslope_deg = [20.0, 21.5]\nsize_ratio = [1.3]\n\"time.outputs\" = [[1.0, 2.0]]",
         )
         .unwrap();
-        let p = s.expand().unwrap();
+        let p = expand(&s).unwrap();
         assert_eq!(run_name(&p[1], 2), "0001-slope_deg=21.5,size_ratio=1.3,time.outputs=_1.0,2.0_");
         assert_eq!(run_name(&p[1], 123_456), "000001-slope_deg=21.5,size_ratio=1.3,time.outputs=_1.0,2.0_");
         let mut odd = p[0].clone();
@@ -845,7 +1295,7 @@ mod tests {
             "[axes]\n\"time.outputs\" = [[{}]]",
             (1..60).map(|k| format!("{k}.0")).collect::<Vec<_>>().join(",")
         );
-        let p = Sweep::from_toml(&long).unwrap().expand().unwrap();
+        let p = points(&long);
         let name = run_name(&p[0], 1);
         assert_eq!(name.len(), MAX_RUN_NAME);
         assert!(name.starts_with("0000-time.outputs=_1.0,2.0,") && name.ends_with(&format!("-{}", p[0].key)), "{name}");

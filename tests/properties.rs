@@ -531,3 +531,100 @@ proptest! {
         prop_assert!(e.starts_with("scene is not valid TOML"), "{e}");
     }
 }
+
+/// Issue 22: a random axis of a sweep file, as TOML, and how many values it gives: lists of
+/// numbers (and of other values), ranges with counts up to 10¹², bad ends and keys.
+fn sweep_axis(key: &'static str) -> impl Strategy<Value = (String, u128)> {
+    let item = prop_oneof![
+        4 => (-5.0..100.0f64).prop_map(|v| format!("{v:?}")),
+        2 => (1i64..3000).prop_map(|v| v.to_string()),
+        1 => proptest::sample::select(vec!["\"dry\"", "\"wet\"", "true", "nan", "-inf", "[1.0, 2.0]", "{ a = 1 }"])
+            .prop_map(str::to_string),
+    ];
+    let list = proptest::collection::vec(item, 1..6).prop_map(|v| (format!("[{}]", v.join(", ")), v.len() as u128));
+    let end = prop_oneof![
+        6 => (-5.0..100.0f64).prop_map(|v| format!("{v:?}")),
+        3 => (1i64..5000).prop_map(|v| v.to_string()),
+        1 => proptest::sample::select(vec!["nan", "\"x\"", "0", "-1"]).prop_map(str::to_string),
+    ];
+    let count = prop_oneof![
+        3 => 1u64..20,
+        3 => (0.0..7.0f64).prop_map(|e| 10f64.powf(e).round() as u64),
+        1 => (7.0..12.0f64).prop_map(|e| 10f64.powf(e).round() as u64),
+        1 => Just(1_000_000_000_000),
+    ];
+    let extra = prop_oneof![
+        8 => Just(""),
+        1 => proptest::sample::select(vec![", spacing = \"log\"", ", spacing = \"cubic\"", ", step = 1"]),
+    ];
+    let range = (end.clone(), end, count, extra).prop_map(|(from, to, count, extra)| {
+        (format!("{{ from = {from}, to = {to}, count = {count}{extra} }}"), count as u128)
+    });
+    prop_oneof![list, range].prop_map(move |(value, count)| (format!("\"{key}\" = {value}\n"), count))
+}
+
+/// A sweep file of one to six random axes over distinct keys (dotted ones among them).
+fn sweep_text() -> impl Strategy<Value = (String, u128)> {
+    const KEYS: [&str; 10] = [
+        "slope_deg",
+        "alpha",
+        "size_ratio",
+        "mass_ratio",
+        "grid.cells",
+        "time.end",
+        "solver.rtol",
+        "model",
+        "bogus",
+        "grid.bogus",
+    ];
+    proptest::sample::subsequence(KEYS.to_vec(), 1..=6)
+        .prop_flat_map(|keys| keys.into_iter().map(sweep_axis).collect::<Vec<_>>())
+        .prop_map(|axes| {
+            let product = axes.iter().fold(1u128, |p, (_, n)| p.saturating_mul(*n));
+            let body: String = axes.into_iter().map(|(line, _)| line).collect();
+            (format!("[base]\ngrid.cells = 20\ntime.end = 50.0\n[axes]\n{body}"), product)
+        })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+
+    /// Random sweep files never panic or abort: a one-line error, or a sweep of exactly the
+    /// product of its axes' counts, at most MAX_SCENES, whose plan (up to a few hundred scenes)
+    /// lists every scene once and whose points are made or refused in one line.
+    #[test]
+    fn random_sweeps_expand_to_their_product_or_fail_in_one_line((text, product) in sweep_text()) {
+        use grainsort::sweep::{Sweep, MAX_SCENES};
+        let one_line = |e: &dyn std::fmt::Display| -> Result<(), TestCaseError> {
+            prop_assert!(!e.to_string().contains('\n'), "{e}");
+            Ok(())
+        };
+        match Sweep::from_toml(&text) {
+            Err(e) => {
+                one_line(&e)?;
+                // Refused for its size exactly when it is too large (unless an axis was refused first).
+                if e.to_string().contains("one sweep may have") {
+                    prop_assert!(product > MAX_SCENES as u128, "{text}: {e}");
+                }
+            }
+            Ok(sweep) => {
+                let n = sweep.scenes().expect("a parsed sweep has a size");
+                prop_assert_eq!(n as u128, product, "{}", text);
+                prop_assert!(n <= MAX_SCENES);
+                if n <= 300 {
+                    match sweep.plan(None, &[], false, None) {
+                        Ok(plan) => prop_assert_eq!(plan.todo, (0..n).collect::<Vec<_>>()),
+                        Err(e) => one_line(&e)?,
+                    }
+                }
+                for i in [0, n / 2, n - 1] {
+                    if let Err(e) = sweep.point(i) {
+                        one_line(&e)?;
+                    }
+                }
+                let beyond = sweep.point(n).expect_err("no scene past the last");
+                one_line(&beyond)?;
+            }
+        }
+    }
+}

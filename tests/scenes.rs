@@ -24,9 +24,13 @@ fn every_shipped_scene_and_sweep_validates() {
         let text = std::fs::read_to_string(path).unwrap();
         let table: toml::Table = text.parse().unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         if is_sweep(&table) {
-            let points =
-                Sweep::from_toml(&text).and_then(|s| s.expand()).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-            assert!(!points.is_empty());
+            // Planned (no repeated scene), and every scene valid, not only those the plan validates.
+            let valid = Sweep::from_toml(&text).and_then(|s| {
+                let plan = s.plan(None, &[], false, None)?;
+                plan.todo.iter().try_for_each(|&i| s.point(i).map(drop))?;
+                Ok(plan.total)
+            });
+            assert!(valid.unwrap_or_else(|e| panic!("{}: {e}", path.display())) > 0);
             sweeps += 1;
         } else {
             Scene::from_toml(&text, &[]).unwrap_or_else(|e| panic!("{}: {e}", path.display()));

@@ -163,24 +163,39 @@ fn failed_scenes_exit_1_and_rerun_when_asked() {
     let o = out.to_str().unwrap();
     let (stdout, stderr) = exits(1, &["sweep", file, "--out", o]);
     assert!(stdout.contains("6 ok, 6 failed, 0 already done"), "{stdout}");
-    assert!(stderr.contains("6 of 12 scenes ended with a solver failure") && stderr.lines().count() == 1, "{stderr}");
-    assert_eq!(
-        raw_records(&out).iter().filter(|r| r.failure.as_ref().is_some_and(|f| f.contains("CV_TOO_MUCH_WORK"))).count(),
-        6
-    );
+    assert!(stderr.contains("6 of 12 scenes failed") && stderr.lines().count() == 1, "{stderr}");
+    // Typed, as summary.json's failure is.
+    let typed = |r: &Record| {
+        r.failure.as_ref().is_some_and(|f| {
+            (f.kind.as_str(), f.flag.as_str(), f.code) == ("step-budget", "CV_TOO_MUCH_WORK", Some(-1))
+                && f.tau == Some(r.tau_end)
+                && f.step.is_some_and(|h| h > 0.0)
+        })
+    };
+    assert_eq!(raw_records(&out).iter().filter(|r| typed(r)).count(), 6);
+    let summary = out.join(raw_records(&out).iter().find(|r| typed(r)).unwrap().run_dir.as_ref().unwrap());
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(summary.join("summary.json")).unwrap()).unwrap();
+    let record = raw_records(&out).into_iter().find(|r| typed(r) && summary["tau_end"] == r.tau_end).unwrap();
+    assert_eq!(serde_json::to_value(&record.failure).unwrap(), summary["failure"]);
     let (stdout, _) = exits(1, &["sweep", file, "--out", o]);
     assert!(stdout.contains("0 ok, 0 failed, 12 already done (6 of them failed: --retry-failed"), "{stdout}");
 
-    // A record that says failed (as a wall-time budget can) is run again and replaced.
+    // A record that says failed (as a wall-time budget can) is run again and replaced; this one
+    // as records were written before failures were typed, with a sentence.
     let results = out.join("results.jsonl");
     let good = raw_records(&out);
     let ok = good.iter().find(|r| r.is_ok()).unwrap().clone();
-    let mut failed = ok.clone();
-    failed.status = grainsort::sweep::RecordStatus::SolverFailure;
-    failed.failure = Some("wall budget".into());
+    let mut failed = serde_json::to_value(&ok).unwrap();
+    failed["status"] = "solver-failure".into();
+    failed["failure"] = "solver failed: WALL_BUDGET_EXCEEDED at τ = 1.250000e2 with step size 2.000e0".into();
     let text = std::fs::read_to_string(&results).unwrap();
     let line = serde_json::to_string(&ok).unwrap();
-    std::fs::write(&results, text.replace(&line, &serde_json::to_string(&failed).unwrap())).unwrap();
+    std::fs::write(&results, text.replace(&line, &failed.to_string())).unwrap();
+    let old = raw_records(&out).into_iter().find(|r| r.key == ok.key).unwrap().failure.unwrap();
+    assert_eq!((old.flag.as_str(), old.tau, old.step), ("WALL_BUDGET_EXCEEDED", Some(125.0), Some(2.0)));
+    let (stdout, _) = exits(1, &["sweep", file, "--out", o]);
+    assert!(stdout.contains("0 ok, 0 failed, 12 already done (7 of them failed"), "{stdout}");
     let (stdout, _) = exits(1, &["sweep", file, "--retry-failed", "--out", o]);
     assert!(stdout.contains("1 ok, 6 failed, 5 already done"), "{stdout}");
     let after = raw_records(&out);
@@ -423,4 +438,109 @@ fn plots_are_drawn_for_a_sweep_and_for_a_run() {
     assert!(
         centroids.contains("z_A") && centroids.contains("dimensionless time τ") && !centroids.contains("(log scale)")
     );
+}
+
+/// A sweep whose product is huge is refused at once, with one line naming the axes, their
+/// counts and the limit, by `sweep` and by `slurm`: no allocation of the product (which aborted
+/// with "memory allocation of 512000000000000 bytes failed", or "capacity overflow").
+#[test]
+fn a_huge_sweep_is_refused_naming_its_axes_and_the_limit() {
+    let tmp = tempfile::tempdir().unwrap();
+    let range = |key: &str| format!("{key} = {{ from = 0.5, to = 2.0, count = 1000000 }}\n");
+    let two = format!("[axes]\nslope_deg = {{ from = 20.0, to = 30.0, count = 1000000 }}\n{}", range("alpha"));
+    let four = format!("{two}{}{}", range("size_ratio"), range("mass_ratio"));
+    let seven = format!("{four}{}{}{}", range("restitution"), range("depth_ratio"), range("mean_x"));
+    for (name, text, scenes) in [
+        ("two", &two, "1000000000000 scenes"),
+        ("four", &four, "1000000000000000000000000 scenes"),
+        ("seven", &seven, "more than 3.4e38 scenes"),
+    ] {
+        let file = tmp.path().join(format!("{name}.toml"));
+        std::fs::write(&file, text).unwrap();
+        let (file, out) = (file.to_str().unwrap(), tmp.path().join(name));
+        for args in [vec!["sweep", file, "--out"], vec!["slurm", file, "--shards", "2", "--out"]] {
+            let (_, stderr) = exits(2, &[&args[..], &[out.to_str().unwrap()]].concat());
+            assert!(
+                stderr.contains("slope_deg (1000000) × alpha (1000000)")
+                    && stderr.contains(scenes)
+                    && stderr.contains("more than the 10000000 one sweep may have")
+                    && stderr.lines().count() == 1,
+                "{args:?}: {stderr}"
+            );
+        }
+    }
+    // A count beyond the limit is refused on its own axis.
+    let file = tmp.path().join("count.toml");
+    std::fs::write(&file, "[axes]\nslope_deg = { from = 20.0, to = 30.0, count = 1000000000000 }\n").unwrap();
+    let (_, stderr) = exits(2, &["sweep", file.to_str().unwrap(), "--out", tmp.path().join("c").to_str().unwrap()]);
+    assert!(stderr.contains("`count` = 1000000000000") && stderr.contains("[1, 10000000]"), "{stderr}");
+}
+
+/// A scene that repeats another is refused before anything runs, naming both; `slurm` refuses
+/// one that repeats a scene of another shard, which a task keys only for its own shard.
+#[test]
+fn a_repeated_scene_is_refused_before_anything_runs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("s.toml");
+    // 20 and 20.0 are the same slope.
+    std::fs::write(&file, "[base]\ngrid.cells = 20\ntime.end = 50.0\n[axes]\nslope_deg = [20.0, 25.0, 20]\n").unwrap();
+    let file = file.to_str().unwrap();
+    let out = tmp.path().join("o");
+    let (_, stderr) = exits(2, &["sweep", file, "--out", out.to_str().unwrap()]);
+    assert!(stderr.contains("slope_deg = 20: ") && stderr.contains("the same scene as scene 0 (slope_deg = 20.0)"));
+    assert!(!out.exists(), "a refused sweep leaves no directory");
+    let (_, stderr) = exits(2, &["slurm", file, "--shards", "2", "--out", tmp.path().join("s").to_str().unwrap()]);
+    assert!(stderr.contains("the same scene as scene 0") && stderr.lines().count() == 1, "{stderr}");
+    // Shard 1/2 holds scenes 0 and 2, shard 2/2 scene 1 alone.
+    let (_, stderr) = exits(2, &["sweep", file, "--shard", "1/2", "--out", tmp.path().join("a").to_str().unwrap()]);
+    assert!(stderr.contains("the same scene as scene 0"), "{stderr}");
+    grainsort(&["sweep", file, "--shard", "2/2", "--out", tmp.path().join("b").to_str().unwrap()]);
+}
+
+/// Scenes are validated when they run: one refused there (a middle value; the first scene and
+/// the last value of every axis are validated before the first scene) is a typed record of
+/// status invalid-scene, without files, and the others run.
+#[test]
+fn a_scene_refused_when_it_runs_is_a_record() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("s.toml");
+    std::fs::write(&file, "[base]\ngrid.cells = 20\ntime.end = 50.0\n[axes]\nslope_deg = [20.0, 95.0, 25.0]\n")
+        .unwrap();
+    let out = tmp.path().join("o");
+    let (stdout, stderr) = exits(1, &["sweep", file.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(stdout.contains("2 ok, 1 failed") && stderr.contains("1 of 3 scenes failed"), "{stdout}{stderr}");
+    let refused = raw_records(&out).into_iter().find(|r| r.index == 1).unwrap();
+    let failure = refused.failure.clone().unwrap();
+    assert_eq!(refused.status, grainsort::sweep::RecordStatus::InvalidScene);
+    assert_eq!((failure.kind.as_str(), failure.flag.as_str(), failure.tau), ("invalid-scene", "INVALID_SCENE", None));
+    assert!(failure.message.contains("`slope_deg` = 95.0") && failure.message.contains("(0, 90)"), "{failure:?}");
+    assert_eq!(refused.run_dir, None);
+    // The last value of an axis is refused before anything runs.
+    std::fs::write(&file, "[axes]\nslope_deg = [20.0, 25.0, 95.0]\n").unwrap();
+    let (_, stderr) = exits(2, &["sweep", file.to_str().unwrap(), "--out", tmp.path().join("p").to_str().unwrap()]);
+    assert!(stderr.contains("slope_deg = 95.0") && stderr.lines().count() == 1, "{stderr}");
+}
+
+/// `--jobs` is 1 to 4096 threads for `sweep` and `stress` alike (Python's `jobs` too); 0 is
+/// refused with one line, as Python refuses it.
+#[test]
+fn jobs_is_one_to_4096_threads_everywhere() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("s.toml");
+    std::fs::write(&file, SWEEP).unwrap();
+    let out = tmp.path().join("o");
+    let out = out.to_str().unwrap();
+    for jobs in ["0", "4097", "-1", "x"] {
+        for args in [vec!["sweep", file.to_str().unwrap()], vec!["stress", "--cells", "1"]] {
+            let (_, stderr) = exits(2, &[&args[..], &["--jobs", jobs, "--out", out]].concat());
+            assert!(
+                stderr.contains("--jobs") && stderr.contains("[1, 4096]") && stderr.lines().count() == 1,
+                "{args:?} --jobs {jobs}: {stderr}"
+            );
+        }
+    }
+    // Each value of --cells is a whole grid of scenes: a long list is refused before any is made.
+    let many: Vec<String> = (0..17).map(|k| (100 + k).to_string()).collect();
+    let (_, stderr) = exits(2, &["stress", "--cells", &many.join(","), "--out", out]);
+    assert!(stderr.contains("--cells lists 17 cell counts: at most 16") && stderr.lines().count() == 1, "{stderr}");
 }

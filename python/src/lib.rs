@@ -176,7 +176,7 @@ fn sweep<'py>(
     let bad = |e: SweepError| SceneError::new_err(e.to_string());
     let mut parsed = Sweep::from_table(convert::sweep_table(sweep).map_err(refused)?).map_err(bad)?;
     convert::apply(&mut parsed.base, overrides).map_err(refused)?;
-    let points = parsed.expand().map_err(bad)?;
+    let plan = parsed.plan(None, &[], false, None).map_err(bad)?;
     if jobs == Some(0) {
         return Err(PyValueError::new_err("jobs = 0: give at least one thread, or None for one per core"));
     }
@@ -184,9 +184,11 @@ fn sweep<'py>(
         .num_threads(jobs.unwrap_or(0))
         .build()
         .map_err(|e| PyRuntimeError::new_err(format!("cannot start {} threads: {e}", jobs.unwrap_or(0))))?;
-    let records: Vec<Record> = released(py, move |flag| {
-        pool.install(|| run_with(&points, |_| Interrupt(flag.clone()), |point, result| Record::new(point, &result)))
+    let ran = released(py, move |flag| {
+        let each = |point: &grainsort::sweep::Point, result| Record::new(point, &result);
+        pool.install(|| run_with(&parsed, &plan.todo, Some(&flag), |_| Interrupt(flag.clone()), each))
     })?;
+    let records = ran.map_err(bad)?.results;
     PyList::new(py, records.iter().map(|r| to_python(py, r)).collect::<PyResult<Vec<_>>>()?)
 }
 

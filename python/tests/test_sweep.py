@@ -53,7 +53,12 @@ def test_a_failing_scene_is_a_record_not_an_exception():
                                "axes": {"slope_deg": [25.0]}})
     (r,) = records
     assert r["status"] == "solver-failure" and r["stop_reason"] is None
-    assert "CV_TOO_MUCH_WORK" in r["failure"]
+    # Typed, as the failure of summary.json and of SolverError.
+    with pytest.raises(grainsort.SolverError) as e:
+        grainsort.simulate({"grid": {"cells": 40}, "solver": {"max_steps": 20}, "slope_deg": 25.0})
+    assert r["failure"] == e.value.run.summary["failure"]
+    assert (r["failure"]["kind"], r["failure"]["flag"], r["failure"]["code"]) == ("step-budget", "CV_TOO_MUCH_WORK", -1)
+    assert (r["failure"]["tau"], r["failure"]["step"]) == (e.value.tau, e.value.step) and r["tau_end"] == e.value.tau
 
 
 @pytest.mark.parametrize(

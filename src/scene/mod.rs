@@ -252,7 +252,7 @@ impl Scene {
     }
 
     /// Deserialises a scene from a TOML table, naming the field of any error; not validated.
-    fn deserialize_table(mut table: toml::Table) -> Result<Scene, SceneError> {
+    pub(crate) fn deserialize_table(mut table: toml::Table) -> Result<Scene, SceneError> {
         let mut tables = toml::Table::new();
         for name in TABLES {
             if let Some(v) = table.remove(name) {

@@ -80,12 +80,14 @@ pub fn main(args: &SlurmArgs) -> Outcome {
     {
         return Err(Exit::BadInput(format!("--partition {p:?}: expected a partition name")));
     }
-    let points = super::sweep::load(&args.sweep)?;
-    if args.shards as usize > points.len() {
+    let sweep = super::sweep::load(&args.sweep)?;
+    // Every scene keyed here, once, before the tasks each key their own: a scene that repeats
+    // one of another shard is refused only here.
+    let scenes = sweep.keyed(None, None).map_err(|e| Exit::BadInput(e.to_string()))?.total();
+    if args.shards as usize > scenes {
         return Err(Exit::BadInput(format!(
-            "--shards {} is more than the {} scenes of {}: some tasks would have nothing to do",
+            "--shards {} is more than the {scenes} scenes of {}: some tasks would have nothing to do",
             args.shards,
-            points.len(),
             args.sweep.display()
         )));
     }
@@ -160,9 +162,9 @@ exec {grainsort} --quiet merge \"${{shards[@]}}\" --out {out_q}\n",
         "wrote {}, {} ({} scenes in {} shards of {} scenes or fewer)",
         written[0].display(),
         written[1].display(),
-        points.len(),
+        scenes,
         args.shards,
-        points.len().div_ceil(args.shards as usize)
+        scenes.div_ceil(args.shards as usize)
     );
     say!("submit with:");
     say!("jid=$(sbatch --parsable {array}) && sbatch --dependency=afterany:${{jid%%;*}} {merge}");

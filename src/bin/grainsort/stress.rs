@@ -17,8 +17,8 @@ pub struct StressArgs {
     /// A representative subset that takes about a minute on two cores.
     #[arg(long)]
     quick: bool,
-    /// Parallel jobs; default: one per core.
-    #[arg(long, short)]
+    /// Parallel jobs, 1 to 4096; one per core when absent.
+    #[arg(long, short, value_parser = super::sweep::jobs_arg, allow_hyphen_values = true)]
     jobs: Option<usize>,
     /// Output directory.
     #[arg(long, default_value = "out")]
@@ -30,6 +30,10 @@ pub struct StressArgs {
     #[arg(long, value_enum, default_value_t = SpacingArg::Uniform)]
     spacing: SpacingArg,
 }
+
+/// Most values of `--cells`: each is a whole grid of scenes, the three of the full grid's
+/// 2592 scenes run for hours on a laptop.
+const MAX_CELL_COUNTS: usize = 16;
 
 #[derive(Clone, Copy, ValueEnum)]
 enum SpacingArg {
@@ -43,6 +47,13 @@ pub fn main(args: &StressArgs, quiet: bool) -> super::Outcome {
         SpacingArg::Uniform => CellSpacing::Uniform,
         SpacingArg::Clustered => CellSpacing::Clustered,
     };
+    if let Some(cells) = args.cells.as_ref().filter(|c| c.len() > MAX_CELL_COUNTS) {
+        return Err(Exit::BadInput(format!(
+            "--cells lists {} cell counts: at most {MAX_CELL_COUNTS}, each a grid of {} scenes",
+            cells.len(),
+            stress::cases(&SLOPES, &SIZE_RATIOS, &stress::MASS_RATIOS, &stress::RESTITUTIONS, &[2], spacing).len()
+        )));
+    }
     let cases = match (&args.cells, args.quick) {
         (_, true) => stress::quick_grid(spacing),
         (Some(cells), false) => {
@@ -54,10 +65,7 @@ pub fn main(args: &StressArgs, quiet: bool) -> super::Outcome {
         return Err(Exit::BadInput(format!("--cells: {e}")));
     }
     prepare_out(&args.out, Contents::Single)?;
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(args.jobs.unwrap_or(0))
-        .build()
-        .map_err(|e| Exit::BadInput(format!("cannot start {} jobs: {e}", args.jobs.unwrap_or(0))))?;
+    let pool = super::sweep::pool(args.jobs)?;
     let target = if quiet || !std::io::stderr().is_terminal() {
         ProgressDrawTarget::hidden()
     } else {

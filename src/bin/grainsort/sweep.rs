@@ -1,15 +1,15 @@
 //! `grainsort sweep` and `grainsort merge`: the sweep directory, the progress bar, and what
-//! they print. The parallel loop is the library's (`grainsort::sweep::run`).
+//! they print. The plan and the parallel loop are the library's (`grainsort::sweep::Sweep::plan`,
+//! `grainsort::sweep::run`).
 
 use super::{prepare_out, Exit, Outcome};
 use clap::Args;
 use grainsort::output::{
     plot_dir, remove_replaced, write_merged, write_run, Contents, Results, ResultsError, PLOTS, RESULTS,
 };
-use grainsort::sweep::{self, remaining, Point, Record, Shard, Sweep};
+use grainsort::sweep::{self, Record, Shard, Sweep, MAX_JOBS};
 use grainsort::Error;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use std::collections::HashSet;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -22,8 +22,8 @@ pub struct SweepArgs {
     /// from the SLURM array task (SLURM_ARRAY_TASK_ID of SLURM_ARRAY_TASK_MIN–MAX).
     #[arg(long, value_name = "K/N|auto")]
     shard: Option<ShardArg>,
-    /// Parallel jobs; all cores when absent.
-    #[arg(long, short)]
+    /// Parallel jobs, 1 to 4096; one per core when absent.
+    #[arg(long, short, value_parser = jobs_arg, allow_hyphen_values = true)]
     jobs: Option<usize>,
     /// Output directory. One sweep or merge at a time: another one there is refused.
     #[arg(long, default_value = "out")]
@@ -61,6 +61,22 @@ impl std::str::FromStr for ShardArg {
     }
 }
 
+/// `--jobs`: the rule Python's `jobs` follows too, 1 to [`MAX_JOBS`] threads.
+pub fn jobs_arg(text: &str) -> Result<usize, String> {
+    match text.parse::<usize>() {
+        Ok(n) if (1..=MAX_JOBS).contains(&n) => Ok(n),
+        _ => Err(format!("{text} is not a number of threads in [1, {MAX_JOBS}]: leave it out for one per core")),
+    }
+}
+
+/// A pool of `jobs` threads, one per core without.
+pub fn pool(jobs: Option<usize>) -> Result<rayon::ThreadPool, Exit> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs.unwrap_or(0))
+        .build()
+        .map_err(|e| Exit::Failed(format!("cannot start {} threads: {e}", jobs.unwrap_or(0))))
+}
+
 fn bad(e: impl std::fmt::Display) -> Exit {
     Exit::BadInput(e.to_string())
 }
@@ -73,10 +89,11 @@ fn results_error(e: ResultsError) -> Exit {
     }
 }
 
-/// The scenes of a sweep file.
-pub fn load(path: &Path) -> Result<Vec<Point>, Exit> {
-    let text = std::fs::read_to_string(path).map_err(|e| bad(format!("cannot read sweep {}: {e}", path.display())))?;
-    Sweep::from_toml(&text).and_then(|s| s.expand()).map_err(bad)
+/// A sweep file, parsed: its scenes are made when they run.
+pub fn load(path: &Path) -> Result<Sweep, Exit> {
+    let text =
+        grainsort::input::read_text(path).map_err(|e| bad(format!("cannot read sweep {}: {e}", path.display())))?;
+    Sweep::from_toml(&text).map_err(bad)
 }
 
 /// How one scene of this run ended.
@@ -87,19 +104,19 @@ enum Done {
     Unwritten(String),
 }
 
-/// Exits 1 when a scene of the shard ended with a solver failure (in this run or an earlier
-/// one) or could not be written, after every other scene was run and written.
+/// Exits 1 when a scene of the shard failed (in this run or an earlier one: a solver failure,
+/// not computable, or refused when it was validated) or could not be written, after every other
+/// scene was run and written.
 pub fn sweep(args: &SweepArgs, quiet: bool) -> Outcome {
-    let points = load(&args.sweep)?;
+    let sweep = load(&args.sweep)?;
     let shard = match args.shard {
         None => None,
         Some(ShardArg::Fixed(s)) => Some(s),
         Some(ShardArg::Auto) => Some(Shard::from_slurm(|v| std::env::var(v).ok()).map_err(bad)?),
     };
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(args.jobs.unwrap_or(0))
-        .build()
-        .map_err(|e| bad(format!("cannot start {} jobs: {e}", args.jobs.unwrap_or(0))))?;
+    let pool = pool(args.jobs)?;
+    // A sweep refused leaves no directory behind.
+    let keyed = pool.install(|| sweep.keyed(shard, None)).map_err(bad)?;
     prepare_out(&args.out, Contents::Sweep)?;
     let (results, opened) = Results::open(&args.out, "grainsort sweep").map_err(results_error)?;
     let results_path = args.out.join(RESULTS);
@@ -110,24 +127,18 @@ pub fn sweep(args: &SweepArgs, quiet: bool) -> Outcome {
             results_path.display()
         );
     }
-    let done = opened.records;
-    let mine: Vec<Point> = points.iter().filter(|p| shard.is_none_or(|s| s.contains(p))).cloned().collect();
-    let todo = remaining(&mine, &done, args.retry_failed);
-    let all: HashSet<&str> = points.iter().map(|p| p.key.as_str()).collect();
-    let strangers = done.iter().filter(|r| !all.contains(r.key.as_str())).count();
-    if strangers > 0 {
-        say!("warning: {strangers} records in {} belong to no scene of this sweep", results_path.display());
+    let plan = pool.install(|| keyed.plan(&opened.records, args.retry_failed, None)).map_err(bad)?;
+    drop(opened);
+    if plan.strangers > 0 {
+        say!("warning: {} records in {} belong to no scene of this sweep", plan.strangers, results_path.display());
     }
-    let already = mine.len() - todo.len();
     // Failed scenes of the shard left as they are.
-    let ours: HashSet<&str> = mine.iter().map(|p| p.key.as_str()).collect();
-    let failed_before =
-        if args.retry_failed { 0 } else { done.iter().filter(|r| !r.is_ok() && ours.contains(r.key.as_str())).count() };
+    let (already, failed_before) = (plan.done, plan.failed);
     say!(
         "{} scenes in the sweep, {} in this shard, {already} already done, {} to run",
-        points.len(),
-        mine.len(),
-        todo.len()
+        plan.total,
+        plan.shard_scenes,
+        plan.todo.len()
     );
 
     let target = if quiet || !std::io::stderr().is_terminal() {
@@ -135,7 +146,7 @@ pub fn sweep(args: &SweepArgs, quiet: bool) -> Outcome {
     } else {
         ProgressDrawTarget::stderr()
     };
-    let bar = ProgressBar::with_draw_target(Some(todo.len() as u64), target);
+    let bar = ProgressBar::with_draw_target(Some(plan.todo.len() as u64), target);
     // A constant template: the fallback is never needed, and no panic is possible.
     bar.set_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} scenes, {msg} [{elapsed} < {eta}]")
@@ -143,37 +154,34 @@ pub fn sweep(args: &SweepArgs, quiet: bool) -> Outcome {
     );
     bar.set_message("0 failed");
     let failed = AtomicUsize::new(0);
-    let total = points.len();
-    let outcomes: Vec<Done> = pool.install(|| {
-        sweep::run(&todo, |point, result| {
-            let place = results.place(point, total);
-            let dir = args.out.join(&place);
-            let done = match &result {
-                Err(Error::Scene(e)) => Done::Unwritten(e.to_string()),
-                Ok(_) | Err(Error::Solver { .. }) => {
-                    let mut record = Record::new(point, &result);
-                    record.run_dir = Some(place);
-                    let written = match &result {
-                        Err(Error::Solver { failure, partial }) => write_run(&dir, partial, Some(failure)),
-                        Ok(s) => write_run(&dir, s, None),
-                        Err(Error::Scene(_)) => Ok(Vec::new()),
-                    };
-                    match written.and_then(|_| results.append(&record)) {
-                        Err(e) => Done::Unwritten(format!("scene {}: {e}", point.index)),
-                        Ok(()) if record.is_ok() => Done::Ok,
-                        Ok(()) => {
-                            let n = failed.fetch_add(1, Ordering::Relaxed) + 1;
-                            bar.set_message(format!("{n} failed"));
-                            // On a terminal only: a failing command prints one line.
-                            bar.println(format!(
-                                "scene {} ({}): {}",
-                                point.index,
-                                dir.display(),
-                                record.failure.as_deref().unwrap_or("failed")
-                            ));
-                            Done::Failed
-                        }
-                    }
+    let total = plan.total;
+    let ran = pool.install(|| {
+        sweep::run(&sweep, &plan.todo, |point, result| {
+            let mut record = Record::new(point, &result);
+            // A scene refused or not computable has no files, only its record.
+            let files = match &result {
+                Err(Error::Solver { failure, partial }) => Some((&**partial, Some(failure))),
+                Ok(s) => Some((s, None)),
+                Err(Error::Scene(_)) => None,
+            };
+            let written = files.map_or(Ok(()), |(solution, failure)| {
+                let place = results.place(point, total);
+                write_run(&args.out.join(&place), solution, failure)?;
+                record.run_dir = Some(place);
+                Ok(())
+            });
+            let done = match written.and_then(|()| results.append(&record)) {
+                Err(e) => Done::Unwritten(format!("scene {}: {e}", point.index)),
+                Ok(()) if record.is_ok() => Done::Ok,
+                Ok(()) => {
+                    let n = failed.fetch_add(1, Ordering::Relaxed) + 1;
+                    bar.set_message(format!("{n} failed"));
+                    // On a terminal only: a failing command prints one line.
+                    let failure = record.failure.as_ref().map_or("failed".to_string(), |f| f.to_string());
+                    let dir =
+                        record.run_dir.as_ref().map_or(String::new(), |d| format!(" ({})", args.out.join(d).display()));
+                    bar.println(format!("scene {}{dir}: {failure}", point.index));
+                    Done::Failed
                 }
             };
             bar.inc(1);
@@ -181,6 +189,7 @@ pub fn sweep(args: &SweepArgs, quiet: bool) -> Outcome {
         })
     });
     bar.finish_and_clear();
+    let outcomes = ran.map_err(bad)?.results;
     let mut failures = Vec::new();
     // A scene run again has two records now: one is left, before the plots read them.
     if let Err(e) = results.compact() {
@@ -195,20 +204,21 @@ pub fn sweep(args: &SweepArgs, quiet: bool) -> Outcome {
     }
     if failed + failed_before > 0 {
         failures.push(format!(
-            "{} of {} scenes ended with a solver failure (status and failure in {})",
+            "{} of {} scenes failed (status and failure in {})",
             failed + failed_before,
-            mine.len(),
+            plan.shard_scenes,
             results_path.display()
         ));
     }
     // Plots drawn from the records already there still show them all; new records make them stale.
     let keep: Vec<PathBuf> =
-        if todo.is_empty() { PLOTS.iter().map(|p| args.out.join(p)).collect() } else { Vec::new() };
+        if plan.todo.is_empty() { PLOTS.iter().map(|p| args.out.join(p)).collect() } else { Vec::new() };
     if let Err(e) = remove_replaced(&args.out, Contents::Sweep, &keep) {
         failures.push(e.to_string());
     }
-    if points.first().is_some_and(|p| p.scene.output.plots) {
-        let log_tau = points[0].scene.time.spacing.is_geometric();
+    // The plan validated the first scene.
+    if let Some(first) = sweep.point(0).ok().filter(|p| p.scene.output.plots) {
+        let log_tau = first.scene.time.spacing.is_geometric();
         if let Err(Exit::Failed(e) | Exit::BadInput(e)) = super::report_written(plot_dir(&args.out, None, log_tau)) {
             failures.push(e);
         }
