@@ -4,12 +4,32 @@
 //! pythonize's deserialiser would do most of this, but it refuses NumPy scalars and arrays
 //! (`np.int64(400)`, `np.linspace(…)`), which notebooks pass all the time, and its errors do
 //! not name the field; the walk below takes both through `tolist()` and names the dotted key.
+//!
+//! The walk is bounded, so that no input can crash it or fill memory: a dict or list that
+//! contains itself, nesting deeper than [`MAX_DEPTH`], more than [`MAX_VALUES`] values, a str
+//! longer than [`MAX_STR`] bytes, or a `tolist()` that does not give plain values are refused
+//! with a `SceneError` naming the dotted field, before anything of that size is allocated. It
+//! reads dicts and lists from a copy of their items, so that a `tolist()` which changes them
+//! cannot change what is being read.
 
 use grainsort::scene::{apply_overrides, parse_table, SceneError, DEFAULT_SCENE};
+use grainsort::sweep::MAX_SCENES;
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 use std::path::PathBuf;
 use std::sync::OnceLock;
+
+/// Deepest nesting of dicts, lists and `tolist()` results: the deepest a scene or sweep has
+/// is 5 (a sweep's axis of `time.outputs` lists: document, `axes`, the axis, its list, a list).
+pub const MAX_DEPTH: usize = 16;
+
+/// Most values (numbers, strings, lists and dicts, counted one by one) in one scene, sweep or
+/// overrides dict: a sweep axis lists at most [`MAX_SCENES`] values, and a scene's
+/// `time.outputs` at most 10⁶.
+pub const MAX_VALUES: usize = MAX_SCENES;
+
+/// Longest str value or key, in bytes: the longest a scene has is a method or model name.
+pub const MAX_STR: usize = 4096;
 
 /// Why a Python value could not become a table: a bad value (a `SceneError`) or a file
 /// that could not be read (an `OSError`).
@@ -35,68 +55,161 @@ fn unsupported(field: &str, what: &str) -> Refused {
     Refused::Scene(SceneError::Field { field: field.into(), message: what.into() })
 }
 
-/// `obj` as a TOML value; `field` is its dotted key, for errors.
-pub fn value(obj: &Bound<'_, PyAny>, field: &str) -> Result<toml::Value, Refused> {
-    // bool before int: Python's bool is an int.
-    if let Ok(b) = obj.cast::<PyBool>() {
-        return Ok(toml::Value::Boolean(b.is_true()));
-    }
-    if obj.is_instance_of::<PyInt>() {
-        return obj
-            .extract::<i64>()
-            .map(toml::Value::Integer)
-            .map_err(|_| unsupported(field, "integer out of the 64-bit range"));
-    }
-    if let Ok(f) = obj.cast::<PyFloat>() {
-        return Ok(toml::Value::Float(f.value()));
-    }
-    if let Ok(s) = obj.cast::<PyString>() {
-        return Ok(toml::Value::String(s.to_str()?.to_owned()));
-    }
-    if let Ok(d) = obj.cast::<PyDict>() {
-        return table(d, field).map(toml::Value::Table);
-    }
-    if obj.is_instance_of::<PyList>() || obj.is_instance_of::<PyTuple>() {
-        let items = obj.try_iter()?.enumerate().map(|(i, item)| value(&item?, &format!("{field}[{i}]")));
-        return items.collect::<Result<_, _>>().map(toml::Value::Array);
-    }
-    // NumPy scalars and arrays become Python numbers and lists.
-    if obj.hasattr("tolist")? {
-        let plain = obj.call_method0("tolist")?;
-        if !plain.is(obj) {
-            return value(&plain, field);
-        }
-    }
-    let kind = obj.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into());
-    Err(unsupported(field, &format!("a {kind} has no TOML value: give a number, bool, str, list or dict")))
+pub fn kind(obj: &Bound<'_, PyAny>) -> String {
+    obj.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into())
 }
 
-/// A dict with `str` keys as a TOML table under `field`.
-fn table(dict: &Bound<'_, PyDict>, field: &str) -> Result<toml::Table, Refused> {
-    let mut t = toml::Table::new();
-    for (k, v) in dict.iter() {
-        let Ok(key) = k.cast::<PyString>() else {
-            return Err(unsupported(field, &format!("keys are str, not {}", k.repr()?)));
-        };
-        let key = key.to_str()?;
-        let path = if field.is_empty() { key.to_owned() } else { format!("{field}.{key}") };
-        t.insert(key.to_owned(), value(&v, &path)?);
+/// One walk over a Python value: the values made so far, and the containers on the way down
+/// to the current one (by address, to see a container inside itself).
+#[derive(Default)]
+struct Walk {
+    values: usize,
+    path: Vec<usize>,
+}
+
+impl Walk {
+    /// Whether `n` more values stay within [`MAX_VALUES`], asked before they are made.
+    fn room(&self, n: usize, field: &str, what: &str) -> Result<(), Refused> {
+        match self.values.checked_add(n) {
+            Some(total) if total <= MAX_VALUES => Ok(()),
+            _ => Err(unsupported(
+                field,
+                &format!("{what}: at most {MAX_VALUES} values in all, as many as a sweep has scenes"),
+            )),
+        }
     }
-    Ok(t)
+
+    /// Enters the container `obj` under `field`; refused inside itself or too deep.
+    fn enter(&mut self, obj: &Bound<'_, PyAny>, field: &str) -> Result<(), Refused> {
+        let address = obj.as_ptr() as usize;
+        if self.path.contains(&address) {
+            return Err(unsupported(
+                field,
+                &format!("a {} that contains itself (a cycle) has no TOML value", kind(obj)),
+            ));
+        }
+        if self.path.len() >= MAX_DEPTH {
+            return Err(unsupported(
+                field,
+                &format!("nested deeper than {MAX_DEPTH} levels, more than any scene or sweep"),
+            ));
+        }
+        self.path.push(address);
+        Ok(())
+    }
+
+    /// `obj` as a TOML value; `field` is its dotted key, for errors. `listed` is true for the
+    /// result of a `tolist()`, which must be plain.
+    fn value(&mut self, obj: &Bound<'_, PyAny>, field: &str, listed: bool) -> Result<toml::Value, Refused> {
+        self.room(1, field, "too many values")?;
+        self.values += 1;
+        // bool before int: Python's bool is an int.
+        if let Ok(b) = obj.cast::<PyBool>() {
+            return Ok(toml::Value::Boolean(b.is_true()));
+        }
+        if obj.is_instance_of::<PyInt>() {
+            return obj
+                .extract::<i64>()
+                .map(toml::Value::Integer)
+                .map_err(|_| unsupported(field, "integer out of the 64-bit range"));
+        }
+        if let Ok(f) = obj.cast::<PyFloat>() {
+            return Ok(toml::Value::Float(f.value()));
+        }
+        if let Ok(s) = obj.cast::<PyString>() {
+            return text(s, field).map(toml::Value::String);
+        }
+        if let Ok(d) = obj.cast::<PyDict>() {
+            return self.table(d, field).map(toml::Value::Table);
+        }
+        // A list is read from a copy of its items, made once there is room for them.
+        if let Ok(list) = obj.cast::<PyList>() {
+            self.room(list.len(), field, &format!("a list of {} items", list.len()))?;
+            return self.array(obj, &list.to_tuple(), field);
+        }
+        if let Ok(tuple) = obj.cast::<PyTuple>() {
+            self.room(tuple.len(), field, &format!("a tuple of {} items", tuple.len()))?;
+            return self.array(obj, tuple, field);
+        }
+        // NumPy scalars and arrays become Python numbers and lists.
+        if !listed && obj.hasattr("tolist")? {
+            let plain = obj.call_method0("tolist")?;
+            self.enter(obj, field)?;
+            let value = self.value(&plain, field, true);
+            self.path.pop();
+            return value;
+        }
+        if listed {
+            return Err(unsupported(
+                field,
+                &format!("`tolist()` gave a {}, not a number, bool, str, list or dict", kind(obj)),
+            ));
+        }
+        Err(unsupported(field, &format!("a {} has no TOML value: give a number, bool, str, list or dict", kind(obj))))
+    }
+
+    /// The items of the list or tuple `obj` as a TOML array under `field`.
+    fn array(
+        &mut self,
+        obj: &Bound<'_, PyAny>,
+        items: &Bound<'_, PyTuple>,
+        field: &str,
+    ) -> Result<toml::Value, Refused> {
+        self.enter(obj, field)?;
+        let list = items.iter().enumerate().map(|(i, item)| self.value(&item, &format!("{field}[{i}]"), false));
+        let list = list.collect::<Result<_, _>>().map(toml::Value::Array);
+        self.path.pop();
+        list
+    }
+
+    /// A dict with `str` keys as a TOML table under `field`.
+    fn table(&mut self, dict: &Bound<'_, PyDict>, field: &str) -> Result<toml::Table, Refused> {
+        self.room(dict.len(), field, &format!("a dict of {} items", dict.len()))?;
+        self.enter(dict.as_any(), field)?;
+        let mut t = toml::Table::new();
+        for pair in dict.items().iter() {
+            let (k, v): (Bound<'_, PyAny>, Bound<'_, PyAny>) = pair.extract()?;
+            let Ok(key) = k.cast::<PyString>() else {
+                return Err(unsupported(field, &format!("keys are str, not {}", k.repr()?)));
+            };
+            let key = text(key, field)?;
+            let path = if field.is_empty() { key.clone() } else { format!("{field}.{key}") };
+            let value = self.value(&v, &path, false)?;
+            t.insert(key, value);
+        }
+        self.path.pop();
+        Ok(t)
+    }
+}
+
+/// A str of at most [`MAX_STR`] bytes.
+fn text(s: &Bound<'_, PyString>, field: &str) -> Result<String, Refused> {
+    // The length in code points bounds the UTF-8 length from below, without encoding it.
+    let chars = s.len()?;
+    if chars > MAX_STR {
+        return Err(unsupported(field, &format!("a str of {chars} characters: at most {MAX_STR} bytes")));
+    }
+    let s = s.to_str()?;
+    if s.len() > MAX_STR {
+        return Err(unsupported(field, &format!("a str of {} bytes: at most {MAX_STR}", s.len())));
+    }
+    Ok(s.to_owned())
 }
 
 /// The table of a dict, or of the TOML file at a path (`str` or `os.PathLike`).
 fn document(obj: &Bound<'_, PyAny>) -> Result<toml::Table, Refused> {
     if let Ok(d) = obj.cast::<PyDict>() {
-        return table(d, "");
+        return Walk::default().table(d, "");
     }
-    let path: PathBuf = obj.extract().map_err(|_| {
-        let kind = obj.get_type().name().map(|n| n.to_string()).unwrap_or_default();
-        unsupported("", &format!("expected a dict or the path of a TOML file, got a {kind}"))
+    let path: PathBuf = obj
+        .extract()
+        .map_err(|_| unsupported("", &format!("expected a dict or the path of a TOML file, got a {}", kind(obj))))?;
+    let text = grainsort::input::read_text(&path).map_err(|e| match e.kind() {
+        // Too large, or not UTF-8: the file is not a scene.
+        std::io::ErrorKind::InvalidData => unsupported("", &format!("cannot read {}: {e}", path.display())),
+        // pyo3 raises the OSError subclass of the error's kind (FileNotFoundError, …).
+        kind => PyErr::from(std::io::Error::new(kind, format!("cannot read {}: {e}", path.display()))).into(),
     })?;
-    // pyo3 raises the OSError subclass of the error's kind (FileNotFoundError, …).
-    let text = std::fs::read_to_string(&path)
-        .map_err(|e| PyErr::from(std::io::Error::new(e.kind(), format!("cannot read {}: {e}", path.display()))))?;
     Ok(parse_table(&text)?)
 }
 
@@ -112,7 +225,7 @@ pub fn scene_table(
         None => DEFAULT.get_or_init(|| parse_table(DEFAULT_SCENE)).clone()?,
         Some(obj) => document(obj)?,
     };
-    apply(&mut t, overrides)?;
+    apply_overrides(&mut t, overrides_of(overrides)?.iter().map(|(k, v)| (k.as_str(), v.clone())))?;
     Ok(t)
 }
 
@@ -121,18 +234,21 @@ pub fn sweep_table(sweep: &Bound<'_, PyAny>) -> Result<toml::Table, Refused> {
     document(sweep)
 }
 
-/// Applies a dict of dotted keys to `table`, as `--set` does.
-pub fn apply(table: &mut toml::Table, overrides: Option<&Bound<'_, PyDict>>) -> Result<(), Refused> {
-    let Some(overrides) = overrides else { return Ok(()) };
-    let (mut keys, mut values) = (Vec::with_capacity(overrides.len()), Vec::with_capacity(overrides.len()));
-    for (k, v) in overrides.iter() {
+/// A dict of dotted keys as `--set` pairs, to apply with `apply_overrides`.
+pub fn overrides_of(overrides: Option<&Bound<'_, PyDict>>) -> Result<Vec<(String, toml::Value)>, Refused> {
+    let Some(overrides) = overrides else { return Ok(Vec::new()) };
+    let mut walk = Walk::default();
+    walk.room(overrides.len(), "", &format!("an overrides dict of {} items", overrides.len()))?;
+    walk.enter(overrides.as_any(), "")?;
+    let mut pairs = Vec::with_capacity(overrides.len());
+    for pair in overrides.items().iter() {
+        let (k, v): (Bound<'_, PyAny>, Bound<'_, PyAny>) = pair.extract()?;
         let Ok(key) = k.cast::<PyString>() else {
             return Err(unsupported("", &format!("override keys are dotted str keys, not {}", k.repr()?)));
         };
-        let key = key.to_str()?.to_owned();
-        values.push(value(&v, &key)?);
-        keys.push(key);
+        let key = text(key, "")?;
+        let value = walk.value(&v, &key, false)?;
+        pairs.push((key, value));
     }
-    apply_overrides(table, keys.iter().map(String::as_str).zip(values))?;
-    Ok(())
+    Ok(pairs)
 }

@@ -8,15 +8,17 @@ mod results;
 
 use convert::Refused;
 use grainsort::fit::{FitError, FitOptions, FitProblem};
-use grainsort::sweep::{run_with, Record, Sweep, SweepError};
-use grainsort::verify::{Refined, VerifyError};
-use grainsort::{sensitivity_with, simulate_with, steady_state, Error, Parameter, Scene};
+use grainsort::scene::apply_overrides;
+use grainsort::sweep::{run_with, Record, Sweep, SweepError, MAX_JOBS};
+use grainsort::verify::{AccuracyError as Unmet, Refined, VerifyError};
+use grainsort::{sensitivity_with, simulate_with, steady_state, Error, FailureRecord, Parameter, Scene, Solution};
 use pyo3::create_exception;
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::exceptions::{PyBaseException, PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList};
+use pyo3::types::{PyBool, PyDict, PyInt, PyList, PyString, PyTuple};
 use release::{released, Interrupt};
 use results::{to_python, Run, Sensitivity, Steady};
+use std::path::PathBuf;
 
 create_exception!(
     grainsort,
@@ -35,10 +37,23 @@ create_exception!(
 
 create_exception!(
     grainsort,
+    EstimateError,
+    PyRuntimeError,
+    "A run completed, but a comparison run of its error estimate failed (`verify=True`, or the first run of a \
+     scene's `accuracy`). `run` is the completed run (without `summary['error_estimate']`), `rerun` the failed \
+     comparison run (a Run up to its failure, or None when it was refused or not computable), and `flag`, `kind`, \
+     `code`, `tau`, `step` and `message` are the comparison run's failure, as SolverError's (`tau` and `step` None \
+     when it did not run)."
+);
+
+create_exception!(
+    grainsort,
     AccuracyError,
     PyRuntimeError,
-    "A scene's `accuracy` could not be reached within the refinement's limits: `run` holds the last run, with \
-     its `summary['error_estimate']` and `summary['accuracy']` (what was tried)."
+    "A scene's `accuracy` was not reached: the refinement reached its limits, or a later run of it failed. `run` \
+     holds the last run whose estimate completed, with its `summary['error_estimate']` and `summary['accuracy']` \
+     (what was tried); `cause` (also `__cause__`) is None when the limits stopped it, else the SolverError of the \
+     refined run that failed or the EstimateError of the refined run whose estimate failed, with their runs."
 );
 
 fn refused(e: Refused) -> PyErr {
@@ -53,30 +68,136 @@ fn scene_of(scene: Option<&Bound<'_, PyAny>>, overrides: Option<&Bound<'_, PyDic
     Scene::from_table(table).map_err(|e| SceneError::new_err(e.to_string()))
 }
 
+/// Sets the typed attributes of a failure on an exception.
+fn set_failure(value: &Bound<'_, PyBaseException>, f: &FailureRecord) -> PyResult<()> {
+    value.setattr("flag", &f.flag)?;
+    value.setattr("kind", &f.kind)?;
+    value.setattr("code", f.code)?;
+    value.setattr("tau", f.tau)?;
+    value.setattr("step", f.step)?;
+    value.setattr("message", &f.message)
+}
+
+/// `err` with the attributes `set` gives it, or the error met while setting them.
+fn with<'py>(py: Python<'py>, err: PyErr, set: impl FnOnce(&Bound<'py, PyBaseException>) -> PyResult<()>) -> PyErr {
+    match set(err.value(py)) {
+        Ok(()) => err,
+        Err(e) => e,
+    }
+}
+
 /// The Python exception of a library error: SceneError, or SolverError with the partial run.
 fn error(py: Python<'_>, e: Error) -> PyErr {
     match e {
         Error::Scene(e) => SceneError::new_err(e.to_string()),
         Error::Solver { failure, partial } => {
-            let message = format!("solver failed: {failure}");
-            let err = SolverError::new_err(message);
-            let value = err.value(py);
-            let set = || -> PyResult<()> {
+            let err = SolverError::new_err(format!("solver failed: {failure}"));
+            with(py, err, |value| {
                 value.setattr("run", Run::new(py, *partial, Some(&failure))?)?;
-                value.setattr("flag", failure.flag_name())?;
-                value.setattr("kind", failure.kind.name())?;
-                value.setattr("code", failure.code())?;
-                value.setattr("tau", failure.tau)?;
-                value.setattr("step", failure.step)?;
-                value.setattr("message", &failure.message)
-            };
-            match set() {
-                Ok(()) => err,
-                Err(e) => e,
-            }
+                set_failure(value, &(&failure).into())
+            })
         }
     }
 }
+
+/// EstimateError: `base` completed, and a comparison run of its estimate failed with `e`.
+fn estimate_error(py: Python<'_>, e: Error, base: Solution) -> PyErr {
+    let err = EstimateError::new_err(format!("error estimate failed: {e}; the run itself completed (it is .run)"));
+    with(py, err, |value| {
+        value.setattr("run", Run::new(py, base, None)?)?;
+        set_failure(value, &FailureRecord::from(&e))?;
+        let rerun = match e {
+            Error::Solver { failure, partial } => Some(Run::new(py, *partial, Some(&failure))?),
+            Error::Scene(_) => None,
+        };
+        value.setattr("rerun", rerun)
+    })
+}
+
+/// The exception of a failed `verify`: as a plain run's, or EstimateError with the completed run.
+fn verify_error(py: Python<'_>, e: VerifyError) -> PyErr {
+    match e {
+        VerifyError::Run(e) => error(py, e),
+        VerifyError::Estimate { error, base } => estimate_error(py, error, *base),
+    }
+}
+
+/// The exception of a refinement that did not reach its accuracy: before any estimate
+/// completed, as `verify`'s; after, AccuracyError with the last verified run and the cause.
+fn accuracy_error(py: Python<'_>, e: Unmet) -> PyErr {
+    let message = e.to_string();
+    let (last, cause) = match e {
+        Unmet::Run { error, last: None } => return verify_error(py, error),
+        Unmet::Run { error, last: Some(last) } => (last, Some(verify_error(py, error))),
+        Unmet::Unreachable { last, .. } => (last, None),
+    };
+    let Refined { verified, report } = *last;
+    let message = match cause {
+        Some(_) => format!(
+            "accuracy {:e} not reached, {message}; .run is the last run whose estimate completed (N = {}, rtol {:e})",
+            report.target, report.cells, report.rtol
+        ),
+        None => message,
+    };
+    let err = AccuracyError::new_err(message);
+    with(py, err, |value| {
+        value.setattr("run", Run::verified(py, verified.solution, &verified.estimate, Some(&report))?)?;
+        value.setattr("cause", cause.as_ref().map(|c| c.value(py)))?;
+        if let Some(cause) = cause {
+            value.setattr("__cause__", cause.value(py))?;
+        }
+        Ok(())
+    })
+}
+
+/// `jobs`: None for one thread per core, else an int in [1, MAX_JOBS] (the command line's rule).
+fn jobs_of(jobs: Option<&Bound<'_, PyAny>>) -> PyResult<Option<usize>> {
+    let Some(jobs) = jobs.filter(|j| !j.is_none()) else { return Ok(None) };
+    if jobs.is_instance_of::<PyBool>() || !jobs.is_instance_of::<PyInt>() {
+        return Err(PyTypeError::new_err(format!("jobs must be an int or None, not a {}", convert::kind(jobs))));
+    }
+    match jobs.extract::<i64>() {
+        Ok(n) if n >= 1 && n as u64 <= MAX_JOBS as u64 => Ok(Some(n as usize)),
+        _ => Err(PyValueError::new_err(format!(
+            "jobs = {} is out of range: give a number of threads in [1, {MAX_JOBS}], or None for one per core",
+            jobs.repr()?
+        ))),
+    }
+}
+
+/// A str (or, with `paths`, an os.PathLike) as a one-item list, or a list or tuple of them, of
+/// at most `most` items: `what` names the argument in errors.
+fn items_of<'py>(obj: &Bound<'py, PyAny>, what: &str, most: usize, paths: bool) -> PyResult<Vec<Bound<'py, PyAny>>> {
+    let one = obj.is_instance_of::<PyString>() || (paths && obj.hasattr("__fspath__")?);
+    let items: Vec<Bound<'py, PyAny>> = if one {
+        vec![obj.clone()]
+    } else if let Ok(list) = obj.cast::<PyList>().map(|l| l.to_tuple()).or_else(|_| obj.cast::<PyTuple>().cloned()) {
+        if list.len() > most {
+            return Err(SceneError::new_err(format!("{what} lists {} items: at most {most}", list.len())));
+        }
+        list.iter().collect()
+    } else {
+        let kind = if paths { "a path (str or os.PathLike) or a list of paths" } else { "a str or a list of str" };
+        return Err(SceneError::new_err(format!("{what}: expected {kind}, got a {}", convert::kind(obj))));
+    };
+    Ok(items)
+}
+
+/// `params` or `free`: parameter names, one str or a list.
+fn parameters_of(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<Parameter>> {
+    let bad = |e: &dyn std::fmt::Display| SceneError::new_err(format!("{what}: {e}"));
+    items_of(obj, what, Parameter::ALL.len(), false)?
+        .iter()
+        .map(|item| {
+            let name =
+                item.cast::<PyString>().map_err(|_| bad(&format!("expected a str, got a {}", convert::kind(item))))?;
+            name.to_str()?.parse::<Parameter>().map_err(|e| bad(&e))
+        })
+        .collect()
+}
+
+/// Most data files of one fit: each is read and held whole.
+const MAX_DATA_FILES: usize = 1024;
 
 /// Run a scene in time and return its Run.
 ///
@@ -89,8 +210,14 @@ fn error(py: Python<'_>, e: Error) -> PyErr {
 /// on N/2, N and 2N cells and at tolerances ÷ 10 and ÷ 100), into `summary["error_estimate"]`.
 /// A scene's `accuracy` (as `--accuracy`) refines N and the tolerances until the estimated
 /// relative error of every t_p and final centroid is at most it; what was used is in
-/// `summary["accuracy"]`, and AccuracyError (a RuntimeError, with the last run) is raised when
-/// it cannot be reached.
+/// `summary["accuracy"]`, and AccuracyError (a RuntimeError, with the last verified run and the
+/// cause) is raised when it cannot be reached.
+///
+/// Nothing computed is lost: when a comparison run of the estimate fails, EstimateError (a
+/// RuntimeError) carries the completed run as `run`, the failed comparison run as `rerun`, and
+/// that failure's `flag`, `kind`, `code`, `tau`, `step` and `message`; a refinement that fails
+/// after an estimate completed raises AccuracyError with that verified run and the failure as
+/// its `cause`.
 ///
 /// The GIL is released while the run integrates, so runs in several threads proceed in
 /// parallel; Ctrl-C (KeyboardInterrupt) stops a run, and the reruns of `verify` and
@@ -110,19 +237,7 @@ fn simulate(
     if let Some(target) = scene.accuracy {
         return match released(py, move |flag| grainsort::refine_with(&scene, target, &mut Interrupt(flag)))? {
             Ok(r) => Run::verified(py, r.verified.solution, &r.verified.estimate, Some(&r.report)),
-            Err(grainsort::verify::AccuracyError::Run { error: VerifyError::Run(e), .. }) => Err(error(py, e)),
-            Err(grainsort::verify::AccuracyError::Run { error: VerifyError::Estimate { error: e, .. }, .. }) => {
-                Err(error(py, e))
-            }
-            Err(e @ grainsort::verify::AccuracyError::Unreachable { .. }) => {
-                let err = AccuracyError::new_err(e.to_string());
-                if let grainsort::verify::AccuracyError::Unreachable { last, .. } = e {
-                    let Refined { verified, report } = *last;
-                    let run = Run::verified(py, verified.solution, &verified.estimate, Some(&report))?;
-                    err.value(py).setattr("run", run)?;
-                }
-                Err(err)
-            }
+            Err(e) => Err(accuracy_error(py, e)),
         };
     }
     let solution = match released(py, move |flag| simulate_with(&scene, &mut Interrupt(flag)))? {
@@ -132,9 +247,12 @@ fn simulate(
     if !verify {
         return Run::new(py, solution, None);
     }
-    match released(py, move |flag| grainsort::estimate_with(&solution, &mut Interrupt(flag)).map(|e| (solution, e)))? {
-        Ok((solution, estimate)) => Run::verified(py, solution, &estimate, None),
-        Err(e) => Err(error(py, e)),
+    match released(py, move |flag| {
+        let estimate = grainsort::estimate_with(&solution, &mut Interrupt(flag));
+        (solution, estimate)
+    })? {
+        (solution, Ok(estimate)) => Run::verified(py, solution, &estimate, None),
+        (solution, Err(e)) => Err(estimate_error(py, e, solution)),
     }
 }
 
@@ -156,39 +274,48 @@ fn steady(py: Python<'_>, scene: Option<&Bound<'_, PyAny>>, overrides: Option<&B
 /// Run every scene of a parameter sweep, in parallel, and return one dict per scene.
 ///
 /// `sweep` is a dict `{"base": {...scene...}, "axes": {"slope_deg": [20.0, 25.0], ...}}` or
-/// the path of a sweep TOML file. `overrides` (dotted keys, as for `simulate`) are applied to
-/// the base scene, so an axis over the same key still varies it. `jobs` is the number of
-/// threads (default: one per core). The dicts are the lines of the command line's
-/// results.jsonl, in the order of the product (the first axis varies slowest); a scene whose
-/// integrator failed has `status` "solver-failure" and its `failure`, one found not computable
-/// (a non-finite result) "not-computable", and the others still run. The scenes run in the
-/// library's sweep loop (`grainsort::sweep::run_with`), as the command line's do.
+/// the path of a sweep TOML file, of at most 10⁷ scenes (grainsort's `MAX_SCENES`). `overrides`
+/// (dotted keys, as for `simulate`) are applied to the base scene, so an axis over the same key
+/// still varies it. `jobs` is the number of threads, 1 to 4096 (default None: one per core), as
+/// the command line's `--jobs`. The dicts are the lines of the command line's results.jsonl, in
+/// the order of the product (the first axis varies slowest); a scene whose integrator failed
+/// has `status` "solver-failure" and its `failure` (a dict as summary.json's: `kind`, `flag`,
+/// `code`, `tau`, `step`, `message`), one found not computable (a non-finite result)
+/// "not-computable", one refused when its turn came (axis values invalid together)
+/// "invalid-scene", and the others still run. The scenes run in the library's sweep loop
+/// (`grainsort::sweep::run_with`), as the command line's do: before the first, the first scene
+/// and the last value of each axis are validated and every scene is keyed (a repeated scene is
+/// refused), about 5 µs of CPU a scene.
 ///
-/// The GIL is released while the scenes run; Ctrl-C stops the sweep within about 0.1 s.
+/// The GIL is released while the sweep is planned and its scenes run; Ctrl-C stops it within
+/// about 0.1 s.
 #[pyfunction]
 #[pyo3(signature = (sweep, *, jobs=None, overrides=None))]
 fn sweep<'py>(
     py: Python<'py>,
     sweep: &Bound<'py, PyAny>,
-    jobs: Option<usize>,
+    jobs: Option<&Bound<'py, PyAny>>,
     overrides: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyList>> {
-    let bad = |e: SweepError| SceneError::new_err(e.to_string());
-    let mut parsed = Sweep::from_table(convert::sweep_table(sweep).map_err(refused)?).map_err(bad)?;
-    convert::apply(&mut parsed.base, overrides).map_err(refused)?;
-    let plan = parsed.plan(None, &[], false, None).map_err(bad)?;
-    if jobs == Some(0) {
-        return Err(PyValueError::new_err("jobs = 0: give at least one thread, or None for one per core"));
-    }
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(jobs.unwrap_or(0))
-        .build()
-        .map_err(|e| PyRuntimeError::new_err(format!("cannot start {} threads: {e}", jobs.unwrap_or(0))))?;
-    let ran = released(py, move |flag| {
-        let each = |point: &grainsort::sweep::Point, result| Record::new(point, &result);
-        pool.install(|| run_with(&parsed, &plan.todo, Some(&flag), |_| Interrupt(flag.clone()), each))
-    })?;
-    let records = ran.map_err(bad)?.results;
+    let jobs = jobs_of(jobs)?;
+    let table = convert::sweep_table(sweep).map_err(refused)?;
+    let overrides = convert::overrides_of(overrides).map_err(refused)?;
+    let records = released(py, move |flag| -> PyResult<Vec<Record>> {
+        let bad = |e: SweepError| SceneError::new_err(e.to_string());
+        let mut sweep = Sweep::from_table(table).map_err(bad)?;
+        apply_overrides(&mut sweep.base, overrides.iter().map(|(k, v)| (k.as_str(), v.clone())))
+            .map_err(|e| SceneError::new_err(e.to_string()))?;
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(jobs.unwrap_or(0))
+            .build()
+            .map_err(|e| PyRuntimeError::new_err(format!("cannot start {} threads: {e}", jobs.unwrap_or(0))))?;
+        pool.install(|| {
+            let plan = sweep.plan(None, &[], false, Some(&flag)).map_err(bad)?;
+            let each = |point: &grainsort::sweep::Point, result| Record::new(point, &result);
+            let ran = run_with(&sweep, &plan.todo, Some(&flag), |_| Interrupt(flag.clone()), each).map_err(bad)?;
+            Ok(ran.results)
+        })
+    })??;
     PyList::new(py, records.iter().map(|r| to_python(py, r)).collect::<PyResult<Vec<_>>>()?)
 }
 
@@ -204,19 +331,16 @@ fn sweep<'py>(
 ///
 /// The GIL is released while the run integrates; Ctrl-C stops it within about 0.1 s. Raises
 /// SceneError for a refused scene or an unknown parameter and SolverError as `simulate` does.
+/// One parameter may be given alone, as a str.
 #[pyfunction]
 #[pyo3(signature = (scene=None, *, params, overrides=None))]
 fn sensitivity(
     py: Python<'_>,
     scene: Option<&Bound<'_, PyAny>>,
-    params: Vec<String>,
+    params: &Bound<'_, PyAny>,
     overrides: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<Sensitivity> {
-    let params = params
-        .iter()
-        .map(|p| p.parse::<Parameter>())
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| SceneError::new_err(e.to_string()))?;
+    let params = parameters_of(params, "params")?;
     if params.is_empty() {
         return Err(SceneError::new_err(format!("params is empty: give one or more of {}", Parameter::allowed())));
     }
@@ -239,20 +363,26 @@ fn sensitivity(
 /// the estimates. The GIL is released during the fit. Raises SceneError for a refused scene,
 /// an unknown parameter or a bad data file (naming file, line and column), and SolverError when
 /// the model fails at the starting values.
+///
+/// One data file (a str or path) or one free parameter (a str) may be given alone.
 #[pyfunction]
 #[pyo3(signature = (scene=None, *, data, free, overrides=None))]
 fn fit<'py>(
     py: Python<'py>,
     scene: Option<&Bound<'py, PyAny>>,
-    data: Vec<std::path::PathBuf>,
-    free: Vec<String>,
+    data: &Bound<'py, PyAny>,
+    free: &Bound<'py, PyAny>,
     overrides: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let free = free
+    let data = items_of(data, "data", MAX_DATA_FILES, true)?
         .iter()
-        .map(|p| p.parse::<Parameter>())
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| SceneError::new_err(format!("free: {e}")))?;
+        .map(|p| {
+            p.extract::<PathBuf>().map_err(|_| {
+                SceneError::new_err(format!("data: expected a path (str or os.PathLike), got a {}", convert::kind(p)))
+            })
+        })
+        .collect::<PyResult<Vec<_>>>()?;
+    let free = parameters_of(free, "free")?;
     let scene = scene_of(scene, overrides)?;
     let data = data
         .iter()
@@ -293,6 +423,8 @@ fn _grainsort(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SceneError", m.py().get_type::<SceneError>())?;
     m.add("SolverError", m.py().get_type::<SolverError>())?;
     m.add("AccuracyError", m.py().get_type::<AccuracyError>())?;
+    m.add("EstimateError", m.py().get_type::<EstimateError>())?;
+    m.add_function(wrap_pyfunction!(results::_restore, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("sundials_version", grainsort::sundials_version())?;
     Ok(())

@@ -10,12 +10,16 @@
 //!
 //! Each Python thread has its own worker, started at its first solve and ended with it:
 //! starting a thread per call cost 4 % of the default scene's run (the thread's start and its
-//! cold allocator), a waiting worker under 1 % (measured interleaved, best of 300).
+//! cold allocator), a waiting worker under 1 % (measured interleaved, best of 300). A process
+//! forked from one with a worker (`multiprocessing`'s "fork") inherits the queue but not the
+//! thread, so the worker is remembered with the process it runs in, and a forked child starts
+//! its own.
 
 use grainsort::solver::Observer;
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 use std::any::Any;
+use std::cell::RefCell;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{channel, RecvTimeoutError, Sender};
@@ -38,16 +42,31 @@ impl Observer for Interrupt {
 type Job = Box<dyn FnOnce() + Send>;
 
 thread_local! {
-    /// The jobs queue of this thread's worker, which runs them in turn until the queue is dropped
-    /// with the thread. None when the worker could not be started.
-    static WORKER: Option<Sender<Job>> = {
-        let (jobs, queue) = channel::<Job>();
-        std::thread::Builder::new()
-            .name("grainsort".into())
-            .spawn(move || queue.into_iter().for_each(|job| job()))
-            .ok()
-            .map(|_| jobs)
-    };
+    /// The process and the jobs queue of this thread's worker, which runs them in turn until the
+    /// queue is dropped with the thread. None until the first solve, or when the worker could
+    /// not be started.
+    static WORKER: RefCell<Option<(u32, Sender<Job>)>> = const { RefCell::new(None) };
+}
+
+/// Hands `job` to this thread's worker, starting one when this process has none; false when
+/// none can be started.
+fn send(job: Job) -> bool {
+    WORKER.with(|w| {
+        let mut w = w.borrow_mut();
+        let pid = std::process::id();
+        if w.as_ref().is_none_or(|(owner, _)| *owner != pid) {
+            // A forked child's inherited queue has no thread behind it; it is left as it is,
+            // since dropping it could wait on a lock the parent's worker held at the fork.
+            std::mem::forget(w.take());
+            let (jobs, queue) = channel::<Job>();
+            let started = std::thread::Builder::new()
+                .name("grainsort".into())
+                .spawn(move || queue.into_iter().for_each(|job| job()))
+                .is_ok();
+            *w = started.then_some((pid, jobs));
+        }
+        w.as_ref().is_some_and(|(_, jobs)| jobs.send(job).is_ok())
+    })
 }
 
 /// Runs `work` on this thread's worker with the GIL released, giving it the interrupt flag. A
@@ -62,10 +81,9 @@ pub fn released<T: Send + 'static>(
     let job_flag = flag.clone();
     // The worker outlives a panic of `work`: it is caught here and sent back.
     let job: Job = Box::new(move || drop(done.send(catch_unwind(AssertUnwindSafe(|| work(job_flag))))));
-    WORKER
-        .with(|w| w.as_ref().map(|jobs| jobs.send(job).is_ok()))
-        .filter(|&sent| sent)
-        .ok_or_else(|| PyRuntimeError::new_err("grainsort cannot start its solver thread"))?;
+    if !send(job) {
+        return Err(PyRuntimeError::new_err("grainsort cannot start its solver thread"));
+    }
     // The worker's result, or the signal's exception, which is raised at once: the worker
     // stops at its next right-hand side (a sweep's remaining scenes at their first), and
     // the thread's next solve waits for it in the queue.

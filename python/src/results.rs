@@ -1,13 +1,16 @@
 //! What the functions return: [`Run`] (a time integration), [`Steady`] (the closed-form
 //! steady state) and [`Sensitivity`] (a run with its forward sensitivities), each built once
 //! from the library's result, its arrays moved into NumPy without copying.
+//!
+//! Each pickles as its attributes (`__reduce__` gives `_restore(class name, attributes)`), so
+//! that `multiprocessing` can return them, and the exceptions that carry them.
 
 use grainsort::ndarray::{self, Axis};
 use grainsort::output::{sensitivity_record, Summary};
 use grainsort::verify::{AccuracyReport, ErrorEstimate};
 use grainsort::{Failure, Sensitivities, Solution, SteadyState};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyUntypedArrayMethods};
-use pyo3::exceptions::PyRuntimeError;
+use pyo3::exceptions::{PyKeyError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use pythonize::pythonize;
@@ -21,6 +24,79 @@ pub fn to_python<'py>(py: Python<'py>, value: &impl serde::Serialize) -> PyResul
 
 fn dict<'py>(py: Python<'py>, value: &impl serde::Serialize) -> PyResult<Py<PyDict>> {
     Ok(to_python(py, value)?.cast_into::<PyDict>()?.unbind())
+}
+
+/// What `__reduce__` gives pickle: the function that rebuilds, and its arguments.
+type Reduced<'py> = (Bound<'py, PyAny>, (&'static str, Bound<'py, PyDict>));
+
+/// The attributes of a result class as a dict and back, for pickling: every field by name.
+macro_rules! attributes {
+    ($class:ident { $($field:ident),+ $(,)? }) => {
+        impl $class {
+            /// Every field, by name.
+            fn attributes<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+                let d = PyDict::new(py);
+                $( d.set_item(stringify!($field), &self.$field)?; )+
+                Ok(d)
+            }
+
+            /// The object whose [`Self::attributes`] are `d`.
+            fn from_attributes(d: &Bound<'_, PyDict>) -> PyResult<$class> {
+                let get = |name: &str| d.get_item(name)?.ok_or_else(|| PyKeyError::new_err(name.to_string()));
+                Ok($class { $( $field: get(stringify!($field))?.extract()?, )+ })
+            }
+
+            /// `(_restore, (class name, attributes))`, how pickle rebuilds it.
+            fn reduce<'py>(&self, py: Python<'py>) -> PyResult<Reduced<'py>> {
+                let restore = py.import("grainsort._grainsort")?.getattr("_restore")?;
+                Ok((restore, (stringify!($class), self.attributes(py)?)))
+            }
+        }
+    };
+}
+
+attributes!(Run {
+    tau,
+    z,
+    x,
+    c_a,
+    c_b,
+    u,
+    t,
+    y,
+    transport,
+    centroids,
+    t_progress,
+    stop_reason,
+    stats,
+    summary,
+    warnings
+});
+attributes!(Steady { z, x, c_a, c_b, constant, interface, coefficients, centroids, scene, warnings });
+attributes!(Sensitivity {
+    run,
+    params,
+    values,
+    tau,
+    z,
+    dx,
+    dz_a,
+    dz_b,
+    dprogress,
+    t_progress,
+    final_centroids,
+    final_separation
+});
+
+/// Rebuilds a pickled Run, Steady or Sensitivity from its class name and attributes.
+#[pyfunction]
+pub fn _restore(py: Python<'_>, class: &str, attributes: &Bound<'_, PyDict>) -> PyResult<Py<PyAny>> {
+    Ok(match class {
+        "Run" => Py::new(py, Run::from_attributes(attributes)?)?.into_any(),
+        "Steady" => Py::new(py, Steady::from_attributes(attributes)?)?.into_any(),
+        "Sensitivity" => Py::new(py, Sensitivity::from_attributes(attributes)?)?.into_any(),
+        _ => return Err(PyValueError::new_err(format!("no grainsort class {class:?} to restore"))),
+    })
 }
 
 /// The result of `grainsort.simulate`: profiles at the kept output times, centroids,
@@ -161,6 +237,11 @@ impl Run {
         slf.py().import("grainsort._pandas")?.call_method1("run_frames", (slf,))
     }
 
+    /// Pickles as its attributes.
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Reduced<'py>> {
+        self.reduce(py)
+    }
+
     /// `Run(stop_reason=…, tau_end=…, profiles=rows x cells)`.
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
         let x = self.x.bind(py);
@@ -226,6 +307,11 @@ impl Steady {
 
 #[pymethods]
 impl Steady {
+    /// Pickles as its attributes.
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Reduced<'py>> {
+        self.reduce(py)
+    }
+
     /// `Steady(C=…, interface=…)`.
     fn __repr__(&self) -> String {
         let interface = self.interface.map_or("None".to_owned(), |z| z.to_string());
@@ -308,6 +394,11 @@ impl Sensitivity {
 
 #[pymethods]
 impl Sensitivity {
+    /// Pickles as its attributes.
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Reduced<'py>> {
+        self.reduce(py)
+    }
+
     /// `Sensitivity(params=[…], tau_end=…)`.
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
         let tau = self.tau.bind(py).readonly();

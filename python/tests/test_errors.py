@@ -1,6 +1,7 @@
 """Errors: SceneError (a ValueError) naming the field, SolverError (a RuntimeError) with the
 partial run, and panics as RuntimeError."""
 
+import numpy as np
 import pytest
 
 import grainsort
@@ -72,3 +73,59 @@ def test_a_panic_arrives_as_runtime_error():
         grainsort._grainsort._panic_in_solver_thread("on purpose")
     # The module still works afterwards.
     assert grainsort.simulate(overrides={"grid.cells": 10}).z.size == 10
+
+
+SMALL = {"grid": {"cells": 20}, "time": {"end": 200.0}}
+
+
+def budget(scene, verify):
+    """The most steps a run of `scene` and (with `verify`) each of its comparison runs take."""
+    run = grainsort.simulate(scene, verify=verify)
+    runs = run.summary["error_estimate"]["runs"] if verify else []
+    return max([run.stats["steps"]] + [r["steps"] for r in runs])
+
+
+def test_a_failed_estimate_keeps_the_completed_run():
+    # A step budget the run fits in and its comparison at rtol / 10 does not.
+    steps = budget(SMALL, verify=False)
+    scene = {**SMALL, "solver": {"max_steps": steps}}
+    with pytest.raises(grainsort.EstimateError) as e:
+        grainsort.simulate(scene, verify=True)
+    err = e.value
+    assert isinstance(err, RuntimeError) and not isinstance(err, grainsort.SolverError)
+    assert "error estimate failed" in str(err) and "\n" not in str(err)
+    # The user's run, complete and the same as without verify.
+    plain = grainsort.simulate(scene)
+    assert err.run.stop_reason == "end-time" and err.run.tau[-1] == 200.0
+    np.testing.assert_array_equal(err.run.x, plain.x)
+    assert "error_estimate" not in err.run.summary
+    # The comparison run's failure, typed, and that run up to it.
+    assert (err.flag, err.kind, err.code) == ("CV_TOO_MUCH_WORK", "step-budget", -1)
+    assert err.rerun.stop_reason == "solver-failure" and err.rerun.tau[-1] == err.tau < 200.0
+    assert err.step > 0 and err.rerun.summary["failure"]["flag"] == err.flag
+    assert err.rerun.summary["scene"]["solver"]["rtol"] == pytest.approx(1e-7)
+    # The first run of an accuracy refinement the same.
+    with pytest.raises(grainsort.EstimateError) as e:
+        grainsort.simulate({**scene, "accuracy": 1e-4})
+    np.testing.assert_array_equal(e.value.run.x, plain.x)
+
+
+def test_a_refinement_that_fails_later_keeps_its_last_estimated_run():
+    # Enough steps for the first run and its estimate (N = 20 and its 2N at rtol / 100), not for
+    # the refined N = 40's comparison on 80 cells.
+    steps = budget(SMALL, verify=True)
+    with pytest.raises(grainsort.AccuracyError) as e:
+        grainsort.simulate({**SMALL, "accuracy": 1e-4, "solver": {"max_steps": steps}})
+    err = e.value
+    assert str(err).startswith("accuracy 1e-4 not reached, refinement failed: error estimate failed")
+    assert ".run is the last run whose estimate completed (N = 20, rtol 1e-6)" in str(err)
+    assert err.run.z.size == 20 and err.run.summary["error_estimate"]["z_a"]["total"] != 0.0
+    assert [s["cells"] for s in err.run.summary["accuracy"]["steps"]] == [20]
+    cause = err.cause
+    assert cause is err.__cause__ and isinstance(cause, grainsort.EstimateError)
+    assert cause.run.z.size == 40 and cause.run.stop_reason == "end-time"
+    assert cause.rerun.z.size == 80 and cause.flag == "CV_TOO_MUCH_WORK"
+    # The refinement's limits: no cause.
+    with pytest.raises(grainsort.AccuracyError) as e:
+        grainsort.simulate({**SMALL, "accuracy": 1e-9, "solver": {"rtol": 1e-9, "atol": 1e-12}})
+    assert e.value.cause is None and "at most 8 refinements" in str(e.value)

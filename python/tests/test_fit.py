@@ -37,3 +37,17 @@ def test_a_bad_data_file_is_a_scene_error_naming_it(tmp_path):
         grainsort.fit(SCENE, data=[path], free=["alpha"])
     with pytest.raises(grainsort.SceneError, match="free"):
         grainsort.fit(SCENE, data=[path], free=["colour"])
+
+
+def test_one_file_and_one_parameter_may_be_given_alone(tmp_path):
+    path = tmp_path / "bad.csv"
+    path.write_text("tau,z_a,z_b\n100.0,nan,0.4\n")
+    # A str or a path is one file, not a sequence of characters ("Can't extract `str` to `Vec`").
+    for data in (path, str(path)):
+        with pytest.raises(grainsort.SceneError, match="bad.csv"):
+            grainsort.fit(SCENE, data=data, free="alpha")
+    for bad, says in [(3, "data: expected a path"), ([3], "data: expected a path"), (["x"] * 1025, "at most 1024")]:
+        with pytest.raises(grainsort.SceneError, match=says):
+            grainsort.fit(SCENE, data=bad, free="alpha")
+    with pytest.raises(grainsort.SceneError, match="free: unknown parameter `colour`"):
+        grainsort.fit(SCENE, data=path, free="colour")

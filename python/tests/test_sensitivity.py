@@ -91,3 +91,14 @@ def test_unknown_parameters_and_methods_without_sensitivities_are_refused():
         grainsort.sensitivity(overrides={"solver.method": "erk"}, params=["slope_deg"])
     with pytest.raises(TypeError):
         grainsort.sensitivity({"slope_deg": 20})  # params is required
+    for bad, says in [(3, "params: expected a str or a list of str"), ([3], "params: expected a str"),
+                      (["slope_deg"] * 100, "params lists 100 items: at most")]:
+        with pytest.raises(grainsort.SceneError, match=says):
+            grainsort.sensitivity(params=bad)
+
+
+def test_one_parameter_may_be_given_as_a_str():
+    scene = {"grid": {"cells": 20}, "time": {"end": 50.0}}
+    one = grainsort.sensitivity(scene, params="alpha")
+    assert one.params == ["alpha"]
+    np.testing.assert_array_equal(one.dx, grainsort.sensitivity(scene, params=["alpha"]).dx)

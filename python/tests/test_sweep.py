@@ -49,16 +49,27 @@ def test_overrides_apply_to_the_base():
 
 
 def test_a_failing_scene_is_a_record_not_an_exception():
-    records = grainsort.sweep({"base": {"grid": {"cells": 40}, "solver": {"max_steps": 20}},
-                               "axes": {"slope_deg": [25.0]}})
+    base = {"grid": {"cells": 40}, "solver": {"max_steps": 20}}
+    records = grainsort.sweep({"base": base, "axes": {"slope_deg": [25.0]}})
     (r,) = records
     assert r["status"] == "solver-failure" and r["stop_reason"] is None
     # Typed, as the failure of summary.json and of SolverError.
     with pytest.raises(grainsort.SolverError) as e:
-        grainsort.simulate({"grid": {"cells": 40}, "solver": {"max_steps": 20}, "slope_deg": 25.0})
+        grainsort.simulate({**base, "slope_deg": 25.0})
     assert r["failure"] == e.value.run.summary["failure"]
     assert (r["failure"]["kind"], r["failure"]["flag"], r["failure"]["code"]) == ("step-budget", "CV_TOO_MUCH_WORK", -1)
     assert (r["failure"]["tau"], r["failure"]["step"]) == (e.value.tau, e.value.step) and r["tau_end"] == e.value.tau
+
+
+def test_a_scene_refused_when_it_runs_is_a_typed_record():
+    # The first scene and the last value of each axis are validated before the first scene;
+    # the others when their turn comes.
+    records = grainsort.sweep({"base": {"grid": {"cells": 20}, "time": {"end": 50.0}},
+                               "axes": {"slope_deg": [20.0, 95.0, 25.0]}})
+    assert [r["status"] for r in records] == ["ok", "invalid-scene", "ok"]
+    failure = records[1]["failure"]
+    assert (failure["kind"], failure["flag"], failure["code"], failure["tau"]) == ("invalid-scene", "INVALID_SCENE", None, None)
+    assert "`slope_deg` = 95.0" in failure["message"] and records[1]["parameters"] == {"slope_deg": 95.0}
 
 
 @pytest.mark.parametrize(
@@ -77,6 +88,23 @@ def test_a_bad_sweep_names_its_axis(sweep, names):
         assert name in str(e.value)
 
 
-def test_jobs_must_be_positive():
-    with pytest.raises(ValueError, match="jobs"):
-        grainsort.sweep(SWEEP, jobs=0)
+@pytest.mark.parametrize("jobs", [0, -1, 4097, 2**70])
+def test_jobs_is_one_to_4096_threads(jobs):
+    # The command line's --jobs rule; -1 and 2**70 gave OverflowError.
+    with pytest.raises(ValueError, match=r"^jobs = .* is out of range: give a number of threads in \[1, 4096\]") as e:
+        grainsort.sweep(SWEEP, jobs=jobs)
+    assert "\n" not in str(e.value) and type(e.value) is ValueError
+    with pytest.raises(TypeError, match="jobs must be an int or None"):
+        grainsort.sweep(SWEEP, jobs=2.0)
+
+
+def test_a_huge_sweep_is_refused_before_anything_is_made():
+    huge = {"axes": {"slope_deg": {"from": 20.0, "to": 30.0, "count": 1000000},
+                     "alpha": {"from": 0.5, "to": 2.0, "count": 1000000}}}
+    with pytest.raises(grainsort.SceneError, match=r"slope_deg \(1000000\) × alpha \(1000000\) give 1000000000000 scenes"):
+        grainsort.sweep(huge)
+
+
+def test_a_repeated_scene_is_refused_naming_both():
+    with pytest.raises(grainsort.SceneError, match=r"slope_deg = 20: .*the same scene as scene 0 \(slope_deg = 20.0\)"):
+        grainsort.sweep({"axes": {"slope_deg": [20.0, 25.0, 20]}})

@@ -46,6 +46,8 @@ def assert_ctrl_c_interrupts(call):
     caught = time.perf_counter()
     timer.join()
     assert sent, f"the call ended after {caught - start:.2f} s, before the signal"
+    # The timer's thread ran while the call did: the GIL was released.
+    assert sent[0] - start < 1.0, f"the signal was sent {sent[0] - start:.2f} s in, not 0.3 s: the GIL was held"
     assert caught - sent[0] < 0.1, f"KeyboardInterrupt {caught - sent[0]:.3f} s after SIGINT"
 
 
@@ -88,6 +90,20 @@ def test_ctrl_c_interrupts_a_sweep(default_sigint):
     }
     sweep = {"base": base, "axes": {"slope_deg": [10.0, 11.0, 12.0]}}
     assert_ctrl_c_interrupts(lambda: grainsort.sweep(sweep, jobs=2))
+
+
+@MAIN_THREAD
+def test_ctrl_c_interrupts_a_large_sweep_before_its_first_scene(default_sigint):
+    # 10⁵ scenes: before the first runs every one is keyed, with the GIL released (the timer
+    # thread that sends the signal runs meanwhile) and the interrupt watched; making the
+    # scenes up front held the GIL for 15 s and more.
+    sweep = {"base": {"grid": {"cells": 20}, "time": {"end": 50.0}},
+             "axes": {"slope_deg": {"from": 20.0, "to": 30.0, "count": 1000},
+                      "alpha": {"from": 0.5, "to": 2.0, "count": 100}}}
+    assert_ctrl_c_interrupts(lambda: grainsort.sweep(sweep, jobs=2))
+    start = time.perf_counter()
+    assert grainsort.simulate(overrides={"grid.cells": 20}).stop_reason == "steady-state"
+    assert time.perf_counter() - start < 0.5, "the interrupted sweep's worker is free again"
 
 
 @MAIN_THREAD

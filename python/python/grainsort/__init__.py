@@ -18,6 +18,7 @@ the README's table), the path of such a file, or None for the default scene.
 
 from grainsort._grainsort import (
     AccuracyError,
+    EstimateError,
     Run,
     SceneError,
     Sensitivity,
@@ -34,6 +35,7 @@ from grainsort._grainsort import (
 
 __all__ = [
     "AccuracyError",
+    "EstimateError",
     "Run",
     "SceneError",
     "Sensitivity",

@@ -18,7 +18,10 @@ class SceneError(ValueError):
     """A scene, its overrides or a sweep was refused: the one-line message names the field and its allowed range."""
 
 class SolverError(RuntimeError):
-    """The integrator failed; the attributes say where, and ``run`` keeps what was computed."""
+    """The integrator failed; the attributes say where, and ``run`` keeps what was computed.
+
+    Like every exception grainsort raises, it pickles with its attributes (``multiprocessing`` can return it).
+    """
 
     run: "Run"
     """Everything computed up to the failure: ``run.tau[-1] == tau``."""
@@ -35,16 +38,41 @@ class SolverError(RuntimeError):
     message: str
     """The integrator's own message, where it gave one."""
 
-class AccuracyError(RuntimeError):
-    """A scene's ``accuracy`` could not be reached within the refinement's limits."""
+class EstimateError(RuntimeError):
+    """A run completed, but a comparison run of its error estimate failed (``verify=True``, or the first run of a
+    scene's ``accuracy``): nothing computed is lost."""
 
     run: "Run"
-    """The last run, with ``summary["error_estimate"]`` and ``summary["accuracy"]`` (what was tried)."""
+    """The completed run, as ``simulate`` without ``verify`` returns it (no ``summary["error_estimate"]``)."""
+    rerun: Optional["Run"]
+    """The comparison run up to its failure; None when it was refused or not computable."""
+    flag: str
+    """The comparison run's flag, e.g. ``CV_TOO_MUCH_WORK``; ``NOT_COMPUTABLE`` or ``INVALID_SCENE`` when it did not run."""
+    kind: str
+    """As ``SolverError.kind``, or ``not-computable`` / ``invalid-scene``."""
+    code: Optional[int]
+    """SUNDIALS' numeric flag, None for grainsort's own failures."""
+    tau: Optional[float]
+    """The time the comparison run reached; None when it did not run."""
+    step: Optional[float]
+    """The step size it was attempting; None when it did not run."""
+    message: str
+    """The integrator's own message, or the one-line error."""
+
+class AccuracyError(RuntimeError):
+    """A scene's ``accuracy`` was not reached: the refinement reached its limits, or a later run of it failed."""
+
+    run: "Run"
+    """The last run whose estimate completed, with ``summary["error_estimate"]`` and ``summary["accuracy"]`` (what was tried)."""
+    cause: Optional[Union[SolverError, EstimateError]]
+    """None when the refinement's limits stopped it; else (also ``__cause__``) the SolverError of the refined run that
+    failed, or the EstimateError of the refined run whose estimate failed, each with its runs."""
 
 class Run:
     """The result of :func:`simulate`: profiles at the kept output times, centroids, progress times and the summary.
 
     ``x``, ``c_a`` and ``c_b`` are ``len(tau) x len(z)``: row k is the profile at ``tau[k]``.
+    It pickles with its arrays and dicts, as ``Steady`` and ``Sensitivity`` do.
     """
 
     @property
@@ -181,6 +209,8 @@ def simulate(scene: Scene = None, *, overrides: Optional[Dict[str, Any]] = None,
 
     ``verify=True`` adds ``summary["error_estimate"]`` (spatial and temporal parts, as ``run --verify``); a scene's
     ``accuracy`` refines N and the tolerances to reach it (``summary["accuracy"]``), or raises AccuracyError.
+    When a comparison run of the estimate fails, EstimateError carries the completed run (``.run``) and the failure;
+    a refinement that fails after an estimate completed raises AccuracyError with that run and the failure as ``cause``.
     """
 
 def steady(scene: Scene = None, *, overrides: Optional[Dict[str, Any]] = None) -> Steady:
@@ -192,21 +222,26 @@ def sweep(
     jobs: Optional[int] = None,
     overrides: Optional[Dict[str, Any]] = None,
 ) -> List[Dict[str, Any]]:
-    """Run every scene of a sweep in parallel; one results.jsonl record (a dict) per scene, in product order."""
+    """Run every scene of a sweep (at most 10⁷) in parallel; one results.jsonl record (a dict) per scene, in product order.
+
+    ``jobs`` is 1 to 4096 threads, or None for one per core (the command line's ``--jobs``). A failed scene's
+    ``failure`` is a dict as summary.json's (``kind``, ``flag``, ``code``, ``tau``, ``step``, ``message``).
+    """
 
 def fit(
     scene: Scene = None,
     *,
-    data: List[Union[str, "os.PathLike[str]"]],
-    free: List[str],
+    data: Union[str, "os.PathLike[str]", List[Union[str, "os.PathLike[str]"]]],
+    free: Union[str, List[str]],
     overrides: Optional[Dict[str, Any]] = None,
 ) -> Dict[str, Any]:
-    """Fit the ``free`` parameters to the CSV ``data`` files; a dict shaped as fit.json, plus ``scene``."""
+    """Fit the ``free`` parameters (a str or a list) to the CSV ``data`` files (a path or a list); a dict shaped as
+    fit.json, plus ``scene``."""
 
 def sensitivity(
     scene: Scene = None,
     *,
-    params: List[str],
+    params: Union[str, List[str]],
     overrides: Optional[Dict[str, Any]] = None,
 ) -> Sensitivity:
     """Run a scene with the forward sensitivities (CVODES) of its results with respect to ``params``."""
