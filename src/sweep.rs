@@ -267,16 +267,16 @@ impl Sweep {
             _ => {
                 let exact = self.axes.iter().try_fold(1u128, |n, a| n.checked_mul(a.values.len() as u128));
                 Err(SweepError::TooLarge {
-                    axes: self
-                        .axes
-                        .iter()
-                        .map(|a| format!("{} ({})", a.key, a.values.len()))
-                        .collect::<Vec<_>>()
-                        .join(" × "),
+                    axes: self.counts(),
                     scenes: exact.map_or(format!("more than {:.1e}", u128::MAX as f64), |n| n.to_string()),
                 })
             }
         }
+    }
+
+    /// Each axis with its count, `slope_deg (1000000) × alpha (1000000)`, for messages.
+    pub fn counts(&self) -> String {
+        self.axes.iter().map(|a| format!("{} ({})", a.key, a.values.len())).collect::<Vec<_>>().join(" × ")
     }
 
     /// The scene at `index` of the product (the first axis varies slowest), validated.

@@ -196,6 +196,11 @@ fn parameters_of(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<Parameter>>
         .collect()
 }
 
+/// Most scenes of one `grainsort.sweep`, which returns every record as a dict (about 4.4 kB each
+/// in Python, measured with tracemalloc): 4.4 GB at this size. The command line's `grainsort
+/// sweep` writes each record as it comes and runs up to the library's `MAX_SCENES`.
+const MAX_RETURNED: usize = 1_000_000;
+
 /// Most data files of one fit: each is read and held whole.
 const MAX_DATA_FILES: usize = 1024;
 
@@ -274,7 +279,8 @@ fn steady(py: Python<'_>, scene: Option<&Bound<'_, PyAny>>, overrides: Option<&B
 /// Run every scene of a parameter sweep, in parallel, and return one dict per scene.
 ///
 /// `sweep` is a dict `{"base": {...scene...}, "axes": {"slope_deg": [20.0, 25.0], ...}}` or
-/// the path of a sweep TOML file, of at most 10⁷ scenes (grainsort's `MAX_SCENES`). `overrides`
+/// the path of a sweep TOML file, of at most 10⁶ scenes (they come back in memory, about 4.4 kB
+/// a record; the command line's `grainsort sweep` runs up to 10⁷). `overrides`
 /// (dotted keys, as for `simulate`) are applied to the base scene, so an axis over the same key
 /// still varies it. `jobs` is the number of threads, 1 to 4096 (default None: one per core), as
 /// the command line's `--jobs`. The dicts are the lines of the command line's results.jsonl, in
@@ -303,6 +309,15 @@ fn sweep<'py>(
     let records = released(py, move |flag| -> PyResult<Vec<Record>> {
         let bad = |e: SweepError| SceneError::new_err(e.to_string());
         let mut sweep = Sweep::from_table(table).map_err(bad)?;
+        let scenes = sweep.scenes().map_err(bad)?;
+        if scenes > MAX_RETURNED {
+            return Err(SceneError::new_err(format!(
+                "sweep axes {} give {scenes} scenes, more than the {MAX_RETURNED} grainsort.sweep returns in memory \
+                 (about 4.4 kB a record): run it with `grainsort sweep`, which writes each record as it comes, or split \
+                 its axes",
+                sweep.counts()
+            )));
+        }
         apply_overrides(&mut sweep.base, overrides.iter().map(|(k, v)| (k.as_str(), v.clone())))
             .map_err(|e| SceneError::new_err(e.to_string()))?;
         let pool = rayon::ThreadPoolBuilder::new()

@@ -105,6 +105,15 @@ def test_a_huge_sweep_is_refused_before_anything_is_made():
         grainsort.sweep(huge)
 
 
+def test_a_sweep_returned_in_memory_has_at_most_a_million_scenes():
+    # Four million records would be about 18 GB of dicts, made after hours of work.
+    big = {"axes": {"slope_deg": {"from": 20.0, "to": 30.0, "count": 2000},
+                    "alpha": {"from": 0.5, "to": 2.0, "count": 2000}}}
+    with pytest.raises(grainsort.SceneError, match=r"^sweep axes slope_deg \(2000\) × alpha \(2000\) give 4000000 scenes, "
+                       r"more than the 1000000 grainsort.sweep returns in memory"):
+        grainsort.sweep(big)
+
+
 def test_a_repeated_scene_is_refused_naming_both():
     with pytest.raises(grainsort.SceneError, match=r"slope_deg = 20: .*the same scene as scene 0 \(slope_deg = 20.0\)"):
         grainsort.sweep({"axes": {"slope_deg": [20.0, 25.0, 20]}})

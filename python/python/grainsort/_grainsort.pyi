@@ -222,7 +222,9 @@ def sweep(
     jobs: Optional[int] = None,
     overrides: Optional[Dict[str, Any]] = None,
 ) -> List[Dict[str, Any]]:
-    """Run every scene of a sweep (at most 10⁷) in parallel; one results.jsonl record (a dict) per scene, in product order.
+    """Run every scene of a sweep in parallel; one results.jsonl record (a dict) per scene, in product order.
+
+    At most 10⁶ scenes, whose records come back in memory (about 4.4 kB each); ``grainsort sweep`` runs up to 10⁷.
 
     ``jobs`` is 1 to 4096 threads, or None for one per core (the command line's ``--jobs``). A failed scene's
     ``failure`` is a dict as summary.json's (``kind``, ``flag``, ``code``, ``tau``, ``step``, ``message``).
