@@ -59,6 +59,21 @@ pub fn kind(obj: &Bound<'_, PyAny>) -> String {
     obj.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into())
 }
 
+/// `obj` for a message: its repr, cut to 60 characters, or its type when it has no repr (an
+/// int of more digits than Python prints).
+pub fn shown(obj: &Bound<'_, PyAny>) -> String {
+    match obj.repr() {
+        Ok(r) => {
+            let r = r.to_string();
+            match r.char_indices().nth(60) {
+                Some((i, _)) => format!("{}…", &r[..i]),
+                None => r,
+            }
+        }
+        Err(_) => format!("a {}", kind(obj)),
+    }
+}
+
 /// One walk over a Python value: the values made so far, and the containers on the way down
 /// to the current one (by address, to see a container inside itself).
 #[derive(Default)]
@@ -170,7 +185,7 @@ impl Walk {
         for pair in dict.items().iter() {
             let (k, v): (Bound<'_, PyAny>, Bound<'_, PyAny>) = pair.extract()?;
             let Ok(key) = k.cast::<PyString>() else {
-                return Err(unsupported(field, &format!("keys are str, not {}", k.repr()?)));
+                return Err(unsupported(field, &format!("keys are str, not {}", shown(&k))));
             };
             let key = text(key, field)?;
             let path = if field.is_empty() { key.clone() } else { format!("{field}.{key}") };
@@ -244,7 +259,7 @@ pub fn overrides_of(overrides: Option<&Bound<'_, PyDict>>) -> Result<Vec<(String
     for pair in overrides.items().iter() {
         let (k, v): (Bound<'_, PyAny>, Bound<'_, PyAny>) = pair.extract()?;
         let Ok(key) = k.cast::<PyString>() else {
-            return Err(unsupported("", &format!("override keys are dotted str keys, not {}", k.repr()?)));
+            return Err(unsupported("", &format!("override keys are dotted str keys, not {}", shown(&k))));
         };
         let key = text(key, "")?;
         let value = walk.value(&v, &key, false)?;

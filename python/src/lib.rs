@@ -160,7 +160,7 @@ fn jobs_of(jobs: Option<&Bound<'_, PyAny>>) -> PyResult<Option<usize>> {
         Ok(n) if n >= 1 && n as u64 <= MAX_JOBS as u64 => Ok(Some(n as usize)),
         _ => Err(PyValueError::new_err(format!(
             "jobs = {} is out of range: give a number of threads in [1, {MAX_JOBS}], or None for one per core",
-            jobs.repr()?
+            convert::shown(jobs)
         ))),
     }
 }

@@ -71,6 +71,7 @@ CASES = [
     ("grainsort.simulate(overrides={'time.outputs': [0.0] * 20_000_001})", ["`time.outputs`", "a list of 20000001 items: at most 10000000 values in all"]),
     ("grainsort.simulate({'model': 'w' * 100_000})", ["`model`", "a str of 100000 characters"]),
     ("grainsort.simulate({'k' * 5000: 1})", ["a str of 5000 characters", "at most 4096 bytes"]),
+    ("grainsort.simulate({(0,) * 10**6: 1})", ["keys are str, not (0, 0, 0", "…"]),
     (
         "grainsort.sweep({'axes': {'slope_deg': {'from': 20.0, 'to': 30.0, 'count': 1000000},"
         " 'alpha': {'from': 0.5, 'to': 2.0, 'count': 1000000}}})",

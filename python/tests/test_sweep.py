@@ -88,7 +88,7 @@ def test_a_bad_sweep_names_its_axis(sweep, names):
         assert name in str(e.value)
 
 
-@pytest.mark.parametrize("jobs", [0, -1, 4097, 2**70])
+@pytest.mark.parametrize("jobs", [0, -1, 4097, 2**70, 10**5000], ids=["0", "-1", "4097", "2**70", "10**5000"])
 def test_jobs_is_one_to_4096_threads(jobs):
     # The command line's --jobs rule; -1 and 2**70 gave OverflowError.
     with pytest.raises(ValueError, match=r"^jobs = .* is out of range: give a number of threads in \[1, 4096\]") as e:
