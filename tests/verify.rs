@@ -242,24 +242,12 @@ fn an_accuracy_whose_comparison_fails_writes_what_was_computed() {
         let dir = tempfile::tempdir().unwrap();
         let out = dir.path().to_str().unwrap();
         let budget = format!("solver.max_steps={}", s.solver.max_steps);
-        let o = grainsort(&[
-            "-q",
-            "run",
-            "--accuracy",
-            "1e-4",
-            "--out",
-            out,
-            "--set",
-            "slope_deg=25",
-            "--set",
-            "grid.cells=20",
-            "--set",
-            "time.end=200",
-            "--set",
-            "time.output_count=10",
-            "--set",
-            &budget,
-        ]);
+        let sets = ["slope_deg=25", "grid.cells=20", "time.end=200", "time.output_count=10", &budget];
+        let args: Vec<&str> = ["-q", "run", "--accuracy", "1e-4", "--out", out]
+            .into_iter()
+            .chain(sets.into_iter().flat_map(|s| ["--set", s]))
+            .collect();
+        let o = grainsort(&args);
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(1), "{err}");
         assert!(
