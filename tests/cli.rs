@@ -427,7 +427,7 @@ fn exit_codes_mean_the_same_in_every_subcommand() {
     let failing = tmp.path().join("failing.toml");
     std::fs::write(&failing, format!("{SMALL_SWEEP}[base.solver]\nmax_steps = 5\n")).unwrap();
     let out = grainsort(&["sweep", failing.to_str().unwrap(), "-q", "--out", &dir("failing")]);
-    assert!(error_line(&out, 1).contains("2 of 2 scenes ended with a solver failure"));
+    assert!(error_line(&out, 1).contains("2 of 2 scenes failed (status and failure in"));
     assert_eq!(std::fs::read_to_string(tmp.path().join("failing/results.jsonl")).unwrap().lines().count(), 2);
     for args in [vec!["steady", "--out", &dir("steady")], vec!["sweep", sweep, "-q", "--out", &dir("sweep")]] {
         let err = error_line(&with_file_limit(0, &args), 1);
