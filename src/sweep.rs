@@ -26,7 +26,7 @@
 //!
 //! let sweep = Sweep::from_toml("[base]\ngrid.cells = 20\ntime.end = 50.0\n[axes]\nslope_deg = [24.0, 26.0]")?;
 //! let plan = sweep.plan(None, &[], false, None)?;
-//! let ran = sweep::run(&sweep, &plan.todo, |point, result| Record::new(point, &result));
+//! let ran = sweep::run(&sweep, &plan.todo, |point, result| Record::new(point, &result))?;
 //! assert!(ran.results.iter().all(|r| r.is_ok()));
 //! assert_eq!(ran.results[1].parameters["slope_deg"], 26.0);
 //! # Ok::<(), grainsort::sweep::SweepError>(())
