@@ -36,7 +36,8 @@
 //! band Jacobian), [`solver`] (the [`solver::Problem`] trait, CVODE and the executor),
 //! [`scene`] (validated configuration), [`mod@sensitivity`] (forward sensitivities), [`mod@fit`] (calibration to measurements), [`sweep`] (parameter studies), [`stress`] (the
 //! stability grid), [`compare`] (one scene with several methods, measured against a tight
-//! reference), [`mod@verify`] (error estimates of a run, and refinement to an accuracy) and [`output`] (files).
+//! reference), [`mod@verify`] (error estimates of a run, and refinement to an accuracy), [`output`] (files) and
+//! [`input`] (the scene and sweep files a user names, read within a size).
 
 #![warn(missing_docs)]
 #![deny(unsafe_code)]
@@ -57,7 +58,7 @@ pub mod text;
 pub mod verify;
 mod warning;
 
-pub use error::Error;
+pub use error::{Error, FailureRecord};
 pub use fit::{fit, FitError, FitOptions, FitProblem, FitResult};
 pub use model::{CoefficientSet, Coefficients, Model, Physics};
 pub use ndarray;
@@ -68,7 +69,9 @@ pub use simulate::{
     PROGRESS_LEVELS,
 };
 pub use solver::{Failure, Method, Observer, Options, Stats};
-pub use verify::{estimate, estimate_with, refine, refine_with, verify, verify_with, ErrorEstimate, Verified};
+pub use verify::{
+    estimate, estimate_with, refine, refine_with, verify, verify_with, ErrorEstimate, Verified, VerifyError,
+};
 pub use warning::{Allowed, Warning};
 
 /// Version of the SUNDIALS that grainsort was built against, e.g. "6.4.1".

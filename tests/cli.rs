@@ -427,7 +427,7 @@ fn exit_codes_mean_the_same_in_every_subcommand() {
     let failing = tmp.path().join("failing.toml");
     std::fs::write(&failing, format!("{SMALL_SWEEP}[base.solver]\nmax_steps = 5\n")).unwrap();
     let out = grainsort(&["sweep", failing.to_str().unwrap(), "-q", "--out", &dir("failing")]);
-    assert!(error_line(&out, 1).contains("2 of 2 scenes ended with a solver failure"));
+    assert!(error_line(&out, 1).contains("2 of 2 scenes failed (status and failure in"));
     assert_eq!(std::fs::read_to_string(tmp.path().join("failing/results.jsonl")).unwrap().lines().count(), 2);
     for args in [vec!["steady", "--out", &dir("steady")], vec!["sweep", sweep, "-q", "--out", &dir("sweep")]] {
         let err = error_line(&with_file_limit(0, &args), 1);
@@ -863,10 +863,10 @@ fn plot_names_a_cut_record_and_plots_the_whole_ones() {
 fn an_oversized_scene_or_sweep_file_is_refused_before_it_is_read() {
     let tmp = tempfile::tempdir().unwrap();
     let big = tmp.path().join("big.toml");
-    std::fs::File::create(&big).unwrap().set_len(100 << 20).unwrap();
+    std::fs::File::create(&big).unwrap().set_len(300 << 20).unwrap();
     let (b, out) = (big.to_str().unwrap(), tmp.path().join("out"));
     for args in [vec!["run", b], vec!["steady", b], vec!["sweep", b], vec!["slurm", b, "--shards", "2"]] {
         let err = error_line(&grainsort(&[&args[..], &["--out", out.to_str().unwrap()]].concat()), 2);
-        assert!(err.contains("104857600 bytes, more than the 67108864"), "{args:?}: {err}");
+        assert!(err.contains("314572800 bytes, more than the 268435456"), "{args:?}: {err}");
     }
 }

@@ -533,23 +533,29 @@ pub fn write_steady(dir: &Path, steady: &SteadyState) -> io::Result<Vec<PathBuf>
     out.finish()
 }
 
-/// Largest scene or sweep file read: 64 MiB, where 10⁶ listed output times (`scene::MAX_OUTPUTS`)
-/// take about 25 MB. A larger file is refused before it is read into memory.
-pub const MAX_INPUT_BYTES: u64 = 64 << 20;
+/// Largest scene or sweep file read: 256 MiB, where 10⁶ listed output times (`scene::MAX_OUTPUTS`)
+/// take about 25 MB and a sweep that lists every value of a [`crate::sweep::MAX_SCENES`]-value
+/// axis by hand about 140 MB. A larger file is refused before it is read into memory.
+pub const MAX_INPUT_BYTES: u64 = 256 << 20;
 
-/// The text of a scene or sweep file, at most [`MAX_INPUT_BYTES`] long; errors name the file.
+/// The text of a scene or sweep file, at most [`MAX_INPUT_BYTES`] long (`InvalidData` beyond it,
+/// or when it is not UTF-8); errors name the file. A device or a pipe that never ends, whose
+/// length is not known before, is cut at the limit and refused.
 pub fn read_input(path: &Path) -> io::Result<String> {
     let file = fs::File::open(path).map_err(context(path))?;
     let len = file.metadata().map_err(context(path))?.len();
+    let too_large = |len: u64| {
+        let what = format!("{len} bytes, more than the {MAX_INPUT_BYTES} a scene or sweep file may have");
+        io::Error::new(io::ErrorKind::InvalidData, format!("{}: {what}", path.display()))
+    };
     if len > MAX_INPUT_BYTES {
-        return Err(io::Error::new(
-            io::ErrorKind::InvalidData,
-            format!("{}: {len} bytes, more than the {MAX_INPUT_BYTES} a scene or sweep file may have", path.display()),
-        ));
+        return Err(too_large(len));
     }
     let mut text = String::new();
-    // A file that grows while it is read is cut at the limit, and then fails to parse.
     io::Read::read_to_string(&mut io::Read::take(file, MAX_INPUT_BYTES + 1), &mut text).map_err(context(path))?;
+    if text.len() as u64 > MAX_INPUT_BYTES {
+        return Err(too_large(text.len() as u64));
+    }
     Ok(text)
 }
 
@@ -705,6 +711,18 @@ mod tests {
         });
         out.finish().unwrap();
         assert_eq!(names(d), ["notes.txt", "profiles.csv", "summary.json"]);
+    }
+
+    /// A device that never ends is refused at the limit, not read until memory runs out.
+    #[test]
+    fn an_endless_file_is_refused_at_the_limit() {
+        let e = read_input(Path::new("/dev/zero")).unwrap_err();
+        assert_eq!(e.kind(), io::ErrorKind::InvalidData);
+        assert!(e.to_string().contains("/dev/zero: 268435457 bytes, more than the 268435456"), "{e}");
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("s.toml");
+        fs::write(&path, "slope_deg = 20.0\n").unwrap();
+        assert_eq!(read_input(&path).unwrap(), "slope_deg = 20.0\n");
     }
 
     #[test]
