@@ -62,7 +62,7 @@ pub mod text;
 pub mod verify;
 mod warning;
 
-pub use error::Error;
+pub use error::{Error, FailureRecord};
 pub use fit::{fit, FitError, FitOptions, FitProblem, FitResult};
 pub use model::{CoefficientSet, Coefficients, Model, Physics};
 pub use ndarray;

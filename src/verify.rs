@@ -486,9 +486,10 @@ pub struct AccuracyReport {
     pub target: f64,
     /// Whether the last run's estimate meets it.
     pub reached: bool,
-    /// Why the refinement stopped short of it: the limit reached, a failed run or estimate.
+    /// Why the refinement stopped short of it: the limit reached, or a run or an estimate
+    /// that failed (the outcome is then the last run whose estimate completed, if any).
     pub limit: Option<String>,
-    /// The cells of the last run.
+    /// The cells of the run returned.
     pub cells: usize,
     /// Its relative tolerance.
     pub rtol: f64,
@@ -548,45 +549,61 @@ pub(crate) fn refine(prepared: Prepared, target: f64, mut context: Context) -> R
     let mut prepared = prepared;
     prepared.scene.accuracy = None;
     let mut steps: Vec<RefinementStep> = Vec::new();
+    // The last run whose estimate completed, which a failure later in the refinement returns.
+    let mut verified: Option<(Outcome, Relative)> = None;
     loop {
         let (solution, failure) = integrate(&prepared, None, context.reborrow());
-        let estimate = match &failure {
-            None => Some(estimate(&solution, context.reborrow())),
-            Some(_) => None,
-        };
+        let estimate = failure.is_none().then(|| estimate(&solution, context.reborrow()));
         let relative = match &estimate {
             Some(Ok(e)) => e.worst_relative(&solution),
             _ => Relative { total: f64::NAN, spatial: f64::NAN, temporal: f64::NAN },
         };
         let s = &solution.scene;
         steps.push(RefinementStep { cells: s.grid.cells, rtol: s.solver.rtol, relative, refined: None });
-        let next = match (&failure, &estimate) {
-            (Some(f), _) => Err(format!("the run on N = {} failed: {f}", s.grid.cells)),
-            (_, Some(Err(e))) => Err(format!("the estimate failed: {e}")),
-            _ if relative.total <= target => Err(String::new()),
-            _ => refined(&solution.scene, relative, steps.len() - 1),
+        let stop = match (&failure, &estimate) {
+            (Some(f), _) => Some(format!("the run on N = {} failed: {f}", s.grid.cells)),
+            (_, Some(Err(e))) => Some(format!("the estimate failed: {e}")),
+            _ if relative.total <= target => Some(String::new()),
+            _ => None,
         };
-        match next {
-            Ok((scene, grid)) => {
-                if let Some(step) = steps.last_mut() {
-                    step.refined = Some(if grid { Refined::Grid } else { Refined::Tolerance });
+        let outcome = Outcome { solution, failure, estimate, accuracy: None, sensitivities: None };
+        let limit = match stop {
+            Some(limit) => limit,
+            None => match refined(&outcome.solution.scene, relative, steps.len() - 1) {
+                Ok((scene, grid)) => {
+                    if let Some(step) = steps.last_mut() {
+                        step.refined = Some(if grid { Refined::Grid } else { Refined::Tolerance });
+                    }
+                    prepared = Prepared::new(&scene)?;
+                    verified = Some((outcome, relative));
+                    continue;
                 }
-                prepared = Prepared::new(&scene)?;
-            }
-            Err(limit) => {
-                let s = &solution.scene;
-                let report = AccuracyReport {
-                    target,
-                    reached: limit.is_empty(),
-                    limit: Some(limit).filter(|l| !l.is_empty()),
-                    cells: s.grid.cells,
-                    rtol: s.solver.rtol,
-                    atol: s.solver.atol,
-                    achieved: relative,
-                    steps,
-                };
-                return Ok(Outcome { solution, failure, estimate, accuracy: Some(report), sensitivities: None });
-            }
+                Err(limit) => limit,
+            },
+        };
+        let failed = outcome.failure.is_some() || matches!(outcome.estimate, Some(Err(_)));
+        let (mut outcome, relative) = match verified {
+            Some(last) if failed => last,
+            _ => (outcome, relative),
+        };
+        outcome.accuracy = Some(AccuracyReport::new(target, limit, &outcome.solution.scene, relative, steps));
+        return Ok(outcome);
+    }
+}
+
+impl AccuracyReport {
+    /// The report of a refinement that ended on `scene` with `relative`: reached when `limit` is
+    /// empty, else stopped by it.
+    fn new(target: f64, limit: String, scene: &Scene, relative: Relative, steps: Vec<RefinementStep>) -> Self {
+        AccuracyReport {
+            target,
+            reached: limit.is_empty(),
+            limit: Some(limit).filter(|l| !l.is_empty()),
+            cells: scene.grid.cells,
+            rtol: scene.solver.rtol,
+            atol: scene.solver.atol,
+            achieved: relative,
+            steps,
         }
     }
 }

@@ -11,7 +11,10 @@
 //! Each Python thread has its own worker, started at its first solve (in a forked child, again at
 //! its first solve there) and ended with it:
 //! starting a thread per call cost 4 % of the default scene's run (the thread's start and its
-//! cold allocator), a waiting worker under 1 % (measured interleaved, best of 300).
+//! cold allocator), a waiting worker under 1 % (measured interleaved, best of 300). A process
+//! forked from one with a worker (`multiprocessing`'s "fork") inherits the queue but not the
+//! thread, so the worker is remembered with the process it runs in, and a forked child starts
+//! its own.
 
 use grainsort::solver::Observer;
 use pyo3::exceptions::PyRuntimeError;

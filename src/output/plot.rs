@@ -753,9 +753,9 @@ type Metric = fn(&Record) -> Option<f64>;
 
 /// The quantities of a sweep summary, each in its own panel: title and whether log₁₀ is plotted.
 const METRICS: [(&str, Metric, bool); 3] = [
-    ("t_0.95 (time to 95 % sorting)", |r| r.t_progress.get("0.95").map(|t| t.log10()), true),
-    ("final separation z_A − z_B", |r| r.separation, false),
-    ("interface width (X from −0.4 to 0.4)", |r| r.interface_width.filter(|&w| w > 0.0).map(f64::log10), true),
+    ("t_0.95 (time to 95 % sorting)", |r| r.summary.time_to_progress(0.95).map(f64::log10), true),
+    ("final separation z_A − z_B", |r| r.summary.separation, false),
+    ("interface width (X from −0.4 to 0.4)", |r| r.summary.interface_width.filter(|&w| w > 0.0).map(f64::log10), true),
 ];
 
 /// The numeric values of a parameter, if every record has a number there.

@@ -32,7 +32,7 @@ pub use solution::{
     by_level, same_level, CentroidRow, ProgressTime, Solution, StopReason, TransportRow, INCOMPLETE_PROGRESS,
 };
 pub use steady::{steady_state, SteadyState};
-pub use summary::{FailureRecord, Summary, TransportSummary};
+pub use summary::{Summary, TransportSummary};
 
 
 use crate::scene::{Scene, SceneError};

@@ -12,9 +12,6 @@ use serde::{Deserialize, Serialize};
 /// A run that reaches `time.end` below this progress draws [`Warning::SortingIncomplete`].
 pub const INCOMPLETE_PROGRESS: f64 = 0.99;
 
-/// Progress levels always reported in [`Solution::progress`].
-pub const PROGRESS_LEVELS: [f64; 4] = [0.5, 0.9, 0.95, 0.99];
-
 /// Why a run ended. None of these is an error.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 #[serde(tag = "kind", rename_all = "kebab-case")]
@@ -211,7 +208,7 @@ impl Solution {
     }
 
     /// t_p: the first τ at which sorting progress reached `level`, if the run reached it and
-    /// watched it (the levels of [`PROGRESS_LEVELS`] and `time.stop_at_progress`). Levels are
+    /// watched it (the levels of [`super::PROGRESS_LEVELS`] and `time.stop_at_progress`). Levels are
     /// matched to within a few ulps, so `0.1 + 0.2` finds 0.3.
     pub fn time_to_progress(&self, level: f64) -> Option<f64> {
         self.progress.iter().find(|p| same_level(p.level, level)).map(|p| p.tau)

@@ -5,6 +5,7 @@
 use super::solution::{by_level, CentroidRow, Solution};
 use super::Outcome;
 use crate::model::{interface_width, Grains};
+use crate::error::FailureRecord;
 use crate::solver::{Failure, Stats};
 use crate::verify::{AccuracyReport, ErrorEstimate};
 use serde::{Deserialize, Serialize};
@@ -12,8 +13,9 @@ use serde::{Deserialize, Serialize};
 /// The scalar results of a run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
-    /// "end-time", "progress", "steady-state" or "solver-failure".
-    pub stop_reason: String,
+    /// "end-time", "progress", "steady-state" or "solver-failure"; `None` for a scene that did
+    /// not run.
+    pub stop_reason: Option<String>,
     /// τ at which the run ended (the failure's τ for a failed run).
     pub tau_end: f64,
     /// The first τ of each progress level reached, by level.
@@ -128,7 +130,7 @@ impl Summary {
         let t_progress = solution.progress_times();
         let final_centroids = solution.centroids.last().copied();
         Summary {
-            stop_reason: solution.stop.kind().into(),
+            stop_reason: Some(solution.stop.kind().into()),
             tau_end: solution.tau_end,
             time_scale_seconds: seconds,
             t_progress_seconds: seconds.map(|s| t_progress.iter().map(|&(l, t)| (l, t * s)).collect()),
@@ -153,6 +155,40 @@ impl Summary {
         }
     }
 
+    /// The summary of a scene refused before it ran (a sweep's scene validated at its turn):
+    /// no figures, and `error` as its failure.
+    pub fn refused(error: &crate::Error) -> Self {
+        Summary {
+            stop_reason: None,
+            tau_end: 0.0,
+            t_progress: Vec::new(),
+            time_scale_seconds: None,
+            t_progress_seconds: None,
+            transport: None,
+            final_centroids: None,
+            separation: None,
+            interface_width: None,
+            stats: Stats::default(),
+            conservation_error: 0.0,
+            x_min: 0.0,
+            x_max: 0.0,
+            projection_correction: 0.0,
+            steady_state_error: 0.0,
+            interface_cells: 0,
+            wall_seconds: 0.0,
+            warnings: Vec::new(),
+            failure: Some(FailureRecord::from(error)),
+            error_estimate: None,
+            error_estimate_failure: None,
+            accuracy: None,
+        }
+    }
+
+    /// t_p at `level`, if the run reached it (levels matched as in [`Solution::time_to_progress`]).
+    pub fn time_to_progress(&self, level: f64) -> Option<f64> {
+        self.t_progress.iter().find(|(l, _)| super::same_level(*l, level)).map(|&(_, t)| t)
+    }
+
     /// The summary of an outcome: its solution and failure, and its estimate and accuracy
     /// report where asked.
     pub fn new(outcome: &Outcome) -> Self {
@@ -164,36 +200,5 @@ impl Summary {
         }
         summary.accuracy = outcome.accuracy.clone();
         summary
-    }
-}
-
-/// A [`Failure`] as the files hold it: `{ "kind", "flag", "code", "tau", "step", "message" }`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct FailureRecord {
-    /// The kind's name: "cvode", "arkode", "step-budget", "wall-budget", "setup",
-    /// "explicit-rhs", "interrupted", "non-finite" or "unsupported".
-    pub kind: String,
-    /// The readable flag, e.g. `CV_TOO_MUCH_WORK`.
-    pub flag: String,
-    /// SUNDIALS' numeric flag; null for grainsort's own.
-    pub code: Option<i32>,
-    /// τ reached.
-    pub tau: f64,
-    /// The step size being attempted.
-    pub step: f64,
-    /// The integrator's message.
-    pub message: String,
-}
-
-impl From<&Failure> for FailureRecord {
-    fn from(f: &Failure) -> Self {
-        FailureRecord {
-            kind: f.kind.name().into(),
-            flag: f.flag_name().into(),
-            code: f.code(),
-            tau: f.tau,
-            step: f.step,
-            message: f.message.clone(),
-        }
     }
 }

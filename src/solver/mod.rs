@@ -237,7 +237,7 @@ pub struct Stats {
 /// What went wrong, typed. The readable flag names and numeric codes are
 /// [`FailureKind::flag_name`] and [`FailureKind::code`]; JSON holds the kind as its
 /// kebab-case name ("cvode", "arkode", "step-budget", "wall-budget", "setup", "explicit-rhs",
-/// "interrupted", "non-finite", "unsupported").
+/// "interrupted", "not-computable", "unsupported").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 #[non_exhaustive]
 pub enum FailureKind {
@@ -283,7 +283,7 @@ pub enum FailureKind {
     /// [`Problem::with_interrupt`] was set.
     Interrupted,
     /// The run completed, but a figure of its solution is not a finite number
-    /// (`NON_FINITE_RESULT`): the physics, grid and tolerances together are beyond what
+    /// (`NOT_COMPUTABLE`): the physics, grid and tolerances together are beyond what
     /// doubles resolve. A rerun repeats it.
     NonFinite {
         /// The figure, e.g. "centroids: z_a".
@@ -309,7 +309,7 @@ impl FailureKind {
             FailureKind::Setup { .. } => "setup",
             FailureKind::ExplicitRhs(_) => "explicit-rhs",
             FailureKind::Interrupted => "interrupted",
-            FailureKind::NonFinite { .. } => "non-finite",
+            FailureKind::NonFinite { .. } => "not-computable",
             FailureKind::Unsupported { .. } => "unsupported",
         }
     }

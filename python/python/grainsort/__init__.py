@@ -19,6 +19,7 @@ the README's table), the path of such a file, or None for the default scene.
 
 from grainsort._grainsort import (
     AccuracyError,
+    EstimateError,
     Run,
     SceneError,
     Sensitivity,
@@ -35,6 +36,7 @@ from grainsort._sweep import sweep
 
 __all__ = [
     "AccuracyError",
+    "EstimateError",
     "Run",
     "SceneError",
     "Sensitivity",

@@ -68,7 +68,7 @@ impl FailureKind {
             FailureKind::Setup { flag, .. } => flag,
             FailureKind::ExplicitRhs(_) => "EXPLICIT_RHS_FAIL",
             FailureKind::Interrupted => "INTERRUPTED",
-            FailureKind::NonFinite { .. } => "NON_FINITE_RESULT",
+            FailureKind::NonFinite { .. } => "NOT_COMPUTABLE",
             FailureKind::Unsupported { .. } => "UNSUPPORTED",
         }
     }
