@@ -91,7 +91,7 @@ fn main() {
         assert!(outcome.sensitivities.is_some(), "the model runs");
         sens = sens.min(t.elapsed().as_secs_f64());
         let t = Instant::now();
-        let r = fit(&problem, &FitOptions::default()).expect("the fit runs");
+        let r = fit(&problem, &FitOptions::default(), None).expect("the fit runs");
         best = best.min(t.elapsed().as_secs_f64());
         last = Some(r);
     }

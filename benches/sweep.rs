@@ -19,7 +19,7 @@ mod common;
 
 use grainsort::output::{write_run, Results};
 use grainsort::sweep::{self, Point, Record, Sweep};
-use grainsort::Error;
+use grainsort::{Outcome, SceneError};
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -33,7 +33,7 @@ fn timed(
     sweep: &Sweep,
     todo: &[usize],
     jobs: usize,
-    each: impl Fn(&Point, Result<grainsort::Solution, Error>) -> Record + Sync,
+    each: impl Fn(&Point, Result<Outcome, SceneError>) -> Record + Sync,
 ) -> (f64, f64) {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(jobs).build().expect("a thread pool");
     let (cpu, start) = (common::cpu_seconds().0, Instant::now());
@@ -110,16 +110,10 @@ fn first_scene(dir: &Path, jobs: usize) {
     }
 }
 
-fn files(
-    dir: &Path,
-    results: &Results,
-    point: &Point,
-    result: Result<grainsort::Solution, Error>,
-    total: usize,
-) -> Record {
+fn files(dir: &Path, results: &Results, point: &Point, result: Result<Outcome, SceneError>, total: usize) -> Record {
     let mut record = Record::new(point, &result);
     let place = results.place(point, total);
-    write_run(&dir.join(&place), result.as_ref().expect("no failures"), None).expect("run folder");
+    write_run(&dir.join(&place), result.as_ref().expect("no refusals")).expect("run folder");
     record.run_dir = Some(place);
     results.append(&record).expect("record");
     record

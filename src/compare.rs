@@ -6,8 +6,8 @@
 //! time a method stopped, so that each error is taken at the method's own final time.
 
 use crate::scene::ProfileOutput;
-use crate::solver::{Configuration, FailureKind, Stats};
 use crate::scene::SceneError;
+use crate::solver::{Configuration, FailureKind, Stats};
 use crate::{CentroidRow, Mode, Outcome, Run, Scene, Solution};
 use serde::Serialize;
 use std::collections::HashMap;

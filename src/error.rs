@@ -3,6 +3,7 @@
 
 use crate::scene::SceneError;
 use crate::solver::Failure;
+use crate::verify::EstimateFailure;
 use serde::{Deserialize, Deserializer, Serialize};
 use std::fmt;
 
@@ -78,6 +79,15 @@ impl From<&Error> for FailureRecord {
                     message: e.to_string(),
                 }
             }
+        }
+    }
+}
+
+impl From<&EstimateFailure> for FailureRecord {
+    fn from(e: &EstimateFailure) -> FailureRecord {
+        match e {
+            EstimateFailure::Failed { failure, .. } => failure.into(),
+            EstimateFailure::Refused { error, .. } => (&Error::Scene(error.clone())).into(),
         }
     }
 }

@@ -64,8 +64,8 @@
 //! and χ²_reduced is then 1 by construction.
 
 use crate::model::{centroids, concentrations, Physics};
-use crate::scene::{number, Scene, SceneError, MAX_OUTPUTS, MAX_PROFILE_VALUES, MIN_TIME};
 use crate::run::{Context, Prepared};
+use crate::scene::{number, Scene, SceneError, MAX_OUTPUTS, MAX_PROFILE_VALUES, MIN_TIME};
 use crate::sensitivity::{self, repeated, Parameter, Sensitivities};
 use crate::solver::System as _;
 use crate::{simulate, CellSpacing, Error, ProfileOutput, Solution};
@@ -1467,14 +1467,14 @@ mod tests {
         let obs = observations(&problem.data);
         let y = DVector::from_iterator(obs.len(), obs.iter().map(|o| o.value));
         let theta: Vec<f64> = problem.free.iter().map(|p| p.value(&scene.physics)).collect();
-        let e = evaluate(&problem, &obs, &y, &theta).unwrap();
+        let e = evaluate(&problem, &obs, &y, &theta, None).unwrap();
         let mut worst: f64 = 0.0;
         for j in 0..theta.len() {
             let h = 1e-5 * theta[j];
             let at = |d: f64| {
                 let mut t = theta.clone();
                 t[j] += d;
-                evaluate(&problem, &obs, &y, &t).unwrap().values
+                evaluate(&problem, &obs, &y, &t, None).unwrap().values
             };
             let fd = (at(h) - at(-h)) / (2.0 * h);
             let column = e.jacobian.column(j);
@@ -1487,7 +1487,7 @@ mod tests {
         // In τ at the start's conversion, the times stand still.
         let scale = scene.physics.grains.unwrap().time_scale();
         let fixed = FitProblem { data: seconds_data(TimeUnit::Tau, scale), ..problem.clone() };
-        let e_fixed = evaluate(&fixed, &observations(&fixed.data), &y, &theta).unwrap();
+        let e_fixed = evaluate(&fixed, &observations(&fixed.data), &y, &theta, None).unwrap();
         assert_eq!(e_fixed.values, e.values, "the same model values at the start");
         let missing =
             (0..2).map(|j| (e.jacobian.column(j) - e_fixed.jacobian.column(j)).amax() / e.jacobian.column(j).amax());

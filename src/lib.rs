@@ -52,9 +52,9 @@ mod error;
 pub mod fit;
 pub mod model;
 pub mod output;
+pub mod run;
 pub mod scene;
 pub mod sensitivity;
-pub mod run;
 pub mod solver;
 pub mod stress;
 pub mod sweep;
@@ -66,11 +66,11 @@ pub use error::{Error, FailureRecord};
 pub use fit::{fit, FitError, FitOptions, FitProblem, FitResult};
 pub use model::{CoefficientSet, Coefficients, Model, Physics};
 pub use ndarray;
-pub use scene::{CellSpacing, ProfileOutput, Scene, SceneError, Spacing};
 pub use run::{
-    simulate, steady_state, CentroidRow, Mode, Outcome, Prepared, ProgressTime, Run, Solution, SteadyState,
-    StopReason, TransportRow, PROGRESS_LEVELS,
+    simulate, steady_state, CentroidRow, Mode, Outcome, Prepared, ProgressTime, Run, Solution, SteadyState, StopReason,
+    TransportRow, PROGRESS_LEVELS,
 };
+pub use scene::{CellSpacing, ProfileOutput, Scene, SceneError, Spacing};
 pub use sensitivity::{Parameter, Sensitivities};
 pub use solver::{Failure, FailureKind, Method, Observer, Options, Stats};
 pub use verify::{AccuracyReport, ErrorEstimate, EstimateFailure};

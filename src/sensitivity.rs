@@ -31,8 +31,8 @@
 
 use crate::discretise::FiniteVolume;
 use crate::model::{centroids, steady_x, Centroids, Grains, Inputs, Physics};
-use crate::scene::{self, FieldRange, SceneError};
 use crate::run::{self, Context, Prepared};
+use crate::scene::{self, FieldRange, SceneError};
 use crate::solver::{BandSink, Failure, Integrator, Method, Observer, RhsError, Sensitivity, Stats, System};
 use crate::{Solution, StopReason};
 use ndarray::{Array1, Array2};
@@ -636,7 +636,6 @@ impl Observer for Collector<'_> {
         self.records.push(Record { t: integ.time(), x: integ.state().to_vec(), s, output });
         self.outer.reached(integ);
     }
-
 }
 
 /// One parameter's dual-number view of the scene: the coefficients, c(z) and r_A/r_B with

@@ -5,7 +5,7 @@
 use crate::model::Model;
 use crate::scene::{CellSpacing, ProfileOutput, Scene};
 use crate::solver::FailureKind;
-use crate::{Mode, Outcome as RunOutcome, Run, StopReason};
+use crate::{Mode, Outcome, Run, StopReason};
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -122,7 +122,7 @@ pub fn quick_grid(spacing: CellSpacing) -> Vec<Case> {
 /// How a scene ended, ordered from best to worst.
 #[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Serialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum Outcome {
+pub enum Verdict {
     /// All requirements met.
     Ok,
     /// A typed solver failure, partial results kept; written as its flag.
@@ -131,13 +131,13 @@ pub enum Outcome {
     Violation(String),
 }
 
-impl Outcome {
+impl Verdict {
     /// "ok", the failure flag, or the violated requirement.
     pub fn kind(&self) -> &str {
         match self {
-            Outcome::Ok => "ok",
-            Outcome::SolverFailure(kind) => kind.flag_name(),
-            Outcome::Violation(what) => what,
+            Verdict::Ok => "ok",
+            Verdict::SolverFailure(kind) => kind.flag_name(),
+            Verdict::Violation(what) => what,
         }
     }
 }
@@ -153,7 +153,7 @@ pub struct Report {
     /// The scene.
     pub case: Case,
     /// How it ended.
-    pub outcome: Outcome,
+    pub outcome: Verdict,
     /// Details of a failure.
     pub message: String,
     /// τ at which max |X − X∞| first fell to [`MAX_STEADY_STATE_ERROR`] (0 if it started there).
@@ -184,7 +184,7 @@ fn output_times(first: f64, end: f64) -> Vec<f64> {
 pub fn evaluate(case: &Case) -> Report {
     let mut report = Report {
         case: *case,
-        outcome: Outcome::Ok,
+        outcome: Verdict::Ok,
         message: String::new(),
         t_steady: f64::NAN,
         horizon: f64::NAN,
@@ -205,10 +205,10 @@ pub fn evaluate(case: &Case) -> Report {
     scene.time.stop_at_steady = Some(MAX_STEADY_STATE_ERROR);
 
     let record = |report: &mut Report, scene: &Scene| {
-        let RunOutcome { solution, failure, .. } = match Run::new(scene).mode(Mode::Plain).execute() {
+        let Outcome { solution, failure, .. } = match Run::new(scene).mode(Mode::Plain).execute() {
             Ok(outcome) => outcome,
             Err(e) => {
-                report.outcome = Outcome::Violation("invalid-scene".into());
+                report.outcome = Verdict::Violation("invalid-scene".into());
                 report.message = e.to_string();
                 return None;
             }
@@ -226,7 +226,7 @@ pub fn evaluate(case: &Case) -> Report {
         match outcome {
             Ok(reason) => Some((solution.tau_end, reason)),
             Err(failure) => {
-                report.outcome = Outcome::SolverFailure(failure.kind);
+                report.outcome = Verdict::SolverFailure(failure.kind);
                 report.message = failure.to_string();
                 None
             }
@@ -235,7 +235,7 @@ pub fn evaluate(case: &Case) -> Report {
 
     let Some((t_steady, reason)) = record(&mut report, &scene) else { return report };
     if !matches!(reason, StopReason::SteadyState { .. }) {
-        report.outcome = Outcome::Violation("no-steady-state".into());
+        report.outcome = Verdict::Violation("no-steady-state".into());
         report.message = format!("max |X − X∞| = {:.2e} at τ_end = {t_steady:.3e}", report.steady_state_error);
         return report;
     }
@@ -257,7 +257,7 @@ pub fn evaluate(case: &Case) -> Report {
         ),
     ];
     if let Some((_, what)) = violations.iter().find(|(bad, _)| *bad) {
-        report.outcome = Outcome::Violation(what.to_string());
+        report.outcome = Verdict::Violation(what.to_string());
         report.message = format!(
             "conservation {:.1e}, overshoot {:.1e}, max |X − X∞| {:.1e}",
             report.conservation_error, report.overshoot, report.steady_state_error

@@ -32,8 +32,8 @@
 //! # Ok::<(), grainsort::sweep::SweepError>(())
 //! ```
 
-use crate::scene::{set_dotted, toml_error, Scene, SceneError};
 use crate::run::{self, Mode, Outcome, Run};
+use crate::scene::{set_dotted, toml_error, Scene, SceneError};
 use crate::solver::{FailureKind, Observer};
 use crate::Error;
 use rayon::prelude::*;
@@ -721,7 +721,13 @@ impl Record {
                 };
                 (status, run::Summary::new(outcome))
             }
-            Err(e) => (RecordStatus::InvalidScene, run::Summary::refused(&Error::Scene(e.clone()))),
+            Err(e) => {
+                let status = match e {
+                    SceneError::NotComputable { .. } => RecordStatus::NotComputable,
+                    _ => RecordStatus::InvalidScene,
+                };
+                (status, run::Summary::refused(&Error::Scene(e.clone())))
+            }
         };
         Record {
             key: point.key.clone(),
@@ -962,10 +968,10 @@ mod tests {
     #[test]
     fn a_scene_found_not_computable_is_a_failed_record_not_a_panic() {
         let point = points("[axes]\nslope_deg = [25.0]").remove(0);
-        let error = Error::Scene(SceneError::not_computable("the solution's z_a is NaN".into(), "the physics"));
+        let error = SceneError::not_computable("the solution's z_a is NaN".into(), "the physics");
         let r = Record::new(&point, &Err(error));
         assert_eq!((r.status, r.is_ok()), (RecordStatus::NotComputable, false));
-        let failure = r.failure.clone().unwrap();
+        let failure = r.summary.failure.clone().unwrap();
         assert_eq!((failure.kind.as_str(), failure.flag.as_str()), ("not-computable", "NOT_COMPUTABLE"));
         assert!(failure.message.contains("z_a is NaN"), "{failure:?}");
         let back: Record = serde_json::from_str(&serde_json::to_string(&r).unwrap()).unwrap();
@@ -1054,12 +1060,12 @@ mod tests {
         let ran = run(&s, &plan.todo, |point, result| Record::new(point, &result)).unwrap();
         let status: Vec<RecordStatus> = ran.results.iter().map(|r| r.status).collect();
         assert_eq!(status, [RecordStatus::Ok, RecordStatus::InvalidScene, RecordStatus::Ok]);
-        let failure = ran.results[1].failure.clone().unwrap();
+        let failure = ran.results[1].summary.failure.clone().unwrap();
         assert_eq!((failure.kind.as_str(), failure.tau), ("invalid-scene", None));
         assert!(failure.message.contains("`slope_deg` = 95.0"), "{failure:?}");
         assert_eq!(ran.results[1].key, s.unvalidated(1).unwrap().0.key);
         assert!(!ran.interrupted);
-        let stop = AtomicBool::new(true);
+        let stop = Arc::new(AtomicBool::new(true));
         let ran = run_with(&s, &plan.todo, Some(&stop), |_| (), |p, r| Record::new(p, &r)).unwrap();
         assert!(ran.results.is_empty() && ran.interrupted);
     }
@@ -1136,19 +1142,8 @@ mod tests {
             parameters: serde_json::Map::new(),
             run_dir: Some(format!("runs/{index:04}-x")),
             status: RecordStatus::Ok,
-            stop_reason: Some("end-time".into()),
-            tau_end: 1.0,
-            t_progress: BTreeMap::new(),
-            final_centroids: None,
-            separation: None,
-            interface_width: None,
-            steady_state_error: 0.0,
-            conservation_error: 0.0,
-            stats: Stats::default(),
-            wall_seconds: 0.0,
             finished: finished.map(String::from),
-            failure: None,
-            warnings: vec![],
+            summary: run::Summary { stop_reason: Some("end-time".into()), tau_end: 1.0, ..run::Summary::default() },
         }
     }
 

@@ -171,7 +171,7 @@ pub struct Relative {
 }
 
 /// Why an error estimate could not be made: a comparison run was refused or failed.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[derive(Debug, Clone, thiserror::Error)]
 #[non_exhaustive]
 pub enum EstimateFailure {
     /// The comparison run's scene was refused (2N cells past a limit, say).
@@ -193,6 +193,8 @@ pub enum EstimateFailure {
         rtol: f64,
         /// Its failure.
         failure: Failure,
+        /// Its solution up to the failure.
+        partial: Box<Solution>,
     },
 }
 
@@ -208,7 +210,7 @@ pub(crate) fn estimate(base: &Solution, mut context: Context) -> Result<ErrorEst
         let prepared = Prepared::new(&scene).map_err(|error| EstimateFailure::Refused { cells, rtol, error })?;
         let (s, failure) = integrate(&prepared, None, context.reborrow());
         if let Some(failure) = failure {
-            return Err(EstimateFailure::Failed { cells, rtol, failure });
+            return Err(EstimateFailure::Failed { cells, rtol, failure, partial: Box::new(s) });
         }
         runs.push(RunCost {
             cells,
@@ -566,7 +568,7 @@ pub(crate) fn refine(prepared: Prepared, target: f64, mut context: Context) -> R
             _ if relative.total <= target => Some(String::new()),
             _ => None,
         };
-        let outcome = Outcome { solution, failure, estimate, accuracy: None, sensitivities: None };
+        let outcome = Outcome { estimate, ..Outcome::new(solution, failure) };
         let limit = match stop {
             Some(limit) => limit,
             None => match refined(&outcome.solution.scene, relative, steps.len() - 1) {
@@ -583,7 +585,10 @@ pub(crate) fn refine(prepared: Prepared, target: f64, mut context: Context) -> R
         };
         let failed = outcome.failure.is_some() || matches!(outcome.estimate, Some(Err(_)));
         let (mut outcome, relative) = match verified {
-            Some(last) if failed => last,
+            Some((mut last, relative)) if failed => {
+                last.failed_round = Some(Box::new(outcome));
+                (last, relative)
+            }
             _ => (outcome, relative),
         };
         outcome.accuracy = Some(AccuracyReport::new(target, limit, &outcome.solution.scene, relative, steps));
@@ -634,14 +639,15 @@ impl AccuracyReport {
     /// The one-line account of a target not reached: the estimate, the last run and the limit.
     pub fn shortfall(&self) -> Option<String> {
         let why = self.limit.as_deref().filter(|_| !self.reached)?;
+        let refinements = self.steps.len().saturating_sub(1);
         Some(format!(
-            "accuracy {} not reached: estimated relative error {:.3e} at N = {}, rtol = {} after {} \
-             refinements; {why}",
-            crate::text::number(self.target),
+            "accuracy {:e} not reached: estimated relative error {:.3e} at N = {}, rtol = {:e} after {refinements} \
+             refinement{}; {why}",
+            self.target,
             self.achieved.total,
             self.cells,
-            crate::text::number(self.rtol),
-            self.steps.len().saturating_sub(1)
+            self.rtol,
+            if refinements == 1 { "" } else { "s" }
         ))
     }
 }

@@ -2,7 +2,7 @@
 //! conserving figures or is refused with an error naming the field at fault; none panics.
 
 use grainsort::scene::DEFAULT_SCENE;
-use grainsort::solver::Method;
+use grainsort::solver::Configuration;
 use grainsort::{simulate, steady_state, Error, Scene};
 
 fn scene(overrides: &[&str]) -> Result<Scene, grainsort::SceneError> {
@@ -138,10 +138,11 @@ fn messages_show_values_and_little_of_long_input() {
 /// what it does compute is still checked.
 #[test]
 fn a_steady_state_is_validated_for_what_it_computes() {
-    for (cells, method, end) in [(200_000, Method::BdfBand, None), (5000, Method::BdfDense, Some(-1.0))] {
+    for (cells, method, end) in [(200_000, Configuration::BDF_BAND, None), (5000, Configuration::BDF_DENSE, Some(-1.0))]
+    {
         let mut s = Scene::default();
         s.grid.cells = cells;
-        s.solver.method = method;
+        s.solver = s.solver.with_configuration(method);
         s.time.end = end;
         assert!(simulate(&s).is_err(), "{cells} {method:?}: a run is refused");
         let steady = steady_state(&s).unwrap_or_else(|e| panic!("{cells} {method:?}: {e}"));
@@ -160,7 +161,8 @@ fn a_steady_state_is_validated_for_what_it_computes() {
 /// bounded before the run, naming the cells (20 000 cells × 1000 outputs × 3 held 480 MB).
 #[test]
 fn sensitivities_held_in_memory_are_bounded_before_the_run() {
-    use grainsort::{sensitivity, Parameter};
+    use grainsort::{Parameter, Run};
+    let sensitivity = |s: &Scene, params: &[Parameter]| Run::new(s).sensitivities(params).execute();
     let mut s =
         scene(&["grid.cells=20000", "time.end=3000", "time.output_count=1000", "output.profiles=\"none\""]).unwrap();
     let e = sensitivity(&s, &[Parameter::Alpha, Parameter::SlopeDeg]).unwrap_err().to_string();

@@ -85,7 +85,7 @@ fn problem(data: Vec<DataSet>) -> FitProblem {
 
 #[test]
 fn the_fit_recovers_the_truth_within_three_standard_errors() {
-    let r = fit(&problem(data(1)), &FitOptions::default()).unwrap();
+    let r = fit(&problem(data(1)), &FitOptions::default(), None).unwrap();
     assert!(r.converged(), "{:?}", r.warnings);
     assert!(r.warnings.is_empty(), "{:?}", r.warnings);
     assert_eq!(r.data_points, 4 * 10 * 2 + 10 * 2);
@@ -114,7 +114,7 @@ fn the_fit_recovers_the_truth_within_three_standard_errors() {
 fn standard_errors_match_the_spread_of_the_estimates_over_noise_seeds() {
     let seeds = 20;
     let results: Vec<_> =
-        (0..seeds).map(|seed| fit(&problem(data(100 + seed)), &FitOptions::default()).unwrap()).collect();
+        (0..seeds).map(|seed| fit(&problem(data(100 + seed)), &FitOptions::default(), None).unwrap()).collect();
     for j in 0..2 {
         let estimates: Vec<f64> = results.iter().map(|r| r.params[j].estimate).collect();
         let mean = estimates.iter().sum::<f64>() / seeds as f64;
@@ -143,7 +143,7 @@ fn without_sigma_the_noise_is_estimated_from_the_residuals() {
             Measurements::Centroids(p) => p.iter_mut().for_each(|p| p.sigma = None),
         }
     }
-    let r = fit(&problem(sets), &FitOptions::default()).unwrap();
+    let r = fit(&problem(sets), &FitOptions::default(), None).unwrap();
     assert!(r.converged());
     let (c, z) = (r.noise[0].sigma.unwrap(), r.noise[1].sigma.unwrap());
     assert!(r.noise.iter().all(|n| n.estimated));
@@ -167,7 +167,7 @@ fn an_optimum_past_a_bound_is_reported_on_the_bound() {
         let mut scene = truth();
         scene.physics.max_concentration = 0.7;
         let problem = FitProblem { scene, data: sets, free: vec![Parameter::MaxConcentration, Parameter::DepthRatio] };
-        fit(&problem, &FitOptions::default()).unwrap()
+        fit(&problem, &FitOptions::default(), None).unwrap()
     };
     let r =
         (1..10).map(at_bound).find(|r| r.params[0].on_bound.is_some()).expect("a seed with its optimum past the bound");
@@ -185,7 +185,7 @@ fn parameters_the_data_cannot_separate_are_warned_about() {
     let mut scene = truth();
     scene.physics.alpha = 1.2;
     let problem = FitProblem { scene, data: sets, free: vec![Parameter::Alpha, Parameter::Restitution] };
-    let r = fit(&problem, &FitOptions::default()).unwrap();
+    let r = fit(&problem, &FitOptions::default(), None).unwrap();
     let c = r.correlation[0][1].unwrap();
     assert!(c < -0.99, "{c}");
     assert!(
@@ -209,7 +209,7 @@ fn a_field_of_the_grains_is_fitted_through_its_ratios() {
     let mut scene = truth.clone();
     Parameter::Depth.set(&mut scene.physics, 0.04);
     let problem = FitProblem { scene, data: data_of(&truth, 3), free: vec![Parameter::Depth, Parameter::Alpha] };
-    let r = fit(&problem, &FitOptions::default()).unwrap();
+    let r = fit(&problem, &FitOptions::default(), None).unwrap();
     assert!(r.converged(), "{:?}", r.warnings);
     for (e, truth) in r.params.iter().zip([0.055, 1.0]) {
         let se = e.std_error.unwrap();
@@ -217,9 +217,9 @@ fn a_field_of_the_grains_is_fitted_through_its_ratios() {
     }
     assert_eq!(Parameter::Depth.value(&r.scene.physics), r.params[0].estimate);
     let slip = FitProblem { free: vec![Parameter::SlipVelocity], ..problem };
-    assert!(fit(&slip, &FitOptions::default()).unwrap_err().to_string().contains("slip_velocity"));
+    assert!(fit(&slip, &FitOptions::default(), None).unwrap_err().to_string().contains("slip_velocity"));
     let plain = FitProblem { scene: self::truth(), data: data(3), free: vec![Parameter::DiameterA] };
-    assert!(fit(&plain, &FitOptions::default()).unwrap_err().to_string().contains("grains.diameter_a"));
+    assert!(fit(&plain, &FitOptions::default(), None).unwrap_err().to_string().contains("grains.diameter_a"));
 }
 
 /// The data sets with their times in seconds, t = τ·√(r_AB/g) at `scale`.
@@ -253,7 +253,7 @@ fn data_in_seconds_with_a_free_diameter_give_one_estimate_from_either_side() {
         scene.time.end = None;
         Parameter::DiameterA.set(&mut scene.physics, d_a);
         let problem = FitProblem { scene, data: data.clone(), free: vec![Parameter::DiameterA, Parameter::Alpha] };
-        fit(&problem, &FitOptions::default()).unwrap()
+        fit(&problem, &FitOptions::default(), None).unwrap()
     };
     let (low, high) = (from(0.0057), from(0.0065));
     for r in [&low, &high] {
@@ -279,7 +279,7 @@ fn a_parameter_the_data_cannot_see_is_left_at_its_start_and_not_converged() {
     let mut sets = data(11);
     sets.remove(0);
     let problem = |free| FitProblem { scene: truth(), data: sets.clone(), free };
-    let r = fit(&problem(vec![Parameter::MaxConcentration, Parameter::Alpha]), &FitOptions::default()).unwrap();
+    let r = fit(&problem(vec![Parameter::MaxConcentration, Parameter::Alpha]), &FitOptions::default(), None).unwrap();
     let (c_m, alpha) = (&r.params[0], &r.params[1]);
     assert!(!c_m.identifiable && c_m.visibility < 1.0, "{c_m:?}");
     assert_eq!(c_m.estimate, c_m.start);
@@ -316,14 +316,14 @@ fn a_parameter_the_data_cannot_see_is_left_at_its_start_and_not_converged() {
     let mut scene = truth();
     scene.physics.alpha = 1.3;
     let problem = FitProblem { scene, data: at_zero, free: vec![Parameter::Alpha] };
-    let r = fit(&problem, &FitOptions::default()).unwrap();
+    let r = fit(&problem, &FitOptions::default(), None).unwrap();
     assert_eq!((r.params[0].estimate, r.params[0].identifiable, r.status), (1.3, false, FitStatus::NotIdentifiable));
     // Without sigma, the noise of data that fit nothing is their residuals' rms, with every
     // degree of freedom: z_A − ½ = 0, 1, …, 4 ‰ and z_B − ½ = 0 give √(3·10⁻⁶).
     let mut blind = problem.clone();
     let Measurements::Centroids(points) = &mut blind.data[0].measurements else { unreachable!() };
     points.iter_mut().for_each(|p| p.sigma = None);
-    let r = fit(&blind, &FitOptions::default()).unwrap();
+    let r = fit(&blind, &FitOptions::default(), None).unwrap();
     let sigma = r.noise[0].sigma.unwrap();
     assert!((sigma / 3e-6f64.sqrt() - 1.0).abs() < 1e-9, "{sigma}");
     assert!((r.chi2_reduced - 1.0).abs() < 1e-9, "{}", r.chi2_reduced);
@@ -386,7 +386,7 @@ fn the_fitted_scene_of_a_grains_scene_reads_back_as_it_is() {
     let mut truth = truth();
     truth.physics.grains = Some(common::check_grains());
     let problem = FitProblem { scene: truth.clone(), data: data_of(&truth, 4), free: vec![Parameter::Alpha] };
-    let r = fit(&problem, &FitOptions::default()).unwrap();
+    let r = fit(&problem, &FitOptions::default(), None).unwrap();
     let toml = toml::to_string(&r.scene).unwrap();
     assert!(!toml.contains("size_ratio") && toml.contains("[grains]"), "{toml}");
     let again = Scene::from_toml(&toml, &[]).unwrap();

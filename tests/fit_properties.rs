@@ -237,7 +237,7 @@ fn random_fits_end_cleanly_and_never_converge_on_what_the_data_cannot_see() {
         .run(&case(), |case| {
             let check = |ok: bool, what: String| if ok { Ok(()) } else { Err(TestCaseError::fail(what)) };
             let problem = problem(&case);
-            let r = match fit(&problem, &FitOptions::default()) {
+            let r = match fit(&problem, &FitOptions::default(), None) {
                 Ok(r) => r,
                 Err(FitError::Data(e)) => {
                     check(e.message.contains("outside the domain"), format!("{e}"))?;
@@ -354,7 +354,7 @@ fn ninety_five_percent_intervals_hold_the_truth_in_ninety_five_percent_of_noisy_
                 seconds,
                 seed: 1000 + seed,
             };
-            let r = fit(&problem(&case), &FitOptions::default()).unwrap();
+            let r = fit(&problem(&case), &FitOptions::default(), None).unwrap();
             assert!(r.converged(), "{name}, seed {seed}: {:?}", r.warnings);
             for e in &r.params {
                 let truth = e.param.value(&case.truth.physics);

@@ -8,7 +8,7 @@ mod common;
 use grainsort::model::{CoefficientSet, Model};
 use grainsort::scene::{CellSpacing, ProfileOutput, SceneError, Spacing};
 use grainsort::solver::Configuration;
-use grainsort::{simulate, Error, Physics, Scene, Solution};
+use grainsort::{simulate, Mode, Outcome, Physics, Run, Scene, Solution};
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
 use std::collections::BTreeMap;
@@ -220,9 +220,9 @@ struct Tally {
 
 impl Tally {
     /// Counts one outcome; checks a solution, and fails on a panic-free but impossible one.
-    fn record(&mut self, scene: &Scene, result: Result<Solution, Error>) -> Result<(), TestCaseError> {
+    fn record(&mut self, scene: &Scene, result: Result<Outcome, SceneError>) -> Result<(), TestCaseError> {
         match result {
-            Ok(s) => {
+            Ok(Outcome { solution: s, failure: None, .. }) => {
                 check_solution(scene, &s)?;
                 let local = scene.solver.local_error_bound(scene.grid.cells, 0.5);
                 match scene.solver.configuration() {
@@ -239,16 +239,14 @@ impl Tally {
                 }
                 self.ok += 1;
             }
-            Err(Error::Scene(e)) => {
+            Err(e) => {
                 // Validation's checks of derived quantities must leave the safety net unused.
                 prop_assert!(!matches!(e, SceneError::NotComputable { .. }), "{e}");
                 *self.refused.entry(refusal(&e)).or_default() += 1;
             }
-            Err(e @ Error::Solver { .. }) => {
-                let partial = e.partial().expect("a solver error keeps its partial solution");
-                prop_assert!(partial.tau_end <= scene.horizon());
-                let flag = e.to_string().split_whitespace().nth(2).unwrap_or("?").to_string();
-                *self.failed.entry(flag).or_default() += 1;
+            Ok(Outcome { solution: partial, failure: Some(f), .. }) => {
+                prop_assert!(partial.tau_end <= scene.horizon() && partial.tau_end <= f.tau);
+                *self.failed.entry(f.flag_name().to_string()).or_default() += 1;
             }
         }
         Ok(())
@@ -293,7 +291,7 @@ fn the_whole_space_runs_or_fails_cleanly() {
     let start = Instant::now();
     let tally = std::cell::RefCell::new(Tally::default());
     common::runner(CASES, 20261215)
-        .run(&any_scene(), |scene| tally.borrow_mut().record(&scene, simulate(&scene)))
+        .run(&any_scene(), |scene| tally.borrow_mut().record(&scene, Run::new(&scene).mode(Mode::Plain).execute()))
         .unwrap_or_else(|e| panic!("{e}"));
     let tally = tally.into_inner();
     tally.print("whole space", start.elapsed().as_secs_f64());
@@ -426,7 +424,7 @@ fn random_scene_texts_run_or_fail_cleanly() {
                 Ok(mut scene) => {
                     scene.solver.max_steps = scene.solver.max_steps.min(MAX_STEPS);
                     scene.solver.max_seconds = Some(0.25);
-                    tally.record(&scene, simulate(&scene))
+                    tally.record(&scene, Run::new(&scene).mode(Mode::Plain).execute())
                 }
             }
         })

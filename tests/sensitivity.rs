@@ -8,6 +8,7 @@ use grainsort::scene::SceneError;
 use grainsort::{simulate, CoefficientSet, Mode, Model, Parameter, Run, Scene, Sensitivities, Solution, StopReason};
 
 /// A completed run with its sensitivities.
+#[derive(Debug)]
 struct WithRun {
     solution: Solution,
     sens: Sensitivities,

@@ -1,7 +1,7 @@
 //! The quick subset of the stability grid (issue 4) meets every requirement.
 
 use grainsort::scene::CellSpacing;
-use grainsort::stress::{self, Outcome, MAX_CONSERVATION_ERROR, MAX_STEADY_STATE_ERROR};
+use grainsort::stress::{self, Verdict, MAX_CONSERVATION_ERROR, MAX_STEADY_STATE_ERROR};
 
 #[test]
 fn quick_stress_grid_has_no_failures() {
@@ -10,7 +10,7 @@ fn quick_stress_grid_has_no_failures() {
     assert_eq!(reports.len(), cases.len());
     let failed: Vec<String> = reports
         .iter()
-        .filter(|r| r.outcome != Outcome::Ok)
+        .filter(|r| r.outcome != Verdict::Ok)
         .map(|r| format!("{:?}: {} {}", r.case, r.outcome.kind(), r.message))
         .collect();
     assert!(failed.is_empty(), "{} of {} scenes failed:\n{}", failed.len(), reports.len(), failed.join("\n"));

@@ -48,7 +48,7 @@ fn records(dir: &Path) -> Vec<Record> {
     r.sort_by_key(|r| r.index);
     // Wall and finishing times are the only things that may differ between two runs of one scene.
     r.iter_mut().for_each(|r| {
-        r.wall_seconds = 0.0;
+        r.summary.wall_seconds = 0.0;
         r.finished = None;
     });
     r
@@ -70,7 +70,7 @@ fn shards_merge_to_the_unsharded_sweep() {
     grainsort(&["merge", &dir("s1"), &dir("s2"), "--out", &dir("merged")]);
     let all = records(&tmp.path().join("all"));
     assert_eq!(all.len(), 6);
-    assert!(all.iter().all(|r| r.is_ok() && r.final_centroids.is_some()), "{all:?}");
+    assert!(all.iter().all(|r| r.is_ok() && r.summary.final_centroids.is_some()), "{all:?}");
     assert_eq!(records(&tmp.path().join("merged")), all);
     // Every merged scene keeps its files, in a folder named after its index and parameters.
     assert_eq!(all[3].run_dir.as_deref(), Some("runs/0003-slope_deg=25.0,mass_ratio=2.0"));
@@ -107,7 +107,7 @@ fn a_merge_joins_into_its_out_and_keeps_the_newest_record() {
     let text = std::fs::read_to_string(&s2).unwrap();
     let mut newer = raw_records(&tmp.path().join("s2"));
     newer[0].finished = Some("2099-01-01T00:00:00Z".into());
-    newer[0].tau_end = 123.0;
+    newer[0].summary.tau_end = 123.0;
     let line = serde_json::to_string(&newer[0]).unwrap();
     std::fs::write(&s2, text.lines().skip(1).map(|l| format!("{l}\n")).collect::<String>() + &line + "\n").unwrap();
     let stdout = grainsort(&["merge", &dir("s2"), "--out", &dir("m")]);
@@ -117,12 +117,15 @@ fn a_merge_joins_into_its_out_and_keeps_the_newest_record() {
     );
     let merged = raw_records(&tmp.path().join("m"));
     assert_eq!(merged.len(), 6);
-    assert_eq!(merged.iter().filter(|r| r.tau_end == 123.0).map(|r| r.index).collect::<Vec<_>>(), [newer[0].index]);
+    assert_eq!(
+        merged.iter().filter(|r| r.summary.tau_end == 123.0).map(|r| r.index).collect::<Vec<_>>(),
+        [newer[0].index]
+    );
     // The older record of the shard it came from does not win it back.
     std::fs::write(&s2, &text).unwrap();
     let stdout = grainsort(&["merge", &dir("s1"), &dir("s2"), &dir("s3"), "--out", &dir("m")]);
     assert!(stdout.contains("(0 new, 0 replaced, 5 identical records skipped, 1 older record left out)"), "{stdout}");
-    assert!(raw_records(&tmp.path().join("m")).iter().any(|r| r.tau_end == 123.0));
+    assert!(raw_records(&tmp.path().join("m")).iter().any(|r| r.summary.tau_end == 123.0));
 }
 
 /// Damaged and cut lines are reported with file and line, counted, and make merge exit 1.
@@ -168,9 +171,9 @@ fn failed_scenes_exit_1_and_rerun_when_asked() {
     assert!(stderr.contains("6 of 12 scenes failed") && stderr.lines().count() == 1, "{stderr}");
     // Typed, as summary.json's failure is.
     let typed = |r: &Record| {
-        r.failure.as_ref().is_some_and(|f| {
+        r.summary.failure.as_ref().is_some_and(|f| {
             (f.kind.as_str(), f.flag.as_str(), f.code) == ("step-budget", "CV_TOO_MUCH_WORK", Some(-1))
-                && f.tau == Some(r.tau_end)
+                && f.tau == Some(r.summary.tau_end)
                 && f.step.is_some_and(|h| h > 0.0)
         })
     };
@@ -178,8 +181,8 @@ fn failed_scenes_exit_1_and_rerun_when_asked() {
     let summary = out.join(raw_records(&out).iter().find(|r| typed(r)).unwrap().run_dir.as_ref().unwrap());
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(summary.join("summary.json")).unwrap()).unwrap();
-    let record = raw_records(&out).into_iter().find(|r| typed(r) && summary["tau_end"] == r.tau_end).unwrap();
-    assert_eq!(serde_json::to_value(&record.failure).unwrap(), summary["failure"]);
+    let record = raw_records(&out).into_iter().find(|r| typed(r) && summary["tau_end"] == r.summary.tau_end).unwrap();
+    assert_eq!(serde_json::to_value(&record.summary.failure).unwrap(), summary["failure"]);
     let (stdout, _) = exits(1, &["sweep", file, "--out", o]);
     assert!(stdout.contains("0 ok, 0 failed, 12 already done (6 of them failed: --retry-failed"), "{stdout}");
 
@@ -194,7 +197,7 @@ fn failed_scenes_exit_1_and_rerun_when_asked() {
     let text = std::fs::read_to_string(&results).unwrap();
     let line = serde_json::to_string(&ok).unwrap();
     std::fs::write(&results, text.replace(&line, &failed.to_string())).unwrap();
-    let old = raw_records(&out).into_iter().find(|r| r.key == ok.key).unwrap().failure.unwrap();
+    let old = raw_records(&out).into_iter().find(|r| r.key == ok.key).unwrap().summary.failure.unwrap();
     assert_eq!((old.flag.as_str(), old.tau, old.step), ("WALL_BUDGET_EXCEEDED", Some(125.0), Some(2.0)));
     let (stdout, _) = exits(1, &["sweep", file, "--out", o]);
     assert!(stdout.contains("0 ok, 0 failed, 12 already done (7 of them failed"), "{stdout}");
@@ -203,7 +206,9 @@ fn failed_scenes_exit_1_and_rerun_when_asked() {
     let after = raw_records(&out);
     assert_eq!(after.len(), 12, "one record per scene");
     let again = after.iter().find(|r| r.key == ok.key).unwrap();
-    assert!(again.is_ok() && again.final_centroids == ok.final_centroids && again.finished > ok.finished);
+    assert!(
+        again.is_ok() && again.summary.final_centroids == ok.summary.final_centroids && again.finished > ok.finished
+    );
     let unchanged = |records: &[Record]| {
         let mut r: Vec<Record> = records.iter().filter(|r| r.is_ok() && r.key != ok.key).cloned().collect();
         r.sort_by_key(|r| r.index);
@@ -512,7 +517,7 @@ fn a_scene_refused_when_it_runs_is_a_record() {
     let (stdout, stderr) = exits(1, &["sweep", file.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert!(stdout.contains("2 ok, 1 failed") && stderr.contains("1 of 3 scenes failed"), "{stdout}{stderr}");
     let refused = raw_records(&out).into_iter().find(|r| r.index == 1).unwrap();
-    let failure = refused.failure.clone().unwrap();
+    let failure = refused.summary.failure.clone().unwrap();
     assert_eq!(refused.status, grainsort::sweep::RecordStatus::InvalidScene);
     assert_eq!((failure.kind.as_str(), failure.flag.as_str(), failure.tau), ("invalid-scene", "INVALID_SCENE", None));
     assert!(failure.message.contains("`slope_deg` = 95.0") && failure.message.contains("(0, 90)"), "{failure:?}");

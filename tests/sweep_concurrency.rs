@@ -52,7 +52,9 @@ fn assert_complete(dir: &Path, reference: &HashMap<String, Vec<Record>>) {
     for (key, records) in &got {
         let (a, b) = (&records[0], &reference[key][0]);
         assert!(
-            a.final_centroids == b.final_centroids && a.stats == b.stats && a.run_dir == b.run_dir,
+            a.summary.final_centroids == b.summary.final_centroids
+                && a.summary.stats == b.summary.stats
+                && a.run_dir == b.run_dir,
             "{key}: {a:?} against {b:?}"
         );
         assert!(dir.join(a.run_dir.as_ref().unwrap()).join("summary.json").is_file());

@@ -3,7 +3,7 @@
 //! ratios, against the trapezoid rule over dense outputs, and against the shift a slip
 //! velocity must give.
 
-use grainsort::output::TransportSummary;
+use grainsort::run::{Summary, TransportSummary};
 use grainsort::scene::ProfileOutput;
 use grainsort::{simulate, Scene, SceneError};
 
@@ -74,15 +74,15 @@ fn a_run_in_grains_is_the_run_in_ratios_rescaled() {
     ratios.physics.mass_ratio = g.mass_ratio();
     ratios.physics.depth_ratio = g.depth_ratio();
     let (a, b) = (simulate(&grains).unwrap(), simulate(&ratios).unwrap());
-    assert_eq!(a.t_progress(), b.t_progress());
+    assert_eq!(a.progress_times(), b.progress_times());
     assert_eq!(a.final_state, b.final_state);
-    let summary = grainsort::output::Summary::new(&a, None);
+    let summary = Summary::of(&a, None);
     assert_eq!(summary.time_scale_seconds, Some(g.time_scale()));
     let seconds = summary.t_progress_seconds.unwrap();
-    for (level, tau) in b.t_progress() {
-        assert_rel(seconds[&level], tau * 0.0236781, 5e-6, &format!("t_{level} in s"));
+    for ((level, tau), (_, s)) in b.progress_times().into_iter().zip(seconds) {
+        assert_rel(s, tau * 0.0236781, 5e-6, &format!("t_{level} in s"));
     }
-    assert_eq!(grainsort::output::Summary::new(&b, None).time_scale_seconds, None);
+    assert_eq!(Summary::of(&b, None).time_scale_seconds, None);
     let (ta, tb) = (TransportSummary::new(&a), TransportSummary::new(&b));
     assert_eq!((ta.q_a, ta.q_b, ta.mean_velocity, ta.distance), (tb.q_a, tb.q_b, tb.mean_velocity, tb.distance));
     assert_rel(ta.q_a_m2_per_s.unwrap(), ta.q_a * 0.055 * 0.232282, 5e-6, "q_A in m²/s");

@@ -201,8 +201,9 @@ fn budgeted(estimated: bool) -> grainsort::Scene {
     let mut s = bracket::scene(Model::Dry, 25.0, 20, CellSpacing::Uniform);
     s.time.end = Some(200.0);
     s.time.output_count = Some(10);
-    let v = grainsort::verify(&s).unwrap();
-    let runs = v.estimate.runs.iter().map(|r| r.steps).filter(|_| estimated);
+    let v = grainsort::Run::new(&s).verify().execute().unwrap();
+    let estimate = v.estimate.unwrap().unwrap();
+    let runs = estimate.runs.iter().map(|r| r.steps).filter(|_| estimated);
     s.solver.max_steps = runs.chain([v.solution.stats.steps]).max().unwrap();
     s
 }
@@ -211,28 +212,28 @@ fn budgeted(estimated: bool) -> grainsort::Scene {
 /// its last verified run (and the refined run whose estimate failed).
 #[test]
 fn a_failed_comparison_run_keeps_the_completed_runs() {
-    use grainsort::verify::{AccuracyError, VerifyError};
+    use grainsort::{EstimateFailure, Run};
     // The run fits its budget; its comparison at rtol / 10 takes more steps.
     let s = budgeted(false);
     let plain = grainsort::simulate(&s).unwrap();
-    match grainsort::verify(&s) {
-        Err(VerifyError::Estimate { error: grainsort::Error::Solver { failure, partial }, base }) => {
-            assert_eq!(base.x, plain.x);
+    let verified = Run::new(&s).verify().execute().unwrap();
+    assert!(verified.failure.is_none());
+    assert_eq!(verified.solution.x, plain.x);
+    match verified.estimate {
+        Some(Err(EstimateFailure::Failed { failure, rtol, .. })) => {
             assert_eq!(failure.flag_name(), "CV_TOO_MUCH_WORK");
-            assert!(partial.tau_end < 200.0 && partial.scene.solver.rtol == s.solver.rtol / 10.0);
+            assert!(failure.tau < 200.0 && rtol == s.solver.rtol / 10.0);
         }
         other => panic!("{other:?}"),
     }
     // Enough for N = 20 and its estimate, not for the refined N = 40's comparison on 80 cells.
     let s = budgeted(true);
-    match grainsort::refine(&s, 1e-4) {
-        Err(AccuracyError::Run { error: VerifyError::Estimate { base, .. }, last: Some(last) }) => {
-            assert_eq!((last.verified.solution.scene.grid.cells, base.scene.grid.cells), (20, 40));
-            assert_eq!(last.report.steps.len(), 1);
-            assert!(last.verified.estimate.z_a.total != 0.0);
-        }
-        other => panic!("{other:?}"),
-    }
+    let refined = Run::new(&s).accuracy(1e-4).execute().unwrap();
+    let report = refined.accuracy.as_ref().unwrap();
+    assert!(!report.reached && report.limit.as_deref().is_some_and(|l| l.contains("estimate failed")), "{report:?}");
+    assert_eq!((refined.solution.scene.grid.cells, report.steps.len()), (20, 2));
+    assert_eq!(report.steps[1].cells, 40);
+    assert!(refined.estimate.as_ref().unwrap().as_ref().unwrap().z_a.total != 0.0);
 }
 
 /// `run --accuracy` writes what was computed when a comparison run fails: the last verified
@@ -253,7 +254,9 @@ fn an_accuracy_whose_comparison_fails_writes_what_was_computed() {
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(1), "{err}");
         assert!(
-            err.starts_with("error: accuracy 1e-4 not reached: refinement failed:") && err.lines().count() == 1,
+            err.starts_with("error: accuracy 1e-4 not reached: estimated relative error")
+                && err.contains("failed: CV_TOO_MUCH_WORK")
+                && err.lines().count() == 1,
             "{err}"
         );
         let s = summary(dir.path());

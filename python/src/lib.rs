@@ -11,8 +11,7 @@ use convert::Refused;
 use grainsort::fit::{FitError, FitOptions, FitProblem};
 use grainsort::scene::{apply_overrides, Scope};
 use grainsort::sweep::{run_with, Record, Sweep, SweepError, MAX_JOBS};
-use grainsort::verify::{AccuracyError as Unmet, Refined, VerifyError};
-use grainsort::{sensitivity_with, simulate_with, steady_state, Error, FailureRecord, Parameter, Scene, Solution};
+use grainsort::{steady_state, AccuracyReport, Error, EstimateFailure, FailureRecord, Mode, Outcome, Parameter, Scene};
 use pyo3::create_exception;
 use pyo3::exceptions::{PyBaseException, PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
@@ -96,64 +95,60 @@ fn with<'py>(py: Python<'py>, err: PyErr, set: impl FnOnce(&Bound<'py, PyBaseExc
 fn error(py: Python<'_>, e: Error) -> PyErr {
     match e {
         Error::Scene(e) => SceneError::new_err(e.to_string()),
-        Error::Solver { failure, partial } => {
-            let err = SolverError::new_err(format!("solver failed: {failure}"));
-            with(py, err, |value| {
-                value.setattr("run", Run::new(py, *partial, Some(&failure))?)?;
-                set_failure(value, &(&failure).into())
-            })
-        }
+        Error::Solver(failure) => solver_error(py, &failure, None),
     }
 }
 
-/// EstimateError: `base` completed, and a comparison run of its estimate failed with `e`.
-fn estimate_error(py: Python<'_>, e: Error, base: Solution) -> PyErr {
-    let err = EstimateError::new_err(format!("error estimate failed: {e}; the run itself completed (it is .run)"));
+/// SolverError: `failure`, with the run up to it where there is one.
+fn solver_error(py: Python<'_>, failure: &grainsort::Failure, run: Option<Outcome>) -> PyErr {
+    let err = SolverError::new_err(format!("solver failed: {failure}"));
     with(py, err, |value| {
-        value.setattr("run", Run::new(py, base, None)?)?;
-        set_failure(value, &FailureRecord::from(&e))?;
-        let rerun = match e {
-            Error::Solver { failure, partial } => Some(Run::new(py, *partial, Some(&failure))?),
-            Error::Scene(_) => None,
-        };
-        value.setattr("rerun", rerun)
+        value.setattr("run", run.map(|o| Run::of(py, o)).transpose()?)?;
+        set_failure(value, &failure.into())
     })
 }
 
-/// The exception of a failed `verify`: as a plain run's, or EstimateError with the completed run.
-fn verify_error(py: Python<'_>, e: VerifyError) -> PyErr {
-    match e {
-        VerifyError::Run(e) => error(py, e),
-        VerifyError::Estimate { error, base } => estimate_error(py, error, *base),
+/// The Run of an outcome that gave what was asked, else its exception, which keeps everything
+/// computed: SolverError (a failure, with the partial run), EstimateError (the run completed,
+/// a comparison run of its estimate did not), AccuracyError (the refinement stopped short of
+/// its target, with the last verified run and, as `cause`, the exception of a later round
+/// that failed).
+fn returned(py: Python<'_>, mut outcome: Outcome) -> PyResult<Run> {
+    if let Some(failure) = outcome.failure.clone() {
+        return Err(solver_error(py, &failure, Some(outcome)));
     }
-}
-
-/// The exception of a refinement that did not reach its accuracy: before any estimate
-/// completed, as `verify`'s; after, AccuracyError with the last verified run and the cause.
-fn accuracy_error(py: Python<'_>, e: Unmet) -> PyErr {
-    let message = e.to_string();
-    let (last, cause) = match e {
-        Unmet::Run { error, last: None } => return verify_error(py, error),
-        Unmet::Run { error, last: Some(last) } => (last, Some(verify_error(py, error))),
-        Unmet::Unreachable { last, .. } => (last, None),
+    if let Some(Err(e)) = &outcome.estimate {
+        let e = e.clone();
+        let err = EstimateError::new_err(format!("error estimate failed: {e}; the run itself completed (it is .run)"));
+        return Err(with(py, err, |value| {
+            set_failure(value, &FailureRecord::from(&e))?;
+            let rerun = match e {
+                EstimateFailure::Failed { failure, partial, .. } => Some(Run::partial(py, *partial, &failure)?),
+                _ => None,
+            };
+            value.setattr("rerun", rerun)?;
+            value.setattr("run", Run::of(py, outcome)?)
+        }));
+    }
+    let Some(shortfall) = outcome.accuracy.as_ref().and_then(AccuracyReport::shortfall) else {
+        return Run::of(py, outcome);
     };
-    let Refined { verified, report } = *last;
-    let message = match cause {
-        Some(_) => format!(
-            "accuracy {:e} not reached, {message}; .run is the last run whose estimate completed (N = {}, rtol {:e})",
-            report.target, report.cells, report.rtol
+    let cause = outcome.failed_round.take().and_then(|round| returned(py, *round).err());
+    let message = match (&cause, &outcome.accuracy) {
+        (Some(_), Some(report)) => format!(
+            "{shortfall}; .run is the last run whose estimate completed (N = {}, rtol {:e})",
+            report.cells, report.rtol
         ),
-        None => message,
+        _ => shortfall,
     };
-    let err = AccuracyError::new_err(message);
-    with(py, err, |value| {
-        value.setattr("run", Run::verified(py, verified.solution, &verified.estimate, Some(&report))?)?;
+    Err(with(py, AccuracyError::new_err(message), |value| {
+        value.setattr("run", Run::of(py, outcome)?)?;
         value.setattr("cause", cause.as_ref().map(|c| c.value(py)))?;
         if let Some(cause) = cause {
             value.setattr("__cause__", cause.value(py))?;
         }
         Ok(())
-    })
+    }))
 }
 
 /// `jobs`: None for one thread per core, else an int in [1, MAX_JOBS] (the command line's rule).
@@ -258,26 +253,17 @@ fn simulate(
     verify: bool,
 ) -> PyResult<Run> {
     let scene = scene_of(scene, overrides)?;
-    if let Some(target) = scene.accuracy {
-        return match released(py, move |flag| grainsort::refine_with(&scene, target, &mut Interrupt(flag)))? {
-            Ok(r) => Run::verified(py, r.verified.solution, &r.verified.estimate, Some(&r.report)),
-            Err(e) => Err(accuracy_error(py, e)),
-        };
-    }
-    let solution = match released(py, move |flag| simulate_with(&scene, &mut Interrupt(flag)))? {
-        Ok(solution) => solution,
-        Err(e) => return Err(error(py, e)),
-    };
-    if !verify {
-        return Run::new(py, solution, None);
-    }
-    match released(py, move |flag| {
-        let estimate = grainsort::estimate_with(&solution, &mut Interrupt(flag));
-        (solution, estimate)
-    })? {
-        (solution, Ok(estimate)) => Run::verified(py, solution, &estimate, None),
-        (solution, Err(e)) => Err(estimate_error(py, e, solution)),
-    }
+    // The scene's `accuracy`, when it has one, else a plain run or its estimate.
+    let mode = if scene.accuracy.is_some() || !verify { None } else { Some(Mode::Verify) };
+    let outcome = released(py, move |flag| {
+        let run = grainsort::Run::new(&scene).interrupt(flag);
+        match mode {
+            Some(mode) => run.mode(mode),
+            None => run,
+        }
+        .execute()
+    })?;
+    returned(py, outcome.map_err(|e| SceneError::new_err(e.to_string()))?)
 }
 
 /// The closed-form steady state of a scene, without time integration.
@@ -292,7 +278,7 @@ fn steady(py: Python<'_>, scene: Option<&Bound<'_, PyAny>>, overrides: Option<&B
     let scene = scene_for(scene, overrides, Scope::Steady)?;
     match py.detach(|| steady_state(&scene)) {
         Ok(s) => Steady::new(py, s),
-        Err(e) => Err(error(py, e)),
+        Err(e) => Err(SceneError::new_err(e.to_string())),
     }
 }
 
@@ -372,9 +358,13 @@ fn sensitivity(
         return Err(SceneError::new_err(format!("params is empty: give one or more of {}", Parameter::allowed())));
     }
     let scene = scene_of(scene, overrides)?;
-    match released(py, move |flag| sensitivity_with(&scene, &params, &mut Interrupt(flag)))? {
-        Ok(sens) => Sensitivity::new(py, sens),
-        Err(e) => Err(error(py, e)),
+    let outcome = released(py, move |flag| {
+        grainsort::Run::new(&scene).mode(Mode::Plain).interrupt(flag).sensitivities(&params).execute()
+    })?
+    .map_err(|e| SceneError::new_err(e.to_string()))?;
+    match outcome.sensitivities {
+        Some(sens) if outcome.failure.is_none() => Sensitivity::new(py, outcome.solution, sens),
+        _ => returned(py, outcome).and(Err(PyRuntimeError::new_err("a completed run without its sensitivities"))),
     }
 }
 
@@ -421,7 +411,7 @@ fn fit<'py>(
         .collect::<Result<Vec<_>, _>>()
         .map_err(|e| SceneError::new_err(e.to_string()))?;
     let problem = FitProblem { scene, data, free };
-    let result = match released(py, move |_| grainsort::fit::fit(&problem, &FitOptions::default()))? {
+    let result = match released(py, move |flag| grainsort::fit::fit(&problem, &FitOptions::default(), Some(&flag)))? {
         Ok(result) => result,
         Err(FitError::Run(e)) => return Err(error(py, e)),
         Err(e) => return Err(SceneError::new_err(e.to_string())),

@@ -6,9 +6,9 @@
 //! that `multiprocessing` can return them, and the exceptions that carry them.
 
 use grainsort::ndarray::{self, Axis};
-use grainsort::output::{sensitivity_record, Summary};
-use grainsort::verify::{AccuracyReport, ErrorEstimate};
-use grainsort::{Failure, Sensitivities, Solution, SteadyState};
+use grainsort::output::{sensitivity_record, SummaryFile};
+use grainsort::run::Summary;
+use grainsort::{Failure, Outcome, Sensitivities, Solution, SteadyState};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyKeyError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
@@ -159,26 +159,21 @@ pub struct Run {
 }
 
 impl Run {
-    /// The run of `solution`; `failure` ended it early (a partial solution).
-    pub fn new(py: Python<'_>, solution: Solution, failure: Option<&Failure>) -> PyResult<Run> {
-        let summary = dict(py, &Summary::new(&solution, failure))?;
+    /// The run of an outcome, with the summary of everything it computed (its estimate and
+    /// accuracy record where asked), as summary.json has it.
+    pub fn of(py: Python<'_>, outcome: Outcome) -> PyResult<Run> {
+        let summary = Summary::new(&outcome);
+        Run::with_summary(py, outcome.solution, summary)
+    }
+
+    /// The run of `solution` alone, ended early by `failure` (a comparison run's).
+    pub fn partial(py: Python<'_>, solution: Solution, failure: &Failure) -> PyResult<Run> {
+        let summary = Summary::of(&solution, Some(failure));
         Run::with_summary(py, solution, summary)
     }
 
-    /// The run of `solution` with its error estimate, and what an accuracy target used: the
-    /// summary gains `error_estimate` and `accuracy`, as summary.json does.
-    pub fn verified(
-        py: Python<'_>,
-        solution: Solution,
-        estimate: &ErrorEstimate,
-        accuracy: Option<&AccuracyReport>,
-    ) -> PyResult<Run> {
-        let summary = Summary { error_estimate: Some(estimate), accuracy, ..Summary::new(&solution, None) };
-        let summary = dict(py, &summary)?;
-        Run::with_summary(py, solution, summary)
-    }
-
-    fn with_summary(py: Python<'_>, solution: Solution, summary: Py<PyDict>) -> PyResult<Run> {
+    fn with_summary(py: Python<'_>, solution: Solution, summary: Summary) -> PyResult<Run> {
+        let summary = dict(py, &SummaryFile::new(&solution, summary))?;
         let stats = dict(py, &solution.stats)?;
         let centroids = PyDict::new(py);
         let c = &solution.centroids;
@@ -367,8 +362,9 @@ pub struct Sensitivity {
 
 impl Sensitivity {
     /// The Python view of `sens`.
-    pub fn new(py: Python<'_>, sens: Sensitivities) -> PyResult<Sensitivity> {
+    pub fn new(py: Python<'_>, solution: Solution, sens: Sensitivities) -> PyResult<Sensitivity> {
         let record = sensitivity_record(&sens);
+        let summary = Summary::of(&solution, None);
         let t_progress = PyDict::new(py);
         for p in &sens.t_progress {
             t_progress.set_item(p.level, to_python(py, &record["t_progress"][p.level.to_string()])?)?;
@@ -379,7 +375,7 @@ impl Sensitivity {
             params: PyList::new(py, sens.params.iter().map(|p| p.key()))?.unbind(),
             values: sens.values.into_pyarray(py).unbind(),
             tau: sens.tau.into_pyarray(py).unbind(),
-            z: sens.solution.z.clone().into_pyarray(py).unbind(),
+            z: solution.z.clone().into_pyarray(py).unbind(),
             dx: dx.into_pyarray(py).unbind(),
             dz_a: sens.dz_a.into_pyarray(py).unbind(),
             dz_b: sens.dz_b.into_pyarray(py).unbind(),
@@ -387,7 +383,7 @@ impl Sensitivity {
             t_progress: t_progress.unbind(),
             final_centroids: dict(py, &record["final_centroids"])?,
             final_separation: dict(py, &record["final_separation"])?,
-            run: Py::new(py, Run::new(py, sens.solution, None)?)?,
+            run: Py::new(py, Run::with_summary(py, solution, summary)?)?,
         })
     }
 }

@@ -127,7 +127,8 @@ def test_a_refinement_that_fails_later_keeps_its_last_estimated_run():
     with pytest.raises(grainsort.AccuracyError) as e:
         grainsort.simulate({**SMALL, "accuracy": 1e-4, "solver": {"max_steps": steps}})
     err = e.value
-    assert str(err).startswith("accuracy 1e-4 not reached, refinement failed: error estimate failed")
+    assert str(err).startswith("accuracy 1e-4 not reached: estimated relative error")
+    assert "the estimate failed: the comparison run on 80 cells" in str(err)
     assert ".run is the last run whose estimate completed (N = 20, rtol 1e-6)" in str(err)
     assert err.run.z.size == 20 and err.run.summary["error_estimate"]["z_a"]["total"] != 0.0
     assert [s["cells"] for s in err.run.summary["accuracy"]["steps"]] == [20]

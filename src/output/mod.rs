@@ -23,8 +23,8 @@ pub use sensitivity::{sensitivity_record, write_sensitivity};
 pub use temporary::{remove_stale, remove_temporaries};
 
 use crate::model::{Coefficients, Ratios};
-use crate::scene::{ProfileOutput, Scene};
 use crate::run;
+use crate::scene::{ProfileOutput, Scene};
 use crate::{Outcome, Solution, SteadyState, Warning};
 use serde::Serialize;
 use std::fs;

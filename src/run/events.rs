@@ -51,10 +51,9 @@ pub(crate) fn watched(layer: &Layer, stop_at_progress: Option<f64>, stop_at_stea
         if let Some(p) = stop_at_progress.filter(|p| !levels.contains(p)) {
             levels.push(p);
         }
-        let progress = levels.into_iter().map(|level| Watched {
-            event: Event::Progress { level },
-            stops: stop_at_progress == Some(level),
-        });
+        let progress = levels
+            .into_iter()
+            .map(|level| Watched { event: Event::Progress { level }, stops: stop_at_progress == Some(level) });
         events.extend(progress);
     }
     if let Some(tolerance) = stop_at_steady {

@@ -35,7 +35,6 @@ impl Velocity {
     }
 }
 
-
 /// The sorting layer on its grid: the operator, and what the observables, progress and the
 /// steady state need there, computed once.
 pub(crate) struct Layer {

@@ -34,7 +34,6 @@ pub use solution::{
 pub use steady::{steady_state, SteadyState};
 pub use summary::{Summary, TransportSummary};
 
-
 use crate::scene::{Scene, SceneError};
 use crate::sensitivity::{self, Parameter, Sensitivities};
 use crate::solver::{self, Failure, FailureKind, Halt, Observer, Problem, Sensitivity, Stats, System as _};
@@ -89,9 +88,17 @@ pub struct Outcome {
     pub accuracy: Option<AccuracyReport>,
     /// With [`Run::sensitivities`], for a run that completed: the sensitivities of its results.
     pub sensitivities: Option<Sensitivities>,
+    /// With [`Mode::Accuracy`], when a later round of the refinement failed (its run, or its
+    /// estimate) after an earlier one was verified: that round. This outcome is the earlier one.
+    pub failed_round: Option<Box<Outcome>>,
 }
 
 impl Outcome {
+    /// The outcome of a run alone: its solution and failure.
+    pub(crate) fn new(solution: Solution, failure: Option<Failure>) -> Outcome {
+        Outcome { solution, failure, estimate: None, accuracy: None, sensitivities: None, failed_round: None }
+    }
+
     /// The solution of a run that completed, or the failure of one that did not (whose partial
     /// solution this drops: read `solution` first to keep it).
     pub fn into_completed(self) -> Result<Solution, Failure> {
@@ -208,10 +215,10 @@ fn plain(prepared: Prepared, params: &[Parameter], context: Context) -> Outcome 
     }
     if params.is_empty() {
         let (solution, failure) = integrate(&prepared, None, context);
-        return Outcome { solution, failure, estimate: None, accuracy: None, sensitivities: None };
+        return Outcome::new(solution, failure);
     }
     let (solution, failure, sensitivities) = sensitivity::integrate(&prepared, params, context);
-    Outcome { solution, failure, estimate: None, accuracy: None, sensitivities }
+    Outcome { sensitivities, ..Outcome::new(solution, failure) }
 }
 
 /// Integrates `prepared` on its layer's operator, projected onto its bounds and conserved

@@ -2,8 +2,8 @@
 //! scene again.
 
 use super::events::{watched, Watched};
-use super::layer::Layer;
 use super::layer::steady_constant;
+use super::layer::Layer;
 use crate::discretise::{FiniteVolume, Grid};
 use crate::model::{steady_profile, Coefficients};
 use crate::scene::{CellSpacing, ProfileOutput, Scene, SceneError};
@@ -201,4 +201,3 @@ fn unresolved_interface(scene: &Scene, co: &Coefficients, cells: usize) -> Warni
     });
     Warning::UnresolvedInterface { cells, width, uniform, uniform_allowed, clustered }
 }
-

@@ -124,7 +124,6 @@ impl Observer for Recorder<'_> {
     }
 }
 
-
 /// How a run ended, for [`Recorder::into_solution`].
 pub(crate) struct Ending {
     /// The stop, or `None` after a failure.
@@ -217,4 +216,3 @@ impl Recorder<'_> {
         }
     }
 }
-

@@ -265,7 +265,6 @@ impl Solution {
     }
 }
 
-
 /// Whether two progress levels are the same to within a few ulps, as [`Solution::time_to_progress`]
 /// matches them.
 pub fn same_level(a: f64, b: f64) -> bool {

@@ -67,4 +67,3 @@ pub fn steady_state(scene: &Scene) -> Result<SteadyState, SceneError> {
         scene,
     })
 }
-

@@ -4,14 +4,14 @@
 
 use super::solution::{by_level, CentroidRow, Solution};
 use super::Outcome;
-use crate::model::{interface_width, Grains};
 use crate::error::FailureRecord;
+use crate::model::{interface_width, Grains};
 use crate::solver::{Failure, Stats};
 use crate::verify::{AccuracyReport, ErrorEstimate};
 use serde::{Deserialize, Serialize};
 
 /// The scalar results of a run.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
     /// "end-time", "progress", "steady-state" or "solver-failure"; `None` for a scene that did
     /// not run.
@@ -158,30 +158,7 @@ impl Summary {
     /// The summary of a scene refused before it ran (a sweep's scene validated at its turn):
     /// no figures, and `error` as its failure.
     pub fn refused(error: &crate::Error) -> Self {
-        Summary {
-            stop_reason: None,
-            tau_end: 0.0,
-            t_progress: Vec::new(),
-            time_scale_seconds: None,
-            t_progress_seconds: None,
-            transport: None,
-            final_centroids: None,
-            separation: None,
-            interface_width: None,
-            stats: Stats::default(),
-            conservation_error: 0.0,
-            x_min: 0.0,
-            x_max: 0.0,
-            projection_correction: 0.0,
-            steady_state_error: 0.0,
-            interface_cells: 0,
-            wall_seconds: 0.0,
-            warnings: Vec::new(),
-            failure: Some(FailureRecord::from(error)),
-            error_estimate: None,
-            error_estimate_failure: None,
-            accuracy: None,
-        }
+        Summary { failure: Some(FailureRecord::from(error)), ..Summary::default() }
     }
 
     /// t_p at `level`, if the run reached it (levels matched as in [`Solution::time_to_progress`]).

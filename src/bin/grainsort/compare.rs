@@ -1,6 +1,6 @@
 //! `grainsort compare`: one scene, several methods, a table and compare.csv/compare.json.
 
-use super::{load, prepare_out, report_written, Exit, Outcome, SceneArgs};
+use super::{load, prepare_out, report_written, Done, Exit, SceneArgs};
 use clap::Args;
 use grainsort::compare::{compare, Status};
 use grainsort::output::{write_compare, Contents};
@@ -20,7 +20,7 @@ pub struct CompareArgs {
 }
 
 /// Exits 1 when a method failed; a method stopped by its wall-clock budget did what was asked.
-pub fn run(args: &CompareArgs, quiet: bool) -> Outcome {
+pub fn run(args: &CompareArgs, quiet: bool) -> Done {
     if !(args.max_seconds > 0.0 && args.max_seconds.is_finite()) {
         return Err(Exit::BadInput(format!(
             "--max-seconds = {} is out of range: allowed a finite number > 0",

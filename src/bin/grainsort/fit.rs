@@ -1,7 +1,7 @@
 //! `grainsort fit`: the values of free physical parameters that fit measured profiles or
 //! centroid histories.
 
-use super::{load, prepare_out, report_written, Exit, Outcome, SceneArgs};
+use super::{load, prepare_out, report_written, signals, Done, Exit, SceneArgs};
 use clap::Args;
 use grainsort::fit::{fit, fittable, FitError, FitOptions, FitProblem};
 use grainsort::output::{read_data, write_fit, Contents};
@@ -34,7 +34,7 @@ fn free_help() -> String {
     )
 }
 
-pub fn run(args: &FitArgs) -> Outcome {
+pub fn run(args: &FitArgs) -> Done {
     let free = args
         .free
         .iter()
@@ -52,11 +52,13 @@ pub fn run(args: &FitArgs) -> Outcome {
     prepare_out(out, Contents::Single)?;
     let options = FitOptions { max_iterations: args.max_iterations, ..FitOptions::default() };
     let problem = FitProblem { scene, data, free };
-    let result = match fit(&problem, &options) {
+    let interrupt = signals::interrupt();
+    let result = match fit(&problem, &options, Some(&interrupt)) {
         Ok(r) => r,
-        Err(FitError::Run(Error::Solver { failure, .. })) => {
+        Err(FitError::Run(Error::Solver(failure))) => {
             return Err(Exit::Failed(format!("the model failed at the starting values: {failure}")))
         }
+        Err(FitError::Interrupted) => return Err(Exit::Failed("the fit was interrupted: nothing was written".into())),
         Err(e) => return Err(Exit::BadInput(e.to_string())),
     };
     let written = write_fit(out, &result, &problem.data);

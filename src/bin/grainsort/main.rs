@@ -9,18 +9,18 @@ mod print;
 mod compare;
 mod fit;
 mod progress;
+mod run;
 mod sensitivity;
+mod signals;
 mod slurm;
 mod stress;
 mod sweep;
 
 use clap::{Args, CommandFactory, Parser, Subcommand};
-use grainsort::output::{plot_dir, prepare, write_run, write_steady, write_verified_run, Contents};
+use grainsort::output::{plot_dir, prepare, write_steady, Contents};
 use grainsort::scene::Scope;
 use grainsort::text::{number, sig};
-use grainsort::verify::{AccuracyError, Estimate, VerifyError};
-use grainsort::ErrorEstimate;
-use grainsort::{simulate_with, steady_state, Error, Failure, Scene, Solution, Warning};
+use grainsort::{steady_state, Scene, Warning};
 use std::io;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -110,7 +110,7 @@ pub enum Exit {
 }
 
 /// What a subcommand ends with.
-pub type Outcome = Result<(), Exit>;
+pub type Done = Result<(), Exit>;
 
 fn load(args: &SceneArgs) -> Result<Scene, Exit> {
     load_with(args, &[], Scope::Run)
@@ -129,19 +129,19 @@ fn load_with(args: &SceneArgs, extra: &[String], scope: Scope) -> Result<Scene, 
 }
 
 /// Checks `--out` before anything is computed.
-pub fn prepare_out(dir: &Path, contents: Contents) -> Outcome {
+pub fn prepare_out(dir: &Path, contents: Contents) -> Done {
     prepare(dir, contents).map_err(|e| Exit::BadInput(format!("cannot use --out: {e}")))
 }
 
 fn main() -> ExitCode {
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
-    remove_temporaries_on_signals();
+    signals::install();
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => return usage_error(&e),
     };
     let outcome = match &cli.command {
-        Command::Run(a) => run(a, cli.quiet),
+        Command::Run(a) => run::run(a, cli.quiet),
         Command::Steady(a) => steady(a),
         Command::Compare(a) => compare::run(a, cli.quiet),
         Command::Sensitivity(a) => sensitivity::run(a),
@@ -154,6 +154,9 @@ fn main() -> ExitCode {
     };
     let outcome = match (outcome, print::stdout_error()) {
         (Ok(()), Some(e)) => Err(Exit::Failed(format!("cannot write to standard output: {e}"))),
+        (Ok(()), None) if signals::interrupted() => {
+            Err(Exit::Failed("interrupted: what was computed up to it was written".into()))
+        }
         (outcome, _) => outcome,
     };
     match outcome {
@@ -167,31 +170,6 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
-}
-
-/// On SIGINT, SIGTERM or SIGHUP, from a thread of its own: removes the temporary files and
-/// folders being written (`output::remove_temporaries`; the files already in place are whole),
-/// says so, and dies of the signal as it would have without this.
-fn remove_temporaries_on_signals() {
-    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
-    let mut signals = match signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP]) {
-        Ok(s) => s,
-        // Without it a signal still ends the process; the next command removes what it left.
-        Err(e) => return log::warn!("cannot handle signals: {e}"),
-    };
-    std::thread::spawn(move || {
-        if let Some(signal) = signals.forever().next() {
-            grainsort::output::remove_temporaries();
-            let name = signal_hook::low_level::signal_name(signal).unwrap_or("a signal");
-            // Over a progress bar, on its line.
-            if std::io::IsTerminal::is_terminal(&std::io::stderr()) {
-                let _ = std::io::Write::write_all(&mut std::io::stderr(), b"\r\x1b[2K");
-            }
-            print::error(&format!("interrupted by {name}; no partial file is left"));
-            let _ = signal_hook::low_level::emulate_default_handler(signal);
-            std::process::exit(128 + signal);
-        }
-    });
 }
 
 /// clap's usage errors in one line with a pointer to the help (exit 2); help and version
@@ -219,146 +197,7 @@ fn usage_error(e: &clap::Error) -> ExitCode {
     ExitCode::from(2)
 }
 
-fn run(run_args: &RunArgs, quiet: bool) -> Outcome {
-    // `--accuracy` is the scene key, validated with the scene (as a TOML float: NaN is `nan`).
-    let toml_float = |eps: f64| if eps.is_nan() { "nan".to_string() } else { format!("{eps:?}") };
-    let extra: Vec<String> = run_args.accuracy.map(|eps| format!("accuracy={}", toml_float(eps))).into_iter().collect();
-    let args = &run_args.scene;
-    let scene = load_with(args, &extra, Scope::Run)?;
-    prepare_out(&args.out, Contents::Single)?;
-    if let Some(eps) = scene.accuracy {
-        return accuracy(&scene, eps, &args.out);
-    }
-    let mut bar = progress::Bar::new(&scene, quiet);
-    let result = simulate_with(&scene, &mut bar);
-    bar.finish();
-    let (solution, failure) = match &result {
-        Ok(solution) => (solution, None),
-        Err(Error::Solver { failure, partial }) => (&**partial, Some(failure)),
-        Err(e) => return Err(Exit::BadInput(e.to_string())),
-    };
-    if let (true, None) = (run_args.verify, failure) {
-        return verified(solution, &args.out);
-    }
-    let written = with_plots(write_run(&args.out, solution, failure), solution, &args.out);
-    print_summary(solution, failure);
-    let written = report_written(written);
-    match (failure, written) {
-        (None, written) => written,
-        (Some(f), Ok(())) => {
-            Err(Exit::Failed(format!("solver failed: {f}; outputs up to τ = {:.6e} were written", f.tau)))
-        }
-        (Some(f), Err(Exit::Failed(e) | Exit::BadInput(e))) => Err(Exit::Failed(format!("solver failed: {f}; {e}"))),
-    }
-}
-
-/// `--verify` after a completed run: the estimate, then the files with it. When a comparison
-/// run fails the run's own files are written all the same, and the command fails.
-fn verified(solution: &Solution, out: &Path) -> Outcome {
-    say!("estimating the error: reruns on N/2, N and 2N cells and at tolerances ÷ 10 and ÷ 100");
-    match grainsort::estimate(solution) {
-        Ok(estimate) => {
-            let written = write_verified_run(out, solution, &estimate, None);
-            print_summary(solution, None);
-            print_estimate(solution, &estimate);
-            report_written(with_plots(written, solution, out))
-        }
-        Err(e) => {
-            let written = write_run(out, solution, None);
-            print_summary(solution, None);
-            report_written(with_plots(written, solution, out))?;
-            Err(Exit::Failed(format!("error estimate failed: {e}; the run itself was written")))
-        }
-    }
-}
-
-/// `--accuracy EPS` (or the scene's `accuracy`): refined runs until the estimate meets EPS.
-fn accuracy(scene: &Scene, eps: f64, out: &Path) -> Outcome {
-    say!("refining until every t_p and final centroid is within a relative {}", number(eps));
-    let (refined, error) = match grainsort::refine(scene, eps) {
-        Ok(r) => (r, None),
-        Err(e) => {
-            let message = match &e {
-                AccuracyError::Unreachable { .. } => e.to_string(),
-                AccuracyError::Run { .. } => format!("accuracy {eps:e} not reached: {e}"),
-            };
-            match e {
-                // The last verified run is written with what was tried, and the command fails.
-                AccuracyError::Unreachable { last, .. } | AccuracyError::Run { last: Some(last), .. } => {
-                    (*last, Some(message))
-                }
-                AccuracyError::Run { error: VerifyError::Run(Error::Scene(e)), last: None } => {
-                    return Err(Exit::BadInput(e.to_string()))
-                }
-                // Before any estimate completed: what the first run computed is written.
-                AccuracyError::Run { error, last: None } => {
-                    let (solution, failure) = match &error {
-                        VerifyError::Run(Error::Solver { failure, partial }) => (&**partial, Some(failure)),
-                        VerifyError::Estimate { base, .. } => (&**base, None),
-                        VerifyError::Run(Error::Scene(_)) => return Err(Exit::Failed(message)),
-                    };
-                    let written = write_run(out, solution, failure);
-                    print_summary(solution, failure);
-                    report_written(with_plots(written, solution, out))?;
-                    return Err(Exit::Failed(format!("{message}; what it computed was written")));
-                }
-            }
-        }
-    };
-    let (solution, report) = (&refined.verified.solution, &refined.report);
-    let written = write_verified_run(out, solution, &refined.verified.estimate, Some(report));
-    print_summary(solution, None);
-    print_estimate(solution, &refined.verified.estimate);
-    for step in &report.steps {
-        let next = step.refined.map_or(String::new(), |r| format!(", refined the {r}"));
-        say!(
-            "  N = {}, rtol {}: estimated relative error {:.2e}{next}",
-            step.cells,
-            number(step.rtol),
-            step.relative.total
-        );
-    }
-    say!(
-        "accuracy {}: used N = {}, rtol {}, atol {}; estimated relative error {:.2e} (spatial {:.2e}, temporal {:.2e})",
-        number(eps),
-        report.cells,
-        number(report.rtol),
-        number(report.atol),
-        report.achieved.total,
-        report.achieved.spatial,
-        report.achieved.temporal
-    );
-    report_written(with_plots(written, solution, out))?;
-    match error {
-        None => Ok(()),
-        Some(message) => Err(Exit::Failed(message)),
-    }
-}
-
-/// The plots of a run's files, when its scene asks for them.
-fn with_plots(written: io::Result<Vec<PathBuf>>, solution: &Solution, out: &Path) -> io::Result<Vec<PathBuf>> {
-    written.and_then(|mut w| {
-        if solution.scene.output.plots {
-            w.extend(plot_dir(out, None, solution.scene.time.spacing.is_geometric())?.written);
-        }
-        Ok(w)
-    })
-}
-
-/// The estimate on the console: each result ± its estimated error, with the signed spatial and
-/// temporal parts (Q − Q_exact) whose sum it is.
-fn print_estimate(s: &Solution, e: &ErrorEstimate) {
-    let part = |e: &Estimate| format!("{:.2e} ({:+.1e} {:+.1e})", e.total.abs(), e.spatial, e.temporal);
-    let t: Vec<String> = s
-        .progress
-        .iter()
-        .filter_map(|p| e.t_progress.get(&p.level.to_string()).map(|est| format!("t_{} ± {}", p.level, part(est))))
-        .collect();
-    say!("estimated error (spatial, temporal): {}", t.join(", "));
-    say!("  z_A ± {}, z_B ± {}, final max |ΔX| ≈ {}", part(&e.z_a), part(&e.z_b), part(&e.profile));
-}
-
-fn steady(args: &SceneArgs) -> Outcome {
+fn steady(args: &SceneArgs) -> Done {
     let scene = load_with(args, &[], Scope::Steady)?;
     prepare_out(&args.out, Contents::Single)?;
     let s = steady_state(&scene).map_err(|e| Exit::BadInput(e.to_string()))?;
@@ -379,7 +218,7 @@ fn steady(args: &SceneArgs) -> Outcome {
     report_written(written)
 }
 
-fn plot(args: &PlotArgs) -> Outcome {
+fn plot(args: &PlotArgs) -> Done {
     match plot_dir(&args.dir, args.title.as_deref(), args.log_tau) {
         // Nothing to plot there: the directory is not one that `run` or `sweep` wrote.
         Err(e) if e.kind() == io::ErrorKind::NotFound => Err(Exit::BadInput(e.to_string())),
@@ -399,80 +238,15 @@ fn plot(args: &PlotArgs) -> Outcome {
 }
 
 /// Prints the paths written, or turns the error into the command's failure.
-fn report_written(result: io::Result<Vec<PathBuf>>) -> Outcome {
+fn report_written(result: io::Result<Vec<PathBuf>>) -> Done {
     let paths = result.map_err(|e| Exit::Failed(e.to_string()))?;
     let names: Vec<String> = paths.iter().map(|p| p.display().to_string()).collect();
     say!("wrote {}", names.join(", "));
     Ok(())
 }
 
-fn print_summary(s: &Solution, failure: Option<&Failure>) {
-    let sc = &s.scene.physics;
-    let co = &s.coefficients;
-    say!(
-        "{} model, φ = {}°, r_A/r_B = {}, m_A/m_B = {}, e = {}, N = {}, {} (rtol {})",
-        sc.model.name(),
-        number(sc.slope_deg),
-        number(sc.size_ratio),
-        number(sc.mass_ratio),
-        number(sc.restitution),
-        s.scene.grid.cells,
-        s.scene.solver.method,
-        number(s.scene.solver.rtol)
-    );
-    say!("K = {}, P = {:.6e}, c = {:.4}", sig(co.k, 7), co.p, co.c);
-    match failure {
-        None => say!("{} at τ = {:.6e}", s.stop, s.tau_end),
-        Some(f) => say!("{}: {f}", s.stop),
-    }
-    let seconds = sc.grains.map(|g| g.time_scale());
-    if !s.progress.is_empty() {
-        let t: Vec<String> = s
-            .progress
-            .iter()
-            .map(|p| match seconds {
-                Some(unit) => format!("t_{} = {:.4e} ({} s)", p.level, p.tau, sig(p.tau * unit, 5)),
-                None => format!("t_{} = {:.4e}", p.level, p.tau),
-            })
-            .collect();
-        say!("{}", t.join(", "));
-    }
-    if let Some(c) = s.centroids.last() {
-        say!("centroids z_A = {:.5}, z_B = {:.5}", c.z_a, c.z_b);
-    }
-    let t = grainsort::output::TransportSummary::new(s);
-    let distance = t.distance.map_or("not integrated".into(), |d| format!("{d:.5e}"));
-    say!(
-        "transport q_A = {}, q_B = {}, ū = {}, distance x' = {distance}",
-        sig(t.q_a, 6),
-        sig(t.q_b, 6),
-        sig(t.mean_velocity, 6)
-    );
-    if let (Some(qa), Some(qb), Some(u)) = (t.q_a_m2_per_s, t.q_b_m2_per_s, t.mean_velocity_m_per_s) {
-        let metres = t.distance_m.map_or(String::new(), |d| format!(", distance {} m", sig(d, 5)));
-        say!("  in SI: q_A = {qa:.4e} m²/s, q_B = {qb:.4e} m²/s, ū = {} m/s{metres}", sig(u, 5));
-    }
-    let st = &s.stats;
-    say!(
-        "{} steps, {} rhs evaluations, {} Jacobians, {} LU factorisations, {:.3} s",
-        st.steps,
-        st.rhs_evals,
-        st.jacobian_evals,
-        st.linear_setups,
-        s.wall_seconds
-    );
-    say!(
-        "conservation error {:.1e}, X in [{}, {}], max |X − X∞| = {:.2e}",
-        s.conservation_error,
-        sig(s.x_min, 6),
-        sig(s.x_max, 6),
-        s.steady_state_error
-    );
-    print_warnings(&s.warnings);
-}
-
 /// The warnings, with the command that acts on them where there is one.
-fn print_warnings(warnings: &[Warning]) {
+pub fn print_warnings(warnings: &[Warning]) {
     for w in warnings {
         match w {
             Warning::OnlyFinalProfile => say!("warning: {w} (`grainsort steady`)"),

@@ -1,11 +1,12 @@
 //! `grainsort sensitivity`: a run with the forward sensitivities of its results with respect
 //! to physical parameters.
 
-use super::{load, prepare_out, print_summary, report_written, Exit, Outcome, SceneArgs};
+use super::run::{ending, print_summary};
+use super::{load, prepare_out, report_written, signals, Done, Exit, SceneArgs};
 use clap::Args;
-use grainsort::output::{write_run, write_sensitivity, Contents};
+use grainsort::output::{write_sensitivity, Contents};
 use grainsort::text::sig;
-use grainsort::{sensitivity, Error, Parameter};
+use grainsort::{Mode, Parameter, Run};
 
 #[derive(Args)]
 pub struct SensitivityArgs {
@@ -25,7 +26,7 @@ fn params_help() -> String {
     )
 }
 
-pub fn run(args: &SensitivityArgs) -> Outcome {
+pub fn run(args: &SensitivityArgs) -> Done {
     let params = args
         .params
         .iter()
@@ -35,21 +36,11 @@ pub fn run(args: &SensitivityArgs) -> Outcome {
     let scene = load(&args.scene)?;
     let out = &args.scene.out;
     prepare_out(out, Contents::Single)?;
-    let sens = match sensitivity(&scene, &params) {
-        Ok(sens) => sens,
-        Err(Error::Solver { failure, partial }) => {
-            let written = write_run(out, &partial, Some(&failure));
-            print_summary(&partial, Some(&failure));
-            report_written(written)?;
-            return Err(Exit::Failed(format!(
-                "solver failed: {failure}; outputs up to τ = {:.6e} were written",
-                failure.tau
-            )));
-        }
-        Err(e) => return Err(Exit::BadInput(e.to_string())),
-    };
-    let written = write_sensitivity(out, &sens);
-    print_summary(&sens.solution, None);
+    let run = Run::new(&scene).mode(Mode::Plain).sensitivities(&params).interrupt(signals::interrupt());
+    let outcome = run.execute().map_err(|e| Exit::BadInput(e.to_string()))?;
+    let written = write_sensitivity(out, &outcome);
+    print_summary(&outcome.solution, outcome.failure.as_ref());
+    let Some(sens) = &outcome.sensitivities else { return ending(&outcome, report_written(written)) };
     let width = params.iter().map(|p| p.key().len()).max().unwrap_or(0);
     say!("{:width$}  dt_0.95/dθ    elasticity  d(z_A − z_B)/dθ  elasticity", "θ");
     let t95 = sens.time_to_progress(0.95);

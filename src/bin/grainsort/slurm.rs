@@ -1,7 +1,7 @@
 //! `grainsort slurm`: job scripts that run a sweep as a SLURM job array, one shard per task
 //! in its own directory, and then merge the shards.
 
-use super::{Exit, Outcome};
+use super::{Done, Exit};
 use clap::Args;
 use grainsort::output::write_script;
 use std::path::{Path, PathBuf};
@@ -69,7 +69,7 @@ fn absolute(path: &Path) -> Result<PathBuf, Exit> {
     std::path::absolute(path).map_err(|e| Exit::BadInput(format!("{}: {e}", path.display())))
 }
 
-pub fn main(args: &SlurmArgs) -> Outcome {
+pub fn main(args: &SlurmArgs) -> Done {
     if !valid_time(&args.time) {
         let time = grainsort::text::echo(&args.time);
         return Err(Exit::BadInput(format!("--time {time:?}: expected [D-]HH:MM:SS, e.g. 02:30:00")));

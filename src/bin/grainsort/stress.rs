@@ -5,7 +5,7 @@ use super::{prepare_out, Exit};
 use clap::{Args, ValueEnum};
 use grainsort::output::{write_atomic, write_stress, Contents};
 use grainsort::scene::CellSpacing;
-use grainsort::stress::{self, Outcome, Report, SIZE_RATIOS, SLOPES};
+use grainsort::stress::{self, Report, Verdict, SIZE_RATIOS, SLOPES};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
@@ -42,7 +42,7 @@ enum SpacingArg {
 }
 
 /// Exits 1 when a scene failed; `stress.csv` says which and why.
-pub fn main(args: &StressArgs, quiet: bool) -> super::Outcome {
+pub fn main(args: &StressArgs, quiet: bool) -> super::Done {
     let spacing = match args.spacing {
         SpacingArg::Uniform => CellSpacing::Uniform,
         SpacingArg::Clustered => CellSpacing::Clustered,
@@ -80,7 +80,7 @@ pub fn main(args: &StressArgs, quiet: bool) -> super::Outcome {
     let failed = std::sync::atomic::AtomicUsize::new(0);
     let reports = pool.install(|| {
         stress::run(&cases, |r| {
-            if r.outcome != Outcome::Ok {
+            if r.outcome != Verdict::Ok {
                 failed.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
             }
             bar.set_message(format!("{} failed", failed.load(std::sync::atomic::Ordering::Relaxed)));
@@ -90,7 +90,7 @@ pub fn main(args: &StressArgs, quiet: bool) -> super::Outcome {
     bar.finish_and_clear();
 
     let written = write_stress(&args.out, &reports).and_then(|csv| Ok(vec![csv, write_map(&args.out, &reports)?]));
-    for r in reports.iter().filter(|r| r.outcome != Outcome::Ok) {
+    for r in reports.iter().filter(|r| r.outcome != Verdict::Ok) {
         let c = &r.case;
         say!(
             "{}: {} φ = {}°, r = {}, m = {}, e = {}, N = {}: {}",
@@ -105,7 +105,7 @@ pub fn main(args: &StressArgs, quiet: bool) -> super::Outcome {
         );
     }
     let written = super::report_written(written);
-    let failed = reports.iter().filter(|r| r.outcome != Outcome::Ok).count();
+    let failed = reports.iter().filter(|r| r.outcome != Verdict::Ok).count();
     say!("{} passed, {failed} failed", reports.len() - failed);
     written?;
     if failed > 0 {
@@ -161,9 +161,9 @@ fn draw_map(svg: &mut String, reports: &[Report]) -> Result<(), Box<dyn std::err
             let worst = here.iter().map(|r| &r.outcome).max();
             let colour = match worst {
                 None => RGBColor(220, 220, 220),
-                Some(Outcome::Ok) => RGBColor(120, 200, 120),
-                Some(Outcome::SolverFailure(_)) => RGBColor(240, 170, 60),
-                Some(Outcome::Violation(_)) => RGBColor(220, 70, 60),
+                Some(Verdict::Ok) => RGBColor(120, 200, 120),
+                Some(Verdict::SolverFailure(_)) => RGBColor(240, 170, 60),
+                Some(Verdict::Violation(_)) => RGBColor(220, 70, 60),
             };
             let corners = [
                 (SegmentValue::Exact(i), SegmentValue::Exact(j)),
@@ -171,7 +171,7 @@ fn draw_map(svg: &mut String, reports: &[Report]) -> Result<(), Box<dyn std::err
             ];
             chart.draw_series([Rectangle::new(corners.clone(), colour.filled())])?;
             chart.draw_series([Rectangle::new(corners, WHITE.stroke_width(3))])?;
-            let passed = here.iter().filter(|r| r.outcome == Outcome::Ok).count();
+            let passed = here.iter().filter(|r| r.outcome == Verdict::Ok).count();
             let text = if here.is_empty() { "not run".to_string() } else { format!("{passed}/{}", here.len()) };
             let style = ("sans-serif", 14).into_font().into_text_style(&plot).pos(Pos::new(HPos::Center, VPos::Center));
             chart.draw_series([Text::new(text, (SegmentValue::CenterOf(i), SegmentValue::CenterOf(j)), style)])?;

@@ -2,13 +2,12 @@
 //! they print. The plan and the parallel loop are the library's (`grainsort::sweep::Sweep::plan`,
 //! `grainsort::sweep::run`).
 
-use super::{prepare_out, Exit, Outcome};
+use super::{prepare_out, Done, Exit};
 use clap::Args;
 use grainsort::output::{
     plot_dir, remove_replaced, write_merged, write_run, Contents, Results, ResultsError, PLOTS, RESULTS,
 };
 use grainsort::sweep::{self, Record, Shard, Sweep, MAX_JOBS};
-use grainsort::Error;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -96,7 +95,7 @@ pub fn load(path: &Path) -> Result<Sweep, Exit> {
 }
 
 /// How one scene of this run ended.
-enum Done {
+enum SceneEnd {
     Ok,
     Failed,
     /// Its files or its record could not be written: why.
@@ -106,7 +105,7 @@ enum Done {
 /// Exits 1 when a scene of the shard failed (in this run or an earlier one: a solver failure,
 /// not computable, or refused when it was validated) or could not be written, after every other
 /// scene was run and written.
-pub fn sweep(args: &SweepArgs, quiet: bool) -> Outcome {
+pub fn sweep(args: &SweepArgs, quiet: bool) -> Done {
     let sweep = load(&args.sweep)?;
     let shard = match args.shard {
         None => None,
@@ -157,30 +156,25 @@ pub fn sweep(args: &SweepArgs, quiet: bool) -> Outcome {
     let ran = pool.install(|| {
         sweep::run(&sweep, &plan.todo, |point, result| {
             let mut record = Record::new(point, &result);
-            // A scene refused or not computable has no files, only its record.
-            let files = match &result {
-                Err(Error::Solver { failure, partial }) => Some((&**partial, Some(failure))),
-                Ok(s) => Some((s, None)),
-                Err(Error::Scene(_)) => None,
-            };
-            let written = files.map_or(Ok(()), |(solution, failure)| {
+            // A scene refused has no files, only its record.
+            let written = result.as_ref().ok().map_or(Ok(()), |outcome| {
                 let place = results.place(point, total);
-                write_run(&args.out.join(&place), solution, failure)?;
+                write_run(&args.out.join(&place), outcome)?;
                 record.run_dir = Some(place);
                 Ok(())
             });
             let done = match written.and_then(|()| results.append(&record)) {
-                Err(e) => Done::Unwritten(format!("scene {}: {e}", point.index)),
-                Ok(()) if record.is_ok() => Done::Ok,
+                Err(e) => SceneEnd::Unwritten(format!("scene {}: {e}", point.index)),
+                Ok(()) if record.is_ok() => SceneEnd::Ok,
                 Ok(()) => {
                     let n = failed.fetch_add(1, Ordering::Relaxed) + 1;
                     bar.set_message(format!("{n} failed"));
                     // On a terminal only: a failing command prints one line.
-                    let failure = record.failure.as_ref().map_or("failed".to_string(), |f| f.to_string());
+                    let failure = record.summary.failure.as_ref().map_or("failed".to_string(), |f| f.to_string());
                     let dir =
                         record.run_dir.as_ref().map_or(String::new(), |d| format!(" ({})", args.out.join(d).display()));
                     bar.println(format!("scene {}{dir}: {failure}", point.index));
-                    Done::Failed
+                    SceneEnd::Failed
                 }
             };
             bar.inc(1);
@@ -194,10 +188,10 @@ pub fn sweep(args: &SweepArgs, quiet: bool) -> Outcome {
     if let Err(e) = results.compact() {
         failures.push(e.to_string());
     }
-    let ok = outcomes.iter().filter(|o| matches!(o, Done::Ok)).count();
-    let failed = outcomes.iter().filter(|o| matches!(o, Done::Failed)).count();
+    let ok = outcomes.iter().filter(|o| matches!(o, SceneEnd::Ok)).count();
+    let failed = outcomes.iter().filter(|o| matches!(o, SceneEnd::Failed)).count();
     let unwritten: Vec<&String> =
-        outcomes.iter().filter_map(|o| if let Done::Unwritten(e) = o { Some(e) } else { None }).collect();
+        outcomes.iter().filter_map(|o| if let SceneEnd::Unwritten(e) = o { Some(e) } else { None }).collect();
     if let Some(first) = unwritten.first() {
         failures.push(format!("{} of {} scenes not written ({first})", unwritten.len(), outcomes.len()));
     }
@@ -245,7 +239,7 @@ fn plural(n: usize, word: &str) -> String {
 
 /// Exits 1 when a line of an input was dropped (damaged, or cut short by an interrupted
 /// write), after writing everything else.
-pub fn merge(args: &MergeArgs) -> Outcome {
+pub fn merge(args: &MergeArgs) -> Done {
     if let Some(d) = args.dirs.iter().find(|d| !d.join(RESULTS).is_file()) {
         return Err(bad(format!("{} has no {RESULTS}: not a sweep output directory", d.display())));
     }
