@@ -36,8 +36,8 @@
 //! band Jacobian), [`solver`] (the [`solver::Problem`] trait, CVODE and the executor),
 //! [`scene`] (validated configuration), [`mod@sensitivity`] (forward sensitivities), [`mod@fit`] (calibration to measurements), [`sweep`] (parameter studies), [`stress`] (the
 //! stability grid), [`compare`] (one scene with several methods, measured against a tight
-//! reference), [`mod@verify`] (error estimates of a run, and refinement to an accuracy), [`output`] (files) and
-//! [`input`] (the scene and sweep files a user names, read within a size).
+//! reference), [`mod@verify`] (error estimates of a run, and refinement to an accuracy) and [`output`]
+//! (files written, and the scene and sweep files a user names, read within a size).
 
 #![warn(missing_docs)]
 #![deny(unsafe_code)]
