@@ -41,7 +41,8 @@
 //! (calibration to measurements), [`sweep`] (parameter studies), [`stress`] (the stability
 //! grid), [`compare`] (one scene with several methods, measured against a tight reference),
 //! [`mod@verify`] (error estimates of a run, and refinement to an accuracy) and [`output`]
-//! (files).
+//! (files written, and the scene and sweep files a user
+//! names, read within a size).
 
 #![warn(missing_docs)]
 #![deny(unsafe_code)]
