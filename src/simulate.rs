@@ -857,7 +857,7 @@ pub fn steady_state(scene: &Scene) -> Result<SteadyState, Error> {
     let physics = &scene.physics;
     let co = physics.coefficients();
     let domain = physics.domain();
-    let constant = crate::model::continuous_constant(physics.model, co.k, physics.mean_x, domain)
+    let constant = crate::model::continuous_constant(physics.conserved_weight(&co), co.k, physics.mean_x, domain)
         .map_err(|e| SceneError::not_computable(e.to_string(), "the fields of K"))?;
     let interface = crate::model::interface_height(constant, co.k, domain);
     let grid = scene.grid()?;
@@ -991,7 +991,7 @@ mod tests {
         let physics = &scene.physics;
         let k = sol.coefficients.k;
         let exact = steady_profile(
-            continuous_constant(physics.model, k, 0.0, [0.0, 1.0]).unwrap(),
+            continuous_constant(physics.conserved_weight(&sol.coefficients), k, 0.0, [0.0, 1.0]).unwrap(),
             k,
             sol.z.as_slice().unwrap(),
         );

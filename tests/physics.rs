@@ -42,7 +42,7 @@ fn converges_to_the_continuous_steady_state_at_second_order() {
             s.solver.atol = 1e-12;
             let sol = simulate(&s).unwrap();
             let co = sol.coefficients;
-            let c = continuous_constant(s.physics.model, co.k, s.physics.mean_x, s.domain()).unwrap();
+            let c = continuous_constant(s.physics.conserved_weight(&co), co.k, s.physics.mean_x, s.domain()).unwrap();
             max_diff(&sol.final_state, &steady_profile(c, co.k, sol.z.as_slice().unwrap()))
         })
         .collect();

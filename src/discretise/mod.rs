@@ -48,8 +48,10 @@ pub struct FiniteVolume {
 impl FiniteVolume {
     /// Builds the operator for the given physics on a grid.
     pub fn new(physics: &Physics, coefficients: &Coefficients, grid: Grid) -> Self {
-        let weights: Vec<f64> =
-            grid.widths().iter().zip(grid.centres()).map(|(w, &z)| w * physics.model.weight(z)).collect();
+        // The rate of each cell's X is divided by the carrier at its centre: 1 in time, u₀'(z)
+        // downstream (docs/model.md §11).
+        let weight = physics.conserved_weight(coefficients);
+        let weights: Vec<f64> = grid.widths().iter().zip(grid.centres()).map(|(w, &z)| w * weight(z)).collect();
         let (face_2a, face_a_tanh) =
             face_coefficients(physics, &grid, coefficients.k, coefficients.p).into_iter().unzip();
         FiniteVolume {

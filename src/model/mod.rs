@@ -53,6 +53,37 @@ impl Model {
     }
 }
 
+/// What the sorting evolves with (docs/model.md §3 and §11).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Evolution {
+    /// A flow uniform along the slope, sorting as time τ passes (§3).
+    #[default]
+    Time,
+    /// A steady flow fed at x = 0 with the mixture at X̄, sorting with the distance
+    /// x' = x/r_AB downstream, each height carried at the leading-order velocity u₀'(z) (§11).
+    Downstream,
+}
+
+/// The factor of the evolution's rate in the conservation law at each height: 1 for
+/// [`Evolution::Time`], and for [`Evolution::Downstream`] the leading-order velocity
+/// u₀'(z) = u_s' + V [1 − (1 − z)^(3/2)] that carries the height to the station
+/// (docs/model.md §11), in units of √(g r_AB).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Carrier {
+    /// u_s', for [`Evolution::Downstream`].
+    slip: f64,
+    /// V, for [`Evolution::Downstream`]; 0 with `slip` 1 for [`Evolution::Time`].
+    shear: f64,
+}
+
+impl Carrier {
+    /// The factor at height z.
+    pub fn at(&self, z: f64) -> f64 {
+        self.slip + self.shear * (1.0 - (1.0 - z).powf(1.5))
+    }
+}
+
 /// Which closure for Γ1, R1, Γ2, R2 (docs/model.md §2).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
@@ -102,6 +133,10 @@ pub struct Physics {
     pub coefficients: CoefficientSet,
     /// [z_b, z_t] within [0, 1]. Default (`None`): the model's, [0, 1] dry and [0.1, 0.9] wet.
     pub domain: Option<[f64; 2]>,
+    /// "time" (default): sorting in time in a flow uniform along the slope; "downstream":
+    /// sorting with distance in a steady flow fed with the mixed mixture (docs/model.md §11),
+    /// where every key of `[time]` is a distance x' = x/r_AB.
+    pub evolution: Evolution,
 }
 
 impl Default for Physics {
@@ -120,6 +155,7 @@ impl Default for Physics {
             mean_x: 0.0,
             coefficients: CoefficientSet::Simplified,
             domain: None,
+            evolution: Evolution::Time,
         }
     }
 }
@@ -349,6 +385,21 @@ impl Physics {
         }
     }
 
+    /// The factor of the evolution's rate at each height ([`Carrier`]).
+    pub fn carrier(&self, co: &Coefficients) -> Carrier {
+        match self.evolution {
+            Evolution::Time => Carrier { slip: 1.0, shear: 0.0 },
+            Evolution::Downstream => Carrier { slip: self.slip_velocity, shear: self.velocity_factor(co) },
+        }
+    }
+
+    /// The weight of the conserved quantity at height z, w(z)·[`Carrier::at`]: ∫ w X dz in time,
+    /// the transport excess ∫ w u₀' X dz downstream.
+    pub fn conserved_weight(&self, co: &Coefficients) -> impl Fn(f64) -> f64 {
+        let (model, carrier) = (self.model, self.carrier(co));
+        move |z| model.weight(z) * carrier.at(z)
+    }
+
     /// Volume concentration c(z) of the mixture, given c from [`Coefficients::c`].
     pub fn concentration<D: Scalar>(&self, c: D, z: f64) -> D {
         match self.model {
@@ -444,7 +495,8 @@ impl Physics {
             }
         }
         let domain = self.domain();
-        let constant = continuous_constant(self.model, co.k, self.mean_x, domain).map_err(NumericLimit::NoConstant)?;
+        let constant = continuous_constant(self.conserved_weight(&co), co.k, self.mean_x, domain)
+            .map_err(NumericLimit::NoConstant)?;
         let rounding = steady_rounding(constant, co.k);
         if rounding.is_nan() || rounding > MAX_STEADY_ROUNDING {
             return Err(NumericLimit::SteadyRounding { rounding, k: co.k, c: constant });

@@ -1,6 +1,6 @@
 //! The closed-form steady state X∞(z) = ½ tanh(C + (K/2) ln(1 − z)) (docs/model.md §5).
 
-use super::{Model, Scalar};
+use super::Scalar;
 
 /// X∞ at height z for a given constant C and drift strength K, in any [`Scalar`].
 pub fn steady_x<D: Scalar>(c: D, k: D, z: f64) -> D {
@@ -92,10 +92,16 @@ pub fn discrete_constant(k: f64, mean_x: f64, z: &[f64], weights: &[f64]) -> Res
     )
 }
 
-/// C from the continuous conservation integral over [z_b, z_t] with the model's weight.
-pub fn continuous_constant(model: Model, k: f64, mean_x: f64, domain: [f64; 2]) -> Result<f64, NoConstant> {
+/// C from the continuous conservation integral ∫ ω X∞ dz = X̄ ∫ ω dz over [z_b, z_t], with ω
+/// the weight of the conserved quantity ([`super::Physics::conserved_weight`]).
+pub fn continuous_constant(
+    weight: impl Fn(f64) -> f64,
+    k: f64,
+    mean_x: f64,
+    domain: [f64; 2],
+) -> Result<f64, NoConstant> {
     let [zb, zt] = domain;
-    let total = integrate(|z| model.weight(z), zb, zt, None);
+    let total = integrate(&weight, zb, zt, None);
     // ln(1 − z) is unbounded at z_t = 1; the doubling in `solve_constant` then reaches the root
     // from the bracket of z_b.
     let scale = bracket_scale(k, [zb].into_iter().chain(Some(zt).filter(|&z| z < 1.0)));
@@ -104,7 +110,7 @@ pub fn continuous_constant(model: Model, k: f64, mean_x: f64, domain: [f64; 2]) 
             // Split at the interface, where X∞ changes sign, so each part is smooth and
             // double-exponential quadrature clusters its points at the sharp end.
             let z_star = if k != 0.0 { 1.0 - (-2.0 * c / k).exp() } else { f64::NAN };
-            let f = |z: f64| model.weight(z) * steady_x(c, k, z);
+            let f = |z: f64| weight(z) * steady_x(c, k, z);
             integrate(f, zb, zt, Some(z_star).filter(|s| *s > zb && *s < zt)) - mean_x * total
         },
         scale,
@@ -156,6 +162,7 @@ pub fn steady_profile(c: f64, k: f64, z: &[f64]) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::Model;
 
     /// Far from the interface the derivative is ½ sech²(a)·∂a, finite however large |a| is, and the
     /// value the double tanh gives.
@@ -178,10 +185,45 @@ mod tests {
     /// The check values of docs/model.md §5.
     #[test]
     fn check_values() {
-        let c = continuous_constant(Model::Dry, -2.0, 0.0, [0.0, 1.0]).unwrap();
+        let c = continuous_constant(|z| Model::Dry.weight(z), -2.0, 0.0, [0.0, 1.0]).unwrap();
         assert!((c - -0.8463499).abs() < 5e-8, "C = {c}");
         for (z, x) in [(0.005, -0.3432584), (0.495, -0.0808603), (0.895, 0.4434752)] {
             assert!((steady_x(c, -2.0, z) - x).abs() < 5e-8, "X∞({z}) = {}", steady_x(c, -2.0, z));
+        }
+    }
+
+    /// The far fields of docs/model.md §11 (e = 0.65, c_M = 0.586, α = 1, h/r_AB = 10,
+    /// r_A/r_B = 1.1, m_A/m_B = 1, X̄ = 0): C from the velocity-weighted integral, with V, for
+    /// four scenes, and X∞ at three heights at dry 25° without slip; the time version's C
+    /// beside them, which the fast upper layers' weight moves.
+    #[test]
+    fn downstream_far_field_check_values() {
+        use crate::model::{Evolution, Physics};
+        let downstream = |model, slope_deg, slip_in_v: f64, domain| {
+            let mut p = Physics { model, slope_deg, domain, evolution: Evolution::Downstream, ..Physics::default() };
+            let co = p.coefficients();
+            p.slip_velocity = slip_in_v * p.velocity_factor(&co);
+            let c = continuous_constant(p.conserved_weight(&co), co.k, 0.0, p.domain()).unwrap();
+            let time = Physics { evolution: Evolution::Time, ..p };
+            let c_time = continuous_constant(time.conserved_weight(&co), co.k, 0.0, p.domain()).unwrap();
+            (p.velocity_factor(&co), c, c_time, co.k)
+        };
+        for (model, slope, slip, domain, v, c, c_time) in [
+            (Model::Dry, 25.0, 0.0, None, 11.1398, -1.163309, Some(-0.793346)),
+            (Model::Dry, 25.0, 1.0, None, 11.1398, -0.929548, Some(-0.793346)),
+            (Model::Wet, 25.0, 0.0, Some([0.1, 0.9]), 11.1398, -0.686333, None),
+            (Model::Dry, 20.0, 0.0, None, 2.90332, -9.756726, Some(-6.027269)),
+        ] {
+            let (got_v, got_c, got_c_time, _) = downstream(model, slope, slip, domain);
+            assert!((got_v / v - 1.0).abs() < 5e-6, "{model:?} {slope}°: V = {got_v}");
+            assert!((got_c - c).abs() < 5e-7, "{model:?} {slope}°, u_s' = {slip} V: C = {got_c}, expected {c}");
+            if let Some(c_time) = c_time {
+                assert!((got_c_time - c_time).abs() < 5e-7, "{model:?} {slope}°: time C = {got_c_time}");
+            }
+        }
+        let (_, c, _, k) = downstream(Model::Dry, 25.0, 0.0, None);
+        for (z, x) in [(0.005, -0.4103012), (0.495, -0.2425159), (0.895, 0.3646940)] {
+            assert!((steady_x(c, k, z) - x).abs() < 5e-7, "X∞({z}) = {}", steady_x(c, k, z));
         }
     }
 
@@ -198,7 +240,7 @@ mod tests {
             let mass: f64 = x.iter().zip(&w).map(|(x, w)| x * w).sum::<f64>() / w.iter().sum::<f64>();
             assert!((mass - mean).abs() < 1e-14, "{model:?} K={k}: mean {mass}");
             // The discrete constant approaches the continuous one as the grid is refined.
-            let cc = continuous_constant(model, k, mean, [zb, zt]).unwrap();
+            let cc = continuous_constant(|z| model.weight(z), k, mean, [zb, zt]).unwrap();
             assert!((c - cc).abs() < 0.05 * (1.0 + cc.abs()), "{c} vs {cc}");
         }
     }
@@ -214,7 +256,7 @@ mod tests {
             let c = discrete_constant(k, 0.0, &z, &w).unwrap();
             let mass: f64 = steady_profile(c, k, &z).iter().zip(&w).map(|(x, w)| x * w).sum();
             assert!(mass.abs() <= 1e-14, "K = {k}: mean {mass}");
-            let cc = continuous_constant(Model::Dry, k, 0.0, [0.0, 1.0]).unwrap();
+            let cc = continuous_constant(|z| Model::Dry.weight(z), k, 0.0, [0.0, 1.0]).unwrap();
             assert!((c - cc).abs() < 1e-3 * cc.abs(), "K = {k}: {c} vs {cc}");
         }
     }
@@ -237,7 +279,7 @@ mod tests {
                 (mass - mean).abs() <= 2.0 * rounding / n as f64 + 1e-15,
                 "K = {k}: mean {mass}, rounding {rounding:e}"
             );
-            let cc = continuous_constant(Model::Dry, k, mean, [0.0, 1.0]).unwrap();
+            let cc = continuous_constant(|z| Model::Dry.weight(z), k, mean, [0.0, 1.0]).unwrap();
             let interface = interface_height(cc, k, [0.0, 1.0]).unwrap();
             assert!((interface - z_star).abs() < 1e-6, "K = {k}: z* = {interface}");
         }
@@ -247,13 +289,13 @@ mod tests {
     fn non_finite_drift_is_an_error_not_a_panic() {
         let z = [0.25, 0.75];
         assert!(discrete_constant(f64::NAN, 0.0, &z, &[0.5, 0.5]).is_err());
-        assert!(continuous_constant(Model::Dry, f64::INFINITY, 0.0, [0.0, 1.0]).is_err());
-        assert!(continuous_constant(Model::Wet, -1e300, 0.1, [0.1, 0.9]).is_ok_and(|c| c.is_finite()));
+        assert!(continuous_constant(|z| Model::Dry.weight(z), f64::INFINITY, 0.0, [0.0, 1.0]).is_err());
+        assert!(continuous_constant(|z| Model::Wet.weight(z), -1e300, 0.1, [0.1, 0.9]).is_ok_and(|c| c.is_finite()));
     }
 
     #[test]
     fn no_drift_means_uniform() {
-        let c = continuous_constant(Model::Wet, 0.0, 0.3, [0.1, 0.9]).unwrap();
+        let c = continuous_constant(|z| Model::Wet.weight(z), 0.0, 0.3, [0.1, 0.9]).unwrap();
         assert!((steady_x(c, 0.0, 0.7) - 0.3).abs() < 1e-14);
     }
 }

@@ -81,7 +81,7 @@ mod tests {
         assert_sig(mixed.q_a, 1.92234, 6);
         assert_sig(mixed.q_b, 1.44429, 6);
         assert_sig(mixed.mean_velocity, 6.68388, 6);
-        let c = continuous_constant(Model::Dry, co.k, 0.0, [0.0, 1.0]).unwrap();
+        let c = continuous_constant(|z| Model::Dry.weight(z), co.k, 0.0, [0.0, 1.0]).unwrap();
         assert_sig(c, -0.793346, 6);
         let sorted = of(&steady_profile(c, co.k, &z));
         assert_sig(sorted.q_a, 2.21933, 6);

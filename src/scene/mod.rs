@@ -312,8 +312,9 @@ impl Scene {
     /// The height z* at which the closed-form steady state changes sign, if inside the domain.
     pub fn interface(&self) -> Result<Option<f64>, SceneError> {
         let physics = self.physics.with_grains();
-        let k = physics.coefficients().k;
-        let c = continuous_constant(physics.model, k, physics.mean_x, self.domain())
+        let co = physics.coefficients();
+        let k = co.k;
+        let c = continuous_constant(physics.conserved_weight(&co), k, physics.mean_x, self.domain())
             .map_err(|e| SceneError::not_computable(e.to_string(), STEADY_FIELDS))?;
         Ok(interface_height(c, k, self.domain()))
     }
