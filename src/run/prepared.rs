@@ -149,7 +149,7 @@ fn interface_cells(scene: &Scene, co: &Coefficients) -> Result<usize, SceneError
 fn unresolved_interface(scene: &Scene, co: &Coefficients, cells: usize) -> Warning {
     let [zb, zt] = scene.domain();
     let physics = &scene.physics;
-    let width = crate::model::continuous_constant(physics.model, co.k, physics.mean_x, [zb, zt]).map_or(0.0, |c| {
+    let width = crate::model::continuous_constant(physics.conserved_weight(co), co.k, physics.mean_x, [zb, zt]).map_or(0.0, |c| {
         let edge = |x: f64| (1.0 - (2.0 * (x - c) / co.k).exp()).clamp(zb, zt);
         let a = (2.0 * INTERFACE_X).atanh();
         (edge(a) - edge(-a)).abs()

@@ -40,7 +40,7 @@ pub fn steady_state(scene: &Scene) -> Result<SteadyState, SceneError> {
     let physics = &scene.physics;
     let co = physics.coefficients();
     let domain = physics.domain();
-    let constant = continuous_constant(physics.model, co.k, physics.mean_x, domain)
+    let constant = continuous_constant(physics.conserved_weight(&co), co.k, physics.mean_x, domain)
         .map_err(|e| SceneError::not_computable(e.to_string(), "the fields of K"))?;
     let interface = interface_height(constant, co.k, domain);
     let grid = scene.grid()?;

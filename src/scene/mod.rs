@@ -335,8 +335,9 @@ impl Scene {
     /// The height z* at which the closed-form steady state changes sign, if inside the domain.
     pub fn interface(&self) -> Result<Option<f64>, SceneError> {
         let physics = self.physics.with_grains();
-        let k = physics.coefficients().k;
-        let c = continuous_constant(physics.model, k, physics.mean_x, self.domain())
+        let co = physics.coefficients();
+        let k = co.k;
+        let c = continuous_constant(physics.conserved_weight(&co), k, physics.mean_x, self.domain())
             .map_err(|e| SceneError::not_computable(e.to_string(), STEADY_FIELDS))?;
         Ok(interface_height(c, k, self.domain()))
     }
@@ -378,13 +379,20 @@ impl Scene {
     /// layer in 1/(P|K|), and the last of the sorting takes of order 1/P (docs/model.md §8).
     pub fn evolution_time(&self) -> f64 {
         let co = self.physics.with_grains().coefficients();
-        1.0 / (co.p * co.k.abs().max(1.0))
+        self.pace() / (co.p * co.k.abs().max(1.0))
+    }
+
+    /// Evolution variable per unit of τ at the fastest height: 1 in time; downstream the
+    /// carrier u₀' at the top of the domain, whose layer reaches the far field last.
+    fn pace(&self) -> f64 {
+        let physics = self.physics.with_grains();
+        physics.carrier(&physics.coefficients()).at(self.domain()[1])
     }
 
     /// The last time a run may reach: `time.end`, or else the safety bound [`MAX_HORIZON`]/P,
     /// far beyond the steady state at which such a run stops.
     pub fn horizon(&self) -> f64 {
-        self.time.end.unwrap_or_else(|| MAX_HORIZON / self.physics.with_grains().coefficients().p)
+        self.time.end.unwrap_or_else(|| MAX_HORIZON * self.pace() / self.physics.with_grains().coefficients().p)
     }
 
     /// When the run is expected to end: `time.end`, or else about when it reaches the steady
