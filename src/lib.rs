@@ -36,7 +36,7 @@
 //!
 //! Modules: [`model`] (coefficients, steady state), [`discretise`] (finite volumes and the
 //! band Jacobian), [`solver`] (the capabilities a [`solver::Problem`] is made of, CVODE and the
-//! executor), [`scene`] (configuration and its validation), [`run`] (the one entry point of a
+//! executor), [`scene`] (configuration and its validation), [`mod@run`] (the one entry point of a
 //! run, and its [`Solution`]), [`mod@sensitivity`] (forward sensitivities), [`mod@fit`]
 //! (calibration to measurements), [`sweep`] (parameter studies), [`stress`] (the stability
 //! grid), [`compare`] (one scene with several methods, measured against a tight reference),

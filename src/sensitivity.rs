@@ -12,7 +12,7 @@
 //! X(τ) = Y(Pτ; K, X̄) with Ẏ = F(Y; K): ∂X/∂P = (τ/P)·f(X) without integration. CVODES
 //! therefore integrates at most two sensitivities with the state, s_K = ∂X/∂K and
 //! s_X̄ = ∂X/∂X̄ through the initial state (staggered corrector, in the error test with weights
-//! scaled by |K| and 1, see [`Problem::sensitivity_scale`]: a relative change of K is resolved
+//! scaled by |K| and 1, see [`crate::solver::Sensitivity::scale`]: a relative change of K is resolved
 //! as finely as X), and every parameter's is chained from them (`Chain`):
 //! ∂X/∂θ = s_K·dK/dθ + (τ/P)·f·dP/dθ + s_X̄·dX̄/dθ.
 //!
@@ -263,7 +263,7 @@ impl fmt::Display for Parameter {
 }
 
 /// The first parameter that `params` lists a second time, if any: each parameter is one
-/// direction of the derivatives, asked for once ([`sensitivity`] and [`crate::fit::fit`] refuse a list with
+/// direction of the derivatives, asked for once ([`crate::Run::sensitivities`] and [`crate::fit::fit`] refuse a list with
 /// a repeat).
 pub fn repeated(params: &[Parameter]) -> Option<Parameter> {
     params.iter().enumerate().find_map(|(k, p)| params[..k].contains(p).then_some(*p))

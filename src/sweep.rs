@@ -17,7 +17,7 @@
 //! index. [`Sweep::plan`] ([`Sweep::keyed`], then [`Keyed::plan`]) checks what can be checked before the first scene (the first scene
 //! and the last value of every axis validated, and every scene of the shard deserialised and
 //! keyed, about 5 µs of CPU each: a repeated scene is refused there) and finds what is left to run;
-//! [`run`] validates each scene when its turn comes and computes the scenes in parallel
+//! [`run()`] validates each scene when its turn comes and computes the scenes in parallel
 //! ([`run_with`] with an observer per run). [`Record::new`] turns each result into the line
 //! `results.jsonl` holds, without touching a file: `output` keeps the files.
 //!
@@ -830,7 +830,7 @@ pub fn run<T: Send>(
     run_with(sweep, indices, None, |_| (), each)
 }
 
-/// [`run`], with each point's run watched by the observer `observer` makes for it, and an
+/// [`run()`], with each point's run watched by the observer `observer` makes for it, and an
 /// `interrupt` flag: once it is set, the scenes not started are left, and those under way stop
 /// within one right-hand side. Fails only for a scene whose values do not make a scene at all,
 /// which [`Sweep::plan`] refuses first.

@@ -1,6 +1,6 @@
 //! An error bar on every answer: the discretisation error of a run's progress times, final
 //! centroids and final profile, split into its spatial and temporal parts, estimated by
-//! Richardson extrapolation from reruns of the same scene; and [`refine`], which refines a
+//! Richardson extrapolation from reruns of the same scene; and the refinement of [`crate::Run::accuracy`], which refines a
 //! scene until that estimate meets a requested accuracy.
 //!
 //! # Method
@@ -140,7 +140,7 @@ impl ErrorEstimate {
     }
 
     /// The largest relative error of the progress times and the final centroids, with
-    /// its spatial and temporal parts: what [`refine`] drives below its target.
+    /// its spatial and temporal parts: what [`crate::Run::accuracy`] drives below its target.
     pub fn worst_relative(&self, solution: &Solution) -> Relative {
         let mut worst = Relative { total: 0.0, spatial: 0.0, temporal: 0.0 };
         let finals = solution.final_centroids();

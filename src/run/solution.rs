@@ -95,7 +95,7 @@ pub struct TransportRow {
     pub mean_velocity: f64,
     /// x' = ∫₀^τ ū dτ, integrated by the solver's quadrature to its tolerances; `None` for the
     /// methods without quadratures (`erk`, `explicit-fixed`) and in runs with sensitivities
-    /// ([`crate::sensitivity()`]), which integrate no quadrature.
+    /// ([`crate::Run::sensitivities`]), which integrate no quadrature.
     pub distance: Option<f64>,
 }
 

@@ -43,7 +43,7 @@ pub struct Scene {
     pub output: OutputSpec,
     /// Top-level `accuracy`: the relative error, in (0, 1), that every progress time and final
     /// centroid of `grainsort run` must be estimated to meet; the run refines the grid and the
-    /// tolerances until it does ([`crate::verify::refine`]). [`crate::simulate()`] runs the scene as given,
+    /// tolerances until it does ([`crate::Run::accuracy`]). [`crate::simulate()`] runs the scene as given,
     /// with [`crate::Warning::AccuracyNotApplied`].
     /// Default: none, one run as given.
     #[serde(skip_serializing_if = "Option::is_none")]

@@ -52,7 +52,7 @@ impl BandLu {
         self.n == 0
     }
 
-    /// J, zeroed, to be filled by [`super::Problem::jacobian`].
+    /// J, zeroed, to be filled by [`super::System::jacobian`].
     pub fn jacobian(&mut self) -> impl BandSink + '_ {
         self.jac.fill(0.0);
         Rows { data: &mut self.jac, width: self.width, ml: self.ml }

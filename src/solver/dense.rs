@@ -35,7 +35,7 @@ impl DenseLu {
         self.len() == 0
     }
 
-    /// J, zeroed, to be filled by [`super::Problem::jacobian`].
+    /// J, zeroed, to be filled by [`super::System::jacobian`].
     pub fn jacobian(&mut self) -> impl BandSink + '_ {
         self.jac.fill(0.0);
         Columns(&mut self.jac)

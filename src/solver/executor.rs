@@ -28,7 +28,7 @@ pub trait Observer {
     fn reached(&mut self, _integ: &dyn Integrator) {}
     /// A flag that interrupts the run once set, from any thread (e.g. on Ctrl-C): the run ends
     /// within one right-hand-side evaluation with a [`super::FailureKind::Interrupted`] failure,
-    /// its results up to then kept ([`super::Interruptible`]). Asked once, before the run.
+    /// its results up to then kept. Asked once, before the run.
     /// Default `None`: not interruptible.
     fn interrupt(&self) -> Option<Arc<AtomicBool>> {
         None

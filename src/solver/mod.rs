@@ -401,7 +401,7 @@ pub trait Integrator {
     fn quadratures(&self) -> Option<&[f64]> {
         None
     }
-    /// The forward sensitivity s_j = ∂y/∂θ_j of [`Problem::sensitivity_rhs`] at
+    /// The forward sensitivity s_j = ∂y/∂θ_j of [`Sensitivity::rhs`] at
     /// [`Integrator::time`], interpolated as the state is. `None` when the problem has fewer
     /// sensitivities, and for the methods without them: `erk` and `explicit-fixed`.
     fn sensitivity(&self, _j: usize) -> Option<&[f64]> {
