@@ -363,6 +363,15 @@ pub(crate) fn check(prepared: &Prepared, params: &[Parameter]) -> Result<(), Sce
             allowed: format!("a method with sensitivities ({}): {method} has none", with.join(", ")),
         });
     }
+    if !params.is_empty() && prepared.scene.physics.evolution != crate::model::Evolution::Time {
+        // Downstream, each cell's rate is divided by u₀'(z_i), which moves with every parameter
+        // of V and with u_s': the chain from ∂X/∂K and ∂X/∂X̄ alone misses those terms.
+        return Err(SceneError::Range {
+            field: "evolution",
+            value: "\"downstream\"".into(),
+            allowed: "\"time\" for sensitivities and fits: those of a downstream run are not computed".into(),
+        });
+    }
     if let Some(p) = repeated(params) {
         return Err(SceneError::Range {
             field: "params",

@@ -702,7 +702,7 @@ pub struct Record {
     #[serde(default)]
     pub finished: Option<String>,
     /// The run's figures, as `summary.json` holds them; zeros for a scene refused before it ran.
-    #[serde(flatten)]
+    #[serde(flatten, serialize_with = "run::summary::named")]
     pub summary: run::Summary,
 }
 

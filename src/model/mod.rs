@@ -494,6 +494,12 @@ impl Physics {
         }
     }
 
+    /// Whether a run integrates the distance x' = ∫ ū dτ that a column travels: in time only,
+    /// where downstream the distance is the evolution variable itself.
+    pub fn distance_integrated(&self) -> bool {
+        self.evolution == Evolution::Time
+    }
+
     /// The weight of the conserved quantity at height z, w(z)·[`Carrier::at`]: ∫ w X dz in time,
     /// the transport excess ∫ w u₀' X dz downstream.
     pub fn conserved_weight(&self, co: &Coefficients) -> impl Fn(f64) -> f64 {

@@ -47,7 +47,7 @@ pub struct SummaryFile<'a> {
     /// J, G, c, H, K, P.
     pub coefficients: Coefficients,
     /// The run's figures.
-    #[serde(flatten)]
+    #[serde(flatten, serialize_with = "run::summary::named")]
     pub summary: run::Summary,
 }
 
@@ -244,11 +244,12 @@ fn write_json(w: &mut dyn Write, value: &impl Serialize) -> io::Result<()> {
 }
 
 /// `profiles.csv`: one row per kept profile time and cell, with u' (docs/model.md §9), and with
-/// `[grains]` t in s and y in m (§10).
+/// `[grains]` t in s and y in m (§10); downstream, distance x' and x in m for τ and t (§11).
 fn write_profiles(w: &mut dyn Write, solution: &Solution) -> io::Result<()> {
     let mut w = csv::Writer::from_writer(w);
+    let evolution = solution.scene.physics.evolution;
     let grains = solution.scene.physics.grains;
-    let header = ["tau", "z", "x", "c_a", "c_b", "u", "t", "y"];
+    let header = [evolution.variable(), "z", "x", "c_a", "c_b", "u", evolution.physical(), "y"];
     w.write_record(&header[..if grains.is_some() { 8 } else { 6 }]).map_err(csv_io)?;
     let velocities = solution.velocity_profiles();
     for (k, &tau) in solution.tau.iter().enumerate() {
@@ -256,7 +257,7 @@ fn write_profiles(w: &mut dyn Write, solution: &Solution) -> io::Result<()> {
         for i in 0..x.len() {
             let row = (tau, solution.z[i], x[i], c_a[i], c_b[i], u[i]);
             match grains {
-                Some(g) => w.serialize((row, tau * g.time_scale(), solution.z[i] * g.depth)),
+                Some(g) => w.serialize((row, tau * evolution.scale(&g), solution.z[i] * g.depth)),
                 None => w.serialize(row),
             }
             .map_err(csv_io)?;
@@ -265,15 +266,16 @@ fn write_profiles(w: &mut dyn Write, solution: &Solution) -> io::Result<()> {
     w.flush()
 }
 
-/// `centroids.csv`: one row per output time, with `[grains]` t in s.
+/// `centroids.csv`: one row per output time, with `[grains]` t in s (downstream x in m).
 fn write_centroids(w: &mut dyn Write, solution: &Solution) -> io::Result<()> {
     let mut w = csv::Writer::from_writer(w);
-    let seconds = solution.scene.physics.grains.map(|g| g.time_scale());
-    let header = ["tau", "z_a", "z_b", "progress", "t"];
-    w.write_record(&header[..if seconds.is_some() { 5 } else { 4 }]).map_err(csv_io)?;
+    let evolution = solution.scene.physics.evolution;
+    let scale = solution.scene.physics.grains.map(|g| evolution.scale(&g));
+    let header = [evolution.variable(), "z_a", "z_b", "progress", evolution.physical()];
+    w.write_record(&header[..if scale.is_some() { 5 } else { 4 }]).map_err(csv_io)?;
     for c in &solution.centroids {
         let row = (c.tau, c.z_a, c.z_b, c.progress);
-        match seconds {
+        match scale {
             Some(s) => w.serialize((row, c.tau * s)),
             None => w.serialize(row),
         }
@@ -282,11 +284,17 @@ fn write_centroids(w: &mut dyn Write, solution: &Solution) -> io::Result<()> {
     w.flush()
 }
 
-/// `transport.csv`: q_A, q_B, ū and the distance travelled at every output time (docs/model.md §9).
+/// `transport.csv`: q_A, q_B and ū at every output time (docs/model.md §9), and in time the
+/// distance a column travelled; downstream, at every station x'.
 fn write_transport(w: &mut dyn Write, solution: &Solution) -> io::Result<()> {
     let mut w = csv::Writer::from_writer(w);
-    for row in &solution.transport {
-        w.serialize(row).map_err(csv_io)?;
+    let evolution = solution.scene.physics.evolution;
+    let header = [evolution.variable(), "q_a", "q_b", "mean_velocity", "distance"];
+    let integrated = solution.scene.physics.distance_integrated();
+    w.write_record(&header[..if integrated { 5 } else { 4 }]).map_err(csv_io)?;
+    for r in &solution.transport {
+        let row = (r.tau, r.q_a, r.q_b, r.mean_velocity);
+        if integrated { w.serialize((row, r.distance)) } else { w.serialize(row) }.map_err(csv_io)?;
     }
     w.flush()
 }

@@ -24,7 +24,7 @@ mod prepared;
 mod recorder;
 mod solution;
 mod steady;
-mod summary;
+pub mod summary;
 
 pub use events::{Event, PROGRESS_LEVELS};
 pub use prepared::{Prepared, Requests};
@@ -233,7 +233,9 @@ pub(crate) fn integrate(
     let mut problem = Problem::new(&layer.op).with_projection(&layer.op).with_interrupt(context.interrupt);
     match sensitivity {
         Some(s) => problem = problem.with_sensitivity(s),
-        None if prepared.requests.transport => problem = problem.with_quadrature(layer),
+        None if prepared.requests.transport && prepared.scene.physics.distance_integrated() => {
+            problem = problem.with_quadrature(layer)
+        }
         None => {}
     }
     let mut recorder = Recorder::new(prepared, context.observer);

@@ -5,27 +5,44 @@
 use super::solution::{by_level, CentroidRow, Solution};
 use super::Outcome;
 use crate::error::FailureRecord;
-use crate::model::{interface_width, Grains};
+use crate::model::{interface_width, Evolution, Grains};
 use crate::solver::{Failure, Stats};
 use crate::verify::{AccuracyReport, ErrorEstimate};
-use serde::{Deserialize, Serialize};
+use serde::{ser::Error as _, Deserialize, Serialize, Serializer};
 
-/// The scalar results of a run.
+/// The names a downstream summary gives its figures of the evolution variable (docs/model.md
+/// §11): x' where a time run has τ.
+const DOWNSTREAM_NAMES: [(&str, &str); 4] = [
+    ("tau_end", "distance_end"),
+    ("t_progress", "l_progress"),
+    ("time_scale_seconds", "length_scale_m"),
+    ("t_progress_seconds", "l_progress_m"),
+];
+
+/// The scalar results of a run. Serialised with [`named`], a downstream run's figures of its
+/// evolution variable carry the names of distance (`distance_end`, `l_progress`, …), which
+/// deserialise back into the same fields.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
     /// "end-time", "progress", "steady-state" or "solver-failure"; `None` for a scene that did
     /// not run.
     pub stop_reason: Option<String>,
-    /// τ at which the run ended (the failure's τ for a failed run).
-    pub tau_end: f64,
-    /// The first τ of each progress level reached, by level.
-    #[serde(with = "by_level")]
-    pub t_progress: Vec<(f64, f64)>,
-    /// The time unit √(r_AB/g) in seconds, with `[grains]` (docs/model.md §10); else null.
+    /// What the run evolved with: τ, or downstream the distance x' (then every "τ" of these
+    /// fields is x', and every "seconds" metres).
     #[serde(default)]
+    pub evolution: Evolution,
+    /// τ at which the run ended (the failure's τ for a failed run).
+    #[serde(alias = "distance_end")]
+    pub tau_end: f64,
+    /// The first τ of each progress level reached, by level: t_p, or downstream L_p.
+    #[serde(with = "by_level", alias = "l_progress")]
+    pub t_progress: Vec<(f64, f64)>,
+    /// The time unit √(r_AB/g) in seconds (downstream the length r_AB in metres), with
+    /// `[grains]` (docs/model.md §10); else null.
+    #[serde(default, alias = "length_scale_m")]
     pub time_scale_seconds: Option<f64>,
-    /// `t_progress` in seconds, with `[grains]`; else null.
-    #[serde(default, with = "by_level::optional")]
+    /// `t_progress` in seconds (downstream in metres), with `[grains]`; else null.
+    #[serde(default, with = "by_level::optional", alias = "l_progress_m")]
     pub t_progress_seconds: Option<Vec<(f64, f64)>>,
     /// Transport of each fraction at the end, and the distance travelled (docs/model.md §9).
     #[serde(default)]
@@ -126,11 +143,13 @@ impl TransportSummary {
 impl Summary {
     /// The summary of a run that ended with `failure` (if any).
     pub fn of(solution: &Solution, failure: Option<&Failure>) -> Self {
-        let seconds = solution.scene.physics.grains.map(|g| g.time_scale());
+        let evolution = solution.scene.physics.evolution;
+        let seconds = solution.scene.physics.grains.map(|g| evolution.scale(&g));
         let t_progress = solution.progress_times();
         let final_centroids = solution.centroids.last().copied();
         Summary {
             stop_reason: Some(solution.stop.kind().into()),
+            evolution,
             tau_end: solution.tau_end,
             time_scale_seconds: seconds,
             t_progress_seconds: seconds.map(|s| t_progress.iter().map(|&(l, t)| (l, t * s)).collect()),
@@ -178,4 +197,21 @@ impl Summary {
         summary.accuracy = outcome.accuracy.clone();
         summary
     }
+}
+
+/// `summary` as a map (for `#[serde(flatten, serialize_with = "named")]`), its keys those of
+/// its evolution ([`Summary`]).
+pub fn named<S: Serializer>(summary: &Summary, s: S) -> Result<S::Ok, S::Error> {
+    if summary.evolution == Evolution::Time {
+        return summary.serialize(s);
+    }
+    let mut value = serde_json::to_value(summary).map_err(S::Error::custom)?;
+    if let Some(map) = value.as_object_mut() {
+        for (time, distance) in DOWNSTREAM_NAMES {
+            if let Some(v) = map.remove(time) {
+                map.insert(distance.into(), v);
+            }
+        }
+    }
+    value.serialize(s)
 }

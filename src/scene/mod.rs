@@ -279,6 +279,14 @@ impl Scene {
                 tables.insert(name.to_string(), v);
             }
         }
+        if table.contains_key("distance") {
+            return Err(SceneError::Field {
+                field: "distance".into(),
+                message: "there is no [distance] table: a downstream scene (evolution = \"downstream\") gives its \
+                          distances x' = x/r_AB in [time], whose keys (time.end, time.outputs, …) are distances there"
+                    .into(),
+            });
+        }
         if table.contains_key("grains") {
             if let Some(ratio) = RATIOS.into_iter().find(|k| table.contains_key(*k)) {
                 return Err(SceneError::Conflict {

@@ -13,7 +13,7 @@
 
 use super::{CellSpacing, ProfileOutput, Scene};
 use crate::discretise::{Grid, MIN_CELL_WIDTH};
-use crate::model::{Grains, Numbers, NumericLimit, Physics};
+use crate::model::{Evolution, Grains, Numbers, NumericLimit, Physics};
 use crate::solver::LinearSolver;
 use crate::text;
 use std::ops::Bound::{self, Excluded, Included, Unbounded};
@@ -289,7 +289,7 @@ impl Scene {
     /// What only a time integration derives: its horizon, first output and step, the profiles
     /// it holds in memory, and the distance quadrature.
     fn validate_run(&self, physics: &Physics, numbers: &Numbers) -> Result<(), SceneError> {
-        let longest = MAX_HORIZON / numbers.coefficients.p;
+        let longest = MAX_HORIZON * self.pace() / numbers.coefficients.p;
         let end = self.time.end.unwrap_or(longest);
         if end > longest {
             return Err(range(
@@ -308,7 +308,7 @@ impl Scene {
         }
         self.validate_first_output()?;
         self.validate_memory()?;
-        let integrated = self.output.transport && self.solver.method.info().quadratures;
+        let integrated = self.output.transport && self.solver.method.info().quadratures && physics.distance_integrated();
         let fastest = physics.fastest_velocity(&numbers.coefficients);
         let atol = self.solver.atol;
         if integrated && fastest / atol > MAX_QUADRATURE_RATE {
@@ -341,6 +341,12 @@ impl Scene {
             Some(g) => validate_grains(g)?,
         }
         within("slip_velocity", p.slip_velocity, SLIP_VELOCITY_RANGE)?;
+        if p.evolution == Evolution::Downstream && p.slip_velocity < 0.0 {
+            let allowed = format!(
+                "[0, {MAX_SLIP_VELOCITY:e}] with evolution = \"downstream\": every height must move downstream"
+            );
+            return Err(range("slip_velocity", p.slip_velocity, allowed));
+        }
         within("mean_x", p.mean_x, MEAN_X_RANGE)?;
         let [zb, zt] = self.domain();
         within("domain", zb, (Included(0.0), Excluded(1.0)))?;
