@@ -131,7 +131,8 @@ def test_a_refinement_that_fails_later_keeps_its_last_estimated_run():
     assert "the estimate failed: the comparison run on 80 cells" in str(err)
     assert ".run is the last run whose estimate completed (N = 20, rtol 1e-6)" in str(err)
     assert err.run.z.size == 20 and err.run.summary["error_estimate"]["z_a"]["total"] != 0.0
-    assert [s["cells"] for s in err.run.summary["accuracy"]["steps"]] == [20]
+    # What was tried: the refined N = 40 too, whose estimate failed.
+    assert [s["cells"] for s in err.run.summary["accuracy"]["steps"]] == [20, 40]
     cause = err.cause
     assert cause is err.__cause__ and isinstance(cause, grainsort.EstimateError)
     assert cause.run.z.size == 40 and cause.run.stop_reason == "end-time"

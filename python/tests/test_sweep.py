@@ -52,7 +52,7 @@ def test_a_failing_scene_is_a_record_not_an_exception():
     base = {"grid": {"cells": 40}, "solver": {"max_steps": 20}}
     records = grainsort.sweep({"base": base, "axes": {"slope_deg": [25.0]}})
     (r,) = records
-    assert r["status"] == "solver-failure" and r["stop_reason"] is None
+    assert r["status"] == "solver-failure" and r["stop_reason"] == "solver-failure"
     # Typed, as the failure of summary.json and of SolverError.
     with pytest.raises(grainsort.SolverError) as e:
         grainsort.simulate({**base, "slope_deg": 25.0})

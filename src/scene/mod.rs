@@ -456,8 +456,18 @@ fn late_count(top: f64, end: f64) -> usize {
 /// names of [`Configuration`]) becomes `method` and `linear_solver`; a `linear_solver` given
 /// beside it must agree.
 fn split_configuration(solver: &mut toml::Table) -> Result<(), SceneError> {
-    let combined = solver.get("method").and_then(|m| m.as_str()).and_then(Configuration::parse);
-    let Some(c) = combined.filter(|c| c.name() != c.method.name()) else { return Ok(()) };
+    let Some(name) = solver.get("method").and_then(|m| m.as_str()) else { return Ok(()) };
+    let Some(c) = Configuration::parse(name) else {
+        let names: Vec<String> = Configuration::ALL.iter().map(|c| format!("{:?}", c.name())).collect();
+        return Err(SceneError::Field {
+            field: "solver.method".into(),
+            message: format!("unknown method {name:?}: one of {} (\"bdf\" takes solver.linear_solver)", names.join(", ")),
+        });
+    };
+    // A method's own name ("bdf", "adams", …) leaves `solver.linear_solver` as given.
+    if name == c.method.name() {
+        return Ok(());
+    }
     let named = c.linear_solver.name();
     if solver.get("linear_solver").is_some_and(|v| v.as_str() != Some(named)) {
         return Err(SceneError::Conflict {
