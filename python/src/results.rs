@@ -5,6 +5,7 @@
 //! Each pickles as its attributes (`__reduce__` gives `_restore(class name, attributes)`), so
 //! that `multiprocessing` can return them, and the exceptions that carry them.
 
+use grainsort::model::Evolution;
 use grainsort::ndarray::{self, Axis};
 use grainsort::output::{sensitivity_record, SummaryFile};
 use grainsort::run::Summary;
@@ -67,6 +68,7 @@ attributes!(Run {
     transport,
     centroids,
     t_progress,
+    evolution,
     stop_reason,
     stats,
     summary,
@@ -143,6 +145,11 @@ pub struct Run {
     /// {level: τ}: the first τ at which sorting progress reached each level watched.
     #[pyo3(get)]
     t_progress: Py<PyDict>,
+    /// "time", or "downstream" for a run in distance x' (docs/model.md §11): then `tau`,
+    /// `t_progress` and `t` are distances (x', L_p, x in m), also named `distance`,
+    /// `l_progress` and `distance_m`.
+    #[pyo3(get)]
+    evolution: String,
     /// "end-time", "progress", "steady-state", or "solver-failure" for a partial run.
     #[pyo3(get)]
     stop_reason: String,
@@ -177,16 +184,18 @@ impl Run {
         let stats = dict(py, &solution.stats)?;
         let centroids = PyDict::new(py);
         let c = &solution.centroids;
-        centroids.set_item("tau", c.iter().map(|r| r.tau).collect::<Vec<_>>().into_pyarray(py))?;
+        let evolution = solution.scene.physics.evolution;
+        centroids.set_item(evolution.variable(), c.iter().map(|r| r.tau).collect::<Vec<_>>().into_pyarray(py))?;
         centroids.set_item("z_a", c.iter().map(|r| r.z_a).collect::<Vec<_>>().into_pyarray(py))?;
         centroids.set_item("z_b", c.iter().map(|r| r.z_b).collect::<Vec<_>>().into_pyarray(py))?;
         let progress: Vec<f64> = c.iter().map(|r| r.progress.unwrap_or(f64::NAN)).collect();
         centroids.set_item("progress", progress.into_pyarray(py))?;
         let grains = solution.scene.physics.grains;
         if let Some(g) = grains {
-            centroids.set_item("t", c.iter().map(|r| r.tau * g.time_scale()).collect::<Vec<_>>().into_pyarray(py))?;
+            let si: Vec<f64> = c.iter().map(|r| r.tau * evolution.scale(&g)).collect();
+            centroids.set_item(evolution.physical(), si.into_pyarray(py))?;
         }
-        let seconds = grains.map(|g| solution.tau.mapv(|tau| tau * g.time_scale()).into_pyarray(py).unbind());
+        let seconds = grains.map(|g| solution.tau.mapv(|tau| tau * evolution.scale(&g)).into_pyarray(py).unbind());
         let metres = grains.map(|g| solution.z.mapv(|z| z * g.depth).into_pyarray(py).unbind());
         let t_progress = PyDict::new(py);
         for p in &solution.progress {
@@ -196,17 +205,24 @@ impl Run {
         let u = solution.velocity_profiles();
         let transport = PyDict::new(py);
         let t = &solution.transport;
-        transport.set_item("tau", t.iter().map(|r| r.tau).collect::<Vec<_>>().into_pyarray(py))?;
+        transport.set_item(evolution.variable(), t.iter().map(|r| r.tau).collect::<Vec<_>>().into_pyarray(py))?;
         transport.set_item("q_a", t.iter().map(|r| r.q_a).collect::<Vec<_>>().into_pyarray(py))?;
         transport.set_item("q_b", t.iter().map(|r| r.q_b).collect::<Vec<_>>().into_pyarray(py))?;
         transport.set_item("mean_velocity", t.iter().map(|r| r.mean_velocity).collect::<Vec<_>>().into_pyarray(py))?;
-        let distance: Vec<f64> = t.iter().map(|r| r.distance.unwrap_or(f64::NAN)).collect();
-        transport.set_item("distance", distance.into_pyarray(py))?;
+        if solution.scene.physics.distance_integrated() {
+            let distance: Vec<f64> = t.iter().map(|r| r.distance.unwrap_or(f64::NAN)).collect();
+            transport.set_item("distance", distance.into_pyarray(py))?;
+        }
         Ok(Run {
             u: u.into_pyarray(py).unbind(),
             t: seconds,
             y: metres,
             transport: transport.unbind(),
+            evolution: match evolution {
+                Evolution::Time => "time",
+                Evolution::Downstream => "downstream",
+            }
+            .to_owned(),
             stop_reason: solution.stop.kind().to_owned(),
             tau: solution.tau.into_pyarray(py).unbind(),
             z: solution.z.into_pyarray(py).unbind(),
@@ -224,6 +240,25 @@ impl Run {
 
 #[pymethods]
 impl Run {
+    /// Downstream, the distance x' of each kept profile (`tau`); None for a run in time.
+    #[getter]
+    fn distance(&self, py: Python<'_>) -> Option<Py<PyArray1<f64>>> {
+        (self.evolution == "downstream").then(|| self.tau.clone_ref(py))
+    }
+
+    /// Downstream, {level: L_p}: the sorting length of each level reached (`t_progress`);
+    /// None for a run in time.
+    #[getter]
+    fn l_progress(&self, py: Python<'_>) -> Option<Py<PyDict>> {
+        (self.evolution == "downstream").then(|| self.t_progress.clone_ref(py))
+    }
+
+    /// Downstream with `[grains]`, the distance in metres of each kept profile (`t`); else None.
+    #[getter]
+    fn distance_m(&self, py: Python<'_>) -> Option<Py<PyArray1<f64>>> {
+        self.t.as_ref().filter(|_| self.evolution == "downstream").map(|t| t.clone_ref(py))
+    }
+
     /// Tidy pandas DataFrames of the run: `profiles` (long format, one row per output time
     /// and cell: tau, z, x, c_a, c_b) and `centroids` (tau, z_a, z_b, progress).
     ///

@@ -240,3 +240,19 @@ def test_accuracy_refines_until_reached_or_raises():
     assert accuracy["achieved"]["total"] <= 1e-3 and accuracy["cells"] == run.z.size
     with pytest.raises(grainsort.SceneError, match="accuracy"):
         grainsort.simulate({"accuracy": 2.0})
+
+
+def test_a_downstream_run_is_in_distance():
+    scene = {"evolution": "downstream", "grid": {"cells": 40}}
+    run = grainsort.simulate(scene)
+    assert run.evolution == "downstream" and run.stop_reason == "steady-state"
+    np.testing.assert_array_equal(run.distance, run.tau)
+    assert run.l_progress == run.t_progress and run.distance_m is None
+    assert run.summary["l_progress"]["0.5"] == run.l_progress[0.5]
+    assert run.summary["distance_end"] == run.distance[-1] and "tau_end" not in run.summary
+    assert "distance" in run.centroids and "tau" not in run.transport
+    assert grainsort.simulate({**scene, "evolution": "time"}).distance is None
+    grains = {"diameter_a": 0.006, "diameter_b": 0.005, "density_a": 2650.0, "density_b": 2500.0, "depth": 0.055}
+    metres = grainsort.simulate({**scene, "grains": grains})
+    np.testing.assert_allclose(metres.distance_m, metres.distance * 0.0055, rtol=1e-12)
+    assert metres.summary["l_progress_m"]["0.5"] == pytest.approx(metres.l_progress[0.5] * 0.0055, rel=1e-12)

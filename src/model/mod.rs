@@ -98,6 +98,15 @@ impl Evolution {
         }
     }
 
+    /// The variable's symbol, its progress figure's letter (t_p or L_p) and its SI unit, for
+    /// what is printed: `("τ", "t", "s")` or `("x'", "L", "m")`.
+    pub fn symbols(self) -> (&'static str, &'static str, &'static str) {
+        match self {
+            Evolution::Time => ("τ", "t", "s"),
+            Evolution::Downstream => ("x'", "L", "m"),
+        }
+    }
+
     /// The words of a plot's axis: the variable's name and symbol.
     pub fn described(self) -> &'static str {
         match self {

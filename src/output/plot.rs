@@ -12,6 +12,7 @@
 //! the `viewBox`: curves are placed to a fraction of a pixel and steep ones show no stairs.
 
 use super::{read_records, run_dir, Contents, Opened, OutDir, RESULTS};
+use crate::model::Evolution;
 use crate::sweep::{Damaged, Record};
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
@@ -574,6 +575,8 @@ struct ProfileCurve {
     c_b: Vec<f64>,
     /// The time of the profile in s and the heights y = z h in m, when the run had `[grains]`.
     si: Option<(f64, Vec<f64>)>,
+    /// Whether `tau` is the distance x' and the time in s the distance in m (a downstream run).
+    downstream: bool,
 }
 
 impl ProfileCurve {
@@ -589,11 +592,13 @@ impl ProfileCurve {
         self.heights(metres).iter().zip(self.c_a.iter().zip(&self.c_b)).map(|(&z, (a, b))| (a + b, z)).collect()
     }
 
-    /// "τ = …", with the time in seconds when the run had `[grains]`.
+    /// "τ = …", with the time in seconds when the run had `[grains]`; downstream "x' = …"
+    /// and the distance in metres.
     fn time(&self) -> String {
+        let (symbol, si, unit) = if self.downstream { ("x'", "x", "m") } else { ("τ", "t", "s") };
         match self.si {
-            Some((t, _)) => format!("τ = {} (t = {} s)", number(self.tau), number(t)),
-            None => format!("τ = {}", number(self.tau)),
+            Some((t, _)) => format!("{symbol} = {} ({si} = {} {unit})", number(self.tau), number(t)),
+            None => format!("{symbol} = {}", number(self.tau)),
         }
     }
 }
@@ -611,6 +616,8 @@ struct CentroidCurve {
     z_b: Vec<f64>,
     /// t in s at each τ, when the run had `[grains]`.
     t: Option<Vec<f64>>,
+    /// Whether τ is the distance x' and t the distance in m (a downstream run).
+    downstream: bool,
 }
 
 /// Whether every curve has the same total concentration c(z), to plotting accuracy.
@@ -665,8 +672,9 @@ fn profiles_svg(heading: Heading, curves: &[ProfileCurve]) -> io::Result<String>
 /// Figure of the centroids z_A(τ) and z_B(τ) of each scene (the paper's Figs. 4, 5 and 6,
 /// right), against τ or log₁₀ τ.
 fn centroids_svg(heading: Heading, curves: &[CentroidCurve], log_tau: bool) -> io::Result<String> {
-    // In seconds when every run had `[grains]`.
+    // In seconds (downstream metres) when every run had `[grains]`.
     let seconds = curves.iter().all(|c| c.t.is_some());
+    let downstream = curves.iter().all(|c| c.downstream);
     let times = |c: &'_ CentroidCurve| -> Vec<f64> {
         match (&c.t, seconds) {
             (Some(t), true) => t.clone(),
@@ -720,7 +728,12 @@ fn centroids_svg(heading: Heading, curves: &[CentroidCurve], log_tau: bool) -> i
         })
         .collect();
     let quantities: &[(&str, Dash)] = if from_zero {
-        let dotted = if seconds { "from t = 0 to the first output" } else { "from τ = 0 to the first output" };
+        let dotted = match (downstream, seconds) {
+            (false, true) => "from t = 0 to the first output",
+            (false, false) => "from τ = 0 to the first output",
+            (true, true) => "from x = 0 to the first station",
+            (true, false) => "from x' = 0 to the first station",
+        };
         &[("z_A", Dash::Solid), ("z_B", Dash::Dashed), (dotted, Dash::Dotted)]
     } else {
         &[("z_A", Dash::Solid), ("z_B", Dash::Dashed)]
@@ -730,11 +743,15 @@ fn centroids_svg(heading: Heading, curves: &[CentroidCurve], log_tau: bool) -> i
         axes: Axes {
             x: tau_range.clone(),
             y: span(curves.iter().flat_map(|c| c.z_a.iter().chain(&c.z_b).copied())),
-            x_desc: match (seconds, log_tau) {
-                (true, true) => "time t, s (log scale)",
-                (true, false) => "time t, s",
-                (false, true) => "dimensionless time τ (log scale)",
-                (false, false) => "dimensionless time τ",
+            x_desc: match (downstream, seconds, log_tau) {
+                (false, true, true) => "time t, s (log scale)",
+                (false, true, false) => "time t, s",
+                (false, false, true) => "dimensionless time τ (log scale)",
+                (false, false, false) => Evolution::Time.described(),
+                (true, true, true) => "distance downstream x, m (log scale)",
+                (true, true, false) => "distance downstream x, m",
+                (true, false, true) => "dimensionless distance x' = x/r_AB (log scale)",
+                (true, false, false) => Evolution::Downstream.described(),
             },
             y_desc: "centroid height z_A, z_B",
             log_x: log_tau,
@@ -993,14 +1010,23 @@ fn read_csv<T: DeserializeOwned>(path: &Path, mut keep: impl FnMut(&mut Vec<T>, 
     Ok(Some(rows))
 }
 
+/// Whether the CSV file at `path` is a downstream run's: its first column is `distance`.
+fn downstream(path: &Path) -> io::Result<bool> {
+    let mut reader = csv::Reader::from_path(path).map_err(|e| csv_error(path, &e))?;
+    let headers = reader.headers().map_err(|e| csv_error(path, &e))?;
+    Ok(headers.get(0) == Some(Evolution::Downstream.variable()))
+}
+
 /// The last profile of a run directory's `profiles.csv`.
 fn final_profile(dir: &Path, label: String) -> io::Result<Option<ProfileCurve>> {
     #[derive(Deserialize)]
     struct Row {
+        #[serde(alias = "distance")]
         tau: f64,
         z: f64,
         c_a: f64,
         c_b: f64,
+        #[serde(alias = "distance_m")]
         t: Option<f64>,
         y: Option<f64>,
     }
@@ -1011,11 +1037,13 @@ fn final_profile(dir: &Path, label: String) -> io::Result<Option<ProfileCurve>> 
         }
         rows.push(row);
     };
-    let Some(rows) = read_csv(&dir.join("profiles.csv"), last)? else { return Ok(None) };
+    let path = dir.join("profiles.csv");
+    let Some(rows) = read_csv(&path, last)? else { return Ok(None) };
     let tau = rows[0].tau;
     Ok(Some(ProfileCurve {
         label,
         tau,
+        downstream: downstream(&path)?,
         z: rows.iter().map(|r| r.z).collect(),
         c_a: rows.iter().map(|r| r.c_a).collect(),
         c_b: rows.iter().map(|r| r.c_b).collect(),
@@ -1026,12 +1054,15 @@ fn final_profile(dir: &Path, label: String) -> io::Result<Option<ProfileCurve>> 
 fn centroid_curve(dir: &Path, label: String) -> io::Result<Option<CentroidCurve>> {
     #[derive(Deserialize)]
     struct Row {
+        #[serde(alias = "distance")]
         tau: f64,
         z_a: f64,
         z_b: f64,
+        #[serde(alias = "distance_m")]
         t: Option<f64>,
     }
-    let Some(rows) = read_csv(&dir.join("centroids.csv"), |rows: &mut Vec<Row>, row| rows.push(row))? else {
+    let path = dir.join("centroids.csv");
+    let Some(rows) = read_csv(&path, |rows: &mut Vec<Row>, row| rows.push(row))? else {
         return Ok(None);
     };
     Ok(Some(CentroidCurve {
@@ -1040,6 +1071,7 @@ fn centroid_curve(dir: &Path, label: String) -> io::Result<Option<CentroidCurve>
         z_a: rows.iter().map(|r| r.z_a).collect(),
         z_b: rows.iter().map(|r| r.z_b).collect(),
         t: rows.iter().map(|r| r.t).collect(),
+        downstream: downstream(&path)?,
     }))
 }
 
@@ -1222,6 +1254,7 @@ mod tests {
             c_a: vec![0.1, 0.2],
             c_b: vec![c - 0.1, c - 0.2],
             si: None,
+            downstream: false,
         };
         let h = || Heading { what: "w".into(), scene: "s".into() };
         let same = profiles_svg(h(), &[curve("a", 0.5), curve("b", 0.5)]).unwrap();

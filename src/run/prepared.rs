@@ -149,11 +149,14 @@ fn interface_cells(scene: &Scene, co: &Coefficients) -> Result<usize, SceneError
 fn unresolved_interface(scene: &Scene, co: &Coefficients, cells: usize) -> Warning {
     let [zb, zt] = scene.domain();
     let physics = &scene.physics;
-    let width = crate::model::continuous_constant(physics.conserved_weight(co), co.k, physics.mean_x, [zb, zt]).map_or(0.0, |c| {
-        let edge = |x: f64| (1.0 - (2.0 * (x - c) / co.k).exp()).clamp(zb, zt);
-        let a = (2.0 * INTERFACE_X).atanh();
-        (edge(a) - edge(-a)).abs()
-    });
+    let width = crate::model::continuous_constant(physics.conserved_weight(co), co.k, physics.mean_x, [zb, zt]).map_or(
+        0.0,
+        |c| {
+            let edge = |x: f64| (1.0 - (2.0 * (x - c) / co.k).exp()).clamp(zb, zt);
+            let a = (2.0 * INTERFACE_X).atanh();
+            (edge(a) - edge(-a)).abs()
+        },
+    );
     let uniform = ((MIN_INTERFACE_CELLS + 1) as f64 * (zt - zb) / width).ceil();
     // `as` saturates: an interface too thin for doubles asks for usize::MAX cells.
     let uniform = uniform.max(2.0) as usize;

@@ -308,7 +308,8 @@ impl Scene {
         }
         self.validate_first_output()?;
         self.validate_memory()?;
-        let integrated = self.output.transport && self.solver.method.info().quadratures && physics.distance_integrated();
+        let integrated =
+            self.output.transport && self.solver.method.info().quadratures && physics.distance_integrated();
         let fastest = physics.fastest_velocity(&numbers.coefficients);
         let atol = self.solver.atol;
         if integrated && fastest / atol > MAX_QUADRATURE_RATE {

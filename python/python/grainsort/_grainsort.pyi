@@ -109,6 +109,18 @@ class Run:
     def t_progress(self) -> Dict[float, float]:
         """{level: τ}: the first τ at which sorting progress reached each level watched."""
     @property
+    def evolution(self) -> str:
+        """"time", or "downstream" for a run in distance x' = x/r_AB: then ``tau``, ``t_progress`` and ``t`` are x', L_p and x in m."""
+    @property
+    def distance(self) -> Optional[npt.NDArray[np.float64]]:
+        """Downstream, x' of each kept profile (``tau``); None for a run in time."""
+    @property
+    def l_progress(self) -> Optional[Dict[float, float]]:
+        """Downstream, {level: L_p}: the sorting length of each level reached; None for a run in time."""
+    @property
+    def distance_m(self) -> Optional[npt.NDArray[np.float64]]:
+        """Downstream with ``grains``, the distance in metres of each kept profile; else None."""
+    @property
     def stop_reason(self) -> str:
         """``end-time``, ``progress``, ``steady-state``, or ``solver-failure`` for a partial run."""
     @property

@@ -17,6 +17,7 @@ mod stress;
 mod sweep;
 
 use clap::{Args, CommandFactory, Parser, Subcommand};
+use grainsort::model::Evolution;
 use grainsort::output::{plot_dir, prepare, write_steady, Contents};
 use grainsort::scene::Scope;
 use grainsort::text::{number, sig};
@@ -203,8 +204,12 @@ fn steady(args: &SceneArgs) -> Done {
     let s = steady_state(&scene).map_err(|e| Exit::BadInput(e.to_string()))?;
     let written = write_steady(&args.out, &s);
     let [zb, zt] = s.scene.domain();
+    let what = match s.scene.physics.evolution {
+        Evolution::Time => "steady state",
+        Evolution::Downstream => "far field (C from ∫ w u₀' X dz)",
+    };
     say!(
-        "closed-form steady state X∞ = ½ tanh(C + (K/2) ln(1 − z)), K = {}, C = {}",
+        "closed-form {what} X∞ = ½ tanh(C + (K/2) ln(1 − z)), K = {}, C = {}",
         sig(s.coefficients.k, 7),
         sig(s.constant, 8)
     );

@@ -78,10 +78,11 @@ pub fn print_outcome(outcome: &Outcome) {
 /// temporal parts (Q − Q_exact) whose sum it is.
 fn print_estimate(s: &Solution, e: &ErrorEstimate) {
     let part = |e: &Estimate| format!("{:.2e} ({:+.1e} {:+.1e})", e.total.abs(), e.spatial, e.temporal);
+    let (_, letter, _) = s.scene.physics.evolution.symbols();
     let t: Vec<String> = s
         .progress
         .iter()
-        .filter_map(|p| e.time_to_progress(p.level).map(|est| format!("t_{} ± {}", p.level, part(est))))
+        .filter_map(|p| e.time_to_progress(p.level).map(|est| format!("{letter}_{} ± {}", p.level, part(est))))
         .collect();
     say!("estimated error (spatial, temporal): {}", t.join(", "));
     say!("  z_A ± {}, z_B ± {}, final max |ΔX| ≈ {}", part(&e.z_a), part(&e.z_b), part(&e.profile));
@@ -125,18 +126,20 @@ pub fn print_summary(s: &Solution, failure: Option<&Failure>) {
         number(s.scene.solver.rtol)
     );
     say!("K = {}, P = {:.6e}, c = {:.4}", sig(co.k, 7), co.p, co.c);
+    let evolution = sc.evolution;
+    let (symbol, letter, unit) = evolution.symbols();
     match failure {
-        None => say!("{} at τ = {:.6e}", s.stop, s.tau_end),
+        None => say!("{} at {symbol} = {:.6e}", s.stop, s.tau_end),
         Some(f) => say!("{}: {f}", s.stop),
     }
-    let seconds = sc.grains.map(|g| g.time_scale());
+    let scale = sc.grains.map(|g| evolution.scale(&g));
     if !s.progress.is_empty() {
         let t: Vec<String> = s
             .progress
             .iter()
-            .map(|p| match seconds {
-                Some(unit) => format!("t_{} = {:.4e} ({} s)", p.level, p.tau, sig(p.tau * unit, 5)),
-                None => format!("t_{} = {:.4e}", p.level, p.tau),
+            .map(|p| match scale {
+                Some(si) => format!("{letter}_{} = {:.4e} ({} {unit})", p.level, p.tau, sig(p.tau * si, 5)),
+                None => format!("{letter}_{} = {:.4e}", p.level, p.tau),
             })
             .collect();
         say!("{}", t.join(", "));
@@ -145,13 +148,12 @@ pub fn print_summary(s: &Solution, failure: Option<&Failure>) {
         say!("centroids z_A = {:.5}, z_B = {:.5}", c.z_a, c.z_b);
     }
     let t = TransportSummary::new(s);
-    let distance = t.distance.map_or("not integrated".into(), |d| format!("{d:.5e}"));
-    say!(
-        "transport q_A = {}, q_B = {}, ū = {}, distance x' = {distance}",
-        sig(t.q_a, 6),
-        sig(t.q_b, 6),
-        sig(t.mean_velocity, 6)
-    );
+    let distance = match (t.distance, sc.distance_integrated()) {
+        (Some(d), _) => format!(", distance x' = {d:.5e}"),
+        (None, true) => ", distance x' = not integrated".into(),
+        (None, false) => String::new(),
+    };
+    say!("transport q_A = {}, q_B = {}, ū = {}{distance}", sig(t.q_a, 6), sig(t.q_b, 6), sig(t.mean_velocity, 6));
     if let (Some(qa), Some(qb), Some(u)) = (t.q_a_m2_per_s, t.q_b_m2_per_s, t.mean_velocity_m_per_s) {
         let metres = t.distance_m.map_or(String::new(), |d| format!(", distance {} m", sig(d, 5)));
         say!("  in SI: q_A = {qa:.4e} m²/s, q_B = {qb:.4e} m²/s, ū = {} m/s{metres}", sig(u, 5));
