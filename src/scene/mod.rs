@@ -461,7 +461,10 @@ fn split_configuration(solver: &mut toml::Table) -> Result<(), SceneError> {
         let names: Vec<String> = Configuration::ALL.iter().map(|c| format!("{:?}", c.name())).collect();
         return Err(SceneError::Field {
             field: "solver.method".into(),
-            message: format!("unknown method {name:?}: one of {} (\"bdf\" takes solver.linear_solver)", names.join(", ")),
+            message: format!(
+                "unknown method {name:?}: one of {} (\"bdf\" takes solver.linear_solver)",
+                names.join(", ")
+            ),
         });
     };
     // A method's own name ("bdf", "adams", …) leaves `solver.linear_solver` as given.
