@@ -63,7 +63,7 @@
 //! repeated with these weights until they settle; the result says so ([`Noise::estimated`]),
 //! and χ²_reduced is then 1 by construction.
 
-use crate::model::{centroids, concentrations, Physics};
+use crate::model::{centroids, concentrations, Evolution, Physics};
 use crate::run::{Context, Prepared};
 use crate::scene::{number, Scene, SceneError, MAX_OUTPUTS, MAX_PROFILE_VALUES, MIN_TIME};
 use crate::sensitivity::{self, repeated, Parameter, Sensitivities};
@@ -109,16 +109,19 @@ pub enum TimeUnit {
     /// The dimensionless τ, column `tau`.
     #[default]
     Tau,
-    /// Seconds, column `t`: τ = t/√(r_AB/g) with the scene's `[grains]`.
+    /// Seconds, column `t`: τ = t/√(r_AB/g) with the scene's `[grains]`; downstream metres,
+    /// column `x_m`: x' = x/r_AB ([`Evolution::scale`]).
     Seconds,
 }
 
 impl TimeUnit {
-    /// The name of the time column of a data file in this unit.
-    pub fn column(self) -> &'static str {
-        match self {
-            TimeUnit::Tau => "tau",
-            TimeUnit::Seconds => "t",
+    /// The name of the time column of a data file in this unit for `evolution`: `tau` or `t`,
+    /// downstream `distance` or `x_m`.
+    pub fn column(self, evolution: Evolution) -> &'static str {
+        match (self, evolution) {
+            (TimeUnit::Tau, _) => evolution.variable(),
+            (TimeUnit::Seconds, Evolution::Time) => "t",
+            (TimeUnit::Seconds, Evolution::Downstream) => "x_m",
         }
     }
 
@@ -128,7 +131,7 @@ impl TimeUnit {
     pub fn tau(self, time: f64, physics: &Physics) -> f64 {
         match self {
             TimeUnit::Tau => time,
-            TimeUnit::Seconds => physics.grains.map_or(f64::NAN, |g| time / g.time_scale()),
+            TimeUnit::Seconds => physics.grains.map_or(f64::NAN, |g| time / physics.evolution.scale(&g)),
         }
     }
 }
@@ -251,7 +254,7 @@ pub fn check_data(data: &[DataSet], scene: &Scene) -> Result<(), DataError> {
     // The row of the latest time, for solver.initial_step.
     let mut last: Option<(usize, usize, f64)> = None;
     for (s, set) in data.iter().enumerate() {
-        let time_column = set.time_unit.column();
+        let time_column = set.time_unit.column(physics.evolution);
         let fail = |row: usize, column: &'static str, message: String| {
             Err(DataError { name: set.name.clone(), row, column, message })
         };
@@ -285,8 +288,14 @@ pub fn check_data(data: &[DataSet], scene: &Scene) -> Result<(), DataError> {
             let tau = set.time_unit.tau(t, &physics);
             // A time in seconds is named with its τ at the scene's values.
             let what = match set.time_unit {
-                TimeUnit::Tau => format!("τ = {}", number(t)),
-                TimeUnit::Seconds => format!("t = {} s (τ = {} at the scene's grains)", number(t), number(tau)),
+                TimeUnit::Tau => format!("{} = {}", physics.evolution.symbols().0, number(t)),
+                TimeUnit::Seconds => {
+                    let (symbol, si, unit) = match physics.evolution {
+                        Evolution::Time => ("τ", "t", "s"),
+                        Evolution::Downstream => ("x'", "x", "m"),
+                    };
+                    format!("{si} = {} {unit} ({symbol} = {} at the scene's grains)", number(t), number(tau))
+                }
             };
             if tau < 0.0 {
                 return fail(row, time_column, format!("{what} is negative"));
@@ -404,7 +413,7 @@ pub fn check_data(data: &[DataSet], scene: &Scene) -> Result<(), DataError> {
             return Err(DataError {
                 name: set.name.clone(),
                 row,
-                column: set.time_unit.column(),
+                column: set.time_unit.column(scene.physics.evolution),
                 message: format!(
                     "the last time, τ = {}, ends the model's runs before solver.initial_step = {}: give a smaller \
                      initial step or none",

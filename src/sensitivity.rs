@@ -30,7 +30,7 @@
 //! and so θ, these are the sensitivities of the discrete problem on the scene's own grid.
 
 use crate::discretise::FiniteVolume;
-use crate::model::{centroids, steady_x, Centroids, Grains, Inputs, Physics};
+use crate::model::{centroids, steady_x, velocity_factor_of, Carrier, Centroids, Evolution, Grains, Inputs, Physics};
 use crate::run::{self, Context, Prepared};
 use crate::scene::{self, FieldRange, SceneError};
 use crate::solver::{BandSink, Failure, Integrator, Method, Observer, RhsError, Sensitivity, Stats, System};
@@ -242,12 +242,16 @@ impl Parameter {
         ]
     }
 
-    /// The time unit √(r_AB/g) of `physics`' grains ([`Grains::time_scale`]) with its
+    /// The unit of the evolution variable of `physics`' grains, √(r_AB/g) in time ([`Grains::time_scale`]), r_AB downstream, with its
     /// derivative along this θ; `None` without `[grains]`.
     pub fn time_scale(self, physics: &Physics) -> Option<Dual64> {
         let g = physics.grains?;
         let [da, db, ..] = self.seeded_grains(&g);
-        Some(((da + db) * 0.5 / g.gravity).sqrt())
+        let r_ab = (da + db) * 0.5;
+        Some(match physics.evolution {
+            Evolution::Time => (r_ab / g.gravity).sqrt(),
+            Evolution::Downstream => r_ab,
+        })
     }
 
     /// The allowed keys, comma-separated, for messages.
@@ -363,15 +367,6 @@ pub(crate) fn check(prepared: &Prepared, params: &[Parameter]) -> Result<(), Sce
             allowed: format!("a method with sensitivities ({}): {method} has none", with.join(", ")),
         });
     }
-    if !params.is_empty() && prepared.scene.physics.evolution != crate::model::Evolution::Time {
-        // Downstream, each cell's rate is divided by u₀'(z_i), which moves with every parameter
-        // of V and with u_s': the chain from ∂X/∂K and ∂X/∂X̄ alone misses those terms.
-        return Err(SceneError::Range {
-            field: "evolution",
-            value: "\"downstream\"".into(),
-            allowed: "\"time\" for sensitivities and fits: those of a downstream run are not computed".into(),
-        });
-    }
     if let Some(p) = repeated(params) {
         return Err(SceneError::Range {
             field: "params",
@@ -416,7 +411,7 @@ pub(crate) fn integrate(
     let physics = &prepared.scene.physics;
     let op = &prepared.layer.op;
     let chain = Chain::new(physics, params);
-    let sensitive = Sensitive::new(physics, op, &chain);
+    let sensitive = Sensitive::new(prepared, op, &chain);
     let mut collector = Collector { records: Vec::new(), pending_output: false, outer: context.observer };
     let inner = Context { observer: &mut collector, interrupt: context.interrupt };
     let (solution, failure) = run::integrate(prepared, Some(&sensitive), inner);
@@ -441,14 +436,18 @@ pub const MAX_SENSITIVITY_VALUES: usize = 3 * scene::MAX_PROFILE_VALUES;
 /// ∂X/∂P = (τ/P)·f(X) needs no integration. Then ∂X/∂θ = s_K·dK/dθ + (τ/P)·f·dP/dθ + s_X̄·dX̄/dθ,
 /// with s_K = ∂X/∂K and s_X̄ = ∂X/∂X̄ (the initial state, at fixed K and P) the only integrated
 /// sensitivities: at most two, whatever the number of parameters, and none for those that act
-/// through P alone (`depth_ratio`).
+/// through P alone (`depth_ratio`). Downstream (docs/model.md §11) each cell's rate is divided
+/// by the carrier u₀'(z_i) = u_s' + V g(z_i), still with f = P·F: s_V = ∂X/∂V and
+/// s_u = ∂X/∂u_s' join them, with ∂f/∂V = −f g/u₀' and ∂f/∂u_s' = −f/u₀'.
 struct Chain {
     /// The integrated sensitivities, in CVODES' order.
     bases: Vec<Base>,
-    /// Per parameter, dK/dθ, dP/dθ and dX̄/dθ.
+    /// Per parameter, dK/dθ, dP/dθ, dX̄/dθ, and downstream dV/dθ and du_s'/dθ (zeros in time).
     dk: Vec<f64>,
     dp: Vec<f64>,
     dmean: Vec<f64>,
+    dshear: Vec<f64>,
+    dslip: Vec<f64>,
     k: f64,
     p: f64,
 }
@@ -460,33 +459,41 @@ enum Base {
     K,
     /// ∂X/∂X̄ through the initial state.
     MeanX,
+    /// Downstream, ∂X/∂V.
+    Shear,
+    /// Downstream, ∂X/∂u_s'.
+    Slip,
 }
 
 impl Chain {
     fn new(physics: &Physics, params: &[Parameter]) -> Self {
         let co = physics.coefficients();
+        let downstream = !physics.distance_integrated();
         let (mut dk, mut dp, mut dmean) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut dshear, mut dslip) = (Vec::new(), Vec::new());
         for &param in params {
             let inputs = param.seeded(physics);
             let cd = physics.coefficients_of(&inputs);
             dk.push(cd.k.eps);
             dp.push(cd.p.eps);
             dmean.push(inputs.mean_x.eps);
+            dshear.push(if downstream { velocity_factor_of(&inputs, &cd).eps } else { 0.0 });
+            dslip.push(if downstream && param == Parameter::SlipVelocity { 1.0 } else { 0.0 });
         }
-        let mut bases = Vec::new();
-        if dk.iter().any(|&d| d != 0.0) {
-            bases.push(Base::K);
-        }
-        if dmean.iter().any(|&d| d != 0.0) {
-            bases.push(Base::MeanX);
-        }
-        Chain { bases, dk, dp, dmean, k: co.k, p: co.p }
+        let bases = [(Base::K, &dk), (Base::MeanX, &dmean), (Base::Shear, &dshear), (Base::Slip, &dslip)]
+            .into_iter()
+            .filter(|(_, d)| d.iter().any(|&d| d != 0.0))
+            .map(|(base, _)| base)
+            .collect();
+        Chain { bases, dk, dp, dmean, dshear, dslip, k: co.k, p: co.p }
     }
 
     /// Replaces each record's integrated sensitivities by the parameters' own.
     fn expand(&self, records: &mut [Record], op: &FiniteVolume) {
         let at = |b: Base| self.bases.iter().position(|&x| x == b);
-        let (k, mean) = (at(Base::K), at(Base::MeanX));
+        let terms = [(at(Base::K), &self.dk), (at(Base::MeanX), &self.dmean), (at(Base::Shear), &self.dshear)];
+        let terms: Vec<(usize, &Vec<f64>)> =
+            terms.into_iter().chain([(at(Base::Slip), &self.dslip)]).filter_map(|(b, d)| Some((b?, d))).collect();
         let mut f = Vec::new();
         for r in records {
             f.resize(r.x.len(), 0.0);
@@ -497,14 +504,8 @@ impl Chain {
                 .map(|j| {
                     (0..r.x.len())
                         .map(|i| {
-                            let mut v = self.dp[j] * scale * f[i];
-                            if let Some(b) = k {
-                                v += self.dk[j] * r.s[b][i];
-                            }
-                            if let Some(b) = mean {
-                                v += self.dmean[j] * r.s[b][i];
-                            }
-                            v
+                            let v = self.dp[j] * scale * f[i];
+                            terms.iter().fold(v, |v, &(b, d)| v + d[j] * r.s[b][i])
                         })
                         .collect()
                 })
@@ -517,8 +518,8 @@ impl Chain {
 /// The scene's operator with the forward sensitivity equations of a [`Chain`]'s bases.
 struct Sensitive<'a> {
     op: &'a FiniteVolume,
-    /// Per base, the operator whose right-hand side is ∂f/∂θ_j; `None` where it is zero.
-    derivatives: Vec<Option<FiniteVolume>>,
+    /// Per base, ∂f/∂θ_j.
+    derivatives: Vec<Derivative>,
     /// The initial sensitivity of every cell, per base.
     initial: Vec<f64>,
     /// The bases' typical sizes (CVODES' `pbar`).
@@ -527,17 +528,41 @@ struct Sensitive<'a> {
     band: RefCell<Tridiagonal>,
 }
 
+/// ∂f/∂θ of one integrated sensitivity.
+enum Derivative {
+    /// The right-hand side of the operator whose face coefficients are their derivatives.
+    Operator(FiniteVolume),
+    /// f scaled cell by cell.
+    Scaled(Vec<f64>),
+    /// Zero: θ enters through the initial state.
+    Zero,
+}
+
 impl<'a> Sensitive<'a> {
-    fn new(physics: &Physics, op: &'a FiniteVolume, chain: &Chain) -> Self {
+    fn new(prepared: &Prepared, op: &'a FiniteVolume, chain: &Chain) -> Self {
+        let physics = &prepared.scene.physics;
+        let carrier = physics.carrier(&prepared.coefficients);
+        let z = op.grid().centres();
         let (mut derivatives, mut initial, mut scales) = (Vec::new(), Vec::new(), Vec::new());
         for &base in &chain.bases {
             // ∂f/∂K at fixed P; ∂f/∂X̄ = 0 at fixed K and P, X̄ entering through the initial state.
-            derivatives.push(
-                (base == Base::K).then(|| op.derivative(physics, Dual64::new(chain.k, 1.0), Dual64::from(chain.p))),
-            );
+            derivatives.push(match base {
+                Base::K => {
+                    Derivative::Operator(op.derivative(physics, Dual64::new(chain.k, 1.0), Dual64::from(chain.p)))
+                }
+                Base::MeanX => Derivative::Zero,
+                Base::Shear => Derivative::Scaled(z.iter().map(|&z| -Carrier::shape(z) / carrier.at(z)).collect()),
+                Base::Slip => Derivative::Scaled(z.iter().map(|&z| -1.0 / carrier.at(z)).collect()),
+            });
             initial.push(if base == Base::MeanX { 1.0 } else { 0.0 });
-            // A relative change of K is resolved as finely as X; X̄ lies in (−½, ½), as X does.
-            scales.push(if base == Base::K && chain.k != 0.0 { chain.k.abs() } else { 1.0 });
+            // A relative change of K is resolved as finely as X; X̄ lies in (−½, ½), as X does;
+            // downstream, changes of V and u_s' as fine as a relative change of V.
+            let shear = carrier.at(1.0) - carrier.at(0.0);
+            scales.push(match base {
+                Base::K if chain.k != 0.0 => chain.k.abs(),
+                Base::Shear | Base::Slip if shear > 0.0 => shear,
+                _ => 1.0,
+            });
         }
         let band = RefCell::new(Tridiagonal::new(op.len()));
         Sensitive { op, derivatives, initial, scales, band }
@@ -561,8 +586,12 @@ impl Sensitivity for Sensitive<'_> {
         self.op.jacobian(t, y, &mut *band);
         for ((derivative, s), sdot) in self.derivatives.iter().zip(s).zip(sdot.iter_mut()) {
             match derivative {
-                Some(d) => d.rhs(t, y, sdot)?,
-                None => sdot.fill(0.0),
+                Derivative::Operator(d) => d.rhs(t, y, sdot)?,
+                Derivative::Scaled(factor) => {
+                    self.op.rhs(t, y, sdot)?;
+                    sdot.iter_mut().zip(factor).for_each(|(v, f)| *v *= f);
+                }
+                Derivative::Zero => sdot.fill(0.0),
             }
             band.mul_add(s, sdot);
         }
@@ -692,14 +721,24 @@ impl<'a> Derive<'a> {
             z.iter().zip(op.weights()).map(|(&z, &w)| steady_x(c, k, z) * w).sum::<Dual64>() - mean * total
         };
         let mass_c = mass(Dual64::new(c_inf, 1.0), Dual64::from(co.k), Dual64::from(physics.mean_x)).eps;
+        // Downstream the weights W_i carry u₀'(z_i), which moves with θ: their relative change.
+        let carrier = physics.carrier(&co);
         let seeded = params
             .iter()
             .map(|param| {
                 let inputs = param.seeded(physics);
                 let cd = physics.coefficients_of(&inputs);
                 let conc: Vec<Dual64> = z.iter().map(|&z| physics.concentration(cd.c, z)).collect();
-                // The implicit function theorem on mass(C(θ), K(θ), X̄(θ)) = 0.
-                let dc = -mass(Dual64::from(c_inf), cd.k, inputs.mean_x).eps / mass_c;
+                let (dv, du) = match physics.distance_integrated() {
+                    true => (0.0, 0.0),
+                    false => (velocity_factor_of(&inputs, &cd).eps, f64::from(*param == Parameter::SlipVelocity)),
+                };
+                let moving =
+                    z.iter().zip(op.weights()).map(|(&z, &w)| w * (du + dv * Carrier::shape(z)) / carrier.at(z));
+                let dweights: f64 = moving.clone().zip(z).map(|(dw, &z)| dw * steady_x(c_inf, co.k, z)).sum::<f64>()
+                    - physics.mean_x * moving.sum::<f64>();
+                // The implicit function theorem on mass(C(θ), K(θ), X̄(θ), W(θ)) = 0.
+                let dc = -(mass(Dual64::from(c_inf), cd.k, inputs.mean_x).eps + dweights) / mass_c;
                 let steady: Vec<Dual64> = z.iter().map(|&z| steady_x(Dual64::new(c_inf, dc), cd.k, z)).collect();
                 let x0 = vec![inputs.mean_x; z.len()];
                 let z_a0 = centroids(&x0, z, widths, &conc, inputs.size_ratio).z_a;

@@ -110,8 +110,8 @@ fn grainsort(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_grainsort")).args(args).output().unwrap()
 }
 
-/// The command line writes distances where a time run writes times, and refuses a `[distance]`
-/// table, a backward slip and sensitivities with one line each.
+/// The command line writes distances where a time run writes times, its sensitivities of L_p
+/// among them, and refuses a `[distance]` table and a backward slip with one line each.
 #[test]
 fn the_command_line_names_distances() {
     let dir = tempfile::tempdir().unwrap();
@@ -136,7 +136,60 @@ fn the_command_line_names_distances() {
         assert_eq!(o.status.code(), Some(2), "{err}");
         assert!(err.contains(field) && err.lines().count() == 1, "{err}");
     }
-    let o = grainsort(&[&["-q", "sensitivity", "--params", "alpha", "--out", out][..], &set].concat());
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(o.status.code() == Some(2) && err.contains("`evolution`") && err.lines().count() == 1, "{err}");
+    let o = grainsort(&[&["-q", "sensitivity", "--params", "alpha,slip_velocity", "--out", out][..], &set].concat());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(first("sensitivity.csv"), "distance,z,param,dx");
+    let sens: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("sensitivity.json")).unwrap()).unwrap();
+    let dl = &sens["l_progress"]["0.5"]["slip_velocity"]["derivative"];
+    assert!(dl.as_f64().is_some_and(|d| d > 0.0), "faster grains sort further down: {sens}");
+}
+
+/// A fit recovers α from concentration profiles measured at three stations, given as `distance`
+/// (x') and, with `[grains]`, as `x_m` in metres.
+#[test]
+fn a_fit_recovers_alpha_from_station_profiles() {
+    use grainsort::fit::{fit, FitOptions, FitProblem};
+    use grainsort::Parameter;
+    let mut truth = downstream(Model::Dry, 25.0, 0.0);
+    truth.grid.cells = 40;
+    truth.physics.alpha = 1.3;
+    truth.physics.grains = Some(grainsort::model::Grains {
+        diameter_a: 0.0055,
+        diameter_b: 0.005,
+        density_a: 2500.0,
+        density_b: 2500.0,
+        depth: 0.0525,
+        gravity: 9.81,
+    });
+    let r_ab = 0.00525;
+    let stations = [2000.0, 5000.0, 10_000.0];
+    truth.time.outputs = Some(stations.to_vec());
+    truth.time.output_count = None;
+    truth.time.end = Some(10_000.0);
+    let run = simulate(&truth).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    for (column, scale) in [("distance", 1.0), ("x_m", r_ab)] {
+        let mut text = format!("{column},z,c_a\n");
+        for (k, &x) in run.tau.iter().enumerate().filter(|(_, x)| stations.contains(x)) {
+            for i in (0..run.z.len()).step_by(4) {
+                text += &format!("{},{},{}\n", x * scale, run.z[i], run.c_a[[k, i]]);
+            }
+        }
+        let path = dir.path().join(format!("{column}.csv"));
+        std::fs::write(&path, text).unwrap();
+        let mut start = truth.clone();
+        start.physics.alpha = 1.0;
+        start.time = Scene::default().time;
+        let data = vec![grainsort::output::read_data(&path, &start).unwrap()];
+        let r = fit(&FitProblem { scene: start, data, free: vec![Parameter::Alpha] }, &FitOptions::default(), None)
+            .unwrap();
+        let alpha = &r.params[0];
+        eprintln!("{column}: α = {} ± {:?}, from 1.0", alpha.estimate, alpha.std_error);
+        assert!(r.converged() && (alpha.estimate - 1.3).abs() < 1e-5, "{column}: {alpha:?} {:?}", r.warnings);
+    }
+    // A time scene's data do not give distances, nor a downstream scene's τ.
+    let path = dir.path().join("distance.csv");
+    let e = grainsort::output::read_data(&path, &Scene::default()).unwrap_err().to_string();
+    assert!(e.contains("`distance`") && e.contains("downstream") && !e.contains('\n'), "{e}");
 }

@@ -105,6 +105,19 @@ fn dry_sensitivities_match_finite_differences() {
     check(&scene(Model::Dry, 25.0, 0.0), Parameter::DIMENSIONLESS, (10, 45));
 }
 
+/// The downstream version (docs/model.md §11), dry and wet, with slip: every parameter of V and
+/// u_s' itself move the carrier u₀'(z), and the far field's constant with it.
+#[test]
+fn downstream_sensitivities_match_finite_differences() {
+    for model in [Model::Dry, Model::Wet] {
+        let mut s = scene(model, 25.0, 0.0);
+        s.physics.evolution = grainsort::model::Evolution::Downstream;
+        s.physics.slip_velocity = 2.0;
+        s.time.end = Some(60_000.0);
+        check(&s, Parameter::DIMENSIONLESS, (10, 45));
+    }
+}
+
 /// The grains of docs/model.md §10's check (r_A/r_B = 1.2, h/r_AB = 10): each of their fields
 /// acts through the three ratios it sets.
 #[test]

@@ -7,7 +7,7 @@
 
 use grainsort::model::Evolution;
 use grainsort::ndarray::{self, Axis};
-use grainsort::output::{sensitivity_record, SummaryFile};
+use grainsort::output::{progress_key, sensitivity_record, SummaryFile};
 use grainsort::run::Summary;
 use grainsort::{Failure, Outcome, Sensitivities, Solution, SteadyState};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyUntypedArrayMethods};
@@ -398,11 +398,13 @@ pub struct Sensitivity {
 impl Sensitivity {
     /// The Python view of `sens`.
     pub fn new(py: Python<'_>, solution: Solution, sens: Sensitivities) -> PyResult<Sensitivity> {
-        let record = sensitivity_record(&sens);
+        let evolution = solution.scene.physics.evolution;
+        let record = sensitivity_record(&sens, evolution);
         let summary = Summary::of(&solution, None);
         let t_progress = PyDict::new(py);
         for p in &sens.t_progress {
-            t_progress.set_item(p.level, to_python(py, &record["t_progress"][p.level.to_string()])?)?;
+            let by_param = &record[progress_key(evolution)][p.level.to_string()];
+            t_progress.set_item(p.level, to_python(py, by_param)?)?;
         }
         let views: Vec<_> = sens.dx.iter().map(|d| d.view()).collect();
         let dx = ndarray::stack(Axis(0), &views).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;

@@ -102,3 +102,15 @@ def test_one_parameter_may_be_given_as_a_str():
     one = grainsort.sensitivity(scene, params="alpha")
     assert one.params == ["alpha"]
     np.testing.assert_array_equal(one.dx, grainsort.sensitivity(scene, params=["alpha"]).dx)
+
+
+def test_a_downstream_run_has_the_sensitivities_of_its_sorting_lengths():
+    scene = {"evolution": "downstream", "grid": {"cells": 40}, "slip_velocity": 1.0}
+    sens = grainsort.sensitivity(scene, params=["slip_velocity", "alpha"])
+    assert sens.run.evolution == "downstream" and set(sens.t_progress) == set(sens.run.l_progress)
+    # Faster grains carry the mixture further before it sorts.
+    assert sens.t_progress[0.5]["slip_velocity"]["derivative"] > 0.0
+    h = 1e-4
+    up = grainsort.simulate({**scene, "slip_velocity": 1.0 + h}).l_progress[0.5]
+    down = grainsort.simulate({**scene, "slip_velocity": 1.0 - h}).l_progress[0.5]
+    assert sens.t_progress[0.5]["slip_velocity"]["derivative"] == pytest.approx((up - down) / (2 * h), rel=1e-4)

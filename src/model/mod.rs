@@ -12,7 +12,7 @@ pub use steady::{
     continuous_constant, discrete_constant, interface_height, steady_profile, steady_rounding, steady_x, NoConstant,
     MAX_STEADY_ROUNDING,
 };
-pub use transport::{transport, velocity, Transport};
+pub use transport::{transport, velocity, velocity_factor_of, Transport};
 
 use crate::Warning;
 use num_dual::DualNum;
@@ -131,7 +131,12 @@ pub struct Carrier {
 impl Carrier {
     /// The factor at height z.
     pub fn at(&self, z: f64) -> f64 {
-        self.slip + self.shear * (1.0 - (1.0 - z).powf(1.5))
+        self.slip + self.shear * Carrier::shape(z)
+    }
+
+    /// ∂u₀'/∂V at height z: 1 − (1 − z)^(3/2) (∂u₀'/∂u_s' is 1).
+    pub fn shape(z: f64) -> f64 {
+        1.0 - (1.0 - z).powf(1.5)
     }
 }
 

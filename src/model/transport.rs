@@ -1,19 +1,28 @@
 //! The velocity across the layer and the transport of each fraction (docs/model.md §9).
 
-use super::{concentrations, Coefficients, Physics};
+use super::{concentrations, Coefficients, Inputs, Physics, Scalar};
 use serde::{Deserialize, Serialize};
 
 impl Physics {
     /// V of docs/model.md §9: u' = u₀' + V [1 − (1 − z)^(3/2)] (1 − X δr), in units of √(g r_AB).
     pub fn velocity_factor(&self, co: &Coefficients) -> f64 {
-        let e = self.restitution;
-        let phi = self.slope_deg.to_radians();
-        5.0 * std::f64::consts::PI.sqrt() / (6.0 * co.j)
-            * ((1.0 + e) * phi.cos() / (2.0 * co.g)).sqrt()
-            * self.depth_ratio.powf(1.5)
-            * phi.tan()
+        velocity_factor_of(&self.inputs(), co)
     }
 }
+
+/// V of [`Physics::velocity_factor`] in any [`Scalar`], from the inputs and the coefficients
+/// they give (with dual numbers, V and its derivative along the seeded input).
+pub fn velocity_factor_of<D: Scalar>(inputs: &Inputs<D>, co: &Coefficients<D>) -> D {
+    let e = inputs.restitution;
+    // f64::to_radians, spelled out for any scalar.
+    let phi = inputs.slope_deg * (std::f64::consts::PI / 180.0);
+    D::from(5.0 * std::f64::consts::PI.sqrt()) / (co.j * 6.0)
+        * ((e + 1.0) * phi.cos() / (co.g * 2.0)).sqrt()
+        * inputs.depth_ratio.powf(1.5)
+        * phi.tan()
+}
+
+impl Physics {}
 
 impl Physics {
     /// The largest |u'| anywhere in the layer, whatever its composition: |u₀'| + V (1 + |δr|/2)

@@ -3,6 +3,7 @@
 
 use super::{write_json, Contents, OutDir};
 use crate::fit::{CentroidPoint, DataSet, FitResult, Measurements, ProfilePoint, TimeUnit, MAX_DATA_ROWS};
+use crate::model::Evolution;
 use crate::scene::Scene;
 use serde_json::{json, Map, Value};
 use std::io;
@@ -76,10 +77,10 @@ pub fn read_data(path: &Path, scene: &Scene) -> io::Result<DataSet> {
         };
         bad(path, line, None, what)
     };
-    let (header, time_unit) = seconds_as_tau(path, reader.headers().map_err(csv_error)?, scene)?;
+    let (header, time_unit, time_column) = seconds_as_tau(path, reader.headers().map_err(csv_error)?, scene)?;
     let (kind, columns) = kind_of(path, &header)?;
     // The time column's name in this file, for the messages.
-    let column = |name: &'static str| if name == "tau" { time_unit.column() } else { name };
+    let column = |name: &'static str| if name == "tau" { time_column } else { name };
     let names: &[&str] = if kind == Kind::Profiles { &PROFILE_COLUMNS } else { &CENTROID_COLUMNS };
     let (mut lines, mut values) = (Vec::new(), Vec::new());
     for record in reader.records() {
@@ -130,22 +131,56 @@ pub fn read_data(path: &Path, scene: &Scene) -> io::Result<DataSet> {
     Ok(data)
 }
 
-/// A header with a time column `t` in seconds, renamed `tau`, and the unit of its times; a
-/// header with `tau` as it is. `t` needs the scene's `[grains]`.
-fn seconds_as_tau(path: &Path, header: &csv::StringRecord, scene: &Scene) -> io::Result<(csv::StringRecord, TimeUnit)> {
-    if !header.iter().any(|n| n == "t") {
-        return Ok((header.clone(), TimeUnit::Tau));
+/// The header with its column of the evolution variable renamed `tau`, the unit of its values
+/// and the column's name in the file. In time: `tau`, or `t` in seconds; downstream (docs/model.md
+/// §11): `distance` (x'), or `x_m` (also `distance_m`, as run files name it) in metres. The
+/// physical unit needs the scene's `[grains]`.
+fn seconds_as_tau(
+    path: &Path,
+    header: &csv::StringRecord,
+    scene: &Scene,
+) -> io::Result<(csv::StringRecord, TimeUnit, &'static str)> {
+    let evolution = scene.physics.evolution;
+    let (plain, si, other): (&'static str, &[&'static str], &str) = match evolution {
+        Evolution::Time => ("tau", &["t"], "distance"),
+        Evolution::Downstream => ("distance", &["x_m", "distance_m"], "tau"),
+    };
+    let found = |n: &str| header.iter().any(|h| h == n);
+    if found(other) {
+        let message = match evolution {
+            Evolution::Time => {
+                "a column `distance` is a downstream scene's: give `tau` (or `t` in seconds), or the \
+                                scene evolution = \"downstream\""
+            }
+            Evolution::Downstream => {
+                "a downstream scene's data give the distance x' as `distance` (or `x_m` in \
+                                      metres), not `tau`"
+            }
+        };
+        return Err(bad(path, 1, Some(other), message));
     }
-    if header.iter().any(|n| n == "tau") {
-        return Err(bad(path, 1, Some("t"), "give the time as `tau` or as `t` in seconds, not both"));
+    let Some(&si) = si.iter().find(|&&n| found(n)) else {
+        let renamed = header.iter().map(|n| if n == plain { "tau" } else { n }).collect();
+        return Ok((renamed, TimeUnit::Tau, plain));
+    };
+    if found(plain) {
+        return Err(bad(path, 1, Some(si), format!("give `{plain}` or `{si}`, not both")));
     }
     if scene.physics.grains.is_none() {
-        let message = "times in seconds need the scene's [grains], whose time scale √(r_AB/g) converts them to \
-                       τ: give [grains] or the dimensionless time `tau`";
-        return Err(bad(path, 1, Some("t"), message));
+        let message = match evolution {
+            Evolution::Time => {
+                "times in seconds need the scene's [grains], whose time scale √(r_AB/g) converts \
+                                them to τ: give [grains] or the dimensionless time `tau`"
+            }
+            Evolution::Downstream => {
+                "distances in metres need the scene's [grains], whose r_AB converts them to \
+                                      x' = x/r_AB: give [grains] or the dimensionless `distance`"
+            }
+        };
+        return Err(bad(path, 1, Some(si), message));
     }
-    let renamed = header.iter().map(|n| if n == "t" { "tau" } else { n }).collect();
-    Ok((renamed, TimeUnit::Seconds))
+    let renamed = header.iter().map(|n| if n == si { "tau" } else { n }).collect();
+    Ok((renamed, TimeUnit::Seconds, si))
 }
 
 /// The scene as TOML text, in the layout scene files have.

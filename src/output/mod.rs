@@ -19,7 +19,7 @@ pub use plot::{plot_dir, Plotted};
 pub use results::{
     read_records, run_dir, write_merged, DirLock, MergeReport, Opened, Results, ResultsError, LOCK, RESULTS,
 };
-pub use sensitivity::{sensitivity_record, write_sensitivity};
+pub use sensitivity::{progress_key, sensitivity_record, write_sensitivity};
 pub use temporary::{remove_stale, remove_temporaries};
 
 use crate::model::{Coefficients, Ratios};

@@ -3,6 +3,7 @@
 //! output) and the tornado chart `tornado.svg`.
 
 use super::{csv_io, run_files, write_json, Contents, OutDir};
+use crate::model::Evolution;
 use crate::sensitivity::{Derivatives, Sensitivities};
 use crate::{run, Outcome};
 use serde_json::{json, Map, Value};
@@ -20,18 +21,28 @@ fn by_param(sens: &Sensitivities, q: &Derivatives) -> Value {
 }
 
 /// What `sensitivity.json` holds: `params`, `values`, and `{param: {"derivative", "elasticity"}}`
-/// of each progress time (`t_progress`, by level), of the final centroids (`final_centroids`,
-/// `z_a` and `z_b`) and of the final separation (`final_separation`).
-pub fn sensitivity_record(sens: &Sensitivities) -> Value {
+/// of each progress time (`t_progress`, by level; downstream `l_progress`, the sorting lengths),
+/// of the final centroids (`final_centroids`, `z_a` and `z_b`) and of the final separation
+/// (`final_separation`).
+pub fn sensitivity_record(sens: &Sensitivities, evolution: Evolution) -> Value {
     let t_progress: Map<String, Value> =
         sens.t_progress.iter().map(|p| (p.level.to_string(), by_param(sens, &p.tau))).collect();
-    json!({
+    let mut record = json!({
         "params": sens.params.iter().map(|p| p.key()).collect::<Vec<_>>(),
         "values": sens.values,
-        "t_progress": t_progress,
         "final_centroids": {"z_a": by_param(sens, &sens.final_z_a), "z_b": by_param(sens, &sens.final_z_b)},
         "final_separation": by_param(sens, &sens.final_separation),
-    })
+    });
+    record[progress_key(evolution)] = Value::Object(t_progress);
+    record
+}
+
+/// The key of the progress figures' sensitivities: `t_progress`, or downstream `l_progress`.
+pub fn progress_key(evolution: Evolution) -> &'static str {
+    match evolution {
+        Evolution::Time => "t_progress",
+        Evolution::Downstream => "l_progress",
+    }
 }
 
 /// Writes the run's files (as [`super::write_run`]) with, for a run that completed,
@@ -50,11 +61,12 @@ pub fn write_sensitivity(dir: &Path, outcome: &Outcome) -> io::Result<Vec<PathBu
 /// `sensitivity.json`, `sensitivity.csv` and the tornado chart of `sens`, the sensitivities of
 /// `solution`.
 fn sensitivity_files(out: &mut OutDir, sens: &Sensitivities, solution: &crate::Solution) {
-    let record = sensitivity_record(sens);
+    let evolution = solution.scene.physics.evolution;
+    let record = sensitivity_record(sens, evolution);
     out.write("sensitivity.json", |w| write_json(w, &record));
     out.write("sensitivity.csv", |w| {
         let mut w = csv::Writer::from_writer(w);
-        w.write_record(["tau", "z", "param", "dx"]).map_err(csv_io)?;
+        w.write_record([evolution.variable(), "z", "param", "dx"]).map_err(csv_io)?;
         for (j, p) in sens.params.iter().enumerate() {
             for (k, &tau) in sens.tau.iter().enumerate() {
                 for (i, &z) in solution.z.iter().enumerate() {
@@ -83,7 +95,7 @@ fn sensitivity_files(out: &mut OutDir, sens: &Sensitivities, solution: &crate::S
             super::plot::TornadoPanel { title, bars }
         };
         let panels = [
-            panel("elasticity of t_0.95", sens.time_to_progress(0.95)),
+            panel(&format!("elasticity of {}_0.95", evolution.symbols().1), sens.time_to_progress(0.95)),
             panel("elasticity of the final z_A − z_B", Some(&sens.final_separation)),
         ];
         let p = &solution.scene.physics;
