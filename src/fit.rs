@@ -1151,8 +1151,7 @@ pub fn fit(problem: &FitProblem, options: &FitOptions, interrupt: Option<&Atomic
     }
     // With [grains] the three ratios are derived from the grains on every run, so a fitted
     // ratio would never reach the model.
-    let derived = [Parameter::SizeRatio, Parameter::MassRatio, Parameter::DepthRatio];
-    if let Some(p) = free.iter().find(|p| problem.scene.physics.grains.is_some() && derived.contains(p)) {
+    if let Some(p) = free.iter().find(|p| problem.scene.physics.grains.is_some() && p.field().from_grains.is_some()) {
         return Err(FitError::Free(format!(
             "{p} follows from the scene's [grains]: fit it in a scene that gives the ratios instead"
         )));

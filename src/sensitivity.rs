@@ -32,163 +32,17 @@
 use crate::discretise::FiniteVolume;
 use crate::model::{centroids, steady_x, Centroids, Grains, Inputs, Physics};
 use crate::run::{self, Context, Prepared};
-use crate::scene::{self, FieldRange, SceneError};
+use crate::scene::{self, Place, SceneError};
 use crate::solver::{BandSink, Failure, Integrator, Method, Observer, RhsError, Sensitivity, Stats, System};
 use crate::{Solution, StopReason};
 use ndarray::{Array1, Array2};
 use num_dual::{Dual64, DualNum};
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 use std::cell::RefCell;
-use std::fmt;
-use std::ops::Bound::Unbounded;
-use std::str::FromStr;
 
-/// A parameter of the physics that sensitivities can be taken with respect to, named by its
-/// scene key. Adding one takes a variant, its key in [`Parameter::key`] and [`Parameter::ALL`],
-/// the inputs it seeds in [`Parameter::seeded`], its field in [`Parameter::value`] and
-/// [`Parameter::set`] and its range in [`Parameter::range`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-#[non_exhaustive]
-pub enum Parameter {
-    /// `slope_deg`, φ in degrees.
-    SlopeDeg,
-    /// `restitution`, e.
-    Restitution,
-    /// `alpha`, α.
-    Alpha,
-    /// `size_ratio`, r_A/r_B.
-    SizeRatio,
-    /// `mass_ratio`, m_A/m_B.
-    MassRatio,
-    /// `depth_ratio`, h/r_AB.
-    DepthRatio,
-    /// `max_concentration`, c_M.
-    MaxConcentration,
-    /// `mean_x`, X̄.
-    MeanX,
-    /// `slip_velocity`, u₀'. It moves the grains, not their sorting: every sensitivity of X,
-    /// the centroids and t_p to it is zero.
-    SlipVelocity,
-    /// `grains.diameter_a`, d_A (m), through r_A/r_B, m_A/m_B and h/r_AB.
-    DiameterA,
-    /// `grains.diameter_b`, d_B (m), through r_A/r_B, m_A/m_B and h/r_AB.
-    DiameterB,
-    /// `grains.density_a`, ρ_A (kg/m³), through m_A/m_B.
-    DensityA,
-    /// `grains.density_b`, ρ_B (kg/m³), through m_A/m_B.
-    DensityB,
-    /// `grains.depth`, h (m), through h/r_AB.
-    Depth,
-}
+pub use crate::scene::{Parameter, UnknownParameter};
 
 impl Parameter {
-    /// Every parameter, in the order the CLI lists them. `grains.gravity` is not one: it only
-    /// scales τ to seconds, t = τ·√(r_AB/g), so everything in τ is independent of it and a
-    /// time in seconds has the elasticity −½.
-    pub const ALL: [Parameter; 14] = [
-        Parameter::SlopeDeg,
-        Parameter::Restitution,
-        Parameter::Alpha,
-        Parameter::SizeRatio,
-        Parameter::MassRatio,
-        Parameter::DepthRatio,
-        Parameter::MaxConcentration,
-        Parameter::MeanX,
-        Parameter::SlipVelocity,
-        Parameter::DiameterA,
-        Parameter::DiameterB,
-        Parameter::DensityA,
-        Parameter::DensityB,
-        Parameter::Depth,
-    ];
-
-    /// The parameters of every scene, with or without `[grains]`: all but the grains' own,
-    /// which come last in [`Parameter::ALL`].
-    pub const DIMENSIONLESS: &'static [Parameter] = Parameter::ALL.as_slice().split_at(9).0;
-
-    /// The scene key.
-    pub fn key(self) -> &'static str {
-        match self {
-            Parameter::SlopeDeg => "slope_deg",
-            Parameter::Restitution => "restitution",
-            Parameter::Alpha => "alpha",
-            Parameter::SizeRatio => "size_ratio",
-            Parameter::MassRatio => "mass_ratio",
-            Parameter::DepthRatio => "depth_ratio",
-            Parameter::MaxConcentration => "max_concentration",
-            Parameter::MeanX => "mean_x",
-            Parameter::SlipVelocity => "slip_velocity",
-            Parameter::DiameterA => "grains.diameter_a",
-            Parameter::DiameterB => "grains.diameter_b",
-            Parameter::DensityA => "grains.density_a",
-            Parameter::DensityB => "grains.density_b",
-            Parameter::Depth => "grains.depth",
-        }
-    }
-
-    /// Whether the parameter is a field of `[grains]`, which the scene must then give.
-    pub fn of_grains(self) -> bool {
-        !Parameter::DIMENSIONLESS.contains(&self)
-    }
-
-    /// The parameter's value in `physics`; NaN for a field of `[grains]` that it does not give.
-    pub fn value(self, physics: &Physics) -> f64 {
-        let grain = |f: fn(&Grains) -> f64| physics.grains.as_ref().map_or(f64::NAN, f);
-        match self {
-            Parameter::SlopeDeg => physics.slope_deg,
-            Parameter::Restitution => physics.restitution,
-            Parameter::Alpha => physics.alpha,
-            Parameter::SizeRatio => physics.size_ratio,
-            Parameter::MassRatio => physics.mass_ratio,
-            Parameter::DepthRatio => physics.depth_ratio,
-            Parameter::MaxConcentration => physics.max_concentration,
-            Parameter::MeanX => physics.mean_x,
-            Parameter::SlipVelocity => physics.slip_velocity,
-            Parameter::DiameterA => grain(|g| g.diameter_a),
-            Parameter::DiameterB => grain(|g| g.diameter_b),
-            Parameter::DensityA => grain(|g| g.density_a),
-            Parameter::DensityB => grain(|g| g.density_b),
-            Parameter::Depth => grain(|g| g.depth),
-        }
-    }
-
-    /// Sets the parameter's field of `physics` to `value` (unchecked: validate the scene after);
-    /// nothing for a field of `[grains]` that it does not give.
-    pub fn set(self, physics: &mut Physics, value: f64) {
-        let field = match (self, physics.grains.as_mut()) {
-            (Parameter::SlopeDeg, _) => &mut physics.slope_deg,
-            (Parameter::Restitution, _) => &mut physics.restitution,
-            (Parameter::Alpha, _) => &mut physics.alpha,
-            (Parameter::SizeRatio, _) => &mut physics.size_ratio,
-            (Parameter::MassRatio, _) => &mut physics.mass_ratio,
-            (Parameter::DepthRatio, _) => &mut physics.depth_ratio,
-            (Parameter::MaxConcentration, _) => &mut physics.max_concentration,
-            (Parameter::MeanX, _) => &mut physics.mean_x,
-            (Parameter::SlipVelocity, _) => &mut physics.slip_velocity,
-            (Parameter::DiameterA, Some(g)) => &mut g.diameter_a,
-            (Parameter::DiameterB, Some(g)) => &mut g.diameter_b,
-            (Parameter::DensityA, Some(g)) => &mut g.density_a,
-            (Parameter::DensityB, Some(g)) => &mut g.density_b,
-            (Parameter::Depth, Some(g)) => &mut g.depth,
-            (_, None) => return,
-        };
-        *field = value;
-    }
-
-    /// The range scene validation allows for the parameter's field.
-    pub fn range(self) -> FieldRange {
-        match self {
-            Parameter::SlopeDeg => scene::SLOPE_DEG_RANGE,
-            Parameter::Restitution => scene::RESTITUTION_RANGE,
-            Parameter::SizeRatio => scene::SIZE_RATIO_BOUNDS,
-            Parameter::MaxConcentration => scene::MAX_CONCENTRATION_RANGE,
-            Parameter::MeanX => scene::MEAN_X_RANGE,
-            Parameter::SlipVelocity => (Unbounded, Unbounded),
-            _ => scene::POSITIVE,
-        }
-    }
-
     /// The inputs of `physics` as dual numbers whose derivative part is d/dθ for this θ: the
     /// field itself, or for a field of `[grains]` the three ratios that follow from it
     /// (docs/model.md §10), or nothing for `slip_velocity`. `physics` has its ratios from its
@@ -205,17 +59,10 @@ impl Parameter {
             depth_ratio: Dual64::from(x.depth_ratio),
             mean_x: Dual64::from(x.mean_x),
         };
-        let field = match self {
-            Parameter::SlopeDeg => &mut seeded.slope_deg,
-            Parameter::Restitution => &mut seeded.restitution,
-            Parameter::Alpha => &mut seeded.alpha,
-            Parameter::SizeRatio => &mut seeded.size_ratio,
-            Parameter::MassRatio => &mut seeded.mass_ratio,
-            Parameter::DepthRatio => &mut seeded.depth_ratio,
-            Parameter::MaxConcentration => &mut seeded.max_concentration,
-            Parameter::MeanX => &mut seeded.mean_x,
-            Parameter::SlipVelocity => return seeded,
-            _ => {
+        match self.field().place {
+            Place::Physics { input: Some(input), .. } => input(&mut seeded).eps = 1.0,
+            Place::Physics { input: None, .. } => {}
+            Place::Grains { .. } => {
                 if let Some(g) = physics.grains {
                     let [da, db, ra, rb, h] = self.seeded_grains(&g);
                     // As Grains::size_ratio, mass_ratio and depth_ratio compute them.
@@ -223,10 +70,8 @@ impl Parameter {
                     seeded.mass_ratio = ra / rb * (da / db).powi(3);
                     seeded.depth_ratio = h / ((da + db) * 0.5);
                 }
-                return seeded;
             }
-        };
-        field.eps = 1.0;
+        }
         seeded
     }
 
@@ -249,17 +94,6 @@ impl Parameter {
         let [da, db, ..] = self.seeded_grains(&g);
         Some(((da + db) * 0.5 / g.gravity).sqrt())
     }
-
-    /// The allowed keys, comma-separated, for messages.
-    pub fn allowed() -> String {
-        Parameter::ALL.map(Parameter::key).join(", ")
-    }
-}
-
-impl fmt::Display for Parameter {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.key())
-    }
 }
 
 /// The first parameter that `params` lists a second time, if any: each parameter is one
@@ -267,19 +101,6 @@ impl fmt::Display for Parameter {
 /// a repeat).
 pub fn repeated(params: &[Parameter]) -> Option<Parameter> {
     params.iter().enumerate().find_map(|(k, p)| params[..k].contains(p).then_some(*p))
-}
-
-/// A key that names no [`Parameter`].
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown parameter `{}`: allowed {allowed}", crate::text::echo(&self.0), allowed = Parameter::allowed())]
-pub struct UnknownParameter(pub String);
-
-impl FromStr for Parameter {
-    type Err = UnknownParameter;
-
-    fn from_str(key: &str) -> Result<Self, Self::Err> {
-        Parameter::ALL.into_iter().find(|p| p.key() == key).ok_or_else(|| UnknownParameter(key.to_string()))
-    }
 }
 
 /// A scalar result Q of a run with its derivatives dQ/dθ_j, one per parameter of

@@ -3,14 +3,17 @@
 //! Every default is given where its field is defined. A scene is validated as a whole
 //! before anything runs; nothing is clamped silently.
 
+mod fields;
 mod validate;
 
+pub use fields::{Parameter, UnknownParameter};
 pub use validate::{
-    FieldRange, SceneError, Scope, GRAIN_RANGE, MAX_CELLS, MAX_CONCENTRATION_RANGE, MAX_DENSE_CELLS, MAX_HORIZON,
-    MAX_OUTPUTS, MAX_PROFILE_VALUES, MAX_QUADRATURE_RATE, MAX_SLIP_VELOCITY, MEAN_X_MARGIN, MEAN_X_RANGE, MIN_TIME,
-    POSITIVE, RESTITUTION_RANGE, SIZE_RATIO_BOUNDS, SIZE_RATIO_RANGE, SLIP_VELOCITY_RANGE, SLOPE_DEG_RANGE,
+    FieldRange, SceneError, Scope, GRAIN_BOUNDS, GRAIN_RANGE, MAX_CELLS, MAX_CONCENTRATION_RANGE, MAX_DENSE_CELLS,
+    MAX_HORIZON, MAX_OUTPUTS, MAX_PROFILE_VALUES, MAX_QUADRATURE_RATE, MAX_SLIP_VELOCITY, MEAN_X_MARGIN, MEAN_X_RANGE,
+    MIN_TIME, POSITIVE, RESTITUTION_RANGE, SIZE_RATIO_BOUNDS, SIZE_RATIO_RANGE, SLIP_VELOCITY_RANGE, SLOPE_DEG_RANGE,
 };
 
+pub(crate) use fields::Place;
 pub(crate) use validate::number;
 
 use crate::discretise::{Grid, MIN_CELL_WIDTH};

@@ -11,6 +11,7 @@
 //! A scene is validated for what the command computes ([`Scope`]): a steady state has no
 //! times, no solver and no profiles held over time.
 
+use super::fields::{Field, Place, Scale};
 use super::{CellSpacing, ProfileOutput, Scene};
 use crate::discretise::{Grid, MIN_CELL_WIDTH};
 use crate::model::{Evolution, Grains, Numbers, NumericLimit, Physics};
@@ -200,6 +201,11 @@ fn within(field: &'static str, v: f64, bounds: (Bound<f64>, Bound<f64>)) -> Resu
     if v.is_finite() && bounds.contains(&v) {
         return Ok(());
     }
+    Err(range(field, v, format!("a finite number in {}", interval(bounds))))
+}
+
+/// `bounds` as an interval, "[lo, hi)" say.
+fn interval(bounds: (Bound<f64>, Bound<f64>)) -> String {
     let lo = match bounds.0 {
         Included(lo) => format!("[{}", number(lo)),
         Excluded(lo) => format!("({}", number(lo)),
@@ -210,7 +216,7 @@ fn within(field: &'static str, v: f64, bounds: (Bound<f64>, Bound<f64>)) -> Resu
         Excluded(hi) => format!("{})", number(hi)),
         Unbounded => "∞)".into(),
     };
-    Err(range(field, v, format!("a finite number in {lo}, {hi}")))
+    format!("{lo}, {hi}")
 }
 
 fn positive(field: &'static str, v: f64) -> Result<(), SceneError> {
@@ -234,6 +240,8 @@ pub const SIZE_RATIO_BOUNDS: FieldRange = (Included(SIZE_RATIO_RANGE[0]), Includ
 pub const SLIP_VELOCITY_RANGE: FieldRange = (Included(-MAX_SLIP_VELOCITY), Included(MAX_SLIP_VELOCITY));
 /// `mean_x`: |X̄| ≤ ½ − [`MEAN_X_MARGIN`].
 pub const MEAN_X_RANGE: FieldRange = (Included(MEAN_X_MARGIN - 0.5), Included(0.5 - MEAN_X_MARGIN));
+/// Every field of `[grains]`: [`GRAIN_RANGE`].
+pub const GRAIN_BOUNDS: FieldRange = (Included(GRAIN_RANGE[0]), Included(GRAIN_RANGE[1]));
 
 impl Scene {
     /// Checks every field, then the quantities derived from several of them, for a time
@@ -327,28 +335,31 @@ impl Scene {
         Ok(())
     }
 
+    /// Every numeric field of the physics against its range: those of `[grains]` when it is
+    /// given, else the ratios it would give.
     fn validate_physics_fields(&self) -> Result<(), SceneError> {
         let p = &self.physics;
-        within("slope_deg", p.slope_deg, SLOPE_DEG_RANGE)?;
-        within("restitution", p.restitution, RESTITUTION_RANGE)?;
-        within("max_concentration", p.max_concentration, MAX_CONCENTRATION_RANGE)?;
-        within("alpha", p.alpha, POSITIVE)?;
-        match &p.grains {
-            None => {
-                within("size_ratio", p.size_ratio, SIZE_RATIO_BOUNDS)?;
-                within("mass_ratio", p.mass_ratio, POSITIVE)?;
-                within("depth_ratio", p.depth_ratio, POSITIVE)?;
+        let given = p.grains.is_some();
+        for field in Field::all() {
+            let v = field.get(p);
+            match field.place {
+                Place::Physics { .. } if given && field.from_grains.is_some() => {}
+                Place::Physics { .. } => within(field.key, v, field.range)?,
+                Place::Grains { unit, .. } if given && !(v.is_finite() && field.range.contains(&v)) => {
+                    return Err(range(field.key, v, format!("a number in {} {unit}", interval(field.range))));
+                }
+                Place::Grains { .. } => {}
             }
-            Some(g) => validate_grains(g)?,
         }
-        within("slip_velocity", p.slip_velocity, SLIP_VELOCITY_RANGE)?;
+        if let Some(g) = &p.grains {
+            validate_grain_ratios(g)?;
+        }
         if p.evolution == Evolution::Downstream && p.slip_velocity < 0.0 {
             let allowed = format!(
                 "[0, {MAX_SLIP_VELOCITY:e}] with evolution = \"downstream\": every height must move downstream"
             );
             return Err(range("slip_velocity", p.slip_velocity, allowed));
         }
-        within("mean_x", p.mean_x, MEAN_X_RANGE)?;
         let [zb, zt] = self.domain();
         within("domain", zb, (Included(0.0), Excluded(1.0)))?;
         within("domain", zt, (Excluded(0.0), Included(1.0)))?;
@@ -546,21 +557,9 @@ fn dense_cells(cells: usize) -> SceneError {
     )
 }
 
-/// Each field of `[grains]`, and the ratios they give against the ranges of the ratio fields,
+/// The ratios that the fields of `[grains]` give against the ranges of the ratio fields,
 /// reported on the grain field that sets each ratio, in metres and kg/m³.
-fn validate_grains(g: &Grains) -> Result<(), SceneError> {
-    for (field, v, unit) in [
-        ("grains.diameter_a", g.diameter_a, "m"),
-        ("grains.diameter_b", g.diameter_b, "m"),
-        ("grains.density_a", g.density_a, "kg/m³"),
-        ("grains.density_b", g.density_b, "kg/m³"),
-        ("grains.depth", g.depth, "m"),
-        ("grains.gravity", g.gravity, "m/s²"),
-    ] {
-        if !(GRAIN_RANGE[0]..=GRAIN_RANGE[1]).contains(&v) {
-            return Err(range(field, v, format!("a number in [{:e}, {:e}] {unit}", GRAIN_RANGE[0], GRAIN_RANGE[1])));
-        }
-    }
+fn validate_grain_ratios(g: &Grains) -> Result<(), SceneError> {
     let [lo, hi] = SIZE_RATIO_RANGE.map(|r| r * g.diameter_b);
     if !(lo..=hi).contains(&g.diameter_a) {
         return Err(range(
@@ -602,11 +601,9 @@ const TIME_FLOOR: &str = "below which CVODE's and ARKODE's products of times and
 /// [`NumericLimit::fields`] that, alone reset to its default, clears every limit, with the
 /// range of that field that works when the others are as given.
 fn blame(physics: &Physics, limit: &NumericLimit) -> SceneError {
-    let grains = |f: &&'static str| match (physics.grains.is_some(), *f) {
-        (true, "size_ratio") => "grains.diameter_a",
-        (true, "mass_ratio") => "grains.density_a",
-        (true, "depth_ratio") => "grains.depth",
-        (_, f) => f,
+    let grains = |f: &&'static str| match (physics.grains, Field::of_key(f).and_then(|k| k.from_grains)) {
+        (Some(_), Some(grain)) => grain,
+        _ => *f,
     };
     let fields: Vec<&'static str> = limit.fields().iter().map(grains).collect();
     let changed = |name: &&str| read(physics, name) != read(&default_of(physics, name), name);
@@ -626,7 +623,7 @@ fn blame(physics: &Physics, limit: &NumericLimit) -> SceneError {
         };
     };
     let default = default_of(physics, field);
-    let allowed = match knob(field) {
+    let allowed = match Field::of_key(field) {
         Some(k) => format!("{} with the other fields as given", k.working_range(physics, &default)),
         None => format!("values like its default, {}, with the other fields as given", read(&default, field)),
     };
@@ -652,8 +649,8 @@ fn default_of(physics: &Physics, field: &str) -> Physics {
 
 /// A top-level field, as the scene writes it.
 fn read(p: &Physics, field: &str) -> String {
-    match (knob(field), field) {
-        (Some(k), _) => (k.get)(p).shown(),
+    match (Field::of_key(field), field) {
+        (Some(k), _) => k.get(p).shown(),
         (None, "domain") => p.domain().shown(),
         (None, "coefficients") => p.coefficients.name().shown(),
         (None, _) => p.model.name().shown(),
@@ -662,88 +659,39 @@ fn read(p: &Physics, field: &str) -> String {
 
 /// Sets one top-level field of `p` to its value in `default`.
 fn reset(p: &mut Physics, field: &str, default: &Physics) {
-    match (knob(field), field) {
-        (Some(k), _) => (k.set)(p, (k.get)(default)),
+    match (Field::of_key(field), field) {
+        (Some(k), _) => k.set_resolved(p, k.get(default)),
         (None, "domain") => p.domain = default.domain,
         (None, "coefficients") => p.coefficients = default.coefficients,
         (None, _) => p.model = default.model,
     }
 }
 
-/// A numeric top-level field: how to read and set it, its bounds, and whether its range is
-/// searched on a log scale.
-struct Knob {
-    get: fn(&Physics) -> f64,
-    set: fn(&mut Physics, f64),
-    lo: Bound<f64>,
-    hi: Bound<f64>,
-    log: bool,
-}
-
-const GRAIN_LO: Bound<f64> = Included(GRAIN_RANGE[0]);
-const GRAIN_HI: Bound<f64> = Included(GRAIN_RANGE[1]);
-
 /// Bisection steps for each end of a working range: a relative 10⁻⁵ of the searched span.
 const RANGE_STEPS: usize = 40;
 
-fn knob(field: &str) -> Option<Knob> {
-    let k = |get, set, lo, hi, log| Some(Knob { get, set, lo, hi, log });
-    match field {
-        "slope_deg" => k(|p| p.slope_deg, |p, v| p.slope_deg = v, Excluded(0.0), Excluded(90.0), false),
-        "restitution" => k(|p| p.restitution, |p, v| p.restitution = v, Excluded(0.0), Excluded(1.0), false),
-        "max_concentration" => {
-            k(|p| p.max_concentration, |p, v| p.max_concentration = v, Excluded(0.49), Included(0.7405), false)
+/// What blame needs of a field: the range of it that works.
+impl Field {
+    /// Sets the field, and for a field of `[grains]` the ratios that follow from the grains.
+    fn set_resolved(&self, p: &mut Physics, v: f64) {
+        self.set(p, v);
+        if self.of_grains() {
+            *p = p.with_grains();
         }
-        "alpha" => k(|p| p.alpha, |p, v| p.alpha = v, Excluded(0.0), Unbounded, true),
-        "size_ratio" => k(
-            |p| p.size_ratio,
-            |p, v| p.size_ratio = v,
-            Included(SIZE_RATIO_RANGE[0]),
-            Included(SIZE_RATIO_RANGE[1]),
-            true,
-        ),
-        "mass_ratio" => k(|p| p.mass_ratio, |p, v| p.mass_ratio = v, Excluded(0.0), Unbounded, true),
-        "depth_ratio" => k(|p| p.depth_ratio, |p, v| p.depth_ratio = v, Excluded(0.0), Unbounded, true),
-        "grains.diameter_a" => {
-            k(|p| grain(p, |g| g.diameter_a), |p, v| set_grain(p, |g| g.diameter_a = v), GRAIN_LO, GRAIN_HI, true)
-        }
-        "grains.density_a" => {
-            k(|p| grain(p, |g| g.density_a), |p, v| set_grain(p, |g| g.density_a = v), GRAIN_LO, GRAIN_HI, true)
-        }
-        "grains.depth" => k(|p| grain(p, |g| g.depth), |p, v| set_grain(p, |g| g.depth = v), GRAIN_LO, GRAIN_HI, true),
-        "mean_x" => {
-            k(|p| p.mean_x, |p, v| p.mean_x = v, Included(MEAN_X_MARGIN - 0.5), Included(0.5 - MEAN_X_MARGIN), false)
-        }
-        _ => None,
     }
-}
 
-/// A field of `[grains]`; NaN without grains (the grain knobs are only used with them).
-fn grain(p: &Physics, get: impl Fn(&Grains) -> f64) -> f64 {
-    p.grains.as_ref().map_or(f64::NAN, get)
-}
-
-/// Sets a field of `[grains]` and the ratios that follow from the grains.
-fn set_grain(p: &mut Physics, set: impl Fn(&mut Grains)) {
-    if let Some(g) = p.grains.as_mut() {
-        set(g);
-    }
-    *p = p.with_grains();
-}
-
-impl Knob {
     /// "[lo, hi]": the values around `default`'s (which clears every limit) for which
     /// `physics`, with only this field changed, still does.
     fn working_range(&self, physics: &Physics, default: &Physics) -> String {
-        let d = (self.get)(default);
-        let lo = self.end(physics, d, self.lo, -1.0);
-        let hi = self.end(physics, d, self.hi, 1.0);
+        let d = self.get(default);
+        let lo = self.end(physics, d, self.range.0, -1.0);
+        let hi = self.end(physics, d, self.range.1, 1.0);
         format!("{lo}, {hi}")
     }
 
     fn passes(&self, physics: &Physics, v: f64) -> bool {
         let mut p = *physics;
-        (self.set)(&mut p, v);
+        self.set_resolved(&mut p, v);
         p.numbers().is_ok()
     }
 
@@ -751,9 +699,10 @@ impl Knob {
     /// its bracket: the field's own bound if the value just inside it passes, else the
     /// bisected edge, rounded to the fewest digits that still pass.
     fn end(&self, physics: &Physics, d: f64, bound: Bound<f64>, sign: f64) -> String {
+        let log = self.scale == Scale::Log;
         let far = match bound {
             Included(b) => b,
-            Excluded(b) if b == 0.0 && self.log => 1e-300,
+            Excluded(b) if b == 0.0 && log => 1e-300,
             Excluded(b) => b - sign * 1e-9 * b.abs().max(1.0),
             Unbounded => 1e300f64.powf(sign),
         };
@@ -766,7 +715,7 @@ impl Knob {
                 Unbounded => bracketed(if sign < 0.0 { "−∞" } else { "∞" }.into(), open),
             };
         }
-        let (to, from) = (|t: f64| if self.log { t.exp() } else { t }, |v: f64| if self.log { v.ln() } else { v });
+        let (to, from) = (|t: f64| if log { t.exp() } else { t }, |v: f64| if log { v.ln() } else { v });
         let (mut pass, mut fail) = (from(d), from(far));
         for _ in 0..RANGE_STEPS {
             let mid = 0.5 * (pass + fail);
