@@ -1561,6 +1561,17 @@ mod tests {
         assert_eq!(bounds(Parameter::MaxConcentration).1, 0.7405);
     }
 
+    /// A fit keeps every parameter in the range scene validation allows, the grains' and the
+    /// slip velocity's too.
+    #[test]
+    fn bounds_are_the_ranges_validation_allows() {
+        for p in [Parameter::DiameterA, Parameter::DensityB, Parameter::Depth] {
+            assert_eq!(bounds(p), (1e-50, 1e50), "{p}");
+        }
+        assert_eq!(bounds(Parameter::SlipVelocity), (-1e6, 1e6));
+        assert_eq!(bounds(Parameter::MeanX), (1e-6 - 0.5, 0.5 - 1e-6));
+    }
+
     #[test]
     fn data_outside_the_scene_is_refused_by_row_and_column() {
         let mut scene = Scene::default();

@@ -13,7 +13,6 @@ use crate::model::{Grains, Inputs, Physics};
 use num_dual::Dual64;
 use serde::{Deserialize, Serialize};
 use std::fmt;
-use std::ops::Bound::Unbounded;
 use std::str::FromStr;
 
 /// A parameter of the physics that sensitivities can be taken with respect to and fits can
@@ -252,14 +251,9 @@ impl Parameter {
         self.field().set(physics, value)
     }
 
-    /// The range fits keep the parameter in: scene validation's for its field, but positive for a
-    /// field of `[grains]` and unbounded for `slip_velocity`.
+    /// The range scene validation allows for the parameter's field.
     pub fn range(self) -> FieldRange {
-        match self {
-            Parameter::SlipVelocity => (Unbounded, Unbounded),
-            p if p.of_grains() => POSITIVE,
-            p => p.field().range,
-        }
+        self.field().range
     }
 
     /// The allowed keys, comma-separated, for messages.
