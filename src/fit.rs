@@ -1160,8 +1160,7 @@ pub fn fit(problem: &FitProblem, options: &FitOptions, interrupt: Option<&Atomic
     }
     // With [grains] the three ratios are derived from the grains on every run, so a fitted
     // ratio would never reach the model.
-    let derived = [Parameter::SizeRatio, Parameter::MassRatio, Parameter::DepthRatio];
-    if let Some(p) = free.iter().find(|p| problem.scene.physics.grains.is_some() && derived.contains(p)) {
+    if let Some(p) = free.iter().find(|p| problem.scene.physics.grains.is_some() && p.field().from_grains.is_some()) {
         return Err(FitError::Free(format!(
             "{p} follows from the scene's [grains]: fit it in a scene that gives the ratios instead"
         )));
@@ -1569,6 +1568,17 @@ mod tests {
         let (lo, hi) = bounds(Parameter::Alpha);
         assert!(lo > 0.0 && hi == f64::INFINITY);
         assert_eq!(bounds(Parameter::MaxConcentration).1, 0.7405);
+    }
+
+    /// A fit keeps every parameter in the range scene validation allows, the grains' and the
+    /// slip velocity's too.
+    #[test]
+    fn bounds_are_the_ranges_validation_allows() {
+        for p in [Parameter::DiameterA, Parameter::DensityB, Parameter::Depth] {
+            assert_eq!(bounds(p), (1e-50, 1e50), "{p}");
+        }
+        assert_eq!(bounds(Parameter::SlipVelocity), (-1e6, 1e6));
+        assert_eq!(bounds(Parameter::MeanX), (1e-6 - 0.5, 0.5 - 1e-6));
     }
 
     #[test]
