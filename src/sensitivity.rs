@@ -232,7 +232,7 @@ pub(crate) fn integrate(
     let physics = &prepared.scene.physics;
     let op = &prepared.layer.op;
     let chain = Chain::new(physics, params);
-    let sensitive = Sensitive::new(prepared, op, &chain);
+    let sensitive = SensitivityEquations::new(prepared, op, &chain);
     let mut collector = Collector { records: Vec::new(), pending_output: false, outer: context.observer };
     let inner = Context { observer: &mut collector, interrupt: context.interrupt };
     let (solution, failure) = run::integrate(prepared, Some(&sensitive), inner);
@@ -310,7 +310,7 @@ impl Chain {
     }
 
     /// Replaces each record's integrated sensitivities by the parameters' own.
-    fn expand(&self, records: &mut [Record], op: &FiniteVolume) {
+    fn expand(&self, records: &mut [Snapshot], op: &FiniteVolume) {
         let at = |b: Base| self.bases.iter().position(|&x| x == b);
         let terms = [(at(Base::K), &self.dk), (at(Base::MeanX), &self.dmean), (at(Base::Shear), &self.dshear)];
         let terms: Vec<(usize, &Vec<f64>)> =
@@ -337,7 +337,7 @@ impl Chain {
 }
 
 /// The scene's operator with the forward sensitivity equations of a [`Chain`]'s bases.
-struct Sensitive<'a> {
+struct SensitivityEquations<'a> {
     op: &'a FiniteVolume,
     /// Per base, ∂f/∂θ_j.
     derivatives: Vec<Derivative>,
@@ -359,7 +359,7 @@ enum Derivative {
     Zero,
 }
 
-impl<'a> Sensitive<'a> {
+impl<'a> SensitivityEquations<'a> {
     fn new(prepared: &Prepared, op: &'a FiniteVolume, chain: &Chain) -> Self {
         let physics = &prepared.scene.physics;
         let carrier = physics.carrier(&prepared.coefficients);
@@ -386,11 +386,11 @@ impl<'a> Sensitive<'a> {
             });
         }
         let band = RefCell::new(Tridiagonal::new(op.len()));
-        Sensitive { op, derivatives, initial, scales, band }
+        SensitivityEquations { op, derivatives, initial, scales, band }
     }
 }
 
-impl Sensitivity for Sensitive<'_> {
+impl Sensitivity for SensitivityEquations<'_> {
     fn count(&self) -> usize {
         self.derivatives.len()
     }
@@ -461,7 +461,7 @@ impl BandSink for Tridiagonal {
 }
 
 /// The state and sensitivities at one output or event.
-struct Record {
+struct Snapshot {
     t: f64,
     x: Vec<f64>,
     s: Vec<Vec<f64>>,
@@ -470,7 +470,7 @@ struct Record {
 
 /// Records every time the run reports, outputs and events, and passes it all on to `outer`.
 struct Collector<'a> {
-    records: Vec<Record>,
+    records: Vec<Snapshot>,
     pending_output: bool,
     outer: &'a mut dyn Observer,
 }
@@ -492,7 +492,7 @@ impl Observer for Collector<'_> {
     fn reached(&mut self, integ: &dyn Integrator) {
         let s = (0..).map_while(|j| integ.sensitivity(j).map(<[f64]>::to_vec)).collect();
         let output = std::mem::take(&mut self.pending_output);
-        self.records.push(Record { t: integ.time(), x: integ.state().to_vec(), s, output });
+        self.records.push(Snapshot { t: integ.time(), x: integ.state().to_vec(), s, output });
         self.outer.reached(integ);
     }
 }
@@ -587,14 +587,14 @@ impl<'a> Derive<'a> {
     }
 
     /// The centroids with their derivatives along θ_j at a record.
-    fn centroids(&self, j: usize, r: &Record) -> Centroids<Dual64> {
+    fn centroids(&self, j: usize, r: &Snapshot) -> Centroids<Dual64> {
         let (z, widths) = self.grid();
         let s = &self.seeded[j];
         centroids(&duals(&r.x, &r.s[j]), z, widths, &s.conc, s.inputs.size_ratio)
     }
 
     /// The centroids with their rates dz/dτ at a record.
-    fn rates(&self, r: &Record) -> Centroids<Dual64> {
+    fn rates(&self, r: &Snapshot) -> Centroids<Dual64> {
         let (z, widths) = self.grid();
         let mut f = vec![0.0; r.x.len()];
         // A state CVODE accepted is finite, so its right-hand side is too.
@@ -610,7 +610,7 @@ impl<'a> Derive<'a> {
     }
 
     /// dt_p/dθ_j at the record of t_p.
-    fn progress_time(&self, r: &Record) -> Vec<f64> {
+    fn progress_time(&self, r: &Snapshot) -> Vec<f64> {
         let rate = self.rates(r).z_a.eps;
         (0..self.params.len())
             .map(|j| {
@@ -622,7 +622,7 @@ impl<'a> Derive<'a> {
     }
 
     /// dτ_stop/dθ_j: the stop moves with θ when it is an event.
-    fn stop_time(&self, stop: &Record, t_progress: &[ProgressSensitivity]) -> Vec<f64> {
+    fn stop_time(&self, stop: &Snapshot, t_progress: &[ProgressSensitivity]) -> Vec<f64> {
         let m = self.params.len();
         match self.stop {
             StopReason::Progress { level } => {
@@ -647,16 +647,16 @@ impl<'a> Derive<'a> {
         }
     }
 
-    fn all(self, mut records: Vec<Record>, solution: &Solution) -> Sensitivities {
+    fn all(self, mut records: Vec<Snapshot>, solution: &Solution) -> Sensitivities {
         let m = self.params.len();
         let theta: Vec<f64> = self.params.iter().map(|p| p.value(&solution.scene.physics)).collect();
         if records.is_empty() {
             // The run started at the steady state and never stepped.
             let x = solution.final_state.to_vec();
             let s = self.seeded.iter().map(|s| vec![s.inputs.mean_x.eps; x.len()]).collect();
-            records.push(Record { t: solution.tau_end, x, s, output: true });
+            records.push(Snapshot { t: solution.tau_end, x, s, output: true });
         }
-        let outputs: Vec<&Record> = records.iter().filter(|r| r.output).collect();
+        let outputs: Vec<&Snapshot> = records.iter().filter(|r| r.output).collect();
         let n = solution.z.len();
         let tau = Array1::from_iter(outputs.iter().map(|r| r.t));
         let dx = (0..m)
