@@ -94,7 +94,8 @@ python_tests() {
     build_wheel
     local venv=target/python-venv
     "$venv/bin/pip" install --quiet --disable-pip-version-check --force-reinstall --no-deps dist/grainsort-*.whl
-    "$venv/bin/python" -m pytest -q python/tests
+    # The tests that check Python against the command line find it here (cargo test built it).
+    GRAINSORT=$PWD/target/debug/grainsort "$venv/bin/python" -m pytest -q python/tests
     # The API reference from the docstrings and the .pyi, as `cargo doc` is for Rust: any warning fails.
     rm -rf target/python-doc
     "$venv/bin/python" -W error -m pdoc --docformat restructuredtext -o target/python-doc grainsort

@@ -168,7 +168,39 @@ pub struct Sensitivities {
     pub final_separation: Derivatives,
 }
 
+/// A quantity's derivative and elasticity with respect to one parameter.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Partial {
+    /// dQ/dθ.
+    pub derivative: f64,
+    /// ∂ln Q/∂ln θ, `None` where it is undefined.
+    pub elasticity: Option<f64>,
+}
+
+/// The partials of one quantity, by parameter in the order of [`Sensitivities::params`]:
+/// [`Sensitivities::by_param`]. Serialises as the map `{param: {"derivative", "elasticity"}}`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ByParam(pub Vec<(Parameter, Partial)>);
+
+impl Serialize for ByParam {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.collect_map(self.0.iter().map(|(p, partial)| (p.key(), partial)))
+    }
+}
+
 impl Sensitivities {
+    /// The partials of the quantity `q` (one of this run's), by parameter.
+    pub fn by_param(&self, q: &Derivatives) -> ByParam {
+        let partials = q.derivative.iter().zip(&q.elasticity);
+        ByParam(
+            self.params
+                .iter()
+                .zip(partials)
+                .map(|(&p, (&derivative, &elasticity))| (p, Partial { derivative, elasticity }))
+                .collect(),
+        )
+    }
+
     /// The sensitivities of t_p at `level`, if the run reached it (levels matched as in
     /// [`Solution::time_to_progress`]).
     pub fn time_to_progress(&self, level: f64) -> Option<&Derivatives> {

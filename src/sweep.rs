@@ -402,6 +402,19 @@ impl Keyed<'_> {
         self.total
     }
 
+    /// Of `records`, those of the shard's scenes, one per scene (the newest), in the order of
+    /// this sweep's product (a record written by another sweep keeps that sweep's index).
+    pub fn select(&self, records: Vec<Record>) -> Vec<Record> {
+        let position: HashMap<u64, usize> = self.keys.iter().enumerate().map(|(j, &k)| (k, j)).collect();
+        let own = records.into_iter().filter(|r| parse_key(&r.key).is_some_and(|k| position.contains_key(&k)));
+        let mut own: Vec<(usize, Record)> = join([own.collect()])
+            .into_iter()
+            .filter_map(|(_, r)| parse_key(&r.key).and_then(|k| position.get(&k)).map(|&j| (j, r)))
+            .collect();
+        own.sort_by_key(|(j, _)| *j);
+        own.into_iter().map(|(_, r)| r).collect()
+    }
+
     /// What is left to run, given the records already `done` (those that are failures run again
     /// with `retry_failed`). A record belongs to the sweep when its key is a scene's; the other
     /// shards' scenes are keyed only while some record has not been found among the shard's.

@@ -3,20 +3,19 @@
 //! during every solve, Ctrl-C honoured, and the library's errors as Python exceptions.
 
 mod convert;
-mod executor;
 mod release;
 mod results;
+mod sweep;
 
 use convert::Refused;
 use grainsort::fit::{FitError, FitOptions, FitProblem};
-use grainsort::scene::{apply_overrides, Scope};
-use grainsort::sweep::{run_with, Record, Sweep, SweepError, MAX_JOBS};
+use grainsort::scene::Scope;
 use grainsort::{steady_state, AccuracyReport, Error, EstimateFailure, FailureRecord, Mode, Outcome, Parameter, Scene};
 use pyo3::create_exception;
-use pyo3::exceptions::{PyBaseException, PyRuntimeError, PyTypeError, PyValueError};
+use pyo3::exceptions::{PyBaseException, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyBool, PyDict, PyInt, PyList, PyString, PyTuple};
-use release::{released, Interrupt};
+use pyo3::types::{PyDict, PyList, PyString, PyTuple};
+use release::released;
 use results::{to_python, Run, Sensitivity, Steady};
 use std::path::PathBuf;
 
@@ -151,21 +150,6 @@ fn returned(py: Python<'_>, mut outcome: Outcome) -> PyResult<Run> {
     }))
 }
 
-/// `jobs`: None for one thread per core, else an int in [1, MAX_JOBS] (the command line's rule).
-fn jobs_of(jobs: Option<&Bound<'_, PyAny>>) -> PyResult<Option<usize>> {
-    let Some(jobs) = jobs.filter(|j| !j.is_none()) else { return Ok(None) };
-    if jobs.is_instance_of::<PyBool>() || !jobs.is_instance_of::<PyInt>() {
-        return Err(PyTypeError::new_err(format!("jobs must be an int or None, not a {}", convert::kind(jobs))));
-    }
-    match jobs.extract::<i64>() {
-        Ok(n) if n >= 1 && n as u64 <= MAX_JOBS as u64 => Ok(Some(n as usize)),
-        _ => Err(PyValueError::new_err(format!(
-            "jobs = {} is out of range: give a number of threads in [1, {MAX_JOBS}], or None for one per core",
-            convert::shown(jobs)
-        ))),
-    }
-}
-
 /// A str (or, with `paths`, an os.PathLike) as a one-item list, or a list or tuple of them, of
 /// at most `most` items: `what` names the argument in errors.
 fn items_of<'py>(obj: &Bound<'py, PyAny>, what: &str, most: usize, paths: bool) -> PyResult<Vec<Bound<'py, PyAny>>> {
@@ -195,24 +179,6 @@ fn parameters_of(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<Parameter>>
             name.to_str()?.parse::<Parameter>().map_err(|e| bad(&e))
         })
         .collect()
-}
-
-/// Most scenes of one `grainsort.sweep`, which returns every record as a dict (about 4.4 kB each
-/// in Python, measured with tracemalloc): 4.4 GB at this size. The command line's `grainsort
-/// sweep` writes each record as it comes and runs up to the library's `MAX_SCENES`.
-const MAX_RETURNED: usize = 1_000_000;
-
-/// Refuses a sweep of more than [`MAX_RETURNED`] scenes, whose records would come back in memory.
-fn returnable(sweep: &Sweep) -> PyResult<()> {
-    let scenes = sweep.scenes().map_err(|e| SceneError::new_err(e.to_string()))?;
-    if scenes > MAX_RETURNED {
-        return Err(SceneError::new_err(format!(
-            "sweep axes {} give {scenes} scenes, more than the {MAX_RETURNED} grainsort.sweep returns in memory (about \
-             4.4 kB a record): run it with `grainsort sweep`, which writes each record as it comes, or split its axes",
-            sweep.counts()
-        )));
-    }
-    Ok(())
 }
 
 /// Most data files of one fit: each is read and held whole.
@@ -280,56 +246,6 @@ fn steady(py: Python<'_>, scene: Option<&Bound<'_, PyAny>>, overrides: Option<&B
         Ok(s) => Steady::new(py, s),
         Err(e) => Err(SceneError::new_err(e.to_string())),
     }
-}
-
-/// Run every scene of a parameter sweep, in parallel, and return one dict per scene.
-///
-/// `sweep` is a dict `{"base": {...scene...}, "axes": {"slope_deg": [20.0, 25.0], ...}}` or
-/// the path of a sweep TOML file, of at most 10⁶ scenes (they come back in memory, about 4.4 kB
-/// a record; the command line's `grainsort sweep` runs up to 10⁷). `overrides`
-/// (dotted keys, as for `simulate`) are applied to the base scene, so an axis over the same key
-/// still varies it. `jobs` is the number of threads, 1 to 4096 (default None: one per core), as
-/// the command line's `--jobs`. The dicts are the lines of the command line's results.jsonl, in
-/// the order of the product (the first axis varies slowest); a scene whose integrator failed
-/// has `status` "solver-failure" and its `failure` (a dict as summary.json's: `kind`, `flag`,
-/// `code`, `tau`, `step`, `message`), one found not computable (a non-finite result)
-/// "not-computable", one refused when its turn came (axis values invalid together)
-/// "invalid-scene", and the others still run. The scenes run in the library's sweep loop
-/// (`grainsort::sweep::run_with`), as the command line's do: before the first, the first scene
-/// and the last value of each axis are validated and every scene is keyed (a repeated scene is
-/// refused), about 5 µs of CPU a scene.
-///
-/// The GIL is released while the sweep is planned and its scenes run; Ctrl-C stops it within
-/// about 0.1 s.
-#[pyfunction]
-#[pyo3(signature = (sweep, *, jobs=None, overrides=None))]
-fn sweep<'py>(
-    py: Python<'py>,
-    sweep: &Bound<'py, PyAny>,
-    jobs: Option<&Bound<'py, PyAny>>,
-    overrides: Option<&Bound<'py, PyDict>>,
-) -> PyResult<Bound<'py, PyList>> {
-    let jobs = jobs_of(jobs)?;
-    let table = convert::sweep_table(sweep).map_err(refused)?;
-    let overrides = convert::overrides_of(overrides).map_err(refused)?;
-    let records = released(py, move |flag| -> PyResult<Vec<Record>> {
-        let bad = |e: SweepError| SceneError::new_err(e.to_string());
-        let mut sweep = Sweep::from_table(table).map_err(bad)?;
-        returnable(&sweep)?;
-        apply_overrides(&mut sweep.base, overrides.iter().map(|(k, v)| (k.as_str(), v.clone())))
-            .map_err(|e| SceneError::new_err(e.to_string()))?;
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(jobs.unwrap_or(0))
-            .build()
-            .map_err(|e| PyRuntimeError::new_err(format!("cannot start {} threads: {e}", jobs.unwrap_or(0))))?;
-        pool.install(|| {
-            let plan = sweep.plan(None, &[], false, Some(&flag)).map_err(bad)?;
-            let each = |point: &grainsort::sweep::Point, result| Record::new(point, &result);
-            let ran = run_with(&sweep, &plan.todo, Some(&flag), |_| Interrupt(flag.clone()), each).map_err(bad)?;
-            Ok(ran.results)
-        })
-    })??;
-    PyList::new(py, records.iter().map(|r| to_python(py, r)).collect::<PyResult<Vec<_>>>()?)
 }
 
 /// Run a scene with the forward sensitivities of its results with respect to `params`.
@@ -432,12 +348,12 @@ fn _panic_in_solver_thread(py: Python<'_>, message: &str) -> PyResult<()> {
 fn _grainsort(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(steady, m)?)?;
-    m.add_function(wrap_pyfunction!(sweep, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep::sweep, m)?)?;
     m.add_function(wrap_pyfunction!(sensitivity, m)?)?;
     m.add_function(wrap_pyfunction!(fit, m)?)?;
     m.add_function(wrap_pyfunction!(_panic_in_solver_thread, m)?)?;
-    m.add_function(wrap_pyfunction!(executor::_sweep_chunks, m)?)?;
-    m.add_function(wrap_pyfunction!(executor::_sweep_chunk, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep::_sweep_chunks, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep::_sweep_chunk, m)?)?;
     m.add_class::<Run>()?;
     m.add_class::<Steady>()?;
     m.add_class::<Sensitivity>()?;

@@ -7,7 +7,7 @@
 
 use grainsort::model::Evolution;
 use grainsort::ndarray::{self, Axis};
-use grainsort::output::{progress_key, sensitivity_record, SummaryFile};
+use grainsort::output::SummaryFile;
 use grainsort::run::Summary;
 use grainsort::{Failure, Outcome, Sensitivities, Solution, SteadyState};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyUntypedArrayMethods};
@@ -398,14 +398,15 @@ pub struct Sensitivity {
 impl Sensitivity {
     /// The Python view of `sens`.
     pub fn new(py: Python<'_>, solution: Solution, sens: Sensitivities) -> PyResult<Sensitivity> {
-        let evolution = solution.scene.physics.evolution;
-        let record = sensitivity_record(&sens, evolution);
         let summary = Summary::of(&solution, None);
         let t_progress = PyDict::new(py);
         for p in &sens.t_progress {
-            let by_param = &record[progress_key(evolution)][p.level.to_string()];
-            t_progress.set_item(p.level, to_python(py, by_param)?)?;
+            t_progress.set_item(p.level, to_python(py, &sens.by_param(&p.tau))?)?;
         }
+        let final_centroids = PyDict::new(py);
+        final_centroids.set_item("z_a", to_python(py, &sens.by_param(&sens.final_z_a))?)?;
+        final_centroids.set_item("z_b", to_python(py, &sens.by_param(&sens.final_z_b))?)?;
+        let final_separation = dict(py, &sens.by_param(&sens.final_separation))?;
         let views: Vec<_> = sens.dx.iter().map(|d| d.view()).collect();
         let dx = ndarray::stack(Axis(0), &views).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
         Ok(Sensitivity {
@@ -418,8 +419,8 @@ impl Sensitivity {
             dz_b: sens.dz_b.into_pyarray(py).unbind(),
             dprogress: sens.dprogress.map(|d| d.into_pyarray(py).unbind()),
             t_progress: t_progress.unbind(),
-            final_centroids: dict(py, &record["final_centroids"])?,
-            final_separation: dict(py, &record["final_separation"])?,
+            final_centroids: final_centroids.unbind(),
+            final_separation,
             run: Py::new(py, Run::with_summary(py, solution, summary)?)?,
         })
     }

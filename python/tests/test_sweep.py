@@ -1,5 +1,10 @@
 """grainsort.sweep: the records of results.jsonl, in product order, the same as single runs."""
 
+import concurrent.futures
+import json
+import os
+import subprocess
+
 import pytest
 
 import grainsort
@@ -117,3 +122,62 @@ def test_a_sweep_returned_in_memory_has_at_most_a_million_scenes():
 def test_a_repeated_scene_is_refused_naming_both():
     with pytest.raises(grainsort.SceneError, match=r"slope_deg = 20: .*the same scene as scene 0 \(slope_deg = 20.0\)"):
         grainsort.sweep({"axes": {"slope_deg": [20.0, 25.0, 20]}})
+
+
+SMALL = {"base": {"grid": {"cells": 30}, "time": {"end": 50.0}}, "axes": {"slope_deg": [24.0, 26.0]}}
+
+
+def test_a_sweep_into_a_directory_resumes_and_returns_every_record(tmp_path):
+    first = grainsort.sweep(SMALL, out=tmp_path)
+    lines = [json.loads(line) for line in (tmp_path / "results.jsonl").read_text().splitlines()]
+    assert sorted(lines, key=lambda r: r["index"]) == first
+    assert all((tmp_path / r["run_dir"] / "summary.json").is_file() for r in first)
+    assert [strip(r) for r in first] == [strip(r) for r in grainsort.sweep(SMALL)]
+    # Nothing left to run: the same records, finished when they first did.
+    assert grainsort.sweep(SMALL, out=tmp_path) == first
+    # A wider sweep runs only its new scene, and returns its own records, not the stranger's.
+    wider = {**SMALL, "axes": {"slope_deg": [26.0, 28.0]}}
+    records = grainsort.sweep(wider, out=str(tmp_path))
+    assert [r["parameters"]["slope_deg"] for r in records] == [26.0, 28.0]
+    assert records[0] == first[1]
+    assert len((tmp_path / "results.jsonl").read_text().splitlines()) == 3
+
+
+def test_failed_scenes_of_a_directory_run_again_only_when_asked(tmp_path):
+    failing = {"base": {"grid": {"cells": 40}, "solver": {"max_steps": 20}}, "axes": {"slope_deg": [25.0]}}
+    (before,) = grainsort.sweep(failing, out=tmp_path)
+    assert before["status"] == "solver-failure"
+    assert grainsort.sweep(failing, out=tmp_path) == [before]
+    (again,) = grainsort.sweep(failing, out=tmp_path, retry_failed=True)
+    assert again["status"] == "solver-failure" and again["finished"] > before["finished"]
+    assert len((tmp_path / "results.jsonl").read_text().splitlines()) == 1
+
+
+def test_a_damaged_directory_is_an_os_error_naming_the_line(tmp_path):
+    (tmp_path / "results.jsonl").write_text("{not a record}\n")
+    with pytest.raises(OSError, match=r"results.jsonl line 1: not a record"):
+        grainsort.sweep(SMALL, out=tmp_path)
+
+
+def test_out_and_retry_failed_need_each_other_and_no_executor(tmp_path):
+    with pytest.raises(ValueError, match="give out= too"):
+        grainsort.sweep(SMALL, retry_failed=True)
+    with concurrent.futures.ThreadPoolExecutor(1) as pool:
+        with pytest.raises(ValueError, match="leave executor out"):
+            grainsort.sweep(SMALL, out=tmp_path, executor=pool)
+
+
+@pytest.mark.skipif("GRAINSORT" not in os.environ, reason="GRAINSORT names no command-line binary")
+def test_python_and_the_command_line_resume_each_other(tmp_path):
+    path = tmp_path / "sweep.toml"
+    path.write_text("[base]\ngrid.cells = 30\ntime.end = 50.0\n[axes]\nslope_deg = [24.0, 26.0, 28.0]\n")
+    out = tmp_path / "out"
+    head = tmp_path / "head.toml"
+    head.write_text("[base]\ngrid.cells = 30\ntime.end = 50.0\n[axes]\nslope_deg = [24.0, 26.0]\n")
+    grainsort.sweep(head, out=out)
+    ran = subprocess.run([os.environ["GRAINSORT"], "sweep", str(path), "--out", str(out)],
+                         capture_output=True, text=True, timeout=120)
+    assert ran.returncode == 0, ran.stderr
+    assert "2 already done, 1 to run" in ran.stderr + ran.stdout
+    lines = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
+    assert grainsort.sweep(path, out=out) == sorted(lines, key=lambda r: r["index"])

@@ -10,6 +10,7 @@ mod compare;
 mod fit;
 mod results;
 mod sensitivity;
+mod sweep_dir;
 mod temporary;
 
 pub use compare::write_compare;
@@ -19,7 +20,8 @@ pub use plot::{plot_dir, Plotted};
 pub use results::{
     read_records, run_dir, write_merged, DirLock, MergeReport, Opened, Results, ResultsError, LOCK, RESULTS,
 };
-pub use sensitivity::{progress_key, sensitivity_record, write_sensitivity};
+pub use sensitivity::write_sensitivity;
+pub use sweep_dir::{Finished, Stored, SweepDir, SweepDirError};
 pub use temporary::{remove_stale, remove_temporaries};
 
 use crate::model::{Coefficients, Ratios};

@@ -10,39 +10,25 @@ use serde_json::{json, Map, Value};
 use std::io;
 use std::path::{Path, PathBuf};
 
-/// `{param: {"derivative": d, "elasticity": e}}` of one quantity.
-fn by_param(sens: &Sensitivities, q: &Derivatives) -> Value {
-    let entries = sens
-        .params
-        .iter()
-        .enumerate()
-        .map(|(j, p)| (p.key().to_string(), json!({"derivative": q.derivative[j], "elasticity": q.elasticity[j]})));
-    Value::Object(entries.collect::<Map<_, _>>())
-}
-
 /// What `sensitivity.json` holds: `params`, `values`, and `{param: {"derivative", "elasticity"}}`
 /// of each progress time (`t_progress`, by level; downstream `l_progress`, the sorting lengths),
 /// of the final centroids (`final_centroids`, `z_a` and `z_b`) and of the final separation
 /// (`final_separation`).
-pub fn sensitivity_record(sens: &Sensitivities, evolution: Evolution) -> Value {
+fn sensitivity_record(sens: &Sensitivities, evolution: Evolution) -> Value {
     let t_progress: Map<String, Value> =
-        sens.t_progress.iter().map(|p| (p.level.to_string(), by_param(sens, &p.tau))).collect();
+        sens.t_progress.iter().map(|p| (p.level.to_string(), json!(sens.by_param(&p.tau)))).collect();
     let mut record = json!({
         "params": sens.params.iter().map(|p| p.key()).collect::<Vec<_>>(),
         "values": sens.values,
-        "final_centroids": {"z_a": by_param(sens, &sens.final_z_a), "z_b": by_param(sens, &sens.final_z_b)},
-        "final_separation": by_param(sens, &sens.final_separation),
+        "final_centroids": {"z_a": sens.by_param(&sens.final_z_a), "z_b": sens.by_param(&sens.final_z_b)},
+        "final_separation": sens.by_param(&sens.final_separation),
     });
-    record[progress_key(evolution)] = Value::Object(t_progress);
-    record
-}
-
-/// The key of the progress figures' sensitivities: `t_progress`, or downstream `l_progress`.
-pub fn progress_key(evolution: Evolution) -> &'static str {
-    match evolution {
+    let key = match evolution {
         Evolution::Time => "t_progress",
         Evolution::Downstream => "l_progress",
-    }
+    };
+    record[key] = Value::Object(t_progress);
+    record
 }
 
 /// Writes the run's files (as [`super::write_run`]) with, for a run that completed,

@@ -233,8 +233,12 @@ def sweep(
     *,
     jobs: Optional[int] = None,
     overrides: Optional[Dict[str, Any]] = None,
+    out: Optional[Union[str, "os.PathLike[str]"]] = None,
+    retry_failed: bool = False,
 ) -> List[Dict[str, Any]]:
     """Run every scene of a sweep in parallel; one results.jsonl record (a dict) per scene, in product order.
+
+    With ``out``, into that sweep directory as ``grainsort sweep --out`` does, resuming what is there.
 
     At most 10⁶ scenes, whose records come back in memory (about 4.4 kB each); ``grainsort sweep`` runs up to 10⁷.
 

@@ -20,6 +20,8 @@ def sweep(
     *,
     jobs: Optional[int] = None,
     overrides: Optional[Dict[str, Any]] = None,
+    out: Optional[Union[str, "os.PathLike[str]"]] = None,
+    retry_failed: bool = False,
     executor: Optional[concurrent.futures.Executor] = None,
     chunksize: Optional[int] = None,
     progress: Optional[Callable[[int, int], Any]] = None,
@@ -33,6 +35,14 @@ def sweep(
     varies slowest). A scene whose integrator failed has ``status`` "solver-failure" and its
     ``failure``, one found not computable "not-computable"; the others still run. The sweep is
     checked whole before any scene runs: a bad axis or scene raises SceneError.
+
+    With ``out``, a directory, the sweep is the command line's ``grainsort sweep --out DIR``: each
+    scene's files go into ``DIR/runs/NAME/`` and its record into ``DIR/results.jsonl`` as it
+    finishes; scenes whose record is already there (from an earlier call, or from the command
+    line) are not run again, a failed one only with ``retry_failed=True``; the list returned holds
+    every record of the sweep's scenes in the directory. An interrupted call keeps what it wrote, and
+    the next one resumes. A directory in use by another sweep, or damaged, raises OSError. No plots
+    are drawn (``grainsort plot DIR`` draws them).
 
     Where the scenes run:
 
@@ -54,7 +64,9 @@ def sweep(
     if executor is None:
         if chunksize is not None or progress is not None:
             raise ValueError("chunksize and progress are for a sweep on an executor: give executor= too")
-        return _grainsort.sweep(sweep, jobs=jobs, overrides=overrides)
+        return _grainsort.sweep(sweep, jobs=jobs, overrides=overrides, out=out, retry_failed=retry_failed)
+    if out is not None or retry_failed:
+        raise ValueError("out and retry_failed are for a sweep on grainsort's own threads: leave executor out")
     if jobs is not None:
         raise ValueError("jobs is the number of grainsort's own threads: with an executor, its workers decide")
     if not callable(getattr(executor, "submit", None)):

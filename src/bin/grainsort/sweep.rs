@@ -1,13 +1,13 @@
 //! `grainsort sweep` and `grainsort merge`: the sweep directory, the progress bar, and what
-//! they print. The plan and the parallel loop are the library's (`grainsort::sweep::Sweep::plan`,
-//! `grainsort::sweep::run`).
+//! they print. The plan, the parallel loop and the directory's records are the library's
+//! (`grainsort::output::SweepDir`), which Python's `sweep(…, out=DIR)` runs too.
 
 use super::{prepare_out, Done, Exit};
 use clap::Args;
 use grainsort::output::{
-    plot_dir, remove_replaced, write_merged, write_run, Contents, Results, ResultsError, PLOTS, RESULTS,
+    remove_replaced, write_merged, Contents, ResultsError, Stored, SweepDir, SweepDirError, RESULTS,
 };
-use grainsort::sweep::{self, Record, Shard, Sweep, MAX_JOBS};
+use grainsort::sweep::{Shard, Sweep, MAX_JOBS};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -94,12 +94,30 @@ pub fn load(path: &Path) -> Result<Sweep, Exit> {
     Sweep::from_toml(&text).map_err(bad)
 }
 
-/// How one scene of this run ended.
-enum SceneEnd {
-    Ok,
-    Failed,
-    /// Its files or its record could not be written: why.
-    Unwritten(String),
+/// A directory in use or damaged, or a sweep refused, is bad input; anything else a failure.
+fn dir_error(e: SweepDirError) -> Exit {
+    match e {
+        SweepDirError::Sweep(e) => bad(e),
+        SweepDirError::Unusable { source, .. } => bad(format!("cannot use --out: {source}")),
+        SweepDirError::Results(e) => results_error(e),
+    }
+}
+
+/// The progress bar of a sweep's scenes, drawn only on a terminal.
+fn progress_bar(len: usize, quiet: bool) -> ProgressBar {
+    let target = if quiet || !std::io::stderr().is_terminal() {
+        ProgressDrawTarget::hidden()
+    } else {
+        ProgressDrawTarget::stderr()
+    };
+    let bar = ProgressBar::with_draw_target(Some(len as u64), target);
+    // A constant template: the fallback is never needed, and no panic is possible.
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} scenes, {msg} [{elapsed} < {eta}]")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar.set_message("0 failed");
+    bar
 }
 
 /// Exits 1 when a scene of the shard failed (in this run or an earlier one: a solver failure,
@@ -113,119 +131,81 @@ pub fn sweep(args: &SweepArgs, quiet: bool) -> Done {
         Some(ShardArg::Auto) => Some(Shard::from_slurm(|v| std::env::var(v).ok()).map_err(bad)?),
     };
     let pool = pool(args.jobs)?;
-    // A sweep refused leaves no directory behind.
-    let keyed = pool.install(|| sweep.keyed(shard, None)).map_err(bad)?;
-    prepare_out(&args.out, Contents::Sweep)?;
-    let (results, opened) = Results::open(&args.out, "grainsort sweep").map_err(results_error)?;
+    let dir = pool
+        .install(|| SweepDir::open(&args.out, &sweep, shard, args.retry_failed, None, "grainsort sweep"))
+        .map_err(dir_error)?;
     let results_path = args.out.join(RESULTS);
-    if let Some(cut) = &opened.cut {
+    if let Some(cut) = dir.cut() {
         say!(
             "note: removed line {} of {}, cut short by an interrupted write; its scene runs again",
             cut.line,
             results_path.display()
         );
     }
-    let plan = pool.install(|| keyed.plan(&opened.records, args.retry_failed, None)).map_err(bad)?;
-    drop(opened);
+    let plan = dir.plan();
     if plan.strangers > 0 {
         say!("warning: {} records in {} belong to no scene of this sweep", plan.strangers, results_path.display());
     }
     // Failed scenes of the shard left as they are.
-    let (already, failed_before) = (plan.done, plan.failed);
+    let (already, failed_before, shard_scenes) = (plan.done, plan.failed, plan.shard_scenes);
     say!(
         "{} scenes in the sweep, {} in this shard, {already} already done, {} to run",
         plan.total,
         plan.shard_scenes,
         plan.todo.len()
     );
-
-    let target = if quiet || !std::io::stderr().is_terminal() {
-        ProgressDrawTarget::hidden()
-    } else {
-        ProgressDrawTarget::stderr()
-    };
-    let bar = ProgressBar::with_draw_target(Some(plan.todo.len() as u64), target);
-    // A constant template: the fallback is never needed, and no panic is possible.
-    bar.set_style(
-        ProgressStyle::with_template("{bar:40} {pos}/{len} scenes, {msg} [{elapsed} < {eta}]")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
-    bar.set_message("0 failed");
+    let bar = progress_bar(plan.todo.len(), quiet);
     let failed = AtomicUsize::new(0);
-    let total = plan.total;
     let ran = pool.install(|| {
-        sweep::run(&sweep, &plan.todo, |point, result| {
-            let mut record = Record::new(point, &result);
-            // A scene refused has no files, only its record.
-            let written = result.as_ref().ok().map_or(Ok(()), |outcome| {
-                let place = results.place(point, total);
-                write_run(&args.out.join(&place), outcome)?;
-                record.run_dir = Some(place);
-                Ok(())
-            });
-            let done = match written.and_then(|()| results.append(&record)) {
-                Err(e) => SceneEnd::Unwritten(format!("scene {}: {e}", point.index)),
-                Ok(()) if record.is_ok() => SceneEnd::Ok,
-                Ok(()) => {
+        dir.run(
+            None,
+            |_| (),
+            |point, record, stored| {
+                if *stored == Stored::Failed {
                     let n = failed.fetch_add(1, Ordering::Relaxed) + 1;
                     bar.set_message(format!("{n} failed"));
                     // On a terminal only: a failing command prints one line.
                     let failure = record.summary.failure.as_ref().map_or("failed".to_string(), |f| f.to_string());
-                    let dir =
+                    let run =
                         record.run_dir.as_ref().map_or(String::new(), |d| format!(" ({})", args.out.join(d).display()));
-                    bar.println(format!("scene {}{dir}: {failure}", point.index));
-                    SceneEnd::Failed
+                    bar.println(format!("scene {}{run}: {failure}", point.index));
                 }
-            };
-            bar.inc(1);
-            done
-        })
+                bar.inc(1);
+            },
+        )
     });
     bar.finish_and_clear();
-    let outcomes = ran.map_err(bad)?.results;
-    let mut failures = Vec::new();
-    // A scene run again has two records now: one is left, before the plots read them.
-    if let Err(e) = results.compact() {
-        failures.push(e.to_string());
+    let stored = ran.map_err(bad)?.results;
+    let finished = dir.finish(&stored);
+    // The directory stays locked until its plots are drawn.
+    drop(dir);
+    if !finished.plots.is_empty() {
+        let names: Vec<String> = finished.plots.iter().map(|p| p.display().to_string()).collect();
+        say!("wrote {}", names.join(", "));
     }
-    let ok = outcomes.iter().filter(|o| matches!(o, SceneEnd::Ok)).count();
-    let failed = outcomes.iter().filter(|o| matches!(o, SceneEnd::Failed)).count();
-    let unwritten: Vec<&String> =
-        outcomes.iter().filter_map(|o| if let SceneEnd::Unwritten(e) = o { Some(e) } else { None }).collect();
-    if let Some(first) = unwritten.first() {
-        failures.push(format!("{} of {} scenes not written ({first})", unwritten.len(), outcomes.len()));
+    let mut failures = finished.problems;
+    if let Some(first) = finished.unwritten.first() {
+        failures.push(format!("{} of {} scenes not written ({first})", finished.unwritten.len(), stored.len()));
     }
-    if failed + failed_before > 0 {
+    if finished.failed + failed_before > 0 {
         failures.push(format!(
             "{} of {} scenes failed (status and failure in {})",
-            failed + failed_before,
-            plan.shard_scenes,
+            finished.failed + failed_before,
+            shard_scenes,
             results_path.display()
         ));
     }
-    // Plots drawn from the records already there still show them all; new records make them stale.
-    let keep: Vec<PathBuf> =
-        if plan.todo.is_empty() { PLOTS.iter().map(|p| args.out.join(p)).collect() } else { Vec::new() };
-    if let Err(e) = remove_replaced(&args.out, Contents::Sweep, &keep) {
-        failures.push(e.to_string());
-    }
-    // The plan validated the first scene.
-    if let Some(first) = sweep.point(0).ok().filter(|p| p.scene.output.plots) {
-        let log_tau = first.scene.time.spacing.is_geometric();
-        // Under the lock, after `compact`: no line is cut.
-        let plotted = plot_dir(&args.out, None, log_tau).map(|p| p.written);
-        if let Err(Exit::Failed(e) | Exit::BadInput(e)) = super::report_written(plotted) {
-            failures.push(e);
-        }
-    }
-    // The directory stays locked until its plots are drawn.
-    drop(results);
     let retry = if failed_before > 0 {
         format!(" ({failed_before} of them failed: --retry-failed runs them again)")
     } else {
         String::new()
     };
-    say!("{ok} ok, {failed} failed, {already} already done{retry}; results in {}", results_path.display());
+    say!(
+        "{} ok, {} failed, {already} already done{retry}; results in {}",
+        finished.ok,
+        finished.failed,
+        results_path.display()
+    );
     if failures.is_empty() {
         Ok(())
     } else {
