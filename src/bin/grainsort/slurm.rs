@@ -70,6 +70,46 @@ fn absolute(path: &Path) -> Result<PathBuf, Exit> {
 }
 
 pub fn main(args: &SlurmArgs) -> Done {
+    check(args)?;
+    let sweep = super::sweep::load(&args.sweep)?;
+    // Every scene keyed here, once, before the tasks each key their own: a scene that repeats
+    // one of another shard is refused only here.
+    let scenes = sweep.keyed(None, None).map_err(|e| Exit::BadInput(e.to_string()))?.total();
+    if args.shards as usize > scenes {
+        return Err(Exit::BadInput(format!(
+            "--shards {} is more than the {scenes} scenes of {}: some tasks would have nothing to do",
+            args.shards,
+            args.sweep.display()
+        )));
+    }
+    let scripts = absolute(&args.out)?.join("slurm");
+    std::fs::create_dir_all(scripts.join("logs"))
+        .map_err(|e| Exit::BadInput(format!("cannot use --out: {}: {e}", scripts.display())))?;
+    grainsort::output::remove_stale(&scripts);
+    let job = Job::new(args)?;
+    let mut written = Vec::new();
+    for (file, text) in [("array.sh", job.array(args)), ("merge.sh", job.merge(args))] {
+        let path = scripts.join(file);
+        write_script(&path, &text).map_err(|e| Exit::Failed(e.to_string()))?;
+        written.push(path);
+    }
+    let [array, merge] = [&written[0], &written[1]].map(|p| quote(&p.to_string_lossy()));
+    let (array, merge) = (array?, merge?);
+    say!(
+        "wrote {}, {} ({} scenes in {} shards of {} scenes or fewer)",
+        written[0].display(),
+        written[1].display(),
+        scenes,
+        args.shards,
+        scenes.div_ceil(args.shards as usize)
+    );
+    say!("submit with:");
+    say!("jid=$(sbatch --parsable {array}) && sbatch --dependency=afterany:${{jid%%;*}} {merge}");
+    Ok(())
+}
+
+/// Refuses a `--time` or `--partition` that SLURM would not take.
+fn check(args: &SlurmArgs) -> Done {
     if !valid_time(&args.time) {
         let time = grainsort::text::echo(&args.time);
         return Err(Exit::BadInput(format!("--time {time:?}: expected [D-]HH:MM:SS, e.g. 02:30:00")));
@@ -82,39 +122,50 @@ pub fn main(args: &SlurmArgs) -> Done {
         let p = grainsort::text::echo(p);
         return Err(Exit::BadInput(format!("--partition {p:?}: expected a partition name")));
     }
-    let sweep = super::sweep::load(&args.sweep)?;
-    // Every scene keyed here, once, before the tasks each key their own: a scene that repeats
-    // one of another shard is refused only here.
-    let scenes = sweep.keyed(None, None).map_err(|e| Exit::BadInput(e.to_string()))?.total();
-    if args.shards as usize > scenes {
-        return Err(Exit::BadInput(format!(
-            "--shards {} is more than the {scenes} scenes of {}: some tasks would have nothing to do",
-            args.shards,
-            args.sweep.display()
-        )));
+    Ok(())
+}
+
+/// What both job scripts share, quoted for the shell where a path goes.
+struct Job {
+    header: String,
+    name: String,
+    partition: String,
+    grainsort: String,
+    sweep: String,
+    out: PathBuf,
+    out_q: String,
+    logs: String,
+}
+
+impl Job {
+    fn new(args: &SlurmArgs) -> Result<Job, Exit> {
+        let exe =
+            std::env::current_exe().map_err(|e| Exit::Failed(format!("cannot find the grainsort binary: {e}")))?;
+        let sweep = absolute(&args.sweep)?;
+        let out = absolute(&args.out)?;
+        let name = args.sweep.file_stem().map_or("sweep".into(), |s| s.to_string_lossy().into_owned());
+        Ok(Job {
+            header: format!(
+                "#!/bin/bash\n# Written by `grainsort slurm` (grainsort {}) for {}.\n",
+                env!("CARGO_PKG_VERSION"),
+                sweep.display()
+            ),
+            name: name.chars().map(|c| if c.is_ascii_alphanumeric() || "_-.".contains(c) { c } else { '_' }).collect(),
+            partition: args.partition.as_ref().map(|p| format!("#SBATCH --partition={p}\n")).unwrap_or_default(),
+            grainsort: quote(&exe.to_string_lossy())?,
+            sweep: quote(&sweep.to_string_lossy())?,
+            out_q: quote(&out.to_string_lossy())?,
+            logs: sbatch_path(&out.join("slurm").join("logs"))?,
+            out,
+        })
     }
-    let exe = std::env::current_exe().map_err(|e| Exit::Failed(format!("cannot find the grainsort binary: {e}")))?;
-    let sweep = absolute(&args.sweep)?;
-    let out = absolute(&args.out)?;
-    let scripts = out.join("slurm");
-    let logs = sbatch_path(&scripts.join("logs"))?;
-    std::fs::create_dir_all(scripts.join("logs"))
-        .map_err(|e| Exit::BadInput(format!("cannot use --out: {}: {e}", scripts.display())))?;
-    grainsort::output::remove_stale(&scripts);
-    let name = args.sweep.file_stem().map_or("sweep".into(), |s| s.to_string_lossy().into_owned());
-    let name: String =
-        name.chars().map(|c| if c.is_ascii_alphanumeric() || "_-.".contains(c) { c } else { '_' }).collect();
-    let partition = args.partition.as_ref().map(|p| format!("#SBATCH --partition={p}\n")).unwrap_or_default();
-    let grainsort = quote(&exe.to_string_lossy())?;
-    let (sweep_q, out_q) = (quote(&sweep.to_string_lossy())?, quote(&out.to_string_lossy())?);
-    let retry = if args.retry_failed { " --retry-failed" } else { "" };
-    let header = format!(
-        "#!/bin/bash\n# Written by `grainsort slurm` (grainsort {}) for {}.\n",
-        env!("CARGO_PKG_VERSION"),
-        sweep.display()
-    );
-    let array = format!(
-        "{header}\
+
+    /// `array.sh`: one shard per array task.
+    fn array(&self, args: &SlurmArgs) -> String {
+        let Job { header, name, partition, grainsort, sweep, out_q, logs, .. } = self;
+        let retry = if args.retry_failed { " --retry-failed" } else { "" };
+        format!(
+            "{header}\
 # One shard of the sweep per array task, each in its own directory: a task that is requeued,\n\
 # preempted or submitted again resumes its shard, skipping the scenes already done there.\n\
 #SBATCH --job-name=gs-{name}\n\
@@ -126,14 +177,19 @@ pub fn main(args: &SlurmArgs) -> Done {
 #SBATCH --requeue\n\
 #SBATCH --open-mode=append\n\
 #SBATCH --output={logs}/array-%A_%a.out\n\
-exec {grainsort} --quiet sweep {sweep_q} --shard auto --jobs \"${{SLURM_CPUS_PER_TASK:-1}}\"{retry} \\\n\
+exec {grainsort} --quiet sweep {sweep} --shard auto --jobs \"${{SLURM_CPUS_PER_TASK:-1}}\"{retry} \\\n\
     --out {out_q}/shards/\"$SLURM_ARRAY_TASK_ID\"\n",
-        shards = args.shards,
-        cpus = args.cpus_per_task,
-        time = args.time,
-    );
-    let merge = format!(
-        "{header}\
+            shards = args.shards,
+            cpus = args.cpus_per_task,
+            time = args.time,
+        )
+    }
+
+    /// `merge.sh`: the shards joined after the array.
+    fn merge(&self, args: &SlurmArgs) -> String {
+        let Job { header, name, partition, grainsort, out, out_q, logs, .. } = self;
+        format!(
+            "{header}\
 # Joins the shards into the sweep directory, after the array (afterany: also when a task\n\
 # failed or ran out of time, so that what was computed is joined; a second submission of\n\
 # both scripts completes the rest, and the merge keeps the newest record of each scene).\n\
@@ -150,28 +206,10 @@ done\n\
 if [ ${{#shards[@]}} -eq 0 ]; then\n    echo \"error: no shard has results in {out}/shards\" >&2\n    exit 1\n\
 fi\n\
 exec {grainsort} --quiet merge \"${{shards[@]}}\" --out {out_q}\n",
-        time = args.time,
-        out = out.display(),
-    );
-    let mut written = Vec::new();
-    for (file, text) in [("array.sh", &array), ("merge.sh", &merge)] {
-        let path = scripts.join(file);
-        write_script(&path, text).map_err(|e| Exit::Failed(e.to_string()))?;
-        written.push(path);
+            time = args.time,
+            out = out.display(),
+        )
     }
-    let [array, merge] = [&written[0], &written[1]].map(|p| quote(&p.to_string_lossy()));
-    let (array, merge) = (array?, merge?);
-    say!(
-        "wrote {}, {} ({} scenes in {} shards of {} scenes or fewer)",
-        written[0].display(),
-        written[1].display(),
-        scenes,
-        args.shards,
-        scenes.div_ceil(args.shards as usize)
-    );
-    say!("submit with:");
-    say!("jid=$(sbatch --parsable {array}) && sbatch --dependency=afterany:${{jid%%;*}} {merge}");
-    Ok(())
 }
 
 #[cfg(test)]

@@ -5,7 +5,7 @@
 use super::{prepare_out, Done, Exit};
 use clap::Args;
 use grainsort::output::{
-    remove_replaced, write_merged, Contents, ResultsError, Stored, SweepDir, SweepDirError, RESULTS,
+    remove_replaced, write_merged, Contents, Finished, ResultsError, Stored, SweepDir, SweepDirError, RESULTS,
 };
 use grainsort::sweep::{Shard, Sweep, MAX_JOBS};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -179,13 +179,20 @@ pub fn sweep(args: &SweepArgs, quiet: bool) -> Done {
     let finished = dir.finish(&stored);
     // The directory stays locked until its plots are drawn.
     drop(dir);
+    report(finished, stored.len(), (already, failed_before, shard_scenes), &results_path)
+}
+
+/// Prints what a sweep did and ends it: exit 1 for any scene failed or not written, or any
+/// other problem. `before` is the plan's scenes done and failed before, and the shard's scenes.
+fn report(finished: Finished, ran: usize, before: (usize, usize, usize), results_path: &Path) -> Done {
+    let (already, failed_before, shard_scenes) = before;
     if !finished.plots.is_empty() {
         let names: Vec<String> = finished.plots.iter().map(|p| p.display().to_string()).collect();
         say!("wrote {}", names.join(", "));
     }
     let mut failures = finished.problems;
     if let Some(first) = finished.unwritten.first() {
-        failures.push(format!("{} of {} scenes not written ({first})", finished.unwritten.len(), stored.len()));
+        failures.push(format!("{} of {} scenes not written ({first})", finished.unwritten.len(), ran));
     }
     if finished.failed + failed_before > 0 {
         failures.push(format!(
