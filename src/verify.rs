@@ -71,7 +71,7 @@ const ROUNDING_ULPS: f64 = 64.0;
 /// errors cancel in the run too. For the profile they are max-norms over the cells:
 /// `spatial` = max |s_i|, `temporal` = max |t_i| and `total` = max |s_i + t_i| ≤ spatial + temporal.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Estimate {
+pub struct ErrorParts {
     /// The error from the grid, in the quantity's units.
     pub spatial: f64,
     /// The error from the time integration.
@@ -121,13 +121,13 @@ pub struct ErrorEstimate {
     /// Absolute error of each progress time t_p, in τ, by level (in the files keyed as the
     /// levels of `t_progress`, "0.5", …).
     #[serde(with = "crate::run::by_level")]
-    pub t_progress: Vec<(f64, Estimate)>,
+    pub t_progress: Vec<(f64, ErrorParts)>,
     /// Error of the final centroid of A.
-    pub z_a: Estimate,
+    pub z_a: ErrorParts,
     /// Error of the final centroid of B.
-    pub z_b: Estimate,
+    pub z_b: ErrorParts,
     /// max_i |ΔX_i| of the final profile.
-    pub profile: Estimate,
+    pub profile: ErrorParts,
     /// The comparison runs made.
     pub runs: Vec<RunCost>,
 }
@@ -135,7 +135,7 @@ pub struct ErrorEstimate {
 impl ErrorEstimate {
     /// The estimated error of t_p at `level`, if the base reached it (levels matched as in
     /// [`Solution::time_to_progress`]).
-    pub fn time_to_progress(&self, level: f64) -> Option<&Estimate> {
+    pub fn time_to_progress(&self, level: f64) -> Option<&ErrorParts> {
         self.t_progress.iter().find(|(l, _)| crate::run::same_level(*l, level)).map(|(_, e)| e)
     }
 
@@ -230,15 +230,15 @@ pub(crate) fn estimate(base: &Solution, mut context: Context) -> Result<ErrorEst
     let (q_base, q10, q_tight, q_fine) = (scalars(base), scalars(&tol10), scalars(&tight), scalars(&fine));
     let q_coarse = coarse.as_ref().map(scalars);
 
-    let one = |get: &dyn Fn(&Scalars) -> Option<f64>| -> Option<Estimate> {
+    let one = |get: &dyn Fn(&Scalars) -> Option<f64>| -> Option<ErrorParts> {
         let time = [get(&q_base)?, get(&q10)?, get(&q_tight)?];
         let temporal = temporal_part(time);
         // The noise left in the tight runs: the temporal error at tolerances ÷ 100.
         let noise = temporal.0.abs() * SPATIAL_TOLERANCE_FACTOR.powf(-temporal.1);
         let spatial = spatial_part(q_coarse.as_ref().and_then(get), [get(&q_tight)?, get(&q_fine)?], noise);
-        Some(Estimate::new(spatial, temporal))
+        Some(ErrorParts::new(spatial, temporal))
     };
-    let nan = Estimate::unavailable();
+    let nan = ErrorParts::unavailable();
     let mut t_progress = Vec::new();
     for (i, p) in base.progress.iter().enumerate() {
         if let Some(e) = one(&|s: &Scalars| s.t_progress.get(i).copied().flatten()) {
@@ -263,7 +263,7 @@ pub(crate) fn estimate(base: &Solution, mut context: Context) -> Result<ErrorEst
     };
     let spatial: Vec<f64> = ds2.iter().map(|&d| extrapolated(d, 2.0, p, p_kind).0).collect();
     let total = spatial.iter().zip(&temporal).fold(0.0f64, |m, (s, t)| m.max((s + t).abs()));
-    let profile = Estimate {
+    let profile = ErrorParts {
         spatial: max_abs(&spatial),
         temporal: max_abs(&temporal),
         total,
@@ -454,9 +454,9 @@ fn extrapolated(d: f64, ratio: f64, p: f64, kind: OrderKind) -> (f64, f64, Order
     (d * r / (r - 1.0), p, kind)
 }
 
-impl Estimate {
-    fn new(spatial: (f64, f64, OrderKind), temporal: (f64, f64, OrderKind)) -> Estimate {
-        Estimate {
+impl ErrorParts {
+    fn new(spatial: (f64, f64, OrderKind), temporal: (f64, f64, OrderKind)) -> ErrorParts {
+        ErrorParts {
             spatial: spatial.0,
             temporal: temporal.0,
             total: spatial.0 + temporal.0,
@@ -468,9 +468,9 @@ impl Estimate {
     }
 
     /// A quantity that a run did not give (no final centroids): NaN, never below a target.
-    fn unavailable() -> Estimate {
+    fn unavailable() -> ErrorParts {
         let nan = (f64::NAN, f64::NAN, OrderKind::Formal);
-        Estimate::new(nan, nan)
+        ErrorParts::new(nan, nan)
     }
 }
 

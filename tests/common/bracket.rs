@@ -121,7 +121,7 @@ pub fn check(scene: &Scene) -> Vec<Row> {
     let r = reference(base);
     let name = name(scene);
     let mut rows = Vec::new();
-    let mut row = |quantity: String, e: &grainsort::verify::Estimate, true_error: f64| {
+    let mut row = |quantity: String, e: &grainsort::verify::ErrorParts, true_error: f64| {
         rows.push(Row {
             scene: name.clone(),
             quantity,

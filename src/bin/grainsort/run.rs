@@ -6,7 +6,7 @@ use grainsort::output::{plot_dir, write_run, Contents};
 use grainsort::run::TransportSummary;
 use grainsort::scene::Scope;
 use grainsort::text::{number, sig};
-use grainsort::verify::{AccuracyReport, Estimate};
+use grainsort::verify::{AccuracyReport, ErrorParts};
 use grainsort::{ErrorEstimate, Failure, Outcome, Run, Solution};
 use std::io;
 use std::path::{Path, PathBuf};
@@ -77,7 +77,7 @@ pub fn print_outcome(outcome: &Outcome) {
 /// The estimate on the console: each result ± its estimated error, with the signed spatial and
 /// temporal parts (Q − Q_exact) whose sum it is.
 fn print_estimate(s: &Solution, e: &ErrorEstimate) {
-    let part = |e: &Estimate| format!("{:.2e} ({:+.1e} {:+.1e})", e.total.abs(), e.spatial, e.temporal);
+    let part = |e: &ErrorParts| format!("{:.2e} ({:+.1e} {:+.1e})", e.total.abs(), e.spatial, e.temporal);
     let (_, letter, _) = s.scene.physics.evolution.symbols();
     let t: Vec<String> = s
         .progress
