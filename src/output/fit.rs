@@ -1,7 +1,11 @@
 //! The files of `grainsort fit`: the data files it reads (CSV whose header says what they
 //! hold), and `fit.json`, `fitted.toml` and `fit.svg` it writes.
 
+#[cfg(feature = "plots")]
+use super::plot::{fit_figure, ErrorAxis, FitPanel, FitSeries};
 use super::{write_json, Contents, OutDir};
+#[cfg(feature = "plots")]
+use crate::fit::Noise;
 use crate::fit::{CentroidPoint, DataSet, FitResult, Measurements, ProfilePoint, TimeUnit, MAX_DATA_ROWS};
 use crate::model::Evolution;
 use crate::scene::Scene;
@@ -59,57 +63,15 @@ fn kind_of(path: &Path, header: &csv::StringRecord) -> io::Result<(Kind, Vec<Opt
 /// heights within its domain; [`DataSet::check`]). Errors are one line naming the file, the
 /// line and the column.
 pub fn read_data(path: &Path, scene: &Scene) -> io::Result<DataSet> {
-    let cannot = |e: &dyn std::fmt::Display, kind| io::Error::new(kind, format!("cannot read {}: {e}", path.display()));
     if path.is_dir() {
-        return Err(cannot(&"it is a directory, not a data file", io::ErrorKind::InvalidInput));
+        return Err(cannot(path, &"it is a directory, not a data file", io::ErrorKind::InvalidInput));
     }
-    let file = std::fs::File::open(path).map_err(|e| cannot(&e, e.kind()))?;
+    let file = std::fs::File::open(path).map_err(|e| cannot(path, &e, e.kind()))?;
     let mut reader = csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(file);
-    let csv_error = |e: csv::Error| {
-        let line = e.position().map_or(1, |p| p.line());
-        let what = match e.kind() {
-            csv::ErrorKind::UnequalLengths { expected_len, len, .. } => {
-                format!("{len} fields where the header has {expected_len}")
-            }
-            // The file, not a line of it, could not be read.
-            csv::ErrorKind::Io(e) => return cannot(e, e.kind()),
-            _ => e.to_string(),
-        };
-        bad(path, line, None, what)
-    };
-    let (header, time_unit, time_column) = seconds_as_tau(path, reader.headers().map_err(csv_error)?, scene)?;
+    let header = reader.headers().map_err(|e| csv_error(path, e))?;
+    let (header, time_unit, time_column) = seconds_as_tau(path, header, scene)?;
     let (kind, columns) = kind_of(path, &header)?;
-    // The time column's name in this file, for the messages.
-    let column = |name: &'static str| if name == "tau" { time_column } else { name };
-    let names: &[&str] = if kind == Kind::Profiles { &PROFILE_COLUMNS } else { &CENTROID_COLUMNS };
-    let (mut lines, mut values) = (Vec::new(), Vec::new());
-    for record in reader.records() {
-        let record = record.map_err(csv_error)?;
-        let line = record.position().map_or(0, |p| p.line());
-        if values.len() == MAX_DATA_ROWS {
-            return Err(bad(path, line, None, format!("more than {MAX_DATA_ROWS} data rows, the most a fit holds")));
-        }
-        let row = columns
-            .iter()
-            .zip(names)
-            .map(|(&at, &name)| {
-                let Some(at) = at else { return Ok(None) };
-                let text = record.get(at).unwrap_or("");
-                if text.is_empty() {
-                    return Ok(None);
-                }
-                text.parse::<f64>()
-                    .map(Some)
-                    .map_err(|_| bad(path, line, Some(column(name)), format!("`{text}` is not a number")))
-            })
-            .collect::<io::Result<Vec<Option<f64>>>>()?;
-        // A required value that is empty is named here; an optional one by the check.
-        if let Some(k) = (0..3).find(|&k| row[k].is_none()) {
-            return Err(bad(path, line, Some(column(names[k])), "empty"));
-        }
-        lines.push(line);
-        values.push(row);
-    }
+    let (lines, values) = read_rows(path, &mut reader, kind, &columns, time_column)?;
     if values.is_empty() {
         return Err(bad(path, 2, None, "no data rows"));
     }
@@ -129,6 +91,71 @@ pub fn read_data(path: &Path, scene: &Scene) -> io::Result<DataSet> {
     let data = DataSet { name: path.display().to_string(), time_unit, measurements };
     data.check(scene).map_err(|e| bad(path, lines.get(e.row).copied().unwrap_or(2), Some(e.column), &e.message))?;
     Ok(data)
+}
+
+/// A data file that cannot be read at all.
+fn cannot(path: &Path, e: &dyn std::fmt::Display, kind: io::ErrorKind) -> io::Error {
+    io::Error::new(kind, format!("cannot read {}: {e}", path.display()))
+}
+
+/// The error of the CSV reader, at its line of the file.
+fn csv_error(path: &Path, e: csv::Error) -> io::Error {
+    let line = e.position().map_or(1, |p| p.line());
+    let what = match e.kind() {
+        csv::ErrorKind::UnequalLengths { expected_len, len, .. } => {
+            format!("{len} fields where the header has {expected_len}")
+        }
+        // The file, not a line of it, could not be read.
+        csv::ErrorKind::Io(e) => return cannot(path, e, e.kind()),
+        _ => e.to_string(),
+    };
+    bad(path, line, None, what)
+}
+
+/// The values of a data row, by column: `None` where empty.
+type Row = Vec<Option<f64>>;
+
+/// The data rows of a file of `kind`, each with its line: the value of each of its columns,
+/// at `columns` in the record, parsed; the required ones present. `time_column` is the name
+/// of the file's time column, for the messages.
+fn read_rows(
+    path: &Path,
+    reader: &mut csv::Reader<std::fs::File>,
+    kind: Kind,
+    columns: &[Option<usize>],
+    time_column: &'static str,
+) -> io::Result<(Vec<u64>, Vec<Row>)> {
+    let column = |name: &'static str| if name == "tau" { time_column } else { name };
+    let names: &[&'static str] = if kind == Kind::Profiles { &PROFILE_COLUMNS } else { &CENTROID_COLUMNS };
+    let (mut lines, mut values) = (Vec::new(), Vec::new());
+    for record in reader.records() {
+        let record = record.map_err(|e| csv_error(path, e))?;
+        let line = record.position().map_or(0, |p| p.line());
+        if values.len() == MAX_DATA_ROWS {
+            return Err(bad(path, line, None, format!("more than {MAX_DATA_ROWS} data rows, the most a fit holds")));
+        }
+        let row = columns
+            .iter()
+            .zip(names)
+            .map(|(&at, &name)| {
+                let Some(at) = at else { return Ok(None) };
+                let text = record.get(at).unwrap_or("");
+                if text.is_empty() {
+                    return Ok(None);
+                }
+                text.parse::<f64>()
+                    .map(Some)
+                    .map_err(|_| bad(path, line, Some(column(name)), format!("`{text}` is not a number")))
+            })
+            .collect::<io::Result<Row>>()?;
+        // A required value that is empty is named here; an optional one by the check.
+        if let Some(k) = (0..3).find(|&k| row[k].is_none()) {
+            return Err(bad(path, line, Some(column(names[k])), "empty"));
+        }
+        lines.push(line);
+        values.push(row);
+    }
+    Ok((lines, values))
 }
 
 /// The header with its column of the evolution variable renamed `tau`, the unit of its values
@@ -248,98 +275,7 @@ pub fn fit_record(result: &FitResult) -> Value {
 /// set gave none) against the fitted model.
 #[cfg(feature = "plots")]
 fn figure(result: &FitResult, data: &[DataSet]) -> io::Result<String> {
-    use super::plot::{fit_figure, ErrorAxis, FitPanel, FitSeries};
-    let model = &result.model;
-    let row = |tau: f64| model.tau.iter().position(|&t| t == tau);
-    // The data's τ at the estimates, as the model was run at them.
-    let tau_of = |d: &DataSet, time: f64| d.time_unit.tau(time, &result.scene.physics);
-    // With [grains], seconds and metres (docs/model.md §10), as the run's own plots.
-    let grains = result.scene.physics.grains;
-    let (seconds, metres) = grains.map_or((1.0, 1.0), |g| (g.time_scale(), g.depth));
-    let when = |tau: f64| match grains {
-        Some(_) => format!("t = {} s", super::plot::number(tau * seconds)),
-        None => format!("τ = {tau}"),
-    };
-    let panels: Vec<FitPanel> = data
-        .iter()
-        .zip(&result.noise)
-        .map(|(d, noise)| {
-            let sigma = |given: Option<f64>| given.or(noise.sigma).unwrap_or(0.0);
-            let name = Path::new(&d.name).file_name().map_or(d.name.clone(), |n| n.to_string_lossy().into_owned());
-            match &d.measurements {
-                Measurements::Profiles(points) => {
-                    let mut times: Vec<f64> = points.iter().map(|p| tau_of(d, p.time)).collect();
-                    times.sort_by(f64::total_cmp);
-                    times.dedup();
-                    let mut series = Vec::new();
-                    for (k, &tau) in times.iter().enumerate() {
-                        let at: Vec<&ProfilePoint> = points.iter().filter(|p| tau_of(d, p.time) == tau).collect();
-                        let curve = |c: &ndarray::Array2<f64>| -> Vec<(f64, f64)> {
-                            row(tau).map_or(Vec::new(), |r| {
-                                c.row(r).iter().zip(&model.z).map(|(&c, &z)| (c, z * metres)).collect()
-                            })
-                        };
-                        series.push(FitSeries {
-                            label: format!("c_A, {}", when(tau)),
-                            colour: k,
-                            style: 0,
-                            points: at.iter().map(|p| (p.c_a, p.z * metres)).collect(),
-                            errors: at.iter().map(|p| sigma(p.sigma)).collect(),
-                            curve: curve(&model.c_a),
-                        });
-                        if at.iter().any(|p| p.c_b.is_some()) {
-                            let with_b: Vec<&&ProfilePoint> = at.iter().filter(|p| p.c_b.is_some()).collect();
-                            series.push(FitSeries {
-                                label: format!("c_B, {}", when(tau)),
-                                colour: k,
-                                style: 1,
-                                points: with_b.iter().map(|p| (p.c_b.unwrap_or(f64::NAN), p.z * metres)).collect(),
-                                errors: with_b.iter().map(|p| sigma(p.sigma)).collect(),
-                                curve: curve(&model.c_b),
-                            });
-                        }
-                    }
-                    FitPanel {
-                        title: format!("{name}: profiles"),
-                        x_desc: "volume concentration c_A, c_B".into(),
-                        y_desc: if grains.is_some() { "height y above the bed, m" } else { "height z = y/h" }.into(),
-                        errors: ErrorAxis::X,
-                        series,
-                    }
-                }
-                Measurements::Centroids(points) => {
-                    let curve = |f: fn(&crate::CentroidRow) -> f64| {
-                        model.centroids.iter().map(|c| (c.tau * seconds, f(c))).collect()
-                    };
-                    let series = vec![
-                        FitSeries {
-                            label: "z_A".into(),
-                            colour: 0,
-                            style: 0,
-                            points: points.iter().map(|p| (tau_of(d, p.time) * seconds, p.z_a)).collect(),
-                            errors: points.iter().map(|p| sigma(p.sigma)).collect(),
-                            curve: curve(|c| c.z_a),
-                        },
-                        FitSeries {
-                            label: "z_B".into(),
-                            colour: 2,
-                            style: 1,
-                            points: points.iter().map(|p| (tau_of(d, p.time) * seconds, p.z_b)).collect(),
-                            errors: points.iter().map(|p| sigma(p.sigma)).collect(),
-                            curve: curve(|c| c.z_b),
-                        },
-                    ];
-                    FitPanel {
-                        title: format!("{name}: centroids"),
-                        x_desc: if grains.is_some() { "time t, s" } else { "dimensionless time τ" }.into(),
-                        y_desc: "centroid height z_A, z_B".into(),
-                        errors: ErrorAxis::Y,
-                        series,
-                    }
-                }
-            }
-        })
-        .collect();
+    let panels: Vec<FitPanel> = data.iter().zip(&result.noise).map(|(d, noise)| panel(result, d, noise)).collect();
     let estimates: Vec<String> = result
         .params
         .iter()
@@ -350,4 +286,124 @@ fn figure(result: &FitResult, data: &[DataSet]) -> io::Result<String> {
         .collect();
     let scene = format!("{}; χ²_red = {:.3}, bars ±σ", estimates.join(", "), result.chi2_reduced);
     fit_figure("Data against the fitted model", &scene, &panels)
+}
+
+/// The panel of the data set `d`, whose `noise` bars the points without `sigma`.
+#[cfg(feature = "plots")]
+fn panel(result: &FitResult, d: &DataSet, noise: &Noise) -> FitPanel {
+    let sigma = |given: Option<f64>| given.or(noise.sigma).unwrap_or(0.0);
+    let name = Path::new(&d.name).file_name().map_or(d.name.clone(), |n| n.to_string_lossy().into_owned());
+    let grains = result.scene.physics.grains.is_some();
+    match &d.measurements {
+        Measurements::Profiles(points) => FitPanel {
+            title: format!("{name}: profiles"),
+            x_desc: "volume concentration c_A, c_B".into(),
+            y_desc: if grains { "height y above the bed, m" } else { "height z = y/h" }.into(),
+            errors: ErrorAxis::X,
+            series: profile_series(result, d, points, &sigma),
+        },
+        Measurements::Centroids(points) => FitPanel {
+            title: format!("{name}: centroids"),
+            x_desc: if grains { "time t, s" } else { "dimensionless time τ" }.into(),
+            y_desc: "centroid height z_A, z_B".into(),
+            errors: ErrorAxis::Y,
+            series: centroid_series(result, d, points, &sigma),
+        },
+    }
+}
+
+/// The time scale in seconds and the depth in metres that the figure's axes are drawn in:
+/// with [grains], seconds and metres (docs/model.md §10), as the run's own plots; 1 without.
+#[cfg(feature = "plots")]
+fn scales(result: &FitResult) -> (f64, f64) {
+    result.scene.physics.grains.map_or((1.0, 1.0), |g| (g.time_scale(), g.depth))
+}
+
+/// The data's τ at the estimates, as the model was run at them.
+#[cfg(feature = "plots")]
+fn tau_of(result: &FitResult, d: &DataSet, time: f64) -> f64 {
+    d.time_unit.tau(time, &result.scene.physics)
+}
+
+/// The profile data `points` of `d` by time, c_A and c_B, each against the model's profile at
+/// that time; `sigma` gives a point's bar.
+#[cfg(feature = "plots")]
+fn profile_series(
+    result: &FitResult,
+    d: &DataSet,
+    points: &[ProfilePoint],
+    sigma: &dyn Fn(Option<f64>) -> f64,
+) -> Vec<FitSeries> {
+    let model = &result.model;
+    let (seconds, metres) = scales(result);
+    let when = |tau: f64| match result.scene.physics.grains {
+        Some(_) => format!("t = {} s", super::plot::number(tau * seconds)),
+        None => format!("τ = {tau}"),
+    };
+    let mut times: Vec<f64> = points.iter().map(|p| tau_of(result, d, p.time)).collect();
+    times.sort_by(f64::total_cmp);
+    times.dedup();
+    let mut series = Vec::new();
+    for (k, &tau) in times.iter().enumerate() {
+        let at: Vec<&ProfilePoint> = points.iter().filter(|p| tau_of(result, d, p.time) == tau).collect();
+        let curve = |c: &ndarray::Array2<f64>| -> Vec<(f64, f64)> {
+            model
+                .tau
+                .iter()
+                .position(|&t| t == tau)
+                .map_or(Vec::new(), |r| c.row(r).iter().zip(&model.z).map(|(&c, &z)| (c, z * metres)).collect())
+        };
+        series.push(FitSeries {
+            label: format!("c_A, {}", when(tau)),
+            colour: k,
+            style: 0,
+            points: at.iter().map(|p| (p.c_a, p.z * metres)).collect(),
+            errors: at.iter().map(|p| sigma(p.sigma)).collect(),
+            curve: curve(&model.c_a),
+        });
+        if at.iter().any(|p| p.c_b.is_some()) {
+            let with_b: Vec<&&ProfilePoint> = at.iter().filter(|p| p.c_b.is_some()).collect();
+            series.push(FitSeries {
+                label: format!("c_B, {}", when(tau)),
+                colour: k,
+                style: 1,
+                points: with_b.iter().map(|p| (p.c_b.unwrap_or(f64::NAN), p.z * metres)).collect(),
+                errors: with_b.iter().map(|p| sigma(p.sigma)).collect(),
+                curve: curve(&model.c_b),
+            });
+        }
+    }
+    series
+}
+
+/// The centroid data `points` of `d`, z_A and z_B, against the model's centroid histories;
+/// `sigma` gives a point's bar.
+#[cfg(feature = "plots")]
+fn centroid_series(
+    result: &FitResult,
+    d: &DataSet,
+    points: &[CentroidPoint],
+    sigma: &dyn Fn(Option<f64>) -> f64,
+) -> Vec<FitSeries> {
+    let model = &result.model;
+    let (seconds, _) = scales(result);
+    let curve = |f: fn(&crate::CentroidRow) -> f64| model.centroids.iter().map(|c| (c.tau * seconds, f(c))).collect();
+    vec![
+        FitSeries {
+            label: "z_A".into(),
+            colour: 0,
+            style: 0,
+            points: points.iter().map(|p| (tau_of(result, d, p.time) * seconds, p.z_a)).collect(),
+            errors: points.iter().map(|p| sigma(p.sigma)).collect(),
+            curve: curve(|c| c.z_a),
+        },
+        FitSeries {
+            label: "z_B".into(),
+            colour: 2,
+            style: 1,
+            points: points.iter().map(|p| (tau_of(result, d, p.time) * seconds, p.z_b)).collect(),
+            errors: points.iter().map(|p| sigma(p.sigma)).collect(),
+            curve: curve(|c| c.z_b),
+        },
+    ]
 }
