@@ -132,7 +132,8 @@ def test_a_sweep_into_a_directory_resumes_and_returns_every_record(tmp_path):
     lines = [json.loads(line) for line in (tmp_path / "results.jsonl").read_text().splitlines()]
     assert sorted(lines, key=lambda r: r["index"]) == first
     assert all((tmp_path / r["run_dir"] / "summary.json").is_file() for r in first)
-    assert [strip(r) for r in first] == [strip(r) for r in grainsort.sweep(SMALL)]
+    # In memory, the same records but for where the files are.
+    assert [{**strip(r), "run_dir": None} for r in first] == [strip(r) for r in grainsort.sweep(SMALL)]
     # Nothing left to run: the same records, finished when they first did.
     assert grainsort.sweep(SMALL, out=tmp_path) == first
     # A wider sweep runs only its new scene, and returns its own records, not the stranger's.
