@@ -551,3 +551,16 @@ fn jobs_is_one_to_4096_threads_everywhere() {
     let (_, stderr) = exits(2, &["stress", "--cells", &many.join(","), "--out", out]);
     assert!(stderr.contains("--cells lists 17 cell counts: at most 16") && stderr.lines().count() == 1, "{stderr}");
 }
+
+#[test]
+fn a_downstream_sweep_is_plotted_in_sorting_lengths() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("s.toml");
+    std::fs::write(&file, "[base]\nevolution = \"downstream\"\ngrid.cells = 20\n[axes]\nslope_deg = [24.0, 26.0]\n")
+        .unwrap();
+    let sweep = tmp.path().join("sweep");
+    grainsort(&["sweep", file.to_str().unwrap(), "--out", sweep.to_str().unwrap()]);
+    grainsort(&["plot", sweep.to_str().unwrap()]);
+    let summary = std::fs::read_to_string(sweep.join("sweep.svg")).unwrap();
+    assert!(summary.contains("L_0.95 (length to 95 % sorting)") && !summary.contains("t_0.95"), "{summary}");
+}

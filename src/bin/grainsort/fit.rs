@@ -67,10 +67,10 @@ pub fn run(args: &FitArgs) -> Done {
     for e in &result.params {
         // A parameter the data cannot see has no standard error and an unbounded interval.
         let (se, ci) = match e.std_error {
-            Some(s) if e.identifiable => (format!("{s:.3e}"), format!("[{:.6}, {:.6}]", e.ci95[0], e.ci95[1])),
+            Some(s) if e.identifiable => (format!("{s:.3e}"), format!("[{}, {}]", shown(e.ci95[0]), shown(e.ci95[1]))),
             _ => ("—".into(), "(−∞, ∞) not identifiable".into()),
         };
-        say!("{:width$}  {:>12.6}  {se:>11}  {ci:>27}  {:>12}", e.param.key(), e.estimate, e.start);
+        say!("{:width$}  {:>12}  {se:>11}  {ci:>27}  {:>12}", e.param.key(), shown(e.estimate), e.start);
     }
     say!(
         "{} data values, residual rms {:.4e}, χ²_reduced {:.4}, {} after {} iterations ({} runs)",
@@ -85,4 +85,29 @@ pub fn run(args: &FitArgs) -> Done {
         say!("warning: {w}");
     }
     report_written(written)
+}
+
+/// An estimate with six decimals, or in six-digit scientific form where that would run long or
+/// show no digit (the bounds of the `[grains]` fields reach 1e±50).
+fn shown(v: f64) -> String {
+    if v == 0.0 || (1e-4..1e6).contains(&v.abs()) {
+        format!("{v:.6}")
+    } else {
+        format!("{v:.6e}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::shown;
+
+    #[test]
+    fn estimates_are_shown_in_a_bounded_width() {
+        assert_eq!(shown(0.006), "0.006000");
+        assert_eq!(shown(-1.3), "-1.300000");
+        assert_eq!(shown(0.0), "0.000000");
+        assert_eq!(shown(1e50), "1.000000e50");
+        assert_eq!(shown(3.2e-7), "3.200000e-7");
+        assert!(shown(-f64::MAX).len() <= 16);
+    }
 }

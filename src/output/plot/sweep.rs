@@ -1,4 +1,4 @@
-//! The summary figure of a sweep: t_0.95, the final centroid separation z_A − z_B and the
+//! The summary figure of a sweep: t_0.95 (downstream L_0.95), the final centroid separation z_A − z_B and the
 //! interface width against the sweep's numeric axis with the most values, one series for each
 //! value of the other axes; with more than [`MAX_OVERLAID`] series, a row of panels per value
 //! of the next axis. Series differ in colour, line style and marker together.
@@ -10,6 +10,7 @@ use super::draw::{
 };
 use super::labels::{parameter_label, short_symbol, symbol, titled};
 use super::MAX_OVERLAID;
+use crate::model::Evolution;
 use crate::sweep::Record;
 use plotters::prelude::*;
 use std::io;
@@ -24,6 +25,15 @@ const METRICS: [(&str, Metric, bool); 3] = [
     ("final separation z_A − z_B", |r| r.summary.separation, false),
     ("interface width (X from −0.4 to 0.4)", |r| r.summary.interface_width.filter(|&w| w > 0.0).map(f64::log10), true),
 ];
+
+/// A metric's title, in distance when the sweep's scenes sort downstream: L_0.95 is the
+/// sorting length.
+fn metric_name(name: &str, records: &[Record]) -> String {
+    match records.first().map(|r| r.summary.evolution) {
+        Some(Evolution::Downstream) => name.replace("t_0.95 (time to 95 % sorting)", "L_0.95 (length to 95 % sorting)"),
+        _ => name.to_string(),
+    }
+}
 
 /// The numeric values of a parameter, if every record has a number there.
 fn numeric(records: &[Record], key: &str) -> Option<Vec<f64>> {
@@ -193,8 +203,8 @@ pub(super) fn sweep_svg(records: &[Record], scene: &str, title: Option<&str>) ->
             if !row_label.is_empty() {
                 title_area.draw(&Text::new(row_label.clone(), (12 * S, 4 * S), font(16)))?;
             }
-            for (panel, metric) in panels.split_evenly((1, 3)).iter().zip(METRICS) {
-                sweep.panel(panel, &xs, group, metric)?;
+            for (panel, (name, metric, log)) in panels.split_evenly((1, 3)).iter().zip(METRICS) {
+                sweep.panel(panel, &xs, group, (&metric_name(name, records), metric, log))?;
             }
         }
         Ok(())
