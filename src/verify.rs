@@ -119,8 +119,8 @@ pub struct RunCost {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ErrorEstimate {
     /// Absolute error of each progress time t_p, in τ, by level (in the files keyed as the
-    /// levels of `t_progress`, "0.5", …).
-    #[serde(with = "crate::run::by_level")]
+    /// levels of `t_progress`, "0.5", …; downstream, of each sorting length, `l_progress`).
+    #[serde(with = "crate::run::by_level", alias = "l_progress")]
     pub t_progress: Vec<(f64, ErrorParts)>,
     /// Error of the final centroid of A.
     pub z_a: ErrorParts,

@@ -128,6 +128,12 @@ fn the_command_line_names_distances() {
     assert_eq!(summary["evolution"], "downstream");
     assert!(summary["l_progress"]["0.99"].as_f64().unwrap() < summary["distance_end"].as_f64().unwrap());
     assert!(summary.get("t_progress").is_none() && summary.get("tau_end").is_none(), "{summary}");
+    let o = grainsort(&[&["-q", "run", "--verify", "--out", out][..], &set].concat());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let verified: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("summary.json")).unwrap()).unwrap();
+    let estimate = &verified["error_estimate"];
+    assert!(estimate["l_progress"]["0.99"]["total"].is_f64() && estimate.get("t_progress").is_none(), "{estimate}");
     for (extra, field) in
         [(&["--set", "slip_velocity=-1"][..], "`slip_velocity`"), (&["--set", "distance.end=10.0"][..], "`distance`")]
     {

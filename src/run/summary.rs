@@ -206,11 +206,18 @@ pub fn named<S: Serializer>(summary: &Summary, s: S) -> Result<S::Ok, S::Error> 
         return summary.serialize(s);
     }
     let mut value = serde_json::to_value(summary).map_err(S::Error::custom)?;
-    if let Some(map) = value.as_object_mut() {
+    let rename = |map: &mut serde_json::Map<String, serde_json::Value>| {
         for (time, distance) in DOWNSTREAM_NAMES {
             if let Some(v) = map.remove(time) {
                 map.insert(distance.into(), v);
             }
+        }
+    };
+    if let Some(map) = value.as_object_mut() {
+        rename(map);
+        // The error bars of the sorting lengths, as the lengths are named.
+        if let Some(estimate) = map.get_mut("error_estimate").and_then(|e| e.as_object_mut()) {
+            rename(estimate);
         }
     }
     value.serialize(s)
