@@ -680,7 +680,6 @@ impl<'a> Derive<'a> {
     }
 
     fn all(self, mut records: Vec<Snapshot>, solution: &Solution) -> Sensitivities {
-        let m = self.params.len();
         let theta: Vec<f64> = self.params.iter().map(|p| p.value(&solution.scene.physics)).collect();
         if records.is_empty() {
             // The run started at the steady state and never stepped.
@@ -689,15 +688,40 @@ impl<'a> Derive<'a> {
             records.push(Snapshot { t: solution.tau_end, x, s, output: true });
         }
         let outputs: Vec<&Snapshot> = records.iter().filter(|r| r.output).collect();
-        let n = solution.z.len();
-        let tau = Array1::from_iter(outputs.iter().map(|r| r.t));
-        let dx = (0..m)
+        let (dz_a, dz_b, dprogress) = self.centroid_derivatives(&outputs);
+        let t_progress = self.progress_times(&records, solution, &theta);
+        let stop = records.last().unwrap_or_else(|| unreachable!("a record was pushed above"));
+        let [final_z_a, final_z_b, final_separation] = self.final_centroids(stop, &t_progress, &theta);
+        Sensitivities {
+            params: self.params.clone(),
+            values: theta,
+            tau: Array1::from_iter(outputs.iter().map(|r| r.t)),
+            dx: self.profile_derivatives(&outputs, solution.z.len()),
+            dz_a,
+            dz_b,
+            dprogress,
+            t_progress,
+            final_z_a,
+            final_z_b,
+            final_separation,
+        }
+    }
+
+    /// ∂X/∂θ_j at the outputs, one outputs × `n` cells matrix per parameter.
+    fn profile_derivatives(&self, outputs: &[&Snapshot], n: usize) -> Vec<Array2<f64>> {
+        (0..self.params.len())
             .map(|j| {
                 let rows = outputs.iter().flat_map(|r| r.s[j].iter().copied()).collect();
                 Array2::from_shape_vec((outputs.len(), n), rows)
                     .unwrap_or_else(|_| unreachable!("one row of n cells per output"))
             })
-            .collect();
+            .collect()
+    }
+
+    /// ∂z_A/∂θ, ∂z_B/∂θ and ∂p/∂θ at the outputs (outputs × parameters); ∂p/∂θ is `None`
+    /// when nothing sorts.
+    fn centroid_derivatives(&self, outputs: &[&Snapshot]) -> (Array2<f64>, Array2<f64>, Option<Array2<f64>>) {
+        let m = self.params.len();
         let (mut dz_a, mut dz_b) = (Array2::zeros((outputs.len(), m)), Array2::zeros((outputs.len(), m)));
         let mut dprogress = Array2::zeros((outputs.len(), m));
         let mut sorts = true;
@@ -712,40 +736,32 @@ impl<'a> Derive<'a> {
                 }
             }
         }
-        let t_progress: Vec<ProgressSensitivity> = solution
+        (dz_a, dz_b, sorts.then_some(dprogress))
+    }
+
+    /// dt_p/dθ for each progress level the run reached.
+    fn progress_times(&self, records: &[Snapshot], solution: &Solution, theta: &[f64]) -> Vec<ProgressSensitivity> {
+        solution
             .progress
             .iter()
             .filter_map(|p| {
                 let r = records.iter().find(|r| r.t == p.tau)?;
-                Some(ProgressSensitivity {
-                    level: p.level,
-                    tau: Derivatives::new(p.tau, self.progress_time(r), &theta),
-                })
+                Some(ProgressSensitivity { level: p.level, tau: Derivatives::new(p.tau, self.progress_time(r), theta) })
             })
-            .collect();
-        let stop = records.last().unwrap_or_else(|| unreachable!("a record was pushed above"));
-        let moves = self.stop_time(stop, &t_progress);
+            .collect()
+    }
+
+    /// z_A, z_B and z_A − z_B at the stop, with total derivatives: the change at a fixed
+    /// time plus the rate times the stop's own move.
+    fn final_centroids(&self, stop: &Snapshot, t_progress: &[ProgressSensitivity], theta: &[f64]) -> [Derivatives; 3] {
+        let m = self.params.len();
+        let moves = self.stop_time(stop, t_progress);
         let rates = self.rates(stop);
         let finals: Vec<Centroids<Dual64>> = (0..m).map(|j| self.centroids(j, stop)).collect();
         let total = |q: fn(&Centroids<Dual64>) -> Dual64| {
             let derivative = (0..m).map(|j| q(&finals[j]).eps + q(&rates).eps * moves[j]).collect();
-            Derivatives::new(q(&rates).re, derivative, &theta)
+            Derivatives::new(q(&rates).re, derivative, theta)
         };
-        let final_z_a = total(|c| c.z_a);
-        let final_z_b = total(|c| c.z_b);
-        let final_separation = total(|c| c.z_a - c.z_b);
-        Sensitivities {
-            params: self.params.clone(),
-            values: theta,
-            tau,
-            dx,
-            dz_a,
-            dz_b,
-            dprogress: sorts.then_some(dprogress),
-            t_progress,
-            final_z_a,
-            final_z_b,
-            final_separation,
-        }
+        [total(|c| c.z_a), total(|c| c.z_b), total(|c| c.z_a - c.z_b)]
     }
 }

@@ -182,19 +182,7 @@ fn output_times(first: f64, end: f64) -> Vec<f64> {
 
 /// Runs a scene to its steady state, then again from τ = 0 to [`HORIZON_FACTOR`] × that time.
 pub fn evaluate(case: &Case) -> Report {
-    let mut report = Report {
-        case: *case,
-        outcome: Verdict::Ok,
-        message: String::new(),
-        t_steady: f64::NAN,
-        horizon: f64::NAN,
-        steps: 0,
-        wall_seconds: 0.0,
-        conservation_error: 0.0,
-        overshoot: 0.0,
-        steady_state_error: f64::NAN,
-        interface_cells: 0,
-    };
+    let mut report = Report::blank(*case);
     let mut scene = case.scene();
     // Times scale with 1/P (docs/model.md §7); sorting itself takes about 1/(P|K|).
     let co = scene.physics.coefficients();
@@ -204,36 +192,7 @@ pub fn evaluate(case: &Case) -> Report {
     scene.time.outputs = Some(output_times(first, 1e6 * unit));
     scene.time.stop_at_steady = Some(MAX_STEADY_STATE_ERROR);
 
-    let record = |report: &mut Report, scene: &Scene| {
-        let Outcome { solution, failure, .. } = match Run::new(scene).mode(Mode::Plain).execute() {
-            Ok(outcome) => outcome,
-            Err(e) => {
-                report.outcome = Verdict::Violation("invalid-scene".into());
-                report.message = e.to_string();
-                return None;
-            }
-        };
-        let outcome = match failure {
-            None => Ok(solution.stop),
-            Some(f) => Err(f),
-        };
-        report.steps += solution.stats.steps;
-        report.wall_seconds += solution.wall_seconds;
-        report.conservation_error = report.conservation_error.max(solution.conservation_error);
-        report.overshoot = report.overshoot.max(solution.overshoot());
-        report.steady_state_error = solution.steady_state_error;
-        report.interface_cells = solution.interface_cells;
-        match outcome {
-            Ok(reason) => Some((solution.tau_end, reason)),
-            Err(failure) => {
-                report.outcome = Verdict::SolverFailure(failure.kind);
-                report.message = failure.to_string();
-                None
-            }
-        }
-    };
-
-    let Some((t_steady, reason)) = record(&mut report, &scene) else { return report };
+    let Some((t_steady, reason)) = report.record(&scene) else { return report };
     if !matches!(reason, StopReason::SteadyState { .. }) {
         report.outcome = Verdict::Violation("no-steady-state".into());
         report.message = format!("max |X − X∞| = {:.2e} at τ_end = {t_steady:.3e}", report.steady_state_error);
@@ -245,25 +204,75 @@ pub fn evaluate(case: &Case) -> Report {
     scene.time.end = Some(report.horizon);
     scene.time.outputs = Some(output_times(first.min(0.01 * report.horizon), report.horizon));
     scene.time.stop_at_steady = None;
-    if record(&mut report, &scene).is_none() {
-        return report;
-    }
-    let violations = [
-        (report.conservation_error > MAX_CONSERVATION_ERROR, "conservation"),
-        (report.overshoot > scene.solver.local_error_bound(scene.grid.cells, 0.5), "bounds"),
-        (
-            report.steady_state_error.is_nan() || report.steady_state_error > MAX_STEADY_STATE_ERROR,
-            "steady-state-error",
-        ),
-    ];
-    if let Some((_, what)) = violations.iter().find(|(bad, _)| *bad) {
-        report.outcome = Verdict::Violation(what.to_string());
-        report.message = format!(
-            "conservation {:.1e}, overshoot {:.1e}, max |X − X∞| {:.1e}",
-            report.conservation_error, report.overshoot, report.steady_state_error
-        );
+    if report.record(&scene).is_some() {
+        report.check_requirements(&scene);
     }
     report
+}
+
+impl Report {
+    /// A report of `case` with nothing measured yet.
+    fn blank(case: Case) -> Report {
+        Report {
+            case,
+            outcome: Verdict::Ok,
+            message: String::new(),
+            t_steady: f64::NAN,
+            horizon: f64::NAN,
+            steps: 0,
+            wall_seconds: 0.0,
+            conservation_error: 0.0,
+            overshoot: 0.0,
+            steady_state_error: f64::NAN,
+            interface_cells: 0,
+        }
+    }
+
+    /// Runs `scene` and adds its measurements; `None` (with the outcome set) if the scene
+    /// was invalid or the solver failed, otherwise where and why the run stopped.
+    fn record(&mut self, scene: &Scene) -> Option<(f64, StopReason)> {
+        let Outcome { solution, failure, .. } = match Run::new(scene).mode(Mode::Plain).execute() {
+            Ok(outcome) => outcome,
+            Err(e) => {
+                self.outcome = Verdict::Violation("invalid-scene".into());
+                self.message = e.to_string();
+                return None;
+            }
+        };
+        self.steps += solution.stats.steps;
+        self.wall_seconds += solution.wall_seconds;
+        self.conservation_error = self.conservation_error.max(solution.conservation_error);
+        self.overshoot = self.overshoot.max(solution.overshoot());
+        self.steady_state_error = solution.steady_state_error;
+        self.interface_cells = solution.interface_cells;
+        match failure {
+            None => Some((solution.tau_end, solution.stop)),
+            Some(failure) => {
+                self.outcome = Verdict::SolverFailure(failure.kind);
+                self.message = failure.to_string();
+                None
+            }
+        }
+    }
+
+    /// Marks the first requirement the measurements miss, if any, as the outcome.
+    fn check_requirements(&mut self, scene: &Scene) {
+        let violations = [
+            (self.conservation_error > MAX_CONSERVATION_ERROR, "conservation"),
+            (self.overshoot > scene.solver.local_error_bound(scene.grid.cells, 0.5), "bounds"),
+            (
+                self.steady_state_error.is_nan() || self.steady_state_error > MAX_STEADY_STATE_ERROR,
+                "steady-state-error",
+            ),
+        ];
+        if let Some((_, what)) = violations.iter().find(|(bad, _)| *bad) {
+            self.outcome = Verdict::Violation(what.to_string());
+            self.message = format!(
+                "conservation {:.1e}, overshoot {:.1e}, max |X − X∞| {:.1e}",
+                self.conservation_error, self.overshoot, self.steady_state_error
+            );
+        }
+    }
 }
 
 /// Evaluates `cases` in parallel on rayon's current pool, calling `done` as each finishes.

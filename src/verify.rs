@@ -201,78 +201,115 @@ pub enum EstimateFailure {
 /// The estimated error of a completed run, from the comparison runs of the module's
 /// documentation (four of them: N/2, N and 2N cells at tight tolerances, N cells at the
 /// tolerances ÷ 10), each reported to `context`'s observer and stopped by its interrupt.
-pub(crate) fn estimate(base: &Solution, mut context: Context) -> Result<ErrorEstimate, EstimateFailure> {
-    let n = base.scene.grid.cells;
-    let mut runs = Vec::new();
-    let mut run = |cells: usize, divisor: f64| -> Result<Solution, EstimateFailure> {
-        let scene = comparison_scene(base, cells, divisor);
-        let rtol = scene.solver.rtol;
-        let prepared = Prepared::new(&scene).map_err(|error| EstimateFailure::Refused { cells, rtol, error })?;
-        let (s, failure) = integrate(&prepared, None, context.reborrow());
-        if let Some(failure) = failure {
-            return Err(EstimateFailure::Failed { cells, rtol, failure, partial: Box::new(s) });
+pub(crate) fn estimate(base: &Solution, context: Context) -> Result<ErrorEstimate, EstimateFailure> {
+    let comparisons = Comparisons::run(base, context)?;
+    let (t_progress, z_a, z_b) = comparisons.scalar_errors(base);
+    let profile = comparisons.profile_error(base);
+    Ok(ErrorEstimate { t_progress, z_a, z_b, profile, runs: comparisons.runs })
+}
+
+/// The comparison runs of [`estimate`] for a run on N cells.
+struct Comparisons {
+    /// N cells at the tolerances ÷ 10.
+    tol10: Solution,
+    /// N cells at the tight tolerances.
+    tight: Solution,
+    /// 2N cells at the tight tolerances.
+    fine: Solution,
+    /// N/2 cells at the tight tolerances, when that is at least 2.
+    coarse: Option<Solution>,
+    /// What each cost, in the order run.
+    runs: Vec<RunCost>,
+}
+
+impl Comparisons {
+    /// Makes the runs, each reported to `context`'s observer and stopped by its interrupt.
+    fn run(base: &Solution, mut context: Context) -> Result<Self, EstimateFailure> {
+        let n = base.scene.grid.cells;
+        let mut runs = Vec::new();
+        let mut run = |cells: usize, divisor: f64| -> Result<Solution, EstimateFailure> {
+            let scene = comparison_scene(base, cells, divisor);
+            let rtol = scene.solver.rtol;
+            let prepared = Prepared::new(&scene).map_err(|error| EstimateFailure::Refused { cells, rtol, error })?;
+            let (s, failure) = integrate(&prepared, None, context.reborrow());
+            if let Some(failure) = failure {
+                return Err(EstimateFailure::Failed { cells, rtol, failure, partial: Box::new(s) });
+            }
+            runs.push(RunCost {
+                cells,
+                rtol: s.scene.solver.rtol,
+                atol: s.scene.solver.atol,
+                steps: s.stats.steps,
+                wall_seconds: s.wall_seconds,
+            });
+            Ok(s)
+        };
+        let tol10 = run(n, 10.0)?;
+        let tight = run(n, SPATIAL_TOLERANCE_FACTOR)?;
+        let fine = run(2 * n, SPATIAL_TOLERANCE_FACTOR)?;
+        let coarse = if n / 2 >= 2 { Some(run(n / 2, SPATIAL_TOLERANCE_FACTOR)?) } else { None };
+        Ok(Comparisons { tol10, tight, fine, coarse, runs })
+    }
+
+    /// The errors of each progress time of `base` (those that can be estimated) and of its
+    /// final centroids.
+    fn scalar_errors(&self, base: &Solution) -> (Vec<(f64, ErrorParts)>, ErrorParts, ErrorParts) {
+        let scalars = |s: &Solution| Scalars::of(s, base);
+        let (q_base, q10, q_tight, q_fine) =
+            (scalars(base), scalars(&self.tol10), scalars(&self.tight), scalars(&self.fine));
+        let q_coarse = self.coarse.as_ref().map(scalars);
+
+        let one = |get: &dyn Fn(&Scalars) -> Option<f64>| -> Option<ErrorParts> {
+            let time = [get(&q_base)?, get(&q10)?, get(&q_tight)?];
+            let temporal = temporal_part(time);
+            // The noise left in the tight runs: the temporal error at tolerances ÷ 100.
+            let noise = temporal.0.abs() * SPATIAL_TOLERANCE_FACTOR.powf(-temporal.1);
+            let spatial = spatial_part(q_coarse.as_ref().and_then(get), [get(&q_tight)?, get(&q_fine)?], noise);
+            Some(ErrorParts::new(spatial, temporal))
+        };
+        let nan = ErrorParts::unavailable();
+        let mut t_progress = Vec::new();
+        for (i, p) in base.progress.iter().enumerate() {
+            if let Some(e) = one(&|s: &Scalars| s.t_progress.get(i).copied().flatten()) {
+                t_progress.push((p.level, e));
+            }
         }
-        runs.push(RunCost {
-            cells,
-            rtol: s.scene.solver.rtol,
-            atol: s.scene.solver.atol,
-            steps: s.stats.steps,
-            wall_seconds: s.wall_seconds,
-        });
-        Ok(s)
-    };
-    let tol10 = run(n, 10.0)?;
-    let tight = run(n, SPATIAL_TOLERANCE_FACTOR)?;
-    let fine = run(2 * n, SPATIAL_TOLERANCE_FACTOR)?;
-    let coarse = if n / 2 >= 2 { Some(run(n / 2, SPATIAL_TOLERANCE_FACTOR)?) } else { None };
+        let z_a = one(&|s: &Scalars| Some(s.z_a)).unwrap_or(nan);
+        let z_b = one(&|s: &Scalars| Some(s.z_b)).unwrap_or(nan);
+        (t_progress, z_a, z_b)
+    }
 
-    let scalars = |s: &Solution| Scalars::of(s, base);
-    let (q_base, q10, q_tight, q_fine) = (scalars(base), scalars(&tol10), scalars(&tight), scalars(&fine));
-    let q_coarse = coarse.as_ref().map(scalars);
-
-    let one = |get: &dyn Fn(&Scalars) -> Option<f64>| -> Option<ErrorParts> {
-        let time = [get(&q_base)?, get(&q10)?, get(&q_tight)?];
-        let temporal = temporal_part(time);
-        // The noise left in the tight runs: the temporal error at tolerances ÷ 100.
-        let noise = temporal.0.abs() * SPATIAL_TOLERANCE_FACTOR.powf(-temporal.1);
-        let spatial = spatial_part(q_coarse.as_ref().and_then(get), [get(&q_tight)?, get(&q_fine)?], noise);
-        Some(ErrorParts::new(spatial, temporal))
-    };
-    let nan = ErrorParts::unavailable();
-    let mut t_progress = Vec::new();
-    for (i, p) in base.progress.iter().enumerate() {
-        if let Some(e) = one(&|s: &Scalars| s.t_progress.get(i).copied().flatten()) {
-            t_progress.push((p.level, e));
+    /// The error of `base`'s final profile: the orders from max-norm differences on the
+    /// coarser grid of each pair, then each cell's signed errors, whose sum the total takes
+    /// cell by cell.
+    fn profile_error(&self, base: &Solution) -> ErrorParts {
+        let (dt1, dt2) = (diff(base, &self.tol10), diff(&self.tol10, &self.tight));
+        let (q, q_kind) = order([max_abs(&dt1), max_abs(&dt2)], 10.0, TEMPORAL_ORDER_RANGE, 1.0, rounding(0.5));
+        let temporal: Vec<f64> = dt1.iter().map(|&d| extrapolated(d, 10.0, q, q_kind).0).collect();
+        let noise = max_abs(&temporal) * SPATIAL_TOLERANCE_FACTOR.powf(-q);
+        let ds2 = diff(&self.tight, &self.fine);
+        let (p, p_kind) = match self.coarse.as_ref().map(|c| max_abs(&diff(c, &self.tight))) {
+            Some(d1) => order(
+                [d1, max_abs(&ds2)],
+                2.0,
+                SPATIAL_ORDER_RANGE,
+                FORMAL_SPATIAL_ORDER,
+                rounding(0.5).max(3.0 * noise),
+            ),
+            None => (FORMAL_SPATIAL_ORDER, OrderKind::Formal),
+        };
+        let spatial: Vec<f64> = ds2.iter().map(|&d| extrapolated(d, 2.0, p, p_kind).0).collect();
+        let total = spatial.iter().zip(&temporal).fold(0.0f64, |m, (s, t)| m.max((s + t).abs()));
+        ErrorParts {
+            spatial: max_abs(&spatial),
+            temporal: max_abs(&temporal),
+            total,
+            spatial_order: p,
+            spatial_order_kind: p_kind,
+            temporal_order: q,
+            temporal_order_kind: q_kind,
         }
     }
-    let z_a = one(&|s: &Scalars| Some(s.z_a)).unwrap_or(nan);
-    let z_b = one(&|s: &Scalars| Some(s.z_b)).unwrap_or(nan);
-
-    // The profile: the orders from max-norm differences on the coarser grid of each pair, then
-    // each cell's signed errors, whose sum the total takes cell by cell.
-    let (dt1, dt2) = (diff(base, &tol10), diff(&tol10, &tight));
-    let (q, q_kind) = order([max_abs(&dt1), max_abs(&dt2)], 10.0, TEMPORAL_ORDER_RANGE, 1.0, rounding(0.5));
-    let temporal: Vec<f64> = dt1.iter().map(|&d| extrapolated(d, 10.0, q, q_kind).0).collect();
-    let noise = max_abs(&temporal) * SPATIAL_TOLERANCE_FACTOR.powf(-q);
-    let ds2 = diff(&tight, &fine);
-    let (p, p_kind) = match coarse.as_ref().map(|c| max_abs(&diff(c, &tight))) {
-        Some(d1) => {
-            order([d1, max_abs(&ds2)], 2.0, SPATIAL_ORDER_RANGE, FORMAL_SPATIAL_ORDER, rounding(0.5).max(3.0 * noise))
-        }
-        None => (FORMAL_SPATIAL_ORDER, OrderKind::Formal),
-    };
-    let spatial: Vec<f64> = ds2.iter().map(|&d| extrapolated(d, 2.0, p, p_kind).0).collect();
-    let total = spatial.iter().zip(&temporal).fold(0.0f64, |m, (s, t)| m.max((s + t).abs()));
-    let profile = ErrorParts {
-        spatial: max_abs(&spatial),
-        temporal: max_abs(&temporal),
-        total,
-        spatial_order: p,
-        spatial_order_kind: p_kind,
-        temporal_order: q,
-        temporal_order_kind: q_kind,
-    };
-    Ok(ErrorEstimate { t_progress, z_a, z_b, profile, runs })
 }
 
 /// The scene of a comparison run for `base`: `cells` cells, the tolerances divided by

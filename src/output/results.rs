@@ -353,17 +353,7 @@ pub fn write_merged(out: &Path, dirs: &[PathBuf]) -> Result<MergeReport, Results
         return Err(ResultsError::Damaged { path: out_path, damaged });
     }
     remove_stale_in_sweep(out, &existing.records);
-    let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
-        (Ok(a), Ok(b)) => a == b,
-        _ => false,
-    };
-    // Each input once, and `out` is no input of itself.
-    let mut inputs: Vec<&PathBuf> = Vec::new();
-    for d in dirs {
-        if !same(d, out) && !inputs.iter().any(|i| same(i, d)) {
-            inputs.push(d);
-        }
-    }
+    let inputs = distinct_inputs(out, dirs);
     let _locks = inputs.iter().map(|d| DirLock::acquire(d, "grainsort merge")).collect::<Result<Vec<_>, _>>()?;
     let mut report = MergeReport::default();
     let mut sets = vec![existing.records];
@@ -376,39 +366,73 @@ pub fn write_merged(out: &Path, dirs: &[PathBuf]) -> Result<MergeReport, Results
     let before: HashSet<String> = sets[0].iter().map(|r| r.key.clone()).collect();
     let prints: Vec<(String, u64)> = sets[1..].iter().flatten().map(|r| (r.key.clone(), fingerprint(r))).collect();
     let joined = join(sets);
-    // The input records that are the one kept for their scene, the kept one itself not counted.
-    let kept: HashMap<&str, u64> = joined.iter().map(|(_, r)| (r.key.as_str(), fingerprint(r))).collect();
-    let copies = prints.iter().filter(|(key, f)| kept.get(key.as_str()) == Some(f)).count();
-    let taken = joined.iter().filter(|(set, _)| *set > 0).count();
-    report.identical = copies - taken;
-    report.older = prints.len() - copies;
-    report.scenes = joined.len();
+    report.count_kept(&prints, &joined);
     // The existing records keep their folders; the others get theirs, renamed on a clash.
     let mut names: HashMap<String, String> =
         joined.iter().filter(|(set, _)| *set == 0).map(|(_, r)| (run_dir_name(r), r.key.clone())).collect();
     let mut records = Vec::with_capacity(joined.len());
     for (set, mut r) in joined {
-        if set == 0 {
-            records.push(r);
-            continue;
-        }
-        if before.contains(&r.key) {
-            report.replaced += 1;
-        } else {
-            report.new += 1;
-        }
-        let from = run_dir(inputs[set - 1], &r);
-        let name = unique_name(&mut names, run_dir_name(&r), &r.key);
-        r.run_dir = Some(format!("runs/{name}"));
-        if from.is_dir() {
-            copy_run(&from, &run_dir(out, &r))?;
-        } else {
-            r.run_dir = None;
+        if set > 0 {
+            if before.contains(&r.key) {
+                report.replaced += 1;
+            } else {
+                report.new += 1;
+            }
+            take_files(out, inputs[set - 1], &mut r, &mut names)?;
         }
         records.push(r);
     }
     rewrite(out, &records)?;
     Ok(report)
+}
+
+/// Each of `dirs` once, leaving out `out`, which is no input of itself.
+fn distinct_inputs<'a>(out: &Path, dirs: &'a [PathBuf]) -> Vec<&'a PathBuf> {
+    let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    };
+    let mut inputs: Vec<&PathBuf> = Vec::new();
+    for d in dirs {
+        if !same(d, out) && !inputs.iter().any(|i| same(i, d)) {
+            inputs.push(d);
+        }
+    }
+    inputs
+}
+
+impl MergeReport {
+    /// Counts the scenes of `joined` and sorts the input records, keyed fingerprints in
+    /// `prints`, into copies of the one kept for their scene and older ones.
+    fn count_kept(&mut self, prints: &[(String, u64)], joined: &[(usize, Record)]) {
+        // The input records that are the one kept for their scene, the kept one itself not counted.
+        let kept: HashMap<&str, u64> = joined.iter().map(|(_, r)| (r.key.as_str(), fingerprint(r))).collect();
+        let copies = prints.iter().filter(|(key, f)| kept.get(key.as_str()) == Some(f)).count();
+        let taken = joined.iter().filter(|(set, _)| *set > 0).count();
+        self.identical = copies - taken;
+        self.older = prints.len() - copies;
+        self.scenes = joined.len();
+    }
+}
+
+/// Copies the files of `record`, from the input `input`, into a folder of `out` named as in
+/// the input unless `names` has that taken, and points the record there (or nowhere, when
+/// the input has no folder for it).
+fn take_files(
+    out: &Path,
+    input: &Path,
+    record: &mut Record,
+    names: &mut HashMap<String, String>,
+) -> Result<(), ResultsError> {
+    let from = run_dir(input, record);
+    let name = unique_name(names, run_dir_name(record), &record.key);
+    record.run_dir = Some(format!("runs/{name}"));
+    if from.is_dir() {
+        copy_run(&from, &run_dir(out, record))?;
+    } else {
+        record.run_dir = None;
+    }
+    Ok(())
 }
 
 /// A hash of a record without its folder: equal for copies of one result, wherever their files are.

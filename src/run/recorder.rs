@@ -133,10 +133,26 @@ pub(crate) struct Ending {
 }
 
 impl Recorder<'_> {
+    /// Adds the final state to the profiles if the scene asks for it (after a failure, when
+    /// every output is kept, too) and it is not there yet, and orders the progress times by level.
+    fn close(&mut self, failed: bool) {
+        let (tau_end, final_state) = &self.last;
+        let keep_final = match self.profiles {
+            ProfileOutput::Final => true,
+            ProfileOutput::All => failed,
+            ProfileOutput::None => false,
+        };
+        if keep_final && self.profile_times.last() != Some(tau_end) {
+            self.profile_times.push(*tau_end);
+            self.profile_rows.extend_from_slice(final_state);
+        }
+        self.t_progress.sort_by(|a, b| a.level.total_cmp(&b.level));
+    }
+
     /// The solution of the run this recorder watched, with `scene` (resolved) and its
     /// `coefficients` and the warnings known before the run.
     pub fn into_solution(
-        self,
+        mut self,
         scene: Scene,
         coefficients: Coefficients,
         ending: Ending,
@@ -144,14 +160,14 @@ impl Recorder<'_> {
         interface_warning: Option<Warning>,
     ) -> Solution {
         let Ending { stop, stats, wall_seconds } = ending;
+        self.close(stop.is_none());
         let Recorder {
             layer,
-            profiles,
-            mut profile_times,
-            mut profile_rows,
+            profile_times,
+            profile_rows,
             centroids,
             transport,
-            mut t_progress,
+            t_progress,
             conservation_error,
             x_min,
             x_max,
@@ -160,33 +176,12 @@ impl Recorder<'_> {
             ..
         } = self;
         let (tau_end, final_state) = last;
-        let keep_final = match profiles {
-            ProfileOutput::Final => true,
-            ProfileOutput::All => stop.is_none(),
-            ProfileOutput::None => false,
-        };
-        if keep_final && profile_times.last() != Some(&tau_end) {
-            profile_times.push(tau_end);
-            profile_rows.extend_from_slice(&final_state);
-        }
-        t_progress.sort_by(|a, b| a.level.total_cmp(&b.level));
         let grid = layer.op.grid();
         let n = grid.len();
-        // Every row has the n values of a state; a missing one would show as NaN, which
-        // `Solution::non_finite` reports.
-        let at = |v: &[f64], i: usize| v.get(i).copied().unwrap_or(f64::NAN);
-        let x = Array2::from_shape_fn((profile_times.len(), n), |(r, i)| at(&profile_rows, r * n + i));
-        if stop == Some(StopReason::EndTime) {
-            let progress = layer.progress(layer.centroids(&final_state).z_a);
-            if let Some(progress) = progress.filter(|&p| p < INCOMPLETE_PROGRESS) {
-                warnings.push(Warning::SortingIncomplete { progress, tau_end });
-            }
-        }
+        let x = Array2::from_shape_fn((profile_times.len(), n), |(r, i)| value_at(&profile_rows, r * n + i));
+        warnings.extend(sorting_incomplete(layer, stop, &final_state, tau_end));
         warnings.extend(interface_warning);
-        let size_ratio = scene.physics.size_ratio;
-        let split = |(r, i): (usize, usize)| concentrations(x[[r, i]], at(&layer.concentration, i), size_ratio);
-        let c_a = Array2::from_shape_fn(x.raw_dim(), |ri| split(ri).0);
-        let c_b = Array2::from_shape_fn(x.raw_dim(), |ri| split(ri).1);
+        let (c_a, c_b) = split_concentrations(layer, &x, scene.physics.size_ratio);
         Solution {
             coefficients,
             stop: stop.unwrap_or(StopReason::SolverFailure),
@@ -215,4 +210,25 @@ impl Recorder<'_> {
             scene,
         }
     }
+}
+
+/// Value `i` of `v`, or NaN where a row of output is short: every row has the n values of
+/// a state, and a missing one shows as NaN, which `Solution::non_finite` reports.
+fn value_at(v: &[f64], i: usize) -> f64 {
+    v.get(i).copied().unwrap_or(f64::NAN)
+}
+
+/// The warning that a run stopped at its end time short of [`INCOMPLETE_PROGRESS`].
+fn sorting_incomplete(layer: &Layer, stop: Option<StopReason>, final_state: &[f64], tau_end: f64) -> Option<Warning> {
+    if stop != Some(StopReason::EndTime) {
+        return None;
+    }
+    let progress = layer.progress(layer.centroids(final_state).z_a);
+    progress.filter(|&p| p < INCOMPLETE_PROGRESS).map(|progress| Warning::SortingIncomplete { progress, tau_end })
+}
+
+/// The concentrations c_A and c_B of every profile in `x`.
+fn split_concentrations(layer: &Layer, x: &Array2<f64>, size_ratio: f64) -> (Array2<f64>, Array2<f64>) {
+    let split = |(r, i): (usize, usize)| concentrations(x[[r, i]], value_at(&layer.concentration, i), size_ratio);
+    (Array2::from_shape_fn(x.raw_dim(), |ri| split(ri).0), Array2::from_shape_fn(x.raw_dim(), |ri| split(ri).1))
 }

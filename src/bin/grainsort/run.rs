@@ -111,53 +111,19 @@ fn print_accuracy(report: &AccuracyReport) {
     );
 }
 
+/// The solution of a run on the console: scene, stop, progress, transport, cost and warnings.
 pub fn print_summary(s: &Solution, failure: Option<&Failure>) {
-    let sc = &s.scene.physics;
-    let co = &s.coefficients;
-    say!(
-        "{} model, φ = {}°, r_A/r_B = {}, m_A/m_B = {}, e = {}, N = {}, {} (rtol {})",
-        sc.model.name(),
-        number(sc.slope_deg),
-        number(sc.size_ratio),
-        number(sc.mass_ratio),
-        number(sc.restitution),
-        s.scene.grid.cells,
-        s.scene.solver.configuration(),
-        number(s.scene.solver.rtol)
-    );
-    say!("K = {}, P = {:.6e}, c = {:.4}", sig(co.k, 7), co.p, co.c);
-    let evolution = sc.evolution;
-    let (symbol, letter, unit) = evolution.symbols();
+    print_scene(s);
+    let (symbol, _, _) = s.scene.physics.evolution.symbols();
     match failure {
         None => say!("{} at {symbol} = {:.6e}", s.stop, s.tau_end),
         Some(f) => say!("{}: {f}", s.stop),
     }
-    let scale = sc.grains.map(|g| evolution.scale(&g));
-    if !s.progress.is_empty() {
-        let t: Vec<String> = s
-            .progress
-            .iter()
-            .map(|p| match scale {
-                Some(si) => format!("{letter}_{} = {:.4e} ({} {unit})", p.level, p.tau, sig(p.tau * si, 5)),
-                None => format!("{letter}_{} = {:.4e}", p.level, p.tau),
-            })
-            .collect();
-        say!("{}", t.join(", "));
-    }
+    print_progress_times(s);
     if let Some(c) = s.centroids.last() {
         say!("centroids z_A = {:.5}, z_B = {:.5}", c.z_a, c.z_b);
     }
-    let t = TransportSummary::new(s);
-    let distance = match (t.distance, sc.distance_integrated()) {
-        (Some(d), _) => format!(", distance x' = {d:.5e}"),
-        (None, true) => ", distance x' = not integrated".into(),
-        (None, false) => String::new(),
-    };
-    say!("transport q_A = {}, q_B = {}, ū = {}{distance}", sig(t.q_a, 6), sig(t.q_b, 6), sig(t.mean_velocity, 6));
-    if let (Some(qa), Some(qb), Some(u)) = (t.q_a_m2_per_s, t.q_b_m2_per_s, t.mean_velocity_m_per_s) {
-        let metres = t.distance_m.map_or(String::new(), |d| format!(", distance {} m", sig(d, 5)));
-        say!("  in SI: q_A = {qa:.4e} m²/s, q_B = {qb:.4e} m²/s, ū = {} m/s{metres}", sig(u, 5));
-    }
+    print_transport(s);
     let st = &s.stats;
     say!(
         "{} steps, {} rhs evaluations, {} Jacobians, {} LU factorisations, {:.3} s",
@@ -175,4 +141,56 @@ pub fn print_summary(s: &Solution, failure: Option<&Failure>) {
         s.steady_state_error
     );
     print_warnings(&s.warnings);
+}
+
+/// The scene's physics and solver, and its coefficients.
+fn print_scene(s: &Solution) {
+    let sc = &s.scene.physics;
+    let co = &s.coefficients;
+    say!(
+        "{} model, φ = {}°, r_A/r_B = {}, m_A/m_B = {}, e = {}, N = {}, {} (rtol {})",
+        sc.model.name(),
+        number(sc.slope_deg),
+        number(sc.size_ratio),
+        number(sc.mass_ratio),
+        number(sc.restitution),
+        s.scene.grid.cells,
+        s.scene.solver.configuration(),
+        number(s.scene.solver.rtol)
+    );
+    say!("K = {}, P = {:.6e}, c = {:.4}", sig(co.k, 7), co.p, co.c);
+}
+
+/// The progress times reached, also in seconds or metres when the grains are given.
+fn print_progress_times(s: &Solution) {
+    if s.progress.is_empty() {
+        return;
+    }
+    let evolution = s.scene.physics.evolution;
+    let (_, letter, unit) = evolution.symbols();
+    let scale = s.scene.physics.grains.map(|g| evolution.scale(&g));
+    let t: Vec<String> = s
+        .progress
+        .iter()
+        .map(|p| match scale {
+            Some(si) => format!("{letter}_{} = {:.4e} ({} {unit})", p.level, p.tau, sig(p.tau * si, 5)),
+            None => format!("{letter}_{} = {:.4e}", p.level, p.tau),
+        })
+        .collect();
+    say!("{}", t.join(", "));
+}
+
+/// The transport rates and distance at the end, also in SI units when the grains are given.
+fn print_transport(s: &Solution) {
+    let t = TransportSummary::new(s);
+    let distance = match (t.distance, s.scene.physics.distance_integrated()) {
+        (Some(d), _) => format!(", distance x' = {d:.5e}"),
+        (None, true) => ", distance x' = not integrated".into(),
+        (None, false) => String::new(),
+    };
+    say!("transport q_A = {}, q_B = {}, ū = {}{distance}", sig(t.q_a, 6), sig(t.q_b, 6), sig(t.mean_velocity, 6));
+    if let (Some(qa), Some(qb), Some(u)) = (t.q_a_m2_per_s, t.q_b_m2_per_s, t.mean_velocity_m_per_s) {
+        let metres = t.distance_m.map_or(String::new(), |d| format!(", distance {} m", sig(d, 5)));
+        say!("  in SI: q_A = {qa:.4e} m²/s, q_B = {qb:.4e} m²/s, ū = {} m/s{metres}", sig(u, 5));
+    }
 }

@@ -5,12 +5,16 @@ use super::{prepare_out, Exit};
 use clap::{Args, ValueEnum};
 use grainsort::output::{write_atomic, write_stress, Contents};
 use grainsort::scene::CellSpacing;
-use grainsort::stress::{self, Report, Verdict, SIZE_RATIOS, SLOPES};
+use grainsort::stress::{self, Case, Report, Verdict, SIZE_RATIOS, SLOPES};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use plotters::coord::ranged1d::SegmentedCoord;
+use plotters::coord::types::RangedCoordusize;
+use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 #[derive(Args)]
 pub struct StressArgs {
@@ -43,6 +47,29 @@ enum SpacingArg {
 
 /// Exits 1 when a scene failed; `stress.csv` says which and why.
 pub fn main(args: &StressArgs, quiet: bool) -> super::Done {
+    let cases = grid(args)?;
+    prepare_out(&args.out, Contents::Single)?;
+    let pool = super::sweep::pool(args.jobs)?;
+    let reports = pool.install(|| run_with_progress(&cases, quiet));
+
+    let written = write_stress(&args.out, &reports).and_then(|csv| Ok(vec![csv, write_map(&args.out, &reports)?]));
+    print_failures(&reports);
+    let written = super::report_written(written);
+    let failed = reports.iter().filter(|r| r.outcome != Verdict::Ok).count();
+    say!("{} passed, {failed} failed", reports.len() - failed);
+    written?;
+    if failed > 0 {
+        return Err(Exit::Failed(format!(
+            "{failed} of {} scenes failed (see {})",
+            reports.len(),
+            args.out.join("stress.csv").display()
+        )));
+    }
+    Ok(())
+}
+
+/// The scenes `args` ask for, each checked to be a valid scene.
+fn grid(args: &StressArgs) -> Result<Vec<Case>, Exit> {
     let spacing = match args.spacing {
         SpacingArg::Uniform => CellSpacing::Uniform,
         SpacingArg::Clustered => CellSpacing::Clustered,
@@ -64,8 +91,11 @@ pub fn main(args: &StressArgs, quiet: bool) -> super::Done {
     if let Some(e) = cases.iter().find_map(|c| c.scene().validate().err()) {
         return Err(Exit::BadInput(format!("--cells: {e}")));
     }
-    prepare_out(&args.out, Contents::Single)?;
-    let pool = super::sweep::pool(args.jobs)?;
+    Ok(cases)
+}
+
+/// Evaluates `cases` on the current pool behind a progress bar on a terminal's stderr.
+fn run_with_progress(cases: &[Case], quiet: bool) -> Vec<Report> {
     let target = if quiet || !std::io::stderr().is_terminal() {
         ProgressDrawTarget::hidden()
     } else {
@@ -77,19 +107,20 @@ pub fn main(args: &StressArgs, quiet: bool) -> super::Done {
         ProgressStyle::with_template("{bar:40} {pos}/{len} scenes, {msg} [{elapsed} / ~{duration}]")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let failed = std::sync::atomic::AtomicUsize::new(0);
-    let reports = pool.install(|| {
-        stress::run(&cases, |r| {
-            if r.outcome != Verdict::Ok {
-                failed.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-            }
-            bar.set_message(format!("{} failed", failed.load(std::sync::atomic::Ordering::Relaxed)));
-            bar.inc(1);
-        })
+    let failed = AtomicUsize::new(0);
+    let reports = stress::run(cases, |r| {
+        if r.outcome != Verdict::Ok {
+            failed.fetch_add(1, Ordering::Relaxed);
+        }
+        bar.set_message(format!("{} failed", failed.load(Ordering::Relaxed)));
+        bar.inc(1);
     });
     bar.finish_and_clear();
+    reports
+}
 
-    let written = write_stress(&args.out, &reports).and_then(|csv| Ok(vec![csv, write_map(&args.out, &reports)?]));
+/// One line per scene that failed: its outcome, scene and details.
+fn print_failures(reports: &[Report]) {
     for r in reports.iter().filter(|r| r.outcome != Verdict::Ok) {
         let c = &r.case;
         say!(
@@ -104,18 +135,6 @@ pub fn main(args: &StressArgs, quiet: bool) -> super::Done {
             r.message
         );
     }
-    let written = super::report_written(written);
-    let failed = reports.iter().filter(|r| r.outcome != Verdict::Ok).count();
-    say!("{} passed, {failed} failed", reports.len() - failed);
-    written?;
-    if failed > 0 {
-        return Err(Exit::Failed(format!(
-            "{failed} of {} scenes failed (see {})",
-            reports.len(),
-            args.out.join("stress.csv").display()
-        )));
-    }
-    Ok(())
 }
 
 /// The stability map: slope against size ratio, each cell coloured by the worst outcome
@@ -127,6 +146,19 @@ fn write_map(dir: &Path, reports: &[Report]) -> std::io::Result<PathBuf> {
     write_atomic(&path, |w| w.write_all(svg.as_bytes()))?;
     Ok(path)
 }
+
+/// Map colours: every scene passed, a typed solver failure, a missed requirement, no scene.
+const PASSED: RGBColor = RGBColor(120, 200, 120);
+/// See [`PASSED`].
+const SOLVER_FAILURE: RGBColor = RGBColor(240, 170, 60);
+/// See [`PASSED`].
+const VIOLATION: RGBColor = RGBColor(220, 70, 60);
+/// See [`PASSED`].
+const NOT_RUN: RGBColor = RGBColor(220, 220, 220);
+
+/// The map's axes: slope cells across, size-ratio cells up, labelled at their centres.
+type MapChart<'a, 'b> =
+    ChartContext<'a, SVGBackend<'b>, Cartesian2d<SegmentedCoord<RangedCoordusize>, SegmentedCoord<RangedCoordusize>>>;
 
 fn draw_map(svg: &mut String, reports: &[Report]) -> Result<(), Box<dyn std::error::Error>> {
     let root = SVGBackend::with_string(svg, (900, 520)).into_drawing_area();
@@ -154,34 +186,50 @@ fn draw_map(svg: &mut String, reports: &[Report]) -> Result<(), Box<dyn std::err
         .x_desc("slope φ")
         .y_desc("size ratio r_A/r_B")
         .draw()?;
+    let style = ("sans-serif", 14).into_font().into_text_style(&plot).pos(Pos::new(HPos::Center, VPos::Center));
     for (i, &slope) in SLOPES.iter().enumerate() {
         for (j, &ratio) in SIZE_RATIOS.iter().enumerate() {
             let here: Vec<&Report> =
                 reports.iter().filter(|r| r.case.slope_deg == slope && r.case.size_ratio == ratio).collect();
-            let worst = here.iter().map(|r| &r.outcome).max();
-            let colour = match worst {
-                None => RGBColor(220, 220, 220),
-                Some(Verdict::Ok) => RGBColor(120, 200, 120),
-                Some(Verdict::SolverFailure(_)) => RGBColor(240, 170, 60),
-                Some(Verdict::Violation(_)) => RGBColor(220, 70, 60),
-            };
-            let corners = [
-                (SegmentValue::Exact(i), SegmentValue::Exact(j)),
-                (SegmentValue::Exact(i + 1), SegmentValue::Exact(j + 1)),
-            ];
-            chart.draw_series([Rectangle::new(corners.clone(), colour.filled())])?;
-            chart.draw_series([Rectangle::new(corners, WHITE.stroke_width(3))])?;
-            let passed = here.iter().filter(|r| r.outcome == Verdict::Ok).count();
-            let text = if here.is_empty() { "not run".to_string() } else { format!("{passed}/{}", here.len()) };
-            let style = ("sans-serif", 14).into_font().into_text_style(&plot).pos(Pos::new(HPos::Center, VPos::Center));
-            chart.draw_series([Text::new(text, (SegmentValue::CenterOf(i), SegmentValue::CenterOf(j)), style)])?;
+            draw_cell(&mut chart, (i, j), &here, &style)?;
         }
     }
+    draw_legend(&legend)?;
+    root.present()?;
+    Ok(())
+}
+
+/// Cell `(i, j)` of the map: coloured by the worst outcome of `here`, labelled with its
+/// pass count.
+fn draw_cell(
+    chart: &mut MapChart,
+    (i, j): (usize, usize),
+    here: &[&Report],
+    style: &TextStyle,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let colour = match here.iter().map(|r| &r.outcome).max() {
+        None => NOT_RUN,
+        Some(Verdict::Ok) => PASSED,
+        Some(Verdict::SolverFailure(_)) => SOLVER_FAILURE,
+        Some(Verdict::Violation(_)) => VIOLATION,
+    };
+    let corners =
+        [(SegmentValue::Exact(i), SegmentValue::Exact(j)), (SegmentValue::Exact(i + 1), SegmentValue::Exact(j + 1))];
+    chart.draw_series([Rectangle::new(corners.clone(), colour.filled())])?;
+    chart.draw_series([Rectangle::new(corners, WHITE.stroke_width(3))])?;
+    let passed = here.iter().filter(|r| r.outcome == Verdict::Ok).count();
+    let text = if here.is_empty() { "not run".to_string() } else { format!("{passed}/{}", here.len()) };
+    chart.draw_series([Text::new(text, (SegmentValue::CenterOf(i), SegmentValue::CenterOf(j)), style.clone())])?;
+    Ok(())
+}
+
+/// The key to the map's colours, two to a row.
+fn draw_legend(legend: &DrawingArea<SVGBackend, Shift>) -> Result<(), Box<dyn std::error::Error>> {
     for (k, (text, colour)) in [
-        ("all passed", RGBColor(120, 200, 120)),
-        ("typed solver failure (partial results kept)", RGBColor(240, 170, 60)),
-        ("finished but missed a requirement", RGBColor(220, 70, 60)),
-        ("not in this run", RGBColor(220, 220, 220)),
+        ("all passed", PASSED),
+        ("typed solver failure (partial results kept)", SOLVER_FAILURE),
+        ("finished but missed a requirement", VIOLATION),
+        ("not in this run", NOT_RUN),
     ]
     .into_iter()
     .enumerate()
@@ -190,6 +238,5 @@ fn draw_map(svg: &mut String, reports: &[Report]) -> Result<(), Box<dyn std::err
         legend.draw(&Rectangle::new([(x, y), (x + 16, y + 16)], colour.filled()))?;
         legend.draw(&Text::new(text, (x + 22, y + 2), ("sans-serif", 12)))?;
     }
-    root.present()?;
     Ok(())
 }
