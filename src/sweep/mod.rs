@@ -32,15 +32,20 @@
 //! # Ok::<(), grainsort::sweep::SweepError>(())
 //! ```
 
-use crate::run::{self, Mode, Outcome, Run};
+mod axis;
+mod record;
+mod run;
+mod shard;
+
+pub use axis::{Axis, Range, Values};
+pub use record::{join, parse_records, run_name, Damaged, Parsed, Record, RecordStatus, MAX_RUN_NAME};
+pub use run::{run, run_with, Ran};
+pub use shard::Shard;
+
 use crate::scene::{set_dotted, toml_error, Scene, SceneError};
-use crate::solver::{FailureKind, Observer};
-use crate::Error;
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
 use std::collections::{HashMap, HashSet};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::sync::Arc;
 
 /// Most scenes one sweep may have. Before its first scene a sweep keys every scene it will run
 /// (about 5 µs of CPU and 16 bytes each: 50 s and 160 MB at this size), and each scene leaves a
@@ -103,78 +108,6 @@ pub enum SweepError {
     /// The interrupt flag given to [`Sweep::plan`] was set.
     #[error("sweep interrupted")]
     Interrupted,
-}
-
-/// One parameter axis: a scene key and the values it takes.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Axis {
-    /// Dotted scene key, e.g. `slope_deg` or `grid.cells`.
-    pub key: String,
-    /// Its values, in order.
-    pub values: Values,
-}
-
-/// The values of an axis: a list as given, or a range whose values are computed when asked for.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Values {
-    /// The values as listed.
-    List(Vec<toml::Value>),
-    /// `{ from, to, count[, spacing] }`.
-    Range(Range),
-}
-
-/// `{ from, to, count[, spacing = "linear" | "log"] }`: `count` values from `from` to `to`,
-/// evenly or geometrically spaced; integer ends give rounded integers (for keys such as
-/// `grid.cells`).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Range {
-    /// The first value.
-    pub from: f64,
-    /// The last value.
-    pub to: f64,
-    /// How many, in [1, [`MAX_SCENES`]].
-    pub count: usize,
-    /// Geometric spacing.
-    pub log: bool,
-    /// Both ends are integers: the values are rounded to integers.
-    pub integer: bool,
-}
-
-impl Range {
-    /// Value `k` (from 0) of the range; `k` at least `count` gives the last.
-    pub fn get(&self, k: usize) -> toml::Value {
-        let s = if self.count <= 1 { 0.0 } else { k.min(self.count - 1) as f64 / (self.count - 1) as f64 };
-        let v =
-            if self.log { self.from * (self.to / self.from).powf(s) } else { self.from + (self.to - self.from) * s };
-        if self.integer {
-            toml::Value::Integer(v.round() as i64)
-        } else {
-            toml::Value::Float(v)
-        }
-    }
-}
-
-impl Values {
-    /// How many values.
-    pub fn len(&self) -> usize {
-        match self {
-            Values::List(list) => list.len(),
-            Values::Range(r) => r.count,
-        }
-    }
-
-    /// Never true for an axis of a parsed sweep.
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
-
-    /// Value `k` (from 0), if there is one.
-    pub fn get(&self, k: usize) -> Option<toml::Value> {
-        match self {
-            Values::List(list) => list.get(k).cloned(),
-            Values::Range(r) => (k < r.count).then(|| r.get(k)),
-        }
-    }
 }
 
 /// A parsed sweep file.
@@ -522,62 +455,6 @@ fn first_repeat(keys: &[u64]) -> Option<(usize, usize)> {
     None
 }
 
-impl Axis {
-    fn parse(key: String, value: toml::Value) -> Result<Axis, SweepError> {
-        let bad = |why: String| SweepError::Axis { axis: key.clone(), why };
-        let values = match value {
-            toml::Value::Array(list) if list.is_empty() => return Err(bad("empty list of values".into())),
-            toml::Value::Array(list) => Values::List(list),
-            toml::Value::Table(range) => Values::Range(parse_range(range).map_err(bad)?),
-            v => return Err(bad(format!("expected a list of values or {{ from, to, count }}, got {}", v.type_str()))),
-        };
-        Ok(Axis { key, values })
-    }
-}
-
-/// A range `{ from, to, count[, spacing] }`, checked: its values are distinct.
-fn parse_range(mut range: toml::Table) -> Result<Range, String> {
-    let mut number = |name: &str| match range.remove(name) {
-        Some(toml::Value::Float(v)) if v.is_finite() => Ok((v, false)),
-        Some(toml::Value::Integer(v)) => Ok((v as f64, true)),
-        Some(v) => Err(format!("range `{name}` must be a finite number, got {v}")),
-        None => Err(format!("range needs `{name}`")),
-    };
-    let (from, from_int) = number("from")?;
-    let (to, to_int) = number("to")?;
-    let count = match range.remove("count") {
-        Some(toml::Value::Integer(n)) if n >= 1 && n as u64 <= MAX_SCENES as u64 => n as usize,
-        Some(v) => {
-            return Err(format!(
-            "range `count` = {v} is out of range: allowed an integer in [1, {MAX_SCENES}], the most scenes of a sweep"
-        ))
-        }
-        None => return Err("range needs `count`".into()),
-    };
-    let log = match range.remove("spacing") {
-        None => false,
-        Some(toml::Value::String(s)) if s == "linear" => false,
-        Some(toml::Value::String(s)) if s == "log" => true,
-        Some(v) => return Err(format!("range `spacing` = {v}: allowed \"linear\" or \"log\"")),
-    };
-    if let Some(k) = range.keys().next() {
-        return Err(format!("unknown range key `{k}`: allowed from, to, count, spacing"));
-    }
-    if count == 1 && from != to {
-        return Err("range with count = 1 needs from = to".into());
-    }
-    if log && (from <= 0.0 || to <= 0.0) {
-        return Err("log spacing needs from > 0 and to > 0".into());
-    }
-    let range = Range { from, to, count, log, integer: from_int && to_int };
-    // Value by value, without holding them: at most MAX_SCENES comparisons.
-    if (1..count).any(|k| range.get(k - 1) == range.get(k)) {
-        let kind = if range.integer { "integer range" } else { "range" };
-        return Err(format!("{kind} from {from} to {to} has fewer than {count} distinct values"));
-    }
-    Ok(range)
-}
-
 /// A stable identity of a scene: FNV-1a (64 bit) of its resolved scene as JSON, in hex.
 /// `output.plots` is left out: plots do not change the results.
 pub fn scene_key(scene: &Scene) -> String {
@@ -603,363 +480,10 @@ fn scene_hash(scene: &Scene) -> u64 {
     hash.0
 }
 
-/// A shard `K/N` (1 ≤ K ≤ N): the points whose index is K − 1 modulo N.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Shard {
-    /// K, from 1.
-    pub k: usize,
-    /// N.
-    pub n: usize,
-}
-
-impl std::str::FromStr for Shard {
-    type Err = SweepError;
-    fn from_str(s: &str) -> Result<Shard, SweepError> {
-        let bad = || SweepError::Shard(s.to_string());
-        let (k, n) = s.split_once('/').ok_or_else(bad)?;
-        let (k, n): (usize, usize) = (k.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
-        if k < 1 || k > n {
-            return Err(bad());
-        }
-        Ok(Shard { k, n })
-    }
-}
-
-impl Shard {
-    /// Whether this shard runs `point`.
-    pub fn contains(&self, point: &Point) -> bool {
-        self.has(point.index)
-    }
-
-    /// Whether this shard runs the scene at `index`.
-    pub fn has(&self, index: usize) -> bool {
-        index % self.n == self.k - 1
-    }
-
-    /// How many of `total` scenes the shard runs.
-    pub fn count(&self, total: usize) -> usize {
-        total.saturating_sub(self.k - 1).div_ceil(self.n)
-    }
-
-    /// The index of the shard's `j`-th scene (from 0).
-    pub fn index(&self, j: usize) -> usize {
-        self.k - 1 + j * self.n
-    }
-
-    /// The shard of this task of a SLURM job array, from the variables SLURM sets in each
-    /// task (`var` reads one, e.g. `|v| std::env::var(v).ok()`): task `SLURM_ARRAY_TASK_ID`
-    /// of the array `SLURM_ARRAY_TASK_MIN`–`SLURM_ARRAY_TASK_MAX` in steps of
-    /// `SLURM_ARRAY_TASK_STEP` (1 when unset) is shard (ID − MIN)/STEP + 1 of
-    /// (MAX − MIN)/STEP + 1, so `--array=1-16` gives K = ID of N = 16, as `--shard ID/16`.
-    /// Without MIN and MAX, `SLURM_ARRAY_TASK_COUNT` gives N and MIN is taken as 1 when
-    /// ID ≥ 1, else 0. An array given as a list (`--array=1,4,9`) is refused unless it is
-    /// such a range, since its tasks would not cover every scene.
-    pub fn from_slurm(var: impl Fn(&str) -> Option<String>) -> Result<Shard, SweepError> {
-        let bad = |why: String| SweepError::Slurm(why);
-        let number = |name: &str| -> Result<Option<usize>, SweepError> {
-            match var(name) {
-                None => Ok(None),
-                Some(v) => {
-                    v.trim().parse().map(Some).map_err(|_| bad(format!("{name} = {v:?} is not a non-negative integer")))
-                }
-            }
-        };
-        let Some(id) = number("SLURM_ARRAY_TASK_ID")? else {
-            return Err(bad("SLURM_ARRAY_TASK_ID is not set: not a SLURM array job (use --shard K/N)".into()));
-        };
-        let step = number("SLURM_ARRAY_TASK_STEP")?.unwrap_or(1).max(1);
-        let count = number("SLURM_ARRAY_TASK_COUNT")?;
-        let (min, n) = match (number("SLURM_ARRAY_TASK_MIN")?, number("SLURM_ARRAY_TASK_MAX")?, count) {
-            (Some(min), Some(max), _) if min <= id && id <= max => (min, (max - min) / step + 1),
-            (Some(min), Some(max), _) => {
-                return Err(bad(format!("SLURM_ARRAY_TASK_ID = {id} is outside {min}-{max}")));
-            }
-            (_, _, Some(count)) if count >= 1 => (usize::from(id >= 1), count),
-            _ => {
-                return Err(bad(
-                    "SLURM_ARRAY_TASK_MIN/MAX or SLURM_ARRAY_TASK_COUNT is not set: not a SLURM array job".into()
-                ))
-            }
-        };
-        if (id - min) % step != 0 || count.is_some_and(|c| c != n) || (id - min) / step >= n {
-            return Err(bad(format!(
-                "the array (task {id}, from {min} in steps of {step}, {} tasks) is not a plain range: \
-                 use --array=1-N, or --shard K/N",
-                count.unwrap_or(n)
-            )));
-        }
-        Ok(Shard { k: (id - min) / step + 1, n })
-    }
-}
-
-/// One line of `results.jsonl`: what a sweep scene gave, its [`run::Summary`] beside the
-/// scene's identity in the sweep.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Record {
-    /// [`Point::key`].
-    pub key: String,
-    /// [`Point::index`].
-    pub index: usize,
-    /// The axis values, in the order of the axes.
-    pub parameters: serde_json::Map<String, serde_json::Value>,
-    /// The scene's files, relative to the sweep directory: `runs/` and [`run_name`] (the
-    /// key instead of the name in records written before names); `None` when no files were
-    /// written, as by [`Record::new`].
-    #[serde(default)]
-    pub run_dir: Option<String>,
-    /// How the run ended; when not [`RecordStatus::Ok`], the summary's `failure` says why.
-    pub status: RecordStatus,
-    /// When the scene finished, RFC 3339 in UTC (`2026-12-15T09:44:39.520Z`): of two records
-    /// of one scene, joins keep the one that finished last. `None` in records written before
-    /// this field, which count as older than any other.
-    #[serde(default)]
-    pub finished: Option<String>,
-    /// The run's figures, as `summary.json` holds them; zeros for a scene refused before it ran.
-    #[serde(flatten, serialize_with = "run::summary::named")]
-    pub summary: run::Summary,
-}
-
-impl Record {
-    /// The record of a point's run: its outcome, or why its scene was refused when it was
-    /// validated (status [`RecordStatus::InvalidScene`], the typed reason in `failure`, and no
-    /// figures). A run whose numbers were not computable (a non-finite solution) has the status
-    /// [`RecordStatus::NotComputable`].
-    pub fn new(point: &Point, result: &Result<Outcome, SceneError>) -> Record {
-        let (status, summary) = match result {
-            Ok(outcome) => {
-                let status = match outcome.failure.as_ref().map(|f| f.kind) {
-                    None => RecordStatus::Ok,
-                    Some(FailureKind::NonFinite { .. }) => RecordStatus::NotComputable,
-                    Some(_) => RecordStatus::SolverFailure,
-                };
-                (status, run::Summary::new(outcome))
-            }
-            Err(e) => {
-                let status = match e {
-                    SceneError::NotComputable { .. } => RecordStatus::NotComputable,
-                    _ => RecordStatus::InvalidScene,
-                };
-                (status, run::Summary::refused(&Error::Scene(e.clone())))
-            }
-        };
-        Record {
-            key: point.key.clone(),
-            index: point.index,
-            parameters: point.parameters.clone(),
-            run_dir: None,
-            status,
-            finished: now(),
-            summary,
-        }
-    }
-
-    /// Whether the scene ran to its stop without a solver failure.
-    pub fn is_ok(&self) -> bool {
-        self.status == RecordStatus::Ok
-    }
-
-    /// Whether this record finished after `other` (see [`Record::finished`]); a time that
-    /// does not parse counts as none.
-    pub fn is_newer(&self, other: &Record) -> bool {
-        let at = |r: &Record| r.finished.as_deref().and_then(|t| t.parse::<jiff::Timestamp>().ok());
-        at(self) > at(other)
-    }
-}
-
-/// How a sweep's scene ended, [`Record::status`]; in `results.jsonl` as "ok", "solver-failure",
-/// "not-computable" or "invalid-scene".
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-#[non_exhaustive]
-pub enum RecordStatus {
-    /// The scene ran to its stop.
-    Ok,
-    /// A solver failure: the record's figures are those of the partial solution.
-    SolverFailure,
-    /// The solution was not finite: a failure that a rerun repeats, and a record without figures.
-    NotComputable,
-    /// The scene was refused when it was validated, before it ran (a combination of axis values
-    /// that is invalid together): a record without figures.
-    InvalidScene,
-}
-
-/// The time a record is finished, with fixed precision so that the text sorts as the time does.
-fn now() -> Option<String> {
-    Some(format!("{:.3}", jiff::Timestamp::now()))
-}
-
-/// Longest [`run_name`], in bytes: far below the 255 of common file systems, so that the
-/// path of a file in it stays short too.
-pub const MAX_RUN_NAME: usize = 120;
-
-/// The name of a scene's folder: its index, zero-padded to the digits of `total` (at least
-/// 4), and its axis values, `0007-slope_deg=20.0,size_ratio=1.3`. Characters other than
-/// ASCII letters, digits and `._=,+-` become `_`, so the name has no `/` and needs no
-/// quoting; a name longer than [`MAX_RUN_NAME`] is cut and ends with the key, which keeps it
-/// unique. Two different scenes can still share a name (two sweeps into one directory);
-/// `output` then appends the key to the later one.
-pub fn run_name(point: &Point, total: usize) -> String {
-    let width = total.saturating_sub(1).to_string().len().max(4);
-    let values: Vec<String> = point
-        .parameters
-        .iter()
-        .map(|(k, v)| match v {
-            serde_json::Value::String(s) => format!("{k}={s}"),
-            v => format!("{k}={v}"),
-        })
-        .collect();
-    let name = format!("{:0width$}-{}", point.index, values.join(","));
-    let mut name: String =
-        name.chars().map(|c| if c.is_ascii_alphanumeric() || "._=,+-".contains(c) { c } else { '_' }).collect();
-    if name.len() > MAX_RUN_NAME {
-        name.truncate(MAX_RUN_NAME - point.key.len() - 1);
-        name.push('-');
-        name.push_str(&point.key);
-    }
-    name
-}
-
-/// What [`run_with`] gave: one result per scene it ran, in the order of its indices (the scenes
-/// left when an interrupt came are not run).
-#[derive(Debug)]
-pub struct Ran<T> {
-    /// What `each` returned for each scene run.
-    pub results: Vec<T>,
-    /// Whether the interrupt flag stopped the sweep before every scene had run.
-    pub interrupted: bool,
-}
-
-/// Computes the scenes `indices` of `sweep` (e.g. [`Plan::todo`]) in parallel on rayon's
-/// current thread pool (run it inside `ThreadPoolBuilder::build()?.install` to choose the
-/// number of threads). Each scene is made and validated on the thread that runs it, just
-/// before it runs, so the first starts at once. `each` receives every point with its result
-/// as soon as that is computed, on the thread that computed it, so it can store or report it
-/// at once; a scene refused by its validation comes with `Err(Error::Scene(_))` and is not run.
-pub fn run<T: Send>(
-    sweep: &Sweep,
-    indices: &[usize],
-    each: impl Fn(&Point, Result<Outcome, SceneError>) -> T + Sync,
-) -> Result<Ran<T>, SweepError> {
-    run_with(sweep, indices, None, |_| (), each)
-}
-
-/// [`run()`], with each point's run watched by the observer `observer` makes for it, and an
-/// `interrupt` flag: once it is set, the scenes not started are left, and those under way stop
-/// within one right-hand side. Fails only for a scene whose values do not make a scene at all,
-/// which [`Sweep::plan`] refuses first.
-pub fn run_with<T, O>(
-    sweep: &Sweep,
-    indices: &[usize],
-    interrupt: Option<&Arc<AtomicBool>>,
-    observer: impl Fn(&Point) -> O + Sync,
-    each: impl Fn(&Point, Result<Outcome, SceneError>) -> T + Sync,
-) -> Result<Ran<T>, SweepError>
-where
-    T: Send,
-    O: Observer,
-{
-    let stopped = || interrupt.is_some_and(|f| f.load(Ordering::Relaxed));
-    let results = indices
-        .par_iter()
-        .map(|&index| {
-            if stopped() {
-                return Ok(None);
-            }
-            let (point, _) = sweep.unvalidated(index)?;
-            let mut watch = observer(&point);
-            // A sweep runs each scene as given: its `accuracy` is not applied (and warned of).
-            let mut run = Run::new(&point.scene).mode(Mode::Plain).observer(&mut watch);
-            if let Some(flag) = interrupt {
-                run = run.interrupt(flag.clone());
-            }
-            Ok(Some(each(&point, run.execute())))
-        })
-        .collect::<Result<Vec<Option<T>>, SweepError>>()?;
-    let results: Vec<T> = results.into_iter().flatten().collect();
-    Ok(Ran { interrupted: results.len() < indices.len(), results })
-}
-
-/// A line of `results.jsonl` that is not a record.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Damaged {
-    /// Line number, from 1.
-    pub line: usize,
-    /// Why it is not a record; "cut short" for a last line without its newline.
-    pub why: String,
-}
-
-/// The contents of a `results.jsonl`.
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct Parsed {
-    /// The records, in the order of the file (a scene can occur twice: see [`join`]).
-    pub records: Vec<Record>,
-    /// Complete lines that are not records.
-    pub damaged: Vec<Damaged>,
-    /// A last line without its newline: a write that was interrupted (the process was
-    /// killed, or the disk filled) and never finished. Its scene is not done.
-    pub cut: Option<Damaged>,
-    /// Length in bytes of the complete lines, up to the cut line.
-    pub complete: usize,
-}
-
-/// Parses `results.jsonl` text. Every complete line is a record or damaged; a record must
-/// keep its files in a folder of `runs/`, and its key, the folder of records without
-/// `run_dir`, must be one plain name too.
-pub fn parse_records(text: &str) -> Parsed {
-    let complete = text.rfind('\n').map_or(0, |i| i + 1);
-    let mut parsed = Parsed { complete, ..Parsed::default() };
-    for (i, line) in text[..complete].lines().enumerate() {
-        if line.trim().is_empty() {
-            continue;
-        }
-        let record = serde_json::from_str::<Record>(line).map_err(|e| e.to_string()).and_then(|r| match &r.run_dir {
-            Some(d) if !is_run_dir(d) => Err(format!("run_dir {:?} is not runs/NAME", crate::text::echo(d))),
-            _ if !is_run_dir(&format!("runs/{}", r.key)) => {
-                Err(format!("key {:?} is not a plain name", crate::text::echo(&r.key)))
-            }
-            _ => Ok(r),
-        });
-        match record {
-            Ok(r) => parsed.records.push(r),
-            Err(why) => parsed.damaged.push(Damaged { line: i + 1, why }),
-        }
-    }
-    if complete < text.len() {
-        parsed.cut = Some(Damaged { line: text[..complete].lines().count() + 1, why: "cut short".into() });
-    }
-    parsed
-}
-
-/// `runs/NAME` with one plain component, so that a record cannot point outside its sweep.
-fn is_run_dir(dir: &str) -> bool {
-    dir.strip_prefix("runs/").is_some_and(|name| {
-        !name.is_empty() && name != "." && name != ".." && name.chars().all(|c| c != '/' && c != '\\' && c != '\0')
-    })
-}
-
-/// The union of record sets, one record per key: the newest (see [`Record::is_newer`]), and
-/// of equally new ones (copies of one record, as two merges of one shard give) the first. Each comes with the position of its set; they are in product order
-/// (index, then key, since sets from different sweeps can share indices).
-pub fn join(sets: impl IntoIterator<Item = Vec<Record>>) -> Vec<(usize, Record)> {
-    let mut by_key: HashMap<String, (usize, Record)> = HashMap::new();
-    for (set, records) in sets.into_iter().enumerate() {
-        for r in records {
-            match by_key.get(&r.key) {
-                Some((_, kept)) if !r.is_newer(kept) => {}
-                _ => {
-                    by_key.insert(r.key.clone(), (set, r));
-                }
-            }
-        }
-    }
-    let mut all: Vec<(usize, Record)> = by_key.into_values().collect();
-    all.sort_by(|(_, a), (_, b)| a.index.cmp(&b.index).then_with(|| a.key.cmp(&b.key)));
-    all
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::sync::Arc;
 
     /// Every point of a small sweep, planned and validated.
     fn expand(s: &Sweep) -> Result<Vec<Point>, SweepError> {
@@ -1156,7 +680,11 @@ mod tests {
             run_dir: Some(format!("runs/{index:04}-x")),
             status: RecordStatus::Ok,
             finished: finished.map(String::from),
-            summary: run::Summary { stop_reason: Some("end-time".into()), tau_end: 1.0, ..run::Summary::default() },
+            summary: crate::run::Summary {
+                stop_reason: Some("end-time".into()),
+                tau_end: 1.0,
+                ..crate::run::Summary::default()
+            },
         }
     }
 
@@ -1256,57 +784,5 @@ mod tests {
         let name = run_name(&p[0], 1);
         assert_eq!(name.len(), MAX_RUN_NAME);
         assert!(name.starts_with("0000-time.outputs=_1.0,2.0,") && name.ends_with(&format!("-{}", p[0].key)), "{name}");
-    }
-
-    /// `--shard auto` picks the shard `--shard K/N` names for the same task.
-    #[test]
-    fn slurm_array_variables_give_the_shard() {
-        let env = |vars: &'static [(&'static str, &'static str)]| {
-            move |name: &str| vars.iter().find(|(k, _)| *k == name).map(|(_, v)| v.to_string())
-        };
-        let shard = |vars| Shard::from_slurm(env(vars));
-        let s = |k, n| Ok(Shard { k, n });
-        assert_eq!(
-            shard(&[("SLURM_ARRAY_TASK_ID", "3"), ("SLURM_ARRAY_TASK_MIN", "1"), ("SLURM_ARRAY_TASK_MAX", "16")]),
-            s(3, 16)
-        );
-        assert_eq!(
-            shard(&[("SLURM_ARRAY_TASK_ID", "0"), ("SLURM_ARRAY_TASK_MIN", "0"), ("SLURM_ARRAY_TASK_MAX", "3")]),
-            s(1, 4)
-        );
-        assert_eq!(shard(&[("SLURM_ARRAY_TASK_ID", "4"), ("SLURM_ARRAY_TASK_COUNT", "4")]), s(4, 4));
-        assert_eq!(shard(&[("SLURM_ARRAY_TASK_ID", "3"), ("SLURM_ARRAY_TASK_COUNT", "4")]), s(3, 4));
-        assert_eq!(
-            shard(&[
-                ("SLURM_ARRAY_TASK_ID", "4"),
-                ("SLURM_ARRAY_TASK_MIN", "0"),
-                ("SLURM_ARRAY_TASK_MAX", "6"),
-                ("SLURM_ARRAY_TASK_STEP", "2"),
-                ("SLURM_ARRAY_TASK_COUNT", "4"),
-            ]),
-            s(3, 4)
-        );
-        for (vars, says) in [
-            (&[][..], "not a SLURM array job"),
-            (&[("SLURM_ARRAY_TASK_ID", "2")][..], "not a SLURM array job"),
-            (&[("SLURM_ARRAY_TASK_ID", "x"), ("SLURM_ARRAY_TASK_COUNT", "4")][..], "not a non-negative integer"),
-            (
-                &[("SLURM_ARRAY_TASK_ID", "9"), ("SLURM_ARRAY_TASK_MIN", "1"), ("SLURM_ARRAY_TASK_MAX", "4")][..],
-                "outside",
-            ),
-            // --array=1,4,9: MIN 1, MAX 9, COUNT 3.
-            (
-                &[
-                    ("SLURM_ARRAY_TASK_ID", "4"),
-                    ("SLURM_ARRAY_TASK_MIN", "1"),
-                    ("SLURM_ARRAY_TASK_MAX", "9"),
-                    ("SLURM_ARRAY_TASK_COUNT", "3"),
-                ][..],
-                "not a plain range",
-            ),
-        ] {
-            let e = Shard::from_slurm(env(vars)).unwrap_err().to_string();
-            assert!(e.contains(says) && !e.contains('\n'), "{vars:?} gave {e}");
-        }
     }
 }
