@@ -111,13 +111,8 @@ impl Reference {
         s.solver.atol = REFERENCE_TOLERANCE;
         s.solver.max_order = None;
         s.solver.max_seconds = None;
-        s.time.end = Some(end);
-        s.time.outputs = Some(times);
-        s.time.output_count = None;
-        s.time.stop_at_progress = None;
-        s.time.stop_at_steady = None;
+        s.run_until(end, times);
         s.output.profiles = ProfileOutput::All;
-        s.output.centroids = true;
         let solution = crate::simulate(&s)?;
         let rows = solution.tau.iter().enumerate().map(|(i, t)| (t.to_bits(), i)).collect();
         Ok(Reference { solution, rows })

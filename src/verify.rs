@@ -321,13 +321,8 @@ pub fn comparison_scene(base: &Solution, cells: usize, divisor: f64) -> Scene {
     s.solver.rtol /= divisor;
     s.solver.atol /= divisor;
     let end = base.tau_end;
-    s.time.outputs = Some(base.scene.output_times().into_iter().filter(|&t| t > 0.0 && t < end).collect());
-    s.time.end = Some(end);
-    s.time.output_count = None;
-    s.time.stop_at_progress = None;
-    s.time.stop_at_steady = None;
+    s.run_until(end, base.scene.output_times().into_iter().filter(|&t| t > 0.0 && t < end).collect());
     s.output.profiles = ProfileOutput::Final;
-    s.output.centroids = true;
     s.output.transport = false;
     s.output.plots = false;
     s.accuracy = None;

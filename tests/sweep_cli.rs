@@ -562,5 +562,11 @@ fn a_downstream_sweep_is_plotted_in_sorting_lengths() {
     grainsort(&["sweep", file.to_str().unwrap(), "--out", sweep.to_str().unwrap()]);
     grainsort(&["plot", sweep.to_str().unwrap()]);
     let summary = std::fs::read_to_string(sweep.join("sweep.svg")).unwrap();
-    assert!(summary.contains("L_0.95 (length to 95 % sorting)") && !summary.contains("t_0.95"), "{summary}");
+    assert!(
+        summary.contains("L_0.95 (length to 95 % sorting)")
+            && summary.contains("Length to 95 % sorting, final separation")
+            && !summary.contains("t_0.95")
+            && !summary.contains("ime to 95"),
+        "{summary}"
+    );
 }

@@ -134,6 +134,7 @@ fn into_dir(dir: &Path, sweep: &Sweep, retry_failed: bool, flag: &Arc<AtomicBool
         SweepDir::open(dir, sweep, None, retry_failed, Some(flag), "grainsort.sweep (Python)").map_err(
             |e| match e {
                 SweepDirError::Sweep(e) => sweep_error(e),
+                SweepDirError::Unusable { source, .. } => PyOSError::new_err(format!("cannot use out: {source}")),
                 e => PyOSError::new_err(e.to_string()),
             },
         )?;

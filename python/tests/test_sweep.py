@@ -160,6 +160,19 @@ def test_a_damaged_directory_is_an_os_error_naming_the_line(tmp_path):
         grainsort.sweep(SMALL, out=tmp_path)
 
 
+def test_an_unusable_out_is_an_os_error_in_one_bounded_line(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(OSError, match="cannot use out: an empty path names no directory"):
+        grainsort.sweep(SMALL, out="")
+    assert list(tmp_path.iterdir()) == []
+    (tmp_path / "file").write_text("")
+    with pytest.raises(OSError, match="cannot use out: file: File exists"):
+        grainsort.sweep(SMALL, out="file")
+    with pytest.raises(OSError) as e:
+        grainsort.sweep(SMALL, out="x" * 5000)
+    assert len(str(e.value)) < 400 and "more characters" in str(e.value)
+
+
 def test_out_and_retry_failed_need_each_other_and_no_executor(tmp_path):
     with pytest.raises(ValueError, match="give out= too"):
         grainsort.sweep(SMALL, retry_failed=True)

@@ -92,18 +92,15 @@ fn data_times(scene: &Scene, obs: &[Observation], free: &[Parameter]) -> (Vec<f6
 fn model_scene(scene: &Scene, tau: &[f64], extra_outputs: usize) -> Scene {
     let mut s = scene.clone();
     let last = tau.iter().copied().fold(0.0, f64::max);
-    s.time.end = Some(if last > 0.0 { last } else { scene.evolution_time().min(scene.horizon()) });
+    let until = if last > 0.0 { last } else { scene.evolution_time().min(scene.horizon()) };
+    s.time.end = Some(until);
     let end = s.horizon();
     let mut times: Vec<f64> = tau.iter().copied().filter(|&t| t > 0.0 && t < end).collect();
     times.extend((1..extra_outputs).map(|k| end * k as f64 / extra_outputs as f64));
     times.sort_by(f64::total_cmp);
     times.dedup();
-    s.time.outputs = Some(times);
-    s.time.output_count = None;
-    s.time.stop_at_progress = None;
-    s.time.stop_at_steady = None;
+    s.run_until(until, times);
     s.output.profiles = ProfileOutput::All;
-    s.output.centroids = true;
     s.output.plots = false;
     s
 }

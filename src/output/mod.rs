@@ -446,7 +446,8 @@ pub fn read_input(path: &Path) -> io::Result<String> {
 }
 
 pub(crate) fn context(path: &Path) -> impl Fn(io::Error) -> io::Error + '_ {
-    move |e| io::Error::new(e.kind(), format!("{}: {e}", path.display()))
+    // A path given by a user can be long: its echo is bounded as every input's is.
+    move |e| io::Error::new(e.kind(), format!("{}: {e}", crate::text::echo(&path.display().to_string())))
 }
 
 #[cfg(test)]

@@ -38,12 +38,12 @@ pub enum SweepDirError {
     /// The sweep, or the shard of it, was refused before anything was written.
     #[error(transparent)]
     Sweep(#[from] SweepError),
-    /// The directory cannot be created or written.
-    #[error("cannot use {}: {source}", dir.display())]
+    /// The directory cannot be created or written, or the path is empty.
+    #[error("cannot use the sweep directory: {source}")]
     Unusable {
         /// The directory.
         dir: PathBuf,
-        /// Why.
+        /// Why, naming the directory.
         source: io::Error,
     },
     /// The directory is another sweep's now, or its `results.jsonl` is damaged.
@@ -105,7 +105,12 @@ impl<'s> SweepDir<'s> {
         command: &str,
     ) -> Result<SweepDir<'s>, SweepDirError> {
         let keyed = sweep.keyed(shard, interrupt)?;
-        prepare(dir, Contents::Sweep).map_err(|source| SweepDirError::Unusable { dir: dir.to_path_buf(), source })?;
+        let unusable = |source| SweepDirError::Unusable { dir: dir.to_path_buf(), source };
+        // An empty path would put the records into whatever directory the process is in.
+        if dir.as_os_str().is_empty() {
+            return Err(unusable(io::Error::new(io::ErrorKind::InvalidInput, "an empty path names no directory")));
+        }
+        prepare(dir, Contents::Sweep).map_err(unusable)?;
         let (results, opened) = Results::open(dir, command)?;
         let plan = keyed.plan(&opened.records, retry_failed, interrupt)?;
         Ok(SweepDir { sweep, keyed, results, plan, cut: opened.cut })
@@ -253,6 +258,12 @@ mod tests {
             }
             other => panic!("expected Busy, got {other:?}"),
         }
+    }
+
+    #[test]
+    fn an_empty_path_is_refused() {
+        let e = SweepDir::open(Path::new(""), &sweep("[24.0]"), None, false, None, "test").unwrap_err();
+        assert_eq!(e.to_string(), "cannot use the sweep directory: an empty path names no directory");
     }
 
     #[test]

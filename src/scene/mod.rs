@@ -248,6 +248,18 @@ pub const STEADY_STOP_FACTOR: f64 = 10.0;
 pub const MAX_STEADY_STOP: f64 = 1e-3;
 
 impl Scene {
+    /// Makes the scene run to `end` exactly, with `outputs` as its output times and the centroids
+    /// kept, stopping for nothing before it: how a scene is run again to be compared at given
+    /// times (the fit's model, verify's comparison runs, compare's reference).
+    pub(crate) fn run_until(&mut self, end: f64, outputs: Vec<f64>) {
+        self.time.end = Some(end);
+        self.time.outputs = Some(outputs);
+        self.time.output_count = None;
+        self.time.stop_at_progress = None;
+        self.time.stop_at_steady = None;
+        self.output.centroids = true;
+    }
+
     /// Parses and validates a scene from TOML text, applying `key=value` overrides first.
     pub fn from_toml(text: &str, overrides: &[String]) -> Result<Scene, SceneError> {
         Self::from_toml_for(text, overrides, Scope::Run)

@@ -19,19 +19,20 @@ use std::ops::Range;
 /// A sweep summary's quantity of a record.
 type Metric = fn(&Record) -> Option<f64>;
 
-/// The quantities of a sweep summary, each in its own panel: title and whether log₁₀ is plotted.
+/// The quantities of a sweep summary, each in its own panel: title (the first is [`to_sorting`]'s)
+/// and whether log₁₀ is plotted.
 const METRICS: [(&str, Metric, bool); 3] = [
-    ("t_0.95 (time to 95 % sorting)", |r| r.summary.time_to_progress(0.95).map(f64::log10), true),
+    ("", |r| r.summary.time_to_progress(0.95).map(f64::log10), true),
     ("final separation z_A − z_B", |r| r.summary.separation, false),
     ("interface width (X from −0.4 to 0.4)", |r| r.summary.interface_width.filter(|&w| w > 0.0).map(f64::log10), true),
 ];
 
-/// A metric's title, in distance when the sweep's scenes sort downstream: L_0.95 is the
-/// sorting length.
-fn metric_name(name: &str, records: &[Record]) -> String {
+/// The symbol and the words of the first panel: the time to 95 % sorting, or for scenes that
+/// sort downstream the sorting length.
+fn to_sorting(records: &[Record]) -> (&'static str, &'static str) {
     match records.first().map(|r| r.summary.evolution) {
-        Some(Evolution::Downstream) => name.replace("t_0.95 (time to 95 % sorting)", "L_0.95 (length to 95 % sorting)"),
-        _ => name.to_string(),
+        Some(Evolution::Downstream) => ("L_0.95", "length to 95 % sorting"),
+        _ => ("t_0.95", "time to 95 % sorting"),
     }
 }
 
@@ -189,8 +190,9 @@ pub(super) fn sweep_svg(records: &[Record], scene: &str, title: Option<&str>) ->
     let row_title = if sweep.row_axis.is_some() { 26 } else { 0 };
     let height = HEADING_HEIGHT + sweep.rows.len() as u32 * (panel.1 + row_title);
     let height = height.max(HEADING_HEIGHT + 40 + (ENTRY_HEIGHT as u32) * entries.len() as u32);
-    let what =
-        format!("time to 95 % sorting, final separation and interface width against {}", short_symbol(&sweep.axis));
+    let (symbol, words) = to_sorting(records);
+    let what = format!("{words}, final separation and interface width against {}", short_symbol(&sweep.axis));
+    let first = format!("{symbol} ({words})");
     let heading_text = Heading { what: titled(title, &what), scene: scene.to_string() };
     let svg = render((3 * panel.0 + key_width, height), |root| {
         let (top, body) = root.split_vertically(HEADING_HEIGHT * UNITS_PER_PIXEL);
@@ -204,7 +206,8 @@ pub(super) fn sweep_svg(records: &[Record], scene: &str, title: Option<&str>) ->
                 title_area.draw(&Text::new(row_label.clone(), (12 * S, 4 * S), font(16)))?;
             }
             for (panel, (name, metric, log)) in panels.split_evenly((1, 3)).iter().zip(METRICS) {
-                sweep.panel(panel, &xs, group, (&metric_name(name, records), metric, log))?;
+                let name = if name.is_empty() { first.as_str() } else { name };
+                sweep.panel(panel, &xs, group, (name, metric, log))?;
             }
         }
         Ok(())
