@@ -7,25 +7,33 @@
 //! A run at N cells and tolerances (rtol, atol) is the *base*. Its error in a quantity Q is
 //! the sum of a spatial part (the semi-discrete solution on N cells against the exact one)
 //! and a temporal part (the integrator's error at those tolerances against the exact
-//! semi-discrete solution):
+//! semi-discrete solution). The comparison runs are chosen to cost little beside the base:
 //!
-//! - **Spatial**: runs on N/2, N and 2N cells (same `grid.spacing`), all at the tolerances
-//!   ÷ [`SPATIAL_TOLERANCE_FACTOR`] so that their temporal errors do not pollute the
-//!   differences, give the measured order p = log₂(|Q_{N/2} − Q_N| / |Q_N − Q_{2N}|) and the
-//!   error of Q_N ≈ (Q_N − Q_{2N}) · 2ᵖ/(2ᵖ − 1). The scheme is second order; a measured order
-//!   outside [`SPATIAL_ORDER_RANGE`] is clamped into it, and the formal order 2 is used when the
-//!   differences are at the level of rounding or of the temporal noise left in the tight runs
-//!   (then the order could not be measured), or when N/2 would have fewer than 2 cells.
-//! - **Temporal**: runs on N cells at the tolerances × 1, ÷ 10 and ÷ 100 (rtol and atol
-//!   alike) give the order q in the tolerance, q = log₁₀(|Q₁ − Q₁₀| / |Q₁₀ − Q₁₀₀|), and the
-//!   error of Q₁ ≈ (Q₁ − Q₁₀) · 10^q/(10^q − 1). Adaptive BDF's global error is only roughly
-//!   proportional to a power of the tolerance, so q is clamped into [`TEMPORAL_ORDER_RANGE`] and
-//!   tolerance proportionality (q = 1) is assumed when the differences are at rounding level.
+//! - **Temporal**: one run on N cells at the tolerances × [`TEMPORAL_TOLERANCE_RATIO`] (rtol and
+//!   atol alike; ÷ it where that would pass [`LOOSEST_COMPARISON_RTOL`]) gives the signed error
+//!   of the base by tolerance proportionality, (Q_r − Q)/(r − 1) for the ratio r: adaptive BDF's
+//!   global error is near proportional to the tolerance (the order measured from three
+//!   tolerances was 0.9–1.2 at rtol 1e-6).
+//! - **Spatial**: runs on N/2 and, when N/2 resolves the interface, N/4 cells at the base's
+//!   tolerances, side by side with the temporal run on a second thread. Where N/4, N/2 and N
+//!   show the scheme's formal order (measured within [`FORMAL_ORDER_WINDOW`] in every quantity
+//!   whose differences stand above three times its temporal error), the error of Q_N is
+//!   (Q_N/2 − Q_N)/(2² − 1). Where they do not (an interface N/2 does not resolve, a wall
+//!   singularity at steep slopes, a centroid whose error cancels at N), a run on 2N cells gives
+//!   the measured order p = log₂(|Q_{N/2} − Q_N| / |Q_N − Q_{2N}|) and the error
+//!   (Q_N − Q_{2N}) · 2ᵖ/(2ᵖ − 1); p outside [`SPATIAL_ORDER_RANGE`] is clamped into it, and the
+//!   formal order is used where the differences are at rounding or at the temporal noise.
+//! - Same-tolerance runs on different grids need not have alike temporal errors: where the
+//!   base's temporal error is above a tenth of a spatial difference (but below a third, where
+//!   the temporal part dominates the total anyway), the spatial runs are made again at the
+//!   tolerances ÷ [`SPATIAL_TOLERANCE_FACTOR`] and the base's own temporal error is taken out of
+//!   their differences.
 //!
 //! The parts are signed (Q − Q_exact) and the total is their sum, |total| the error bar: at
 //! loose tolerances the two parts often have opposite signs, and a sum of magnitudes was then
 //! up to 3.2 times the true error (docs/stability.md). For the final profile the sum is taken
-//! cell by cell and the parts and total are max-norms.
+//! cell by cell (at the centres of the coarser grid of the spatial pair) and the parts and total
+//! are max-norms.
 //!
 //! Every comparison run ends at the base's τ_end, with the base's output times and no stop
 //! event (the base may stop at the steady state or at a progress level), so that final
@@ -42,13 +50,27 @@
 use crate::run::{integrate, Context, Outcome, Prepared};
 use crate::scene::{ProfileOutput, Scene, SceneError, MAX_CELLS};
 use crate::solver::Failure;
+use crate::solver::Observer;
+use crate::warning::MIN_INTERFACE_CELLS;
 use crate::{Solution, StopReason};
 use serde::{Deserialize, Serialize};
+use std::sync::atomic::AtomicBool;
 
-/// The spatial and temporal differences are taken between runs at the base's tolerances
-/// divided by this, so that what is left of their temporal error (about 1/100 of the base's
-/// with tolerance proportionality) is small next to the spatial differences.
+/// The temporal comparison run is at the base's tolerances × this (rtol and atol alike), or ÷
+/// this where that would pass [`LOOSEST_COMPARISON_RTOL`].
+pub const TEMPORAL_TOLERANCE_RATIO: f64 = 10.0;
+
+/// Where the base's temporal error would pollute the spatial differences, the spatial runs are
+/// at the base's tolerances ÷ this, and the base's own temporal error is taken out of them.
 pub const SPATIAL_TOLERANCE_FACTOR: f64 = 100.0;
+
+/// The loosest rtol of a temporal comparison run: looser, the integrator's error is no longer
+/// near proportional to the tolerance.
+pub const LOOSEST_COMPARISON_RTOL: f64 = 1e-3;
+
+/// The measured orders of N/4, N/2 and N within which the formal order is taken to hold, so
+/// that the spatial part needs no run on 2N.
+pub const FORMAL_ORDER_WINDOW: [f64; 2] = [1.5, 2.5];
 
 /// The scheme's formal order in space (docs/model.md).
 pub const FORMAL_SPATIAL_ORDER: f64 = 2.0;
@@ -56,10 +78,6 @@ pub const FORMAL_SPATIAL_ORDER: f64 = 2.0;
 /// Measured spatial orders are clamped into this range: outside it the runs are not in the
 /// asymptotic range, and an order near 0 would make the extrapolation factor 2ᵖ/(2ᵖ − 1) blow up.
 pub const SPATIAL_ORDER_RANGE: [f64; 2] = [1.0, 4.0];
-
-/// Measured orders in the tolerance are clamped into this range; outside it the error does not
-/// follow a power of the tolerance. The assumed order is 1 (tolerance proportionality).
-pub const TEMPORAL_ORDER_RANGE: [f64; 2] = [0.5, 2.0];
 
 /// Differences below this many ulps of the quantity are rounding, not discretisation error.
 const ROUNDING_ULPS: f64 = 64.0;
@@ -143,19 +161,21 @@ impl ErrorEstimate {
     /// its spatial and temporal parts: what [`crate::Run::accuracy`] drives below its target.
     pub fn worst_relative(&self, solution: &Solution) -> Relative {
         let mut worst = Relative { total: 0.0, spatial: 0.0, temporal: 0.0 };
-        let finals = solution.final_centroids();
-        let values = self
-            .t_progress
-            .iter()
-            .filter_map(|(level, e)| solution.time_to_progress(*level).map(|t| (t, e)))
-            .chain([(finals.z_a, &self.z_a), (finals.z_b, &self.z_b)]);
-        for (value, e) in values {
-            let scale = value.abs().max(f64::MIN_POSITIVE);
+        for (scale, e) in self.scaled(solution) {
             worst.spatial = worst.spatial.max(e.spatial.abs() / scale);
             worst.temporal = worst.temporal.max(e.temporal.abs() / scale);
             worst.total = worst.total.max(e.total.abs() / scale);
         }
         worst
+    }
+
+    /// Each progress time `solution` reached and each final centroid, as |value| (at least the
+    /// smallest positive double), with its estimate.
+    fn scaled<'a>(&'a self, solution: &'a Solution) -> impl Iterator<Item = (f64, &'a ErrorParts)> + 'a {
+        let finals = solution.final_centroids();
+        let levels = self.t_progress.iter().filter_map(|(level, e)| solution.time_to_progress(*level).map(|t| (t, e)));
+        let values = levels.chain([(finals.z_a, &self.z_a), (finals.z_b, &self.z_b)]);
+        values.map(|(value, e)| (value.abs().max(f64::MIN_POSITIVE), e))
     }
 }
 
@@ -199,8 +219,9 @@ pub enum EstimateFailure {
 }
 
 /// The estimated error of a completed run, from the comparison runs of the module's
-/// documentation (four of them: N/2, N and 2N cells at tight tolerances, N cells at the
-/// tolerances ÷ 10), each reported to `context`'s observer and stopped by its interrupt.
+/// documentation (N cells at the looser tolerances and N/2 cells, side by side on two threads;
+/// 2N cells where N/2 does not resolve the interface), each stopped by `context`'s interrupt and
+/// all but the one on the second thread reported to its observer.
 pub(crate) fn estimate(base: &Solution, context: Context) -> Result<ErrorEstimate, EstimateFailure> {
     let comparisons = Comparisons::run(base, context)?;
     let (t_progress, z_a, z_b) = comparisons.scalar_errors(base);
@@ -210,95 +231,187 @@ pub(crate) fn estimate(base: &Solution, context: Context) -> Result<ErrorEstimat
 
 /// The comparison runs of [`estimate`] for a run on N cells.
 struct Comparisons {
-    /// N cells at the tolerances ÷ 10.
-    tol10: Solution,
-    /// N cells at the tight tolerances.
-    tight: Solution,
-    /// 2N cells at the tight tolerances.
-    fine: Solution,
-    /// N/2 cells at the tight tolerances, when that is at least 2.
+    /// N cells at the tolerances × `ratio`.
+    temporal: Solution,
+    /// The tolerance ratio of `temporal` to the base, [`TEMPORAL_TOLERANCE_RATIO`] or its inverse.
+    ratio: f64,
+    /// The tolerance ratio of the spatial runs to the base: 1, or 1/[`SPATIAL_TOLERANCE_FACTOR`]
+    /// where the base's temporal error would pollute their differences.
+    spatial_ratio: f64,
+    /// N/2 cells, when that is at least 2.
     coarse: Option<Solution>,
+    /// N/4 cells, when that is at least 2 and N/2 resolves the interface.
+    coarsest: Option<Solution>,
+    /// 2N cells, when N/4, N/2 and N do not show the formal order: it is then measured.
+    fine: Option<Solution>,
     /// What each cost, in the order run.
     runs: Vec<RunCost>,
 }
 
+/// A run's N/2 and N/4 comparison runs, each with its cost.
+type Coarser = (Option<(Solution, RunCost)>, Option<(Solution, RunCost)>);
+
 impl Comparisons {
-    /// Makes the runs, each reported to `context`'s observer and stopped by its interrupt.
-    fn run(base: &Solution, mut context: Context) -> Result<Self, EstimateFailure> {
+    /// Makes the runs: the temporal one beside N/2 and N/4; those two again at tight
+    /// tolerances where the temporal error pollutes them; then 2N if they do not show the
+    /// formal order.
+    fn run(base: &Solution, context: Context) -> Result<Self, EstimateFailure> {
         let n = base.scene.grid.cells;
-        let mut runs = Vec::new();
-        let mut run = |cells: usize, divisor: f64| -> Result<Solution, EstimateFailure> {
-            let scene = comparison_scene(base, cells, divisor);
-            let rtol = scene.solver.rtol;
-            let prepared = Prepared::new(&scene).map_err(|error| EstimateFailure::Refused { cells, rtol, error })?;
-            let (s, failure) = integrate(&prepared, None, context.reborrow());
-            if let Some(failure) = failure {
-                return Err(EstimateFailure::Failed { cells, rtol, failure, partial: Box::new(s) });
-            }
-            runs.push(RunCost {
-                cells,
-                rtol: s.scene.solver.rtol,
-                atol: s.scene.solver.atol,
-                steps: s.stats.steps,
-                wall_seconds: s.wall_seconds,
-            });
-            Ok(s)
+        let ratio = temporal_ratio(base.scene.solver.rtol);
+        let interrupt = context.interrupt;
+        let (temporal, coarser) = std::thread::scope(|threads| {
+            let coarser = threads.spawn(move || coarser_runs(base, 1.0, interrupt, &mut ()));
+            let temporal = comparison(base, n, ratio, interrupt, context.observer);
+            // A panic on the second thread is the run's: it goes on up as it would have there.
+            (temporal, coarser.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)))
+        });
+        let (temporal, cost) = temporal?;
+        let mut c = Comparisons {
+            temporal,
+            ratio,
+            spatial_ratio: 1.0,
+            coarse: None,
+            coarsest: None,
+            fine: None,
+            runs: vec![cost],
         };
-        let tol10 = run(n, 10.0)?;
-        let tight = run(n, SPATIAL_TOLERANCE_FACTOR)?;
-        let fine = run(2 * n, SPATIAL_TOLERANCE_FACTOR)?;
-        let coarse = if n / 2 >= 2 { Some(run(n / 2, SPATIAL_TOLERANCE_FACTOR)?) } else { None };
-        Ok(Comparisons { tol10, tight, fine, coarse, runs })
+        c.set_coarser(coarser?);
+        if c.temporal_pollutes(base) {
+            c.spatial_ratio = 1.0 / SPATIAL_TOLERANCE_FACTOR;
+            c.set_coarser(coarser_runs(base, c.spatial_ratio, interrupt, context.observer)?);
+        }
+        if !c.formal_order_holds(base) {
+            let (fine, cost) = comparison(base, 2 * n, c.spatial_ratio, interrupt, context.observer)?;
+            c.fine = Some(fine);
+            c.runs.push(cost);
+        }
+        Ok(c)
+    }
+
+    fn set_coarser(&mut self, (coarse, coarsest): Coarser) {
+        self.runs.extend([&coarse, &coarsest].into_iter().flatten().map(|r| r.1));
+        (self.coarse, self.coarsest) = (coarse.map(|c| c.0), coarsest.map(|c| c.0));
+    }
+
+    /// Each quantity of `base` (the progress times, the final centroids) as (its value, its
+    /// signed temporal error, its value without the temporal error the spatial runs lack).
+    fn base_values(&self, base: &Solution) -> Vec<Option<(f64, f64, f64)>> {
+        let (q, q_temporal) = (Scalars::of(base, base).values(), Scalars::of(&self.temporal, base).values());
+        q.iter()
+            .zip(&q_temporal)
+            .map(|(&q, &t)| {
+                let temporal = temporal_part(q?, t?, self.ratio).0;
+                Some((q?, temporal, q? - (1.0 - self.spatial_ratio) * temporal))
+            })
+            .collect()
+    }
+
+    /// The final profile of `base`, its temporal error cell by cell, and the profile without
+    /// the temporal error the spatial runs lack.
+    fn base_profile<'a>(&self, base: &'a Solution) -> (Profile<'a>, Vec<f64>, Vec<f64>) {
+        let temporal: Vec<f64> =
+            diff(Profile::of(&self.temporal), Profile::of(base)).iter().map(|d| d / (self.ratio - 1.0)).collect();
+        let x = base.final_state.iter().zip(&temporal).map(|(x, t)| x - (1.0 - self.spatial_ratio) * t).collect();
+        (Profile::of(base), temporal, x)
+    }
+
+    /// Whether the base's temporal error pollutes the difference of the same-tolerance N/2 run
+    /// from it in some quantity ([`pollutes`]).
+    fn temporal_pollutes(&self, base: &Solution) -> bool {
+        let Some(coarse) = &self.coarse else { return false };
+        let q_coarse = Scalars::of(coarse, base).values();
+        let scalars = self.base_values(base).into_iter().zip(q_coarse).any(|(v, c)| match (v, c) {
+            (Some((q, t, _)), Some(c)) => pollutes(c - q, t, rounding(q)),
+            _ => false,
+        });
+        let (profile, temporal, _) = self.base_profile(base);
+        let d = max_abs(&diff(Profile::of(coarse), profile));
+        scalars || pollutes(d, max_abs(&temporal), rounding(0.5))
+    }
+
+    /// Whether the runs on N/4, N/2 and N show the formal order, within
+    /// [`FORMAL_ORDER_WINDOW`], in every quantity whose differences stand above three times its
+    /// temporal error and rounding: then the spatial part is taken from N/2 and N alone.
+    fn formal_order_holds(&self, base: &Solution) -> bool {
+        let (Some(coarse), Some(coarsest)) = (&self.coarse, &self.coarsest) else { return false };
+        let within = |d: [f64; 2], noise: f64, value: f64| {
+            let floor = rounding(value).max(3.0 * noise);
+            let (p, kind) = order(d, 2.0, [f64::MIN, f64::MAX], FORMAL_SPATIAL_ORDER, floor);
+            kind == OrderKind::Formal || (FORMAL_ORDER_WINDOW[0]..=FORMAL_ORDER_WINDOW[1]).contains(&p)
+        };
+        let (q_coarse, q_coarsest) = (Scalars::of(coarse, base).values(), Scalars::of(coarsest, base).values());
+        let values = self.base_values(base);
+        let scalars = values.iter().zip(q_coarse.iter().zip(&q_coarsest)).all(|(v, (c, cc))| match (v, c, cc) {
+            (Some((_, t, q)), Some(c), Some(cc)) => within([cc - c, c - q], t.abs(), *q),
+            _ => true,
+        });
+        let (profile, temporal, x) = self.base_profile(base);
+        let d1 = max_abs(&diff(Profile::of(coarsest), Profile::of(coarse)));
+        let d2 = max_abs(&diff(Profile::of(coarse), Profile { x: &x, ..profile }));
+        scalars && within([d1, d2], max_abs(&temporal), 0.5)
     }
 
     /// The errors of each progress time of `base` (those that can be estimated) and of its
     /// final centroids.
     fn scalar_errors(&self, base: &Solution) -> (Vec<(f64, ErrorParts)>, ErrorParts, ErrorParts) {
-        let scalars = |s: &Solution| Scalars::of(s, base);
-        let (q_base, q10, q_tight, q_fine) =
-            (scalars(base), scalars(&self.tol10), scalars(&self.tight), scalars(&self.fine));
-        let q_coarse = self.coarse.as_ref().map(scalars);
-
-        let one = |get: &dyn Fn(&Scalars) -> Option<f64>| -> Option<ErrorParts> {
-            let time = [get(&q_base)?, get(&q10)?, get(&q_tight)?];
-            let temporal = temporal_part(time);
-            // The noise left in the tight runs: the temporal error at tolerances ÷ 100.
-            let noise = temporal.0.abs() * SPATIAL_TOLERANCE_FACTOR.powf(-temporal.1);
-            let spatial = spatial_part(q_coarse.as_ref().and_then(get), [get(&q_tight)?, get(&q_fine)?], noise);
+        let q_coarse = self.coarse.as_ref().map(|c| Scalars::of(c, base).values());
+        let q_fine = self.fine.as_ref().map(|f| Scalars::of(f, base).values());
+        let mut errors = self.base_values(base).into_iter().enumerate().map(|(i, v)| {
+            let (_, t, q_spatial) = v?;
+            let temporal = (t, 1.0, OrderKind::Formal);
+            let coarse = q_coarse.as_ref().and_then(|c| c[i]);
+            let spatial = match &q_fine {
+                Some(f) => spatial_part(coarse, q_spatial, Some(f[i]?), t.abs()),
+                None => spatial_part(Some(coarse?), q_spatial, None, 0.0),
+            };
             Some(ErrorParts::new(spatial, temporal))
-        };
-        let nan = ErrorParts::unavailable();
+        });
         let mut t_progress = Vec::new();
-        for (i, p) in base.progress.iter().enumerate() {
-            if let Some(e) = one(&|s: &Scalars| s.t_progress.get(i).copied().flatten()) {
+        for p in &base.progress {
+            if let Some(e) = errors.next().flatten() {
                 t_progress.push((p.level, e));
             }
         }
-        let z_a = one(&|s: &Scalars| Some(s.z_a)).unwrap_or(nan);
-        let z_b = one(&|s: &Scalars| Some(s.z_b)).unwrap_or(nan);
+        let nan = ErrorParts::unavailable();
+        let z_a = errors.next().flatten().unwrap_or(nan);
+        let z_b = errors.next().flatten().unwrap_or(nan);
         (t_progress, z_a, z_b)
     }
 
-    /// The error of `base`'s final profile: the orders from max-norm differences on the
-    /// coarser grid of each pair, then each cell's signed errors, whose sum the total takes
-    /// cell by cell.
+    /// The error of `base`'s final profile, cell by cell at the centres of the coarser grid of
+    /// the spatial pair (N/2 and N, or N and 2N), where the total takes the sum of each cell's
+    /// signed parts; the measured order, where there is one, from max-norm differences.
     fn profile_error(&self, base: &Solution) -> ErrorParts {
-        let (dt1, dt2) = (diff(base, &self.tol10), diff(&self.tol10, &self.tight));
-        let (q, q_kind) = order([max_abs(&dt1), max_abs(&dt2)], 10.0, TEMPORAL_ORDER_RANGE, 1.0, rounding(0.5));
-        let temporal: Vec<f64> = dt1.iter().map(|&d| extrapolated(d, 10.0, q, q_kind).0).collect();
-        let noise = max_abs(&temporal) * SPATIAL_TOLERANCE_FACTOR.powf(-q);
-        let ds2 = diff(&self.tight, &self.fine);
-        let (p, p_kind) = match self.coarse.as_ref().map(|c| max_abs(&diff(c, &self.tight))) {
-            Some(d1) => order(
-                [d1, max_abs(&ds2)],
-                2.0,
-                SPATIAL_ORDER_RANGE,
-                FORMAL_SPATIAL_ORDER,
-                rounding(0.5).max(3.0 * noise),
-            ),
-            None => (FORMAL_SPATIAL_ORDER, OrderKind::Formal),
+        let (profile, temporal_n, x) = self.base_profile(base);
+        let spatial_base = Profile { x: &x, ..profile };
+        let (spatial, temporal, p, p_kind) = match (&self.coarse, &self.fine) {
+            (Some(coarse), None) => {
+                // At N/2's centres: the temporal error restricted there.
+                let coarse = Profile::of(coarse);
+                let d = diff(coarse, spatial_base);
+                let in_n = Profile { x: &temporal_n, ..profile };
+                let temporal = restrict(in_n, coarse, |z| z);
+                let spatial = d.iter().map(|&d| coarsened(d, FORMAL_SPATIAL_ORDER)).collect();
+                (spatial, temporal, FORMAL_SPATIAL_ORDER, OrderKind::Formal)
+            }
+            (coarse, Some(fine)) => {
+                let d = diff(spatial_base, Profile::of(fine));
+                let noise = max_abs(&temporal_n);
+                let (p, kind) = match coarse.as_ref().map(|c| max_abs(&diff(Profile::of(c), spatial_base))) {
+                    Some(d1) => order(
+                        [d1, max_abs(&d)],
+                        2.0,
+                        SPATIAL_ORDER_RANGE,
+                        FORMAL_SPATIAL_ORDER,
+                        rounding(0.5).max(3.0 * noise),
+                    ),
+                    None => (FORMAL_SPATIAL_ORDER, OrderKind::Formal),
+                };
+                let spatial: Vec<f64> = d.iter().map(|&d| extrapolated(d, 2.0, p, kind).0).collect();
+                (spatial, temporal_n, p, kind)
+            }
+            (None, None) => return ErrorParts::unavailable(),
         };
-        let spatial: Vec<f64> = ds2.iter().map(|&d| extrapolated(d, 2.0, p, p_kind).0).collect();
         let total = spatial.iter().zip(&temporal).fold(0.0f64, |m, (s, t)| m.max((s + t).abs()));
         ErrorParts {
             spatial: max_abs(&spatial),
@@ -306,10 +419,70 @@ impl Comparisons {
             total,
             spatial_order: p,
             spatial_order_kind: p_kind,
-            temporal_order: q,
-            temporal_order_kind: q_kind,
+            temporal_order: 1.0,
+            temporal_order_kind: OrderKind::Formal,
         }
     }
+}
+
+/// Whether a temporal error `t` pollutes the spatial difference `d` (Q_N/2 − Q_N) of two runs
+/// at the same tolerances: when it is above a tenth of it, since the two runs' temporal errors
+/// need not be alike (at rtol 1e-3 they differed by several times t), but not where it is above a
+/// third of it, since the spatial part d/3 is then below t and the total is the temporal part's.
+fn pollutes(d: f64, t: f64, floor: f64) -> bool {
+    let (d, t) = (d.abs(), t.abs());
+    d > floor && 10.0 * t > d && d > 3.0 * t
+}
+
+/// The N/2 run for `base` at its tolerances × `ratio` and, when N/2 resolves the interface,
+/// the N/4 run (each where it has at least 2 cells).
+fn coarser_runs(
+    base: &Solution,
+    ratio: f64,
+    interrupt: Option<&AtomicBool>,
+    observer: &mut dyn Observer,
+) -> Result<Coarser, EstimateFailure> {
+    let n = base.scene.grid.cells;
+    let coarse = (n / 2 >= 2).then(|| comparison(base, n / 2, ratio, interrupt, &mut *observer)).transpose()?;
+    let resolved = coarse.as_ref().is_some_and(|c| resolves_interface(&c.0));
+    let coarsest = (resolved && n / 4 >= 2).then(|| comparison(base, n / 4, ratio, interrupt, observer)).transpose()?;
+    Ok((coarse, coarsest))
+}
+
+/// One comparison run for `base` ([`comparison_scene`]) and what it cost.
+fn comparison(
+    base: &Solution,
+    cells: usize,
+    ratio: f64,
+    interrupt: Option<&AtomicBool>,
+    observer: &mut dyn Observer,
+) -> Result<(Solution, RunCost), EstimateFailure> {
+    let scene = comparison_scene(base, cells, 1.0 / ratio);
+    let rtol = scene.solver.rtol;
+    let prepared = Prepared::new(&scene).map_err(|error| EstimateFailure::Refused { cells, rtol, error })?;
+    let (s, failure) = integrate(&prepared, None, Context { observer, interrupt });
+    if let Some(failure) = failure {
+        return Err(EstimateFailure::Failed { cells, rtol, failure, partial: Box::new(s) });
+    }
+    let (solver, steps, wall_seconds) = (&s.scene.solver, s.stats.steps, s.wall_seconds);
+    let cost = RunCost { cells, rtol: solver.rtol, atol: solver.atol, steps, wall_seconds };
+    Ok((s, cost))
+}
+
+/// The tolerance ratio of the temporal comparison run for a base at `rtol`: looser by
+/// [`TEMPORAL_TOLERANCE_RATIO`], unless that would pass [`LOOSEST_COMPARISON_RTOL`].
+fn temporal_ratio(rtol: f64) -> f64 {
+    if rtol * TEMPORAL_TOLERANCE_RATIO <= LOOSEST_COMPARISON_RTOL {
+        TEMPORAL_TOLERANCE_RATIO
+    } else {
+        1.0 / TEMPORAL_TOLERANCE_RATIO
+    }
+}
+
+/// Whether a run's final profile resolves its interface: at least [`MIN_INTERFACE_CELLS`]
+/// across it (a profile still mixed has a wide interface and passes).
+fn resolves_interface(s: &Solution) -> bool {
+    crate::run::across_interface(s.final_state.as_slice().unwrap_or(&[])) >= MIN_INTERFACE_CELLS
 }
 
 /// The scene of a comparison run for `base`: `cells` cells, the tolerances divided by
@@ -338,6 +511,11 @@ struct Scalars {
 }
 
 impl Scalars {
+    /// The progress times in order, then z_A and z_B.
+    fn values(&self) -> Vec<Option<f64>> {
+        self.t_progress.iter().copied().chain([Some(self.z_a), Some(self.z_b)]).collect()
+    }
+
     fn of(s: &Solution, base: &Solution) -> Scalars {
         let stopped_at = match base.stop {
             StopReason::Progress { level } => Some(level),
@@ -375,14 +553,27 @@ fn extrapolated_time(s: &Solution, level: f64) -> Option<f64> {
 /// in u = −ln(1 − z), and each cell takes the smaller of the two differences: an interpolation
 /// error only adds to the difference of the runs (it is unrelated to the scheme's error), and
 /// which variable interpolates better depends on the profile (see [`restrict`]).
-fn diff(a: &Solution, b: &Solution) -> Vec<f64> {
+fn diff(a: Profile, b: Profile) -> Vec<f64> {
     let (coarse, fine, sign) = if a.z.len() <= b.z.len() { (a, b, 1.0) } else { (b, a, -1.0) };
     let in_z = restrict(fine, coarse, |z| z);
     let in_u = restrict(fine, coarse, wall_coordinate);
-    let x = coarse.final_state.iter();
+    let x = coarse.x.iter();
     x.zip(in_z.iter().zip(&in_u))
         .map(|(x, (y, w))| sign * if (x - y).abs() <= (x - w).abs() { x - y } else { x - w })
         .collect()
+}
+
+/// A final profile: cell centres and values.
+#[derive(Clone, Copy)]
+struct Profile<'a> {
+    z: &'a [f64],
+    x: &'a [f64],
+}
+
+impl<'a> Profile<'a> {
+    fn of(s: &'a Solution) -> Profile<'a> {
+        Profile { z: s.z.as_slice().unwrap_or(&[]), x: s.final_state.as_slice().unwrap_or(&[]) }
+    }
 }
 
 /// max |v_i|.
@@ -399,9 +590,9 @@ fn max_abs(v: &[f64]) -> f64 {
 /// singularity of the top wall, which matters for small |K| (a cubic in z was 25 times off at
 /// 30°, dry, 100 cells); for large |K| X∞ is flat in z near the wall and a cubic in u, whose
 /// spacing grows there, does worse (66 times off at 25°, dry, clustered).
-fn restrict(fine: &Solution, coarse: &Solution, var: fn(f64) -> f64) -> Vec<f64> {
+fn restrict(fine: Profile, coarse: Profile, var: fn(f64) -> f64) -> Vec<f64> {
     let u: Vec<f64> = fine.z.iter().map(|&z| var(z)).collect();
-    let x = &fine.final_state;
+    let x = fine.x;
     let n = u.len();
     coarse
         .z
@@ -437,20 +628,29 @@ fn rounding(value: f64) -> f64 {
     ROUNDING_ULPS * f64::EPSILON * value.abs()
 }
 
-/// The temporal part of a quantity from its values at the tolerances × 1, ÷ 10, ÷ 100:
-/// (|error| at × 1, the order used, how it was found).
-fn temporal_part(q: [f64; 3]) -> (f64, f64, OrderKind) {
-    temporal_error([q[0] - q[1], q[1] - q[2]], rounding(q[0]))
+/// The signed temporal error of the base's value `q` from the run at the tolerances × `ratio`,
+/// `q_ratio`, by tolerance proportionality (order 1): (q_ratio − q)/(ratio − 1).
+fn temporal_part(q: f64, q_ratio: f64, ratio: f64) -> (f64, f64, OrderKind) {
+    ((q_ratio - q) / (ratio - 1.0), 1.0, OrderKind::Formal)
 }
 
-/// The spatial part of a quantity from its values on N/2 (if any), N and 2N cells; `noise` is
-/// the temporal error left in them.
-fn spatial_part(coarse: Option<f64>, q: [f64; 2], noise: f64) -> (f64, f64, OrderKind) {
-    let d2 = q[0] - q[1];
-    match coarse {
-        Some(c) => spatial_error([c - q[0], d2], rounding(q[0]).max(3.0 * noise)),
-        None => extrapolated(d2, 2.0, FORMAL_SPATIAL_ORDER, OrderKind::Formal),
+/// The signed spatial error of the base's value `q` on N cells from its values on N/2 and 2N
+/// cells, where run. With 2N, from Q_N − Q_2N and the order measured with N/2 where the
+/// differences stand above `noise` (the temporal error in them) and rounding, else the formal
+/// order; without 2N, from Q_N/2 − Q_N at the formal order.
+fn spatial_part(coarse: Option<f64>, q: f64, fine: Option<f64>, noise: f64) -> (f64, f64, OrderKind) {
+    match (coarse, fine) {
+        (Some(c), Some(f)) => spatial_error([c - q, q - f], rounding(q).max(3.0 * noise)),
+        (None, Some(f)) => extrapolated(q - f, 2.0, FORMAL_SPATIAL_ORDER, OrderKind::Formal),
+        (Some(c), None) => (coarsened(c - q, FORMAL_SPATIAL_ORDER), FORMAL_SPATIAL_ORDER, OrderKind::Formal),
+        (None, None) => (f64::NAN, FORMAL_SPATIAL_ORDER, OrderKind::Formal),
     }
+}
+
+/// The error of the finer run of a pair refined by 2 at order `p`, from their difference
+/// d = Q_2h − Q_h: Q_h − Q_exact = d/(2ᵖ − 1).
+fn coarsened(d: f64, p: f64) -> f64 {
+    d / (2f64.powf(p) - 1.0)
 }
 
 /// The order of a Richardson extrapolation from the successive differences `d` of runs refined
@@ -471,13 +671,6 @@ fn order(d: [f64; 2], ratio: f64, range: [f64; 2], formal: f64, floor: f64) -> (
 fn spatial_error(d: [f64; 2], floor: f64) -> (f64, f64, OrderKind) {
     let (p, kind) = order(d, 2.0, SPATIAL_ORDER_RANGE, FORMAL_SPATIAL_ORDER, floor);
     extrapolated(d[1], 2.0, p, kind)
-}
-
-/// The temporal error of the first run of three (the tolerances × 1, ÷ 10, ÷ 100): the base
-/// itself, from its difference to the next, `d[0]`.
-fn temporal_error(d: [f64; 2], floor: f64) -> (f64, f64, OrderKind) {
-    let (q, kind) = order(d, 10.0, TEMPORAL_ORDER_RANGE, 1.0, floor);
-    extrapolated(d[0], 10.0, q, kind)
 }
 
 /// (Q_h − Q_{h/ratio}) · ratioᵖ/(ratioᵖ − 1): the signed error Q_h − Q_exact for order p.
@@ -509,7 +702,7 @@ impl ErrorParts {
 /// Most refinements [`Mode::Accuracy`](crate::Mode::Accuracy) makes before it gives up.
 pub const MAX_REFINEMENTS: usize = 8;
 
-/// The tightest base rtol the refinement goes to: its estimate runs at ÷ 100 of it, near what
+/// The tightest base rtol the refinement goes to: its estimate may run at ÷ 100 of it, near what
 /// doubles can integrate.
 pub const MIN_REFINED_RTOL: f64 = 1e-10;
 
@@ -568,11 +761,12 @@ impl Refined {
     }
 }
 
-/// Refines `prepared` — doubling `grid.cells` when the spatial part of the estimate dominates,
-/// dividing the tolerances by 10 when the temporal part does — until the estimated relative
-/// error of every progress time and of the final centroids is at most `target`. At most
-/// [`MAX_REFINEMENTS`] refinements, within [`MAX_CELLS`]/2 cells (the estimate runs 2N) and
-/// rtol ≥ [`MIN_REFINED_RTOL`], and within what scene validation allows. The outcome is the
+/// Refines `prepared` — the cells when the spatial part of the estimate dominates, the
+/// tolerances when the temporal part does, each as far as the estimate predicts (see
+/// `refined`) — until the estimated relative error of every progress time and of the final
+/// centroids is at most `target`. At most [`MAX_REFINEMENTS`] refinements, within
+/// [`MAX_CELLS`]/2 cells (the estimate may run 2N) and rtol ≥ [`MIN_REFINED_RTOL`], and within
+/// what scene validation allows. The outcome is the
 /// last run's, with its estimate and the report; a run or an estimate that fails ends the
 /// refinement there.
 pub(crate) fn refine(prepared: Prepared, target: f64, mut context: Context) -> Result<Outcome, SceneError> {
@@ -603,7 +797,13 @@ pub(crate) fn refine(prepared: Prepared, target: f64, mut context: Context) -> R
         let outcome = Outcome { estimate, ..Outcome::new(solution, failure) };
         let limit = match stop {
             Some(limit) => limit,
-            None => match refined(&outcome.solution.scene, relative, steps.len() - 1) {
+            None => match refined(
+                &outcome.solution.scene,
+                relative,
+                cells_factor(&outcome, REFINEMENT_MARGIN * target),
+                target,
+                steps.len() - 1,
+            ) {
                 Ok((scene, grid)) => {
                     if let Some(step) = steps.last_mut() {
                         step.refined = Some(if grid { Refined::Grid } else { Refined::Tolerance });
@@ -645,18 +845,49 @@ impl AccuracyReport {
     }
 }
 
+/// The factor by which the cells of `outcome`'s run must grow for the spatial error of every
+/// progress time and final centroid to fall to `aim` (relative), each by the order its estimate
+/// used: max over them of (spatial/aim)^(1/p). NaN without an estimate.
+fn cells_factor(outcome: &Outcome, aim: f64) -> f64 {
+    let Some(Ok(e)) = &outcome.estimate else { return f64::NAN };
+    e.scaled(&outcome.solution)
+        .map(|(scale, e)| (e.spatial.abs() / scale / aim).powf(1.0 / e.spatial_order))
+        .filter(|f| f.is_finite())
+        .fold(1.0, f64::max)
+}
+
+/// A refinement aims at this fraction of the target, so that an error that shrinks a little
+/// less than predicted does not cost another round.
+pub const REFINEMENT_MARGIN: f64 = 0.5;
+
 /// The next scene of the refinement after `scene`, whose estimate is `relative`, and whether it
-/// refines the grid (else the tolerances); or the limit that stops it after `refinements`.
-fn refined(scene: &Scene, relative: Relative, refinements: usize) -> Result<(Scene, bool), String> {
+/// refines the grid (else the tolerances); or the limit that stops it after `refinements`. The
+/// part that dominates is refined as far as its order predicts it must be to reach
+/// [`REFINEMENT_MARGIN`] × `target`: the cells by `cells_factor` ([`cells_factor`]), at least
+/// doubled, the tolerances by temporal/aim (tolerance proportionality) rounded up to a power of
+/// ten, at least ÷ 10;
+/// within [`MAX_CELLS`]/2 cells and rtol ≥ [`MIN_REFINED_RTOL`].
+fn refined(
+    scene: &Scene,
+    relative: Relative,
+    cells_factor: f64,
+    target: f64,
+    refinements: usize,
+) -> Result<(Scene, bool), String> {
     let grid = relative.spatial >= relative.temporal || relative.temporal.is_nan();
+    let aim = REFINEMENT_MARGIN * target;
     let mut next = scene.clone();
     let limit = if grid {
-        next.grid.cells *= 2;
-        (next.grid.cells > MAX_CELLS / 2).then(|| format!("N would pass {} cells", MAX_CELLS / 2))
+        let cells = (scene.grid.cells as f64 * cells_factor.max(2.0)).ceil().min((MAX_CELLS / 2) as f64) as usize;
+        next.grid.cells = cells;
+        (cells <= scene.grid.cells).then(|| format!("N would pass {} cells", MAX_CELLS / 2))
     } else {
-        next.solver.rtol /= 10.0;
-        next.solver.atol /= 10.0;
-        (next.solver.rtol < MIN_REFINED_RTOL).then(|| format!("rtol would pass {MIN_REFINED_RTOL:e}"))
+        // A power of ten, so that the tolerances stay the round numbers users give.
+        let factor = 10f64.powf((relative.temporal / aim).log10().ceil().max(1.0));
+        let factor = factor.min(scene.solver.rtol / MIN_REFINED_RTOL);
+        next.solver.rtol /= factor;
+        next.solver.atol /= factor;
+        (factor <= 1.0).then(|| format!("rtol would pass {MIN_REFINED_RTOL:e}"))
     };
     let limit = limit
         .or_else(|| (refinements >= MAX_REFINEMENTS).then(|| format!("at most {MAX_REFINEMENTS} refinements")))
@@ -692,21 +923,30 @@ mod tests {
     fn richardson_recovers_a_known_order() {
         // Q_h = 1 + h²: differences 3/16 and 3/64 for h = 1/2, 1/4, 1/8; error of Q_{1/4} = 1/16.
         let q = |h: f64| 1.0 + h * h;
-        let (e, p, kind) = spatial_part(Some(q(0.5)), [q(0.25), q(0.125)], 0.0);
+        let (e, p, kind) = spatial_part(Some(q(0.5)), q(0.25), Some(q(0.125)), 0.0);
         assert!((p - 2.0).abs() < 1e-9 && kind == OrderKind::Measured);
         assert!((e - 0.0625).abs() < 1e-12);
+        // Without 2N, the formal order from N/2 alone: exact for a second-order error.
+        let (e, p, kind) = spatial_part(Some(q(0.5)), q(0.25), None, 0.0);
+        assert!((e - 0.0625).abs() < 1e-12 && (p, kind) == (FORMAL_SPATIAL_ORDER, OrderKind::Formal));
         // Differences at rounding level fall back to the formal order.
-        let (_, p, kind) = spatial_part(Some(1.0), [1.0, 1.0], 0.0);
+        let (_, p, kind) = spatial_part(Some(1.0), 1.0, Some(1.0), 0.0);
         assert_eq!((p, kind), (FORMAL_SPATIAL_ORDER, OrderKind::Formal));
         // An order of 8 is clamped to 4.
-        let (_, p, kind) = spatial_part(Some(1.0 + 256.0e-6), [1.0 + 1e-6, 1.0], 0.0);
+        let (_, p, kind) = spatial_part(Some(1.0 + 256.0e-6), 1.0 + 1e-6, Some(1.0), 0.0);
         assert_eq!((p, kind), (4.0, OrderKind::Clamped));
+        // Differences below the temporal noise do not measure an order.
+        let (_, _, kind) = spatial_part(Some(q(0.5)), q(0.25), Some(q(0.125)), 1.0);
+        assert_eq!(kind, OrderKind::Formal);
     }
 
     #[test]
-    fn temporal_order_one_is_tolerance_proportionality() {
-        let (e, p, kind) = temporal_part([1.0 + 1e-6, 1.0 + 1e-7, 1.0 + 1e-8]);
-        assert!((p - 1.0).abs() < 1e-6 && kind == OrderKind::Measured, "{p} {kind:?}");
-        assert!((e - 1e-6).abs() < 1e-12, "{e}");
+    fn the_temporal_part_is_tolerance_proportionality_either_way() {
+        // Errors 1e-6 at the base's tolerances: 1e-5 at × 10, 1e-7 at ÷ 10.
+        let (e, p, _) = temporal_part(1.0 + 1e-6, 1.0 + 1e-5, 10.0);
+        assert!((e - 1e-6).abs() < 1e-15 && p == 1.0, "{e}");
+        let (e, _, _) = temporal_part(1.0 + 1e-6, 1.0 + 1e-7, 0.1);
+        assert!((e - 1e-6).abs() < 1e-15, "{e}");
+        assert_eq!((temporal_ratio(1e-6), temporal_ratio(1e-4), temporal_ratio(1e-3)), (10.0, 10.0, 0.1));
     }
 }

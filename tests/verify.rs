@@ -72,9 +72,14 @@ fn run_verify_writes_the_estimate_of_every_result_by_part() {
     // The profile's are max-norms, the total taken cell by cell.
     let [sp, t, total] = number(&e["profile"]);
     assert!(sp > 0.0 && t > 0.0 && total <= sp + t && total >= (sp - t).abs(), "{}", e["profile"]);
-    // Four comparison runs: N at rtol/10, then N, 2N and N/2 at rtol/100.
-    let cells: Vec<u64> = e["runs"].as_array().unwrap().iter().map(|r| r["cells"].as_u64().unwrap()).collect();
-    assert_eq!(cells, [60, 60, 120, 30]);
+    // N at rtol × 10 beside N/2 and N/4 at rtol; at 30° these show an order near 1.2 (the top
+    // wall's singularity), not the formal 2, so 2N is run and the order measured.
+    let runs = e["runs"].as_array().unwrap();
+    let cells: Vec<u64> = runs.iter().map(|r| r["cells"].as_u64().unwrap()).collect();
+    let rtol: Vec<f64> = runs.iter().map(|r| r["rtol"].as_f64().unwrap() / 1e-6).collect();
+    assert_eq!(cells, [60, 30, 15, 120]);
+    assert!((rtol[0] - 10.0).abs() < 1e-12 && rtol[1..].iter().all(|&r| (r - 1.0).abs() < 1e-12), "{rtol:?}");
+    assert_eq!(e["z_a"]["spatial_order_kind"], "measured");
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(stdout.contains("estimated error (spatial, temporal): t_0.5 ±"), "{stdout}");
 }
@@ -195,17 +200,24 @@ fn a_plain_run_says_it_did_not_apply_the_accuracy() {
     assert!(!refined.solution.warnings.contains(&grainsort::Warning::AccuracyNotApplied));
 }
 
-/// The scene of the failed-comparison tests: N = 20 to τ = 200, with a step budget of the most
-/// steps its own run and (with `estimated`) each comparison run of its estimate take.
-fn budgeted(estimated: bool) -> grainsort::Scene {
-    let mut s = bracket::scene(Model::Dry, 25.0, 20, CellSpacing::Uniform);
+/// The scene of the failed-comparison tests: dry 30°, N = 20 to τ = 200, whose estimates run
+/// 2N (the orders at 30° are not the formal one), with a step budget of the most steps its own
+/// run and (with `estimated`) each comparison run of its estimate and the run of the
+/// refinement's next round take; and the cells of that round.
+fn budgeted(estimated: bool) -> (grainsort::Scene, usize) {
+    let mut s = bracket::scene(Model::Dry, 30.0, 20, CellSpacing::Uniform);
     s.time.end = Some(200.0);
     s.time.output_count = Some(10);
     let v = grainsort::Run::new(&s).verify().execute().unwrap();
     let estimate = v.estimate.unwrap().unwrap();
-    let runs = estimate.runs.iter().map(|r| r.steps).filter(|_| estimated);
+    let refined = grainsort::Run::new(&s).accuracy(1e-4).execute().unwrap();
+    let next = refined.accuracy.unwrap().steps[1].cells;
+    let mut r = s.clone();
+    r.grid.cells = next;
+    let next_run = grainsort::simulate(&r).unwrap().stats.steps;
+    let runs = estimate.runs.iter().map(|r| r.steps).chain([next_run]).filter(|_| estimated);
     s.solver.max_steps = runs.chain([v.solution.stats.steps]).max().unwrap();
-    s
+    (s, next)
 }
 
 /// A comparison run that fails keeps what was computed: `verify` the completed run, `refine`
@@ -213,26 +225,28 @@ fn budgeted(estimated: bool) -> grainsort::Scene {
 #[test]
 fn a_failed_comparison_run_keeps_the_completed_runs() {
     use grainsort::{EstimateFailure, Run};
-    // The run fits its budget; its comparison at rtol / 10 takes more steps.
-    let s = budgeted(false);
+    // The run fits its budget; its comparison on 2N cells takes more steps.
+    let (s, _) = budgeted(false);
     let plain = grainsort::simulate(&s).unwrap();
     let verified = Run::new(&s).verify().execute().unwrap();
     assert!(verified.failure.is_none());
     assert_eq!(verified.solution.x, plain.x);
     match verified.estimate {
-        Some(Err(EstimateFailure::Failed { failure, rtol, .. })) => {
+        Some(Err(EstimateFailure::Failed { failure, cells, rtol, .. })) => {
             assert_eq!(failure.flag_name(), "CV_TOO_MUCH_WORK");
-            assert!(failure.tau < 200.0 && rtol == s.solver.rtol / 10.0);
+            assert!(failure.tau < 200.0 && cells == 2 * s.grid.cells && rtol == s.solver.rtol);
         }
         other => panic!("{other:?}"),
     }
-    // Enough for N = 20 and its estimate, not for the refined N = 40's comparison on 80 cells.
-    let s = budgeted(true);
+    // Enough for N = 20, its estimate and the next round's run, not for all of that run's
+    // comparison runs.
+    let (s, next) = budgeted(true);
     let refined = Run::new(&s).accuracy(1e-4).execute().unwrap();
     let report = refined.accuracy.as_ref().unwrap();
-    assert!(!report.reached && report.limit.as_deref().is_some_and(|l| l.contains("estimate failed")), "{report:?}");
+    let limit = report.limit.as_deref().unwrap_or_default();
+    assert!(!report.reached && limit.contains("estimate failed: the comparison run on"), "{report:?}");
     assert_eq!((refined.solution.scene.grid.cells, report.steps.len()), (20, 2));
-    assert_eq!(report.steps[1].cells, 40);
+    assert_eq!(report.steps[1].cells, next);
     assert!(refined.estimate.as_ref().unwrap().as_ref().unwrap().z_a.total != 0.0);
 }
 
@@ -241,11 +255,11 @@ fn a_failed_comparison_run_keeps_the_completed_runs() {
 #[test]
 fn an_accuracy_whose_comparison_fails_writes_what_was_computed() {
     for (estimated, cells, estimate) in [(true, 20, true), (false, 20, false)] {
-        let s = budgeted(estimated);
+        let (s, _) = budgeted(estimated);
         let dir = tempfile::tempdir().unwrap();
         let out = dir.path().to_str().unwrap();
         let budget = format!("solver.max_steps={}", s.solver.max_steps);
-        let sets = ["slope_deg=25", "grid.cells=20", "time.end=200", "time.output_count=10", &budget];
+        let sets = ["slope_deg=30", "grid.cells=20", "time.end=200", "time.output_count=10", &budget];
         let args: Vec<&str> = ["-q", "run", "--accuracy", "1e-4", "--out", out]
             .into_iter()
             .chain(sets.into_iter().flat_map(|s| ["--set", s]))

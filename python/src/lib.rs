@@ -192,7 +192,8 @@ const MAX_DATA_FILES: usize = 1024;
 /// (`{"grid.cells": 400, "slope_deg": 15}`) and is applied as the command line's `--set`.
 ///
 /// With `verify=True` the run's error is estimated, as `grainsort run --verify` does (reruns
-/// on N/2, N and 2N cells and at tolerances ÷ 10 and ÷ 100), into `summary["error_estimate"]`.
+/// on N cells at tolerances × 10 and on N/2 and N/4 cells, 2N where needed), into
+/// `summary["error_estimate"]`.
 /// A scene's `accuracy` (as `--accuracy`) refines N and the tolerances until the estimated
 /// relative error of every t_p and final centroid is at most it; what was used is in
 /// `summary["accuracy"]`, and AccuracyError (a RuntimeError, with the last verified run and the

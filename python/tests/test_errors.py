@@ -96,7 +96,7 @@ def budget(scene, verify):
 
 
 def test_a_failed_estimate_keeps_the_completed_run():
-    # A step budget the run fits in and its comparison at rtol / 10 does not.
+    # A step budget the run fits in and its comparison on 2N cells does not.
     steps = budget(SMALL, verify=False)
     scene = {**SMALL, "solver": {"max_steps": steps}}
     with pytest.raises(grainsort.EstimateError) as e:
@@ -113,7 +113,7 @@ def test_a_failed_estimate_keeps_the_completed_run():
     assert (err.flag, err.kind, err.code) == ("CV_TOO_MUCH_WORK", "step-budget", -1)
     assert err.rerun.stop_reason == "solver-failure" and err.rerun.tau[-1] == err.tau < 200.0
     assert err.step > 0 and err.rerun.summary["failure"]["flag"] == err.flag
-    assert err.rerun.summary["scene"]["solver"]["rtol"] == pytest.approx(1e-7)
+    assert err.rerun.summary["scene"]["solver"]["rtol"] == pytest.approx(1e-6) and err.rerun.z.size == 40
     # The first run of an accuracy refinement the same.
     with pytest.raises(grainsort.EstimateError) as e:
         grainsort.simulate({**scene, "accuracy": 1e-4})
@@ -121,23 +121,26 @@ def test_a_failed_estimate_keeps_the_completed_run():
 
 
 def test_a_refinement_that_fails_later_keeps_its_last_estimated_run():
-    # Enough steps for the first run and its estimate (N = 20 and its 2N at rtol / 100), not for
-    # the refined N = 40's comparison on 80 cells.
-    steps = budget(SMALL, verify=True)
+    # At 30° the estimates run 2N. Enough steps for the first run, its estimate and the next
+    # round's run, not for all of that run's comparison runs.
+    steep = {**SMALL, "slope_deg": 30.0}
+    n1 = grainsort.simulate({**steep, "accuracy": 1e-4}).summary["accuracy"]["steps"][1]["cells"]
+    steps = max(budget(steep, verify=True), budget({**steep, "grid": {"cells": n1}}, verify=False))
     with pytest.raises(grainsort.AccuracyError) as e:
-        grainsort.simulate({**SMALL, "accuracy": 1e-4, "solver": {"max_steps": steps}})
+        grainsort.simulate({**steep, "accuracy": 1e-4, "solver": {"max_steps": steps}})
     err = e.value
     assert str(err).startswith("accuracy 1e-4 not reached: estimated relative error")
-    assert "the estimate failed: the comparison run on 80 cells" in str(err)
+    assert "the estimate failed: the comparison run on" in str(err)
     assert ".run is the last run whose estimate completed (N = 20, rtol 1e-6)" in str(err)
     assert err.run.z.size == 20 and err.run.summary["error_estimate"]["z_a"]["total"] != 0.0
-    # What was tried: the refined N = 40 too, whose estimate failed.
-    assert [s["cells"] for s in err.run.summary["accuracy"]["steps"]] == [20, 40]
+    # What was tried: the refined N too, whose estimate failed.
+    assert [s["cells"] for s in err.run.summary["accuracy"]["steps"]] == [20, n1]
     cause = err.cause
     assert cause is err.__cause__ and isinstance(cause, grainsort.EstimateError)
-    assert cause.run.z.size == 40 and cause.run.stop_reason == "end-time"
-    assert cause.rerun.z.size == 80 and cause.flag == "CV_TOO_MUCH_WORK"
-    # The refinement's limits: no cause.
+    assert cause.run.z.size == n1 and cause.run.stop_reason == "end-time"
+    assert cause.rerun.stop_reason == "solver-failure" and cause.flag == "CV_TOO_MUCH_WORK"
+    # The refinement's limits: no cause. Its next round, 25 705 cells, holds too many profiles.
+    many = {**SMALL, "time": {"end": 200.0, "output_count": 10000}, "solver": {"rtol": 1e-9, "atol": 1e-12}}
     with pytest.raises(grainsort.AccuracyError) as e:
-        grainsort.simulate({**SMALL, "accuracy": 1e-9, "solver": {"rtol": 1e-9, "atol": 1e-12}})
-    assert e.value.cause is None and "at most 8 refinements" in str(e.value)
+        grainsort.simulate({**many, "accuracy": 1e-9})
+    assert e.value.cause is None and "the refined scene is refused: scene field `grid.cells`" in str(e.value)

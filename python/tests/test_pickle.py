@@ -85,7 +85,9 @@ def test_every_exception_pickles_with_its_attributes():
     same(back.rerun, estimate.value.rerun)
 
     with pytest.raises(grainsort.AccuracyError) as accuracy:
-        grainsort.simulate({**SMALL, "accuracy": 1e-9, "solver": {"rtol": 1e-9, "atol": 1e-12}})
+        # Its next round, 25 705 cells, would hold too many profiles.
+        many = {"grid": {"cells": 20}, "time": {"end": 200.0, "output_count": 10000}}
+        grainsort.simulate({**many, "accuracy": 1e-9, "solver": {"rtol": 1e-9, "atol": 1e-12}})
     back = round_trip(accuracy.value)
     assert back.cause is None and str(back) == str(accuracy.value)
     same(back.run, accuracy.value.run)

@@ -65,11 +65,12 @@ def test_ctrl_c_interrupts_a_long_run_within_a_tenth_of_a_second(default_sigint)
 
 @MAIN_THREAD
 def test_ctrl_c_interrupts_the_reruns_of_verify(default_sigint):
-    # 20°, N = 4000, rtol 1e-8: the base run takes about 0.15 s, its four reruns (2N at
-    # rtol/100 among them) about 1.2 s more, so the signal at 0.3 s comes during the reruns.
+    # 30°, N = 8000, rtol 1e-8: the base run takes about 0.25 s, its reruns (2N among them: the
+    # orders at 30° are not the formal one) about 0.6 s more, so the signal at 0.3 s comes
+    # during the reruns.
     scene = {
-        "slope_deg": 20.0,
-        "grid": {"cells": 4000},
+        "slope_deg": 30.0,
+        "grid": {"cells": 8000},
         "solver": {"rtol": 1e-8, "atol": 1e-11},
         "output": {"profiles": "final"},
     }

@@ -27,6 +27,7 @@ mod steady;
 pub mod summary;
 
 pub use events::{Event, PROGRESS_LEVELS};
+pub(crate) use prepared::across_interface;
 pub use prepared::{Prepared, Requests};
 pub use solution::{
     by_level, same_level, CentroidRow, ProgressTime, Solution, StopReason, TransportRow, INCOMPLETE_PROGRESS,

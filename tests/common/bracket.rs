@@ -164,6 +164,9 @@ pub fn scenes() -> Vec<Scene> {
         // Loose tolerances, where the temporal part matters.
         loose(scene(Model::Dry, 25.0, 200, Uniform)),
         loose(scene(Model::Wet, 20.0, 150, Clustered)),
+        // The scenes of docs/benchmarks/verify.md.
+        scene(Model::Dry, 20.0, 1000, Uniform),
+        scene(Model::Dry, 15.0, 400, Clustered),
     ]
 }
 

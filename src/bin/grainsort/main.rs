@@ -80,8 +80,8 @@ struct PlotArgs {
 struct RunArgs {
     #[command(flatten)]
     scene: SceneArgs,
-    /// Also estimate the error of the results (spatial and temporal parts) by reruns on 2N
-    /// cells and at tighter tolerances; written to summary.json's `error_estimate`.
+    /// Also estimate the error of the results (spatial and temporal parts) by reruns on coarser
+    /// grids and at looser tolerances; written to summary.json's `error_estimate`.
     #[arg(long)]
     verify: bool,
     /// Refine the grid and the tolerances until the estimated relative error of every t_p and

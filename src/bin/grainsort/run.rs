@@ -24,7 +24,9 @@ pub fn run(args: &RunArgs, quiet: bool) -> Done {
         Some(eps) => say!("refining until every t_p and final centroid is within a relative {}", number(eps)),
         None if args.verify => {
             run = run.verify();
-            say!("estimating the error: reruns on N/2, N and 2N cells and at tolerances ÷ 10 and ÷ 100");
+            say!(
+                "estimating the error: reruns on N cells at tolerances × 10 and on N/2 and N/4 cells (2N where needed)"
+            );
         }
         None => {}
     }
