@@ -847,14 +847,19 @@ impl AccuracyReport {
 
 /// The factor by which the cells of `outcome`'s run must grow for the spatial error of every
 /// progress time and final centroid to fall to `aim` (relative), each by the order its estimate
-/// used: max over them of (spatial/aim)^(1/p). NaN without an estimate.
+/// used: max over them of (spatial/aim)^(1/p); 1 without an estimate.
 fn cells_factor(outcome: &Outcome, aim: f64) -> f64 {
-    let Some(Ok(e)) = &outcome.estimate else { return f64::NAN };
+    let Some(Ok(e)) = &outcome.estimate else { return 1.0 };
     e.scaled(&outcome.solution)
         .map(|(scale, e)| (e.spatial.abs() / scale / aim).powf(1.0 / e.spatial_order))
         .filter(|f| f.is_finite())
         .fold(1.0, f64::max)
 }
+
+/// A refinement multiplies the cells by at most this in a round: an estimate far from its target
+/// (1e-12 asked of an error of 1e-4) would otherwise jump to millions of cells in one run, hours
+/// long, before a second estimate could correct the prediction.
+pub const MAX_GRID_FACTOR: f64 = 16.0;
 
 /// A refinement aims at this fraction of the target, so that an error that shrinks a little
 /// less than predicted does not cost another round.
@@ -864,9 +869,9 @@ pub const REFINEMENT_MARGIN: f64 = 0.5;
 /// refines the grid (else the tolerances); or the limit that stops it after `refinements`. The
 /// part that dominates is refined as far as its order predicts it must be to reach
 /// [`REFINEMENT_MARGIN`] × `target`: the cells by `cells_factor` ([`cells_factor`]), at least
-/// doubled, the tolerances by temporal/aim (tolerance proportionality) rounded up to a power of
-/// ten, at least ÷ 10;
-/// within [`MAX_CELLS`]/2 cells and rtol ≥ [`MIN_REFINED_RTOL`].
+/// doubled and at most × [`MAX_GRID_FACTOR`], the tolerances by temporal/aim (tolerance
+/// proportionality) rounded up to a power of ten, at least ÷ 10; within [`MAX_CELLS`]/2 cells
+/// and rtol ≥ [`MIN_REFINED_RTOL`].
 fn refined(
     scene: &Scene,
     relative: Relative,
@@ -878,7 +883,8 @@ fn refined(
     let aim = REFINEMENT_MARGIN * target;
     let mut next = scene.clone();
     let limit = if grid {
-        let cells = (scene.grid.cells as f64 * cells_factor.max(2.0)).ceil().min((MAX_CELLS / 2) as f64) as usize;
+        let factor = cells_factor.clamp(2.0, MAX_GRID_FACTOR);
+        let cells = (scene.grid.cells as f64 * factor).ceil().min((MAX_CELLS / 2) as f64) as usize;
         next.grid.cells = cells;
         (cells <= scene.grid.cells).then(|| format!("N would pass {} cells", MAX_CELLS / 2))
     } else {
@@ -938,6 +944,23 @@ mod tests {
         // Differences below the temporal noise do not measure an order.
         let (_, _, kind) = spatial_part(Some(q(0.5)), q(0.25), Some(q(0.125)), 1.0);
         assert_eq!(kind, OrderKind::Formal);
+    }
+
+    #[test]
+    fn a_refinement_goes_as_far_as_predicted_within_its_bounds() {
+        let scene = Scene::default();
+        let n = scene.grid.cells;
+        let relative = |spatial: f64, temporal: f64| Relative { total: spatial + temporal, spatial, temporal };
+        let cells = |factor: f64| refined(&scene, relative(1e-3, 0.0), factor, 1e-4, 0).unwrap().0.grid.cells;
+        assert_eq!((cells(1.1), cells(5.0), cells(1e6)), (2 * n, 5 * n, 16 * n));
+        // The temporal part: the tolerances by a power of ten, at least 10.
+        let (next, grid) = refined(&scene, relative(0.0, 3e-3), 1.0, 1e-4, 0).unwrap();
+        assert!(
+            !grid && next.solver.rtol == scene.solver.rtol / 100.0 && next.solver.atol == scene.solver.atol / 100.0
+        );
+        let (next, _) = refined(&scene, relative(0.0, 2e-5), 1.0, 1e-4, 0).unwrap();
+        assert_eq!(next.solver.rtol, scene.solver.rtol / 10.0);
+        assert!(refined(&scene, relative(1.0, 0.0), 2.0, 1e-4, MAX_REFINEMENTS).is_err());
     }
 
     #[test]
