@@ -883,10 +883,16 @@ fn refined(
     let aim = REFINEMENT_MARGIN * target;
     let mut next = scene.clone();
     let limit = if grid {
-        let factor = cells_factor.clamp(2.0, MAX_GRID_FACTOR);
-        let cells = (scene.grid.cells as f64 * factor).ceil().min((MAX_CELLS / 2) as f64) as usize;
+        let (n, most) = (scene.grid.cells as f64, (MAX_CELLS / 2) as f64);
+        let cells = (n * cells_factor.clamp(2.0, MAX_GRID_FACTOR)).ceil().min(most) as usize;
         next.grid.cells = cells;
-        (cells <= scene.grid.cells).then(|| format!("N would pass {} cells", MAX_CELLS / 2))
+        // Said now rather than after hours of runs towards it.
+        let needed = n * cells_factor;
+        if needed > most {
+            Some(format!("it needs about {needed:.1e} cells by the estimate's orders, past {}", MAX_CELLS / 2))
+        } else {
+            (cells <= scene.grid.cells).then(|| format!("N would pass {} cells", MAX_CELLS / 2))
+        }
     } else {
         // A power of ten, so that the tolerances stay the round numbers users give.
         let factor = 10f64.powf((relative.temporal / aim).log10().ceil().max(1.0));
@@ -952,7 +958,7 @@ mod tests {
         let n = scene.grid.cells;
         let relative = |spatial: f64, temporal: f64| Relative { total: spatial + temporal, spatial, temporal };
         let cells = |factor: f64| refined(&scene, relative(1e-3, 0.0), factor, 1e-4, 0).unwrap().0.grid.cells;
-        assert_eq!((cells(1.1), cells(5.0), cells(1e6)), (2 * n, 5 * n, 16 * n));
+        assert_eq!((cells(1.1), cells(5.0), cells(1e3)), (2 * n, 5 * n, 16 * n));
         // The temporal part: the tolerances by a power of ten, at least 10.
         let (next, grid) = refined(&scene, relative(0.0, 3e-3), 1.0, 1e-4, 0).unwrap();
         assert!(
@@ -961,6 +967,9 @@ mod tests {
         let (next, _) = refined(&scene, relative(0.0, 2e-5), 1.0, 1e-4, 0).unwrap();
         assert_eq!(next.solver.rtol, scene.solver.rtol / 10.0);
         assert!(refined(&scene, relative(1.0, 0.0), 2.0, 1e-4, MAX_REFINEMENTS).is_err());
+        // A target the cells could not reach is said at once.
+        let limit = refined(&scene, relative(1e-3, 0.0), 1e9, 1e-300, 0).unwrap_err();
+        assert!(limit.starts_with("it needs about 2.0e11 cells by the estimate's orders, past 5000000"), "{limit}");
     }
 
     #[test]

@@ -44,7 +44,7 @@ pub enum Warning {
     /// Only the final profile is kept; if that is the sorted state, the closed form gives it.
     OnlyFinalProfile,
     /// The scene's `accuracy` was not applied: a plain run (or a sweep's or a sensitivity's)
-    /// does not refine itself; `grainsort::refine`, `run --accuracy` and Python's `simulate` do.
+    /// does not refine itself; [`crate::Run::accuracy`], `run --accuracy` and Python's `simulate` do.
     AccuracyNotApplied,
     /// The run reached `time.end` before sorting was done.
     SortingIncomplete {
@@ -130,7 +130,7 @@ impl fmt::Display for Warning {
             ),
             Warning::AccuracyNotApplied => f.write_str(
                 "accuracy is not applied to this run: grainsort run and Python's simulate refine to it, as does the \
-                 library's grainsort::refine",
+                 library's Run::accuracy",
             ),
             Warning::SortingIncomplete { progress, tau_end } => write!(
                 f,
