@@ -1,6 +1,6 @@
 //! The cost of forward sensitivities: `grainsort::sensitivity` with two parameters (and, for
-//! scale, one and all eight) against a plain `simulate` of the same scene, side by side in one
-//! run. Runs alternate between the runners, so machine load affects all alike; the wall figure is
+//! scale, one and all eight, and two held to the tolerances by `solver.sensitivity_error_control`)
+//! against a plain `simulate` of the same scene, side by side in one run. Runs alternate between the runners, so machine load affects all alike; the wall figure is
 //! the fastest whole call over the rounds. On a loaded machine a longer call is preempted more
 //! often, which biases wall ratios upwards, so the process's CPU time (user + system, from
 //! /proc/self/stat in Linux's 100 Hz ticks) per call is given too, over at least a second of
@@ -37,44 +37,51 @@ fn with_sensitivities(s: &Scene, params: &[Parameter]) -> grainsort::Outcome {
 
 fn main() {
     let two = [Parameter::SlopeDeg, Parameter::Restitution];
-    let runners: [(&str, &[Parameter]); 4] = [
-        ("plain run", &[]),
-        ("1 parameter", &two[..1]),
-        ("2 parameters", &two),
-        ("8 parameters", &Parameter::DIMENSIONLESS[..8]),
+    // Name, parameters, and whether the sensitivities are in the error test.
+    let runners: [(&str, &[Parameter], bool); 5] = [
+        ("plain run", &[], false),
+        ("1 parameter", &two[..1], false),
+        ("2 parameters", &two, false),
+        ("8 parameters", &Parameter::DIMENSIONLESS[..8], false),
+        ("2 parameters, `sensitivity_error_control`", &two, true),
     ];
     println!("| scene | runner | fastest wall time | wall ratio | CPU time per call | CPU ratio | steps |");
     println!("|---|---|---|---|---|---|---|");
     for (slope, cells, rounds) in CASES {
-        let s = scene(slope, cells);
-        let mut best = [f64::INFINITY; 4];
-        let mut steps = [0u64; 4];
+        let base = scene(slope, cells);
+        let scenes = runners.map(|(_, _, held)| {
+            let mut s = base.clone();
+            s.solver.sensitivity_error_control = held;
+            s
+        });
+        let mut best = [f64::INFINITY; 5];
+        let mut steps = [0u64; 5];
         for _ in 0..rounds {
-            for (k, (_, params)) in runners.iter().enumerate() {
+            for (k, ((_, params, _), s)) in runners.iter().zip(&scenes).enumerate() {
                 let start = Instant::now();
                 let stats = if params.is_empty() {
-                    simulate(&s).expect("the scene runs").stats
+                    simulate(s).expect("the scene runs").stats
                 } else {
-                    with_sensitivities(&s, params).solution.stats
+                    with_sensitivities(s, params).solution.stats
                 };
                 best[k] = best[k].min(start.elapsed().as_secs_f64());
                 steps[k] = stats.steps;
             }
         }
-        let mut cpu = [0.0; 4];
-        for (k, (_, params)) in runners.iter().enumerate() {
+        let mut cpu = [0.0; 5];
+        for (k, ((_, params, _), s)) in runners.iter().zip(&scenes).enumerate() {
             let (start, mut calls) = (common::cpu_seconds().0, 0);
             while calls == 0 || common::cpu_seconds().0 - start < 1.0 {
                 if params.is_empty() {
-                    simulate(&s).expect("the scene runs");
+                    simulate(s).expect("the scene runs");
                 } else {
-                    with_sensitivities(&s, params);
+                    with_sensitivities(s, params);
                 }
                 calls += 1;
             }
             cpu[k] = (common::cpu_seconds().0 - start) / calls as f64;
         }
-        for (k, (name, _)) in runners.iter().enumerate() {
+        for (k, (name, _, _)) in runners.iter().enumerate() {
             println!(
                 "| {slope}°, N = {cells} | {name} | {:.2} ms | {:.2} | {:.2} ms | {:.2} | {} |",
                 best[k] * 1e3,

@@ -11,9 +11,10 @@
 //! from s(0) = ∂X̄/∂θ. The face coefficients are proportional to P, so f = P·F(X; K) and
 //! X(τ) = Y(Pτ; K, X̄) with Ẏ = F(Y; K): ∂X/∂P = (τ/P)·f(X) without integration. CVODES
 //! therefore integrates at most two sensitivities with the state, s_K = ∂X/∂K and
-//! s_X̄ = ∂X/∂X̄ through the initial state (staggered corrector, in the error test with weights
-//! scaled by |K| and 1, see [`crate::solver::Sensitivity::scale`]: a relative change of K is resolved
-//! as finely as X), and every parameter's is chained from them (`Chain`):
+//! s_X̄ = ∂X/∂X̄ through the initial state (staggered corrector, with error weights scaled by |K|
+//! and 1, see [`crate::solver::Sensitivity::scale`]: a relative change of K is resolved as finely
+//! as X; in the error test only with `solver.sensitivity_error_control`), and every parameter's is
+//! chained from them (`Chain`):
 //! ∂X/∂θ = s_K·dK/dθ + (τ/P)·f·dP/dθ + s_X̄·dX̄/dθ.
 //!
 //! Everything from θ to K, P, c(z), the size ratio, the centroids and the discrete steady

@@ -313,7 +313,7 @@ const CASES: u32 = 600;
 const MAX_FAILURE_PERCENT: usize = 50;
 
 /// Keys of a scene, with the kind of value each takes.
-const KEYS: [(&str, Kind); 32] = [
+const KEYS: [(&str, Kind); 33] = [
     ("model", Kind::Word(&["dry", "wet"])),
     ("slope_deg", Kind::Number),
     ("restitution", Kind::Number),
@@ -346,6 +346,7 @@ const KEYS: [(&str, Kind); 32] = [
     ("solver.initial_step", Kind::Number),
     ("solver.stability_limit_detection", Kind::Bool),
     ("solver.jacobian_steps", Kind::Integer),
+    ("solver.sensitivity_error_control", Kind::Bool),
     ("output.profiles", Kind::Word(&["all", "final", "none"])),
     ("output.centroids", Kind::Bool),
     ("output.plots", Kind::Bool),

@@ -253,3 +253,45 @@ fn slow_slope_sensitivities_match_finite_differences() {
         assert!((d / fd - 1.0).abs() < 1e-3, "{p}: dt_0.95/dθ = {d:e}, finite difference {fd:e}");
     }
 }
+
+/// Without `solver.sensitivity_error_control` the sensitivities take about the state's steps, and
+/// are accurate still (15°, N = 400, rtol 1e-6, against a run at rtol 1e-10): the derivatives of
+/// the times to progress to rtol (measured 5e-8–1.3e-7, 6e-9–5e-8 with the error test), the
+/// profiles' to 1e-3 of their largest value (measured 1.4e-4, 2e-5 with it).
+#[test]
+fn sensitivities_take_the_states_steps_unless_held_to_the_tolerances() {
+    let mut s = scene(Model::Dry, 15.0, 0.0);
+    s.grid.cells = 400;
+    s.time.end = Some(1e5);
+    s.solver.rtol = 1e-6;
+    s.solver.atol = 1e-9;
+    let params = [Parameter::SlopeDeg, Parameter::Restitution];
+    let plain = simulate(&s).unwrap();
+    let free = sensitivity(&s, &params).unwrap();
+    s.solver.sensitivity_error_control = true;
+    let held = sensitivity(&s, &params).unwrap();
+    (s.solver.rtol, s.solver.atol) = (1e-10, 1e-13);
+    let reference = sensitivity(&s, &params).unwrap();
+    let steps = [plain.stats.steps, free.solution.stats.steps, held.solution.stats.steps];
+    // A sensitivity's corrector may fail to converge, and its step be retried: a few more.
+    assert!(steps[1].abs_diff(steps[0]) * 50 <= steps[0], "the state's steps: {steps:?}");
+    assert!(steps[2] > steps[1] + steps[0] / 50, "the error test of the sensitivities adds steps: {steps:?}");
+    let within = |what: &str, free: f64, held: f64, bound: f64| {
+        println!("{what}: relative error {free:.2e} without the sensitivities' error test, {held:.2e} with it");
+        assert!(free < bound && held < bound, "{what}: {free:e} and {held:e}, above {bound:e}");
+    };
+    for level in [0.5, 0.95] {
+        let t = |w: &WithRun| w.time_to_progress(level).unwrap().derivative.clone();
+        let (a, b, r) = (t(&free), t(&held), t(&reference));
+        for j in 0..2 {
+            let rel = |x: f64| (x / r[j] - 1.0).abs();
+            within(&format!("dt_{level}/dθ_{j}"), rel(a[j]), rel(b[j]), 1e-6);
+        }
+    }
+    for j in 0..2 {
+        let worst =
+            |w: &WithRun| w.dx[j].iter().zip(reference.dx[j].iter()).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+        let largest = reference.dx[j].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        within(&format!("∂X/∂θ_{j}"), worst(&free) / largest, worst(&held) / largest, 1e-3);
+    }
+}

@@ -23,6 +23,13 @@ mass_ratio = [1.0, 1.5, 2.0, 3.0]
 "#;
 const SCENES: usize = 120;
 
+/// 800 scenes of some milliseconds each: a few seconds, several batches of records.
+fn longer() -> String {
+    let longer = SWEEP.replace("cells = 60", "cells = 300").replace("count = 30", "count = 200");
+    assert!(longer.contains("cells = 300") && longer.contains("count = 200"), "{longer}");
+    longer
+}
+
 fn spawn(args: &[&str]) -> Child {
     Command::new(env!("CARGO_BIN_EXE_grainsort"))
         .args(args)
@@ -48,7 +55,7 @@ fn assert_complete(dir: &Path, reference: &HashMap<String, Vec<Record>>) {
     let got = by_key(dir);
     let doubled: Vec<_> = got.iter().filter(|(_, r)| r.len() > 1).map(|(k, r)| (k, r.len())).collect();
     assert!(doubled.is_empty(), "scenes recorded more than once: {doubled:?}");
-    assert_eq!(got.len(), SCENES, "scenes missing");
+    assert_eq!(got.len(), reference.len(), "scenes missing");
     for (key, records) in &got {
         let (a, b) = (&records[0], &reference[key][0]);
         assert!(
@@ -61,15 +68,17 @@ fn assert_complete(dir: &Path, reference: &HashMap<String, Vec<Record>>) {
     }
 }
 
-fn reference(tmp: &Path, file: &str) -> HashMap<String, Vec<Record>> {
+/// The records of an undisturbed sweep of `file`, and how long it took.
+fn reference(tmp: &Path, file: &str) -> (HashMap<String, Vec<Record>>, Duration) {
     let out = tmp.join("reference");
+    let start = Instant::now();
     let status = Command::new(env!("CARGO_BIN_EXE_grainsort"))
         .args(["sweep", file, "-q", "--out", out.to_str().unwrap()])
         .stdout(Stdio::null())
         .status()
         .unwrap();
     assert!(status.success());
-    by_key(&out)
+    (by_key(&out), start.elapsed())
 }
 
 /// Several sweeps of one file, and one-scene shards beside them, started at once into one
@@ -81,7 +90,7 @@ fn sweeps_started_together_never_double_a_record() {
     let file = tmp.path().join("s.toml");
     std::fs::write(&file, SWEEP).unwrap();
     let file = file.to_str().unwrap();
-    let reference = reference(tmp.path(), file);
+    let (reference, _) = reference(tmp.path(), file);
     for round in 0..3 {
         let out = tmp.path().join(format!("shared{round}"));
         let o = out.to_str().unwrap();
@@ -127,15 +136,17 @@ impl Lcg {
 }
 
 /// A sweep killed with SIGKILL at random moments (while it starts, computes, writes run
-/// folders and appends records), each time run again, until it completes: nothing lost,
-/// cut or doubled.
+/// folders and writes a batch of records), each time run again, until it completes: nothing
+/// lost, cut or doubled. Each run is killed within 1.5 s, so that it writes at most one batch
+/// (`COMMIT_INTERVAL` is 1 s) and the sweep of several seconds needs at least three of them.
 #[test]
 fn sweeps_killed_at_random_moments_lose_and_double_nothing() {
     let tmp = tempfile::tempdir().unwrap();
     let file = tmp.path().join("s.toml");
-    std::fs::write(&file, SWEEP).unwrap();
+    std::fs::write(&file, longer()).unwrap();
     let file = file.to_str().unwrap();
-    let reference = reference(tmp.path(), file);
+    let (reference, took) = reference(tmp.path(), file);
+    assert!(took > Duration::from_secs(3), "the sweep takes {took:?}: too short to be killed three times");
     let seed = std::env::var("KILL_SEED").ok().and_then(|s| s.parse().ok()).unwrap_or_else(|| {
         std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_nanos() as u64
     });
@@ -146,7 +157,7 @@ fn sweeps_killed_at_random_moments_lose_and_double_nothing() {
     let (mut kills, start) = (0, Instant::now());
     loop {
         let mut child = spawn(&["sweep", file, "-q", "--jobs", "2", "--out", o]);
-        let delay = Duration::from_micros(rng.below(100_000));
+        let delay = Duration::from_micros(rng.below(1_500_000));
         let begun = Instant::now();
         while begun.elapsed() < delay {
             if child.try_wait().unwrap().is_some() {

@@ -18,7 +18,8 @@ pub use fit::{fit_record, read_data, write_fit};
 #[cfg(feature = "plots")]
 pub use plot::{plot_dir, Plotted};
 pub use results::{
-    read_records, run_dir, write_merged, DirLock, MergeReport, Opened, Results, ResultsError, LOCK, RESULTS,
+    read_records, run_dir, write_merged, DirLock, MergeReport, Opened, Results, ResultsError, COMMIT_INTERVAL, LOCK,
+    RESULTS,
 };
 pub use sensitivity::write_sensitivity;
 pub use sweep_dir::{Finished, Stored, SweepDir, SweepDirError};
@@ -155,7 +156,7 @@ fn write_whole(
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
     };
-    let fail = |e: io::Error| io::Error::new(e.kind(), format!("cannot write {}: {e}", path.display()));
+    let fail = cannot_write(path);
     let mut file = temporary::file(dir, script).map_err(fail)?;
     let mut w = BufWriter::new(file.as_file_mut().map_err(fail)?);
     write(&mut w).and_then(|()| w.flush()).map_err(fail)?;
@@ -165,12 +166,20 @@ fn write_whole(
     file.persist(path).map_err(fail)
 }
 
+/// An error writing `path`, saying so.
+fn cannot_write(path: &Path) -> impl Fn(io::Error) -> io::Error + Copy + '_ {
+    move |e| io::Error::new(e.kind(), format!("cannot write {}: {e}", path.display()))
+}
+
 /// The files one command writes into its directory, each whole or not at all. The files of the
 /// command before are removed just before the first new file takes its name, so that the
 /// directory holds the files of one command at every moment, however this one ends.
 struct OutDir<'a> {
     dir: &'a Path,
     contents: Contents,
+    /// A temporary folder that becomes the directory whole: its files are written as they are,
+    /// and not synced.
+    staged: bool,
     written: Vec<PathBuf>,
     errors: Vec<io::Error>,
 }
@@ -178,7 +187,12 @@ struct OutDir<'a> {
 impl<'a> OutDir<'a> {
     fn new(dir: &'a Path, contents: Contents) -> io::Result<Self> {
         prepare(dir, contents)?;
-        Ok(OutDir { dir, contents, written: Vec::new(), errors: Vec::new() })
+        Ok(OutDir { dir, contents, staged: false, written: Vec::new(), errors: Vec::new() })
+    }
+
+    /// The temporary folder `dir`, to be renamed into place once its files are written.
+    fn staged(dir: &'a Path) -> Self {
+        OutDir { dir, contents: Contents::Single, staged: true, written: Vec::new(), errors: Vec::new() }
     }
 
     /// Writes `name`; a failure is kept for [`OutDir::finish`] and the other files are still written.
@@ -188,11 +202,17 @@ impl<'a> OutDir<'a> {
         // until a new file is whole.
         let first = self.written.is_empty();
         let mut removed = Ok(());
-        let written = write_whole(&path, false, write, || {
-            if first {
-                removed = remove_replaced(self.dir, self.contents, std::slice::from_ref(&path));
-            }
-        });
+        let written = if self.staged {
+            let written =
+                fs::File::create(&path).map(BufWriter::new).and_then(|mut w| write(&mut w).and_then(|()| w.flush()));
+            written.map_err(cannot_write(&path))
+        } else {
+            write_whole(&path, false, write, || {
+                if first {
+                    removed = remove_replaced(self.dir, self.contents, std::slice::from_ref(&path));
+                }
+            })
+        };
         self.errors.extend(removed.err());
         match written {
             Ok(()) => self.written.push(path),
@@ -323,6 +343,19 @@ fn run_files(out: &mut OutDir, solution: &Solution, summary: run::Summary) {
         out.write("transport.csv", |w| write_transport(w, solution));
     }
     out.write("summary.json", |w| write_json(w, &SummaryFile::new(solution, summary)));
+}
+
+/// Writes the files of a sweep's scene ([`write_run`]'s, with its record's `summary`) into a temporary folder beside `dir`
+/// (whose parent exists), which then takes the place of `dir` whole by one rename: a scene's
+/// folder holds the files of one run of it, or none. Nothing is synced here: [`Results`] syncs
+/// the file system before it writes the records that point at these folders, a batch at a time.
+pub(crate) fn write_scene_folder(dir: &Path, outcome: &Outcome, summary: run::Summary) -> io::Result<()> {
+    let parent = dir.parent().unwrap_or(Path::new("."));
+    let temp = temporary::folder(parent).map_err(context(parent))?;
+    let mut out = OutDir::staged(temp.path());
+    run_files(&mut out, &outcome.solution, summary);
+    out.finish()?;
+    temp.replace(dir).map_err(context(dir))
 }
 
 /// Writes `stress.csv`, one row per scene of a stress run, and returns its path.

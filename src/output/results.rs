@@ -8,9 +8,12 @@
 //! stale lock behind. The lock file stays: removing it would let a process that had opened
 //! it lock a file nobody else sees.
 //!
-//! Under the lock, each record is appended whole by one `write` of its line to a file opened
-//! with `O_APPEND`. A process killed during that write can leave a last line without its
-//! newline; the next [`Results::open`] removes it (its scene is not done and runs again).
+//! Under the lock, records are written in batches, one every [`COMMIT_INTERVAL`] (and when the
+//! sweep ends): the file system is synced first, so that the files of a scene's folder are on
+//! disk before the record that says they are there, and then the batch is appended by one
+//! write to the file opened with `O_APPEND`. A process killed before a batch is written loses
+//! those records, and their scenes run again; one killed during the write can leave a last
+//! line without its newline, which the next [`Results::open`] removes (its scene runs again).
 //! A file rewritten as a whole (after a rerun of failed scenes, or by a merge) is written to
 //! a temporary file in the directory and renamed over `results.jsonl`, so that it is always
 //! either the old file or the new one.
@@ -21,12 +24,19 @@ use std::collections::{HashMap, HashSet};
 use std::fs::{self, File, OpenOptions, TryLockError};
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
+use std::thread::JoinHandle;
+use std::time::Duration;
 
 /// The name of a sweep's results file.
 pub const RESULTS: &str = "results.jsonl";
 /// The name of a sweep directory's lock file.
 pub const LOCK: &str = "grainsort.lock";
+/// How long a record waits at most before it is written with the others of its batch: a sweep
+/// killed outright loses at most this much of its work. Each batch costs one sync of the file
+/// system, which for scenes of a few milliseconds cost more than the scenes when every scene
+/// had its own (docs/benchmarks/sweep.md).
+pub const COMMIT_INTERVAL: Duration = Duration::from_secs(1);
 
 /// Why a sweep directory cannot be used.
 #[derive(Debug, thiserror::Error)]
@@ -166,12 +176,27 @@ fn rewrite(dir: &Path, records: &[Record]) -> io::Result<()> {
 }
 
 /// A sweep directory opened by [`Results::open`]: locked, with `results.jsonl` open for
-/// appending.
+/// appending, and a thread that writes the records appended, a batch every [`COMMIT_INTERVAL`].
 #[derive(Debug)]
 pub struct Results {
     dir: PathBuf,
-    state: Mutex<State>,
+    shared: Arc<Shared>,
+    /// Writes the batches; joined when this is dropped.
+    committer: Option<JoinHandle<()>>,
     _lock: DirLock,
+}
+
+#[derive(Debug)]
+struct Shared {
+    /// `results.jsonl`.
+    path: PathBuf,
+    /// The directory, open: what the file system is synced through.
+    dir: File,
+    state: Mutex<State>,
+    /// Held while a batch is synced and written, so that batches go one at a time, in order.
+    commit: Mutex<()>,
+    /// Wakes the committer to end.
+    wake: Condvar,
 }
 
 #[derive(Debug)]
@@ -179,12 +204,73 @@ struct State {
     file: File,
     /// Length of the file: what a failed write is cut back to.
     len: u64,
+    /// The lines appended and not yet written.
+    pending: Vec<u8>,
+    /// Whether records were written since the last sync of [`Results::commit`].
+    unsynced: bool,
+    /// Whether the last batch could not be written (it is tried again with the next).
+    failing: bool,
+    /// Whether the committer is to end.
+    ending: bool,
     /// Folder names in use, with the key of their scene.
     names: HashMap<String, String>,
     /// Keys with a record in the file.
     keys: HashSet<String>,
     /// Whether a key now has two records, which [`Results::compact`] joins.
     doubled: bool,
+}
+
+impl Shared {
+    fn state(&self) -> MutexGuard<'_, State> {
+        self.state.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// Syncs the file system, so that the folders of the records pending are on disk, and then
+    /// appends those records by one write. A write that fails or falls short is cut back, and
+    /// its records are tried again with the next batch.
+    fn commit(&self) -> io::Result<()> {
+        let _one = self.commit.lock().unwrap_or_else(|e| e.into_inner());
+        let batch = std::mem::take(&mut self.state().pending);
+        if batch.is_empty() {
+            return Ok(());
+        }
+        let synced = rustix::fs::syncfs(&self.dir).map_err(io::Error::from);
+        let mut state = self.state();
+        let written = synced.and_then(|()| (&state.file).write_all(&batch));
+        if let Err(e) = written {
+            let len = state.len;
+            // If this fails too, the next open removes the cut line.
+            let _ = state.file.set_len(len);
+            let later = std::mem::replace(&mut state.pending, batch);
+            state.pending.extend_from_slice(&later);
+            return Err(context(&self.path)(e));
+        }
+        state.len += batch.len() as u64;
+        state.unsynced = true;
+        Ok(())
+    }
+
+    /// Commits every [`COMMIT_INTERVAL`] until told to end.
+    fn commit_until_ended(&self) {
+        loop {
+            let state = self.state();
+            let (mut state, _) =
+                self.wake.wait_timeout_while(state, COMMIT_INTERVAL, |s| !s.ending).unwrap_or_else(|e| e.into_inner());
+            if state.ending {
+                return;
+            }
+            drop(state);
+            let committed = self.commit();
+            state = self.state();
+            // Said once, not every second; the error itself comes from the last commit.
+            if committed.is_err() != state.failing {
+                state.failing = committed.is_err();
+                if let Err(e) = committed {
+                    log::warn!("{e}; the records are kept and written with the next batch");
+                }
+            }
+        }
+    }
 }
 
 /// What [`Results::open`] or [`read_records`] found.
@@ -220,12 +306,38 @@ impl Results {
         file.set_len(len).map_err(context(&path))?;
         let names = records.iter().map(|r| (run_dir_name(r), r.key.clone())).collect();
         let keys = records.iter().map(|r| r.key.clone()).collect();
-        let state = State { file, len, names, keys, doubled: false };
-        Ok((Results { dir: dir.to_path_buf(), state: Mutex::new(state), _lock: lock }, Opened { records, cut }))
+        let state = State {
+            file,
+            len,
+            pending: Vec::new(),
+            unsynced: false,
+            failing: false,
+            ending: false,
+            names,
+            keys,
+            doubled: false,
+        };
+        let dir_file = File::open(dir).map_err(context(dir))?;
+        let shared = Arc::new(Shared {
+            path,
+            dir: dir_file,
+            state: Mutex::new(state),
+            commit: Mutex::new(()),
+            wake: Condvar::new(),
+        });
+        let committer = {
+            let shared = Arc::clone(&shared);
+            std::thread::Builder::new()
+                .name("grainsort-records".into())
+                .spawn(move || shared.commit_until_ended())
+                .map_err(context(dir))?
+        };
+        let results = Results { dir: dir.to_path_buf(), shared, committer: Some(committer), _lock: lock };
+        Ok((results, Opened { records, cut }))
     }
 
-    fn state(&self) -> std::sync::MutexGuard<'_, State> {
-        self.state.lock().unwrap_or_else(|e| e.into_inner())
+    fn state(&self) -> MutexGuard<'_, State> {
+        self.shared.state()
     }
 
     /// The folder for the files of `point` of a sweep of `total` scenes, relative to the
@@ -242,35 +354,37 @@ impl Results {
         &self.dir
     }
 
-    /// Appends one record as a line, by one `write`. A write that fails or falls short is
-    /// cut back, so the file never holds part of a line followed by another.
+    /// Appends one record as a line, to be written with the next batch ([`COMMIT_INTERVAL`]):
+    /// the files it points at must be written by then.
     pub fn append(&self, record: &Record) -> io::Result<()> {
         let mut line = serde_json::to_vec(record)?;
         line.push(b'\n');
         let mut state = self.state();
-        let written = match (&state.file).write(&line) {
-            Ok(n) if n == line.len() => Ok(()),
-            Ok(n) => Err(io::Error::new(io::ErrorKind::WriteZero, format!("wrote {n} of {} bytes", line.len()))),
-            Err(e) => Err(e),
-        };
-        let path = self.dir.join(RESULTS);
-        if let Err(e) = written {
-            let len = state.len;
-            // If this fails too, the next open removes the cut line.
-            let _ = state.file.set_len(len);
-            return Err(context(&path)(e));
-        }
-        state.len += line.len() as u64;
+        state.pending.extend_from_slice(&line);
         if !state.keys.insert(record.key.clone()) {
             state.doubled = true;
         }
         Ok(())
     }
 
-    /// Leaves one record per scene: a scene that was run again has two, of which the newer
-    /// is kept, and the file is rewritten. Call it when no more records come; dropping the
+    /// Writes the records appended so far and syncs them: when it returns, each is on disk with
+    /// its files. An error names the file; its records stay pending, and are written by the
+    /// next commit (or the next one of the committer's).
+    pub fn commit(&self) -> io::Result<()> {
+        self.shared.commit()?;
+        let mut state = self.state();
+        if state.unsynced {
+            rustix::fs::syncfs(&self.shared.dir).map_err(|e| context(&self.shared.path)(e.into()))?;
+            state.unsynced = false;
+        }
+        Ok(())
+    }
+
+    /// Commits, and leaves one record per scene: a scene that was run again has two, of which
+    /// the newer is kept, and the file is rewritten. Call it when no more records come; dropping the
     /// `Results` releases the lock.
     pub fn compact(&self) -> io::Result<()> {
+        self.commit()?;
         let mut state = self.state();
         if state.doubled {
             let records = read_records(&self.dir)?.records;
@@ -282,6 +396,21 @@ impl Results {
             state.doubled = false;
         }
         Ok(())
+    }
+}
+
+impl Drop for Results {
+    /// Ends the committer and writes what is pending: the records of a sweep that ended by an
+    /// error or an interrupt are kept as those of one that finished.
+    fn drop(&mut self) {
+        self.state().ending = true;
+        self.shared.wake.notify_all();
+        if let Some(committer) = self.committer.take() {
+            let _ = committer.join();
+        }
+        if let Err(e) = self.commit() {
+            log::warn!("{e}: the records not written are lost, and their scenes run again in the next sweep");
+        }
     }
 }
 

@@ -24,7 +24,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-use super::{prepare, remove_replaced, write_run, Contents, Results, ResultsError, PLOTS};
+use super::{prepare, remove_replaced, write_scene_folder, Contents, Results, ResultsError, PLOTS};
 use crate::solver::Observer;
 use crate::sweep::{run_with, Damaged, Keyed, Plan, Point, Ran, Record, Shard, Sweep, SweepError};
 use std::io;
@@ -112,6 +112,8 @@ impl<'s> SweepDir<'s> {
         }
         prepare(dir, Contents::Sweep).map_err(unusable)?;
         let (results, opened) = Results::open(dir, command)?;
+        let runs = dir.join("runs");
+        std::fs::create_dir_all(&runs).map_err(super::context(&runs)).map_err(unusable)?;
         let plan = keyed.plan(&opened.records, retry_failed, interrupt)?;
         Ok(SweepDir { sweep, keyed, results, plan, cut: opened.cut })
     }
@@ -148,10 +150,11 @@ impl<'s> SweepDir<'s> {
         let total = self.plan.total;
         run_with(self.sweep, &self.plan.todo, interrupt, observer, |point, result| {
             let mut record = Record::new(point, &result);
-            // A scene refused has no files, only its record.
-            let written = result.as_ref().ok().map_or(Ok(()), |outcome| {
+            // A scene refused, or one that asks for no tables, has no files: its record holds its summary.
+            let with_files = result.as_ref().ok().filter(|o| o.solution.scene.output.tables());
+            let written = with_files.map_or(Ok(()), |outcome| {
                 let place = self.results.place(point, total);
-                write_run(&self.dir().join(&place), outcome)?;
+                write_scene_folder(&self.dir().join(&place), outcome, record.summary.clone())?;
                 record.run_dir = Some(place);
                 Ok(())
             });
@@ -273,5 +276,81 @@ mod tests {
         let s = sweep("[24.0, 95.0]");
         assert!(matches!(SweepDir::open(&dir, &s, None, false, None, "test"), Err(SweepDirError::Sweep(_))));
         assert!(!dir.exists());
+    }
+
+    /// The records of a [`Results`] reach the file by [`Results::commit`], when it is dropped,
+    /// and without either by its committer within a few [`COMMIT_INTERVAL`]s.
+    #[test]
+    fn records_are_written_by_commit_by_drop_and_by_the_committer() {
+        use crate::output::{read_records, COMMIT_INTERVAL};
+        let s = sweep("[24.0, 26.0, 28.0]");
+        let record = |k: usize| {
+            let point = s.point(k).unwrap();
+            let outcome = crate::Run::new(&point.scene).execute();
+            Record::new(&point, &outcome)
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let count = || read_records(dir.path()).unwrap().records.len();
+        let (results, _) = Results::open(dir.path(), "test").unwrap();
+        results.append(&record(0)).unwrap();
+        results.commit().unwrap();
+        assert_eq!(count(), 1);
+        results.append(&record(1)).unwrap();
+        let start = std::time::Instant::now();
+        while count() < 2 {
+            assert!(start.elapsed() < 10 * COMMIT_INTERVAL, "the committer wrote nothing");
+            std::thread::sleep(COMMIT_INTERVAL / 20);
+        }
+        results.append(&record(2)).unwrap();
+        drop(results);
+        let records = read_records(dir.path()).unwrap().records;
+        let slopes: Vec<f64> = records.iter().map(|r| r.parameters["slope_deg"].as_f64().unwrap()).collect();
+        assert_eq!(slopes, [24.0, 26.0, 28.0]);
+    }
+
+    /// A scene's folder is replaced whole when it runs again: what the earlier run left goes.
+    #[test]
+    fn a_scene_run_again_gets_a_new_folder_whole() {
+        let dir = tempfile::tempdir().unwrap();
+        let s = sweep("[24.0]");
+        let run = || {
+            let open = SweepDir::open(dir.path(), &s, None, true, None, "test").unwrap();
+            let ran = open.run(None, |_| (), |_, _, _| ()).unwrap();
+            assert!(open.finish(&ran.results).problems.is_empty());
+            open.records().unwrap().remove(0)
+        };
+        let folder = dir.path().join(run().run_dir.unwrap());
+        let names = || {
+            let mut n: Vec<String> =
+                std::fs::read_dir(&folder).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
+            n.sort();
+            n
+        };
+        let written = names();
+        assert!(written.contains(&"summary.json".to_string()), "{written:?}");
+        std::fs::remove_file(dir.path().join(crate::output::RESULTS)).unwrap();
+        std::fs::write(folder.join("left.csv"), "an earlier run's").unwrap();
+        assert_eq!(dir.path().join(run().run_dir.unwrap()), folder);
+        assert_eq!(names(), written);
+        let runs: Vec<_> = std::fs::read_dir(dir.path().join("runs")).unwrap().collect();
+        assert_eq!(runs.len(), 1, "no temporary folder is left");
+    }
+
+    /// A scene that asks for no tables gets no folder: its record is all there is of it.
+    #[test]
+    fn a_scene_without_tables_gets_its_record_only() {
+        let dir = tempfile::tempdir().unwrap();
+        let s = Sweep::from_toml(
+            "[base]\ngrid.cells = 20\ntime.end = 50.0\n[base.output]\nprofiles = \"none\"\ncentroids = false\n\
+             transport = false\n[axes]\nslope_deg = [24.0, 26.0]",
+        )
+        .unwrap();
+        let open = SweepDir::open(dir.path(), &s, None, false, None, "test").unwrap();
+        let ran = open.run(None, |_| (), |_, _, _| ()).unwrap();
+        assert_eq!(ran.results, [Stored::Ok, Stored::Ok]);
+        assert!(open.finish(&ran.results).problems.is_empty());
+        let records = open.records().unwrap();
+        assert!(records.iter().all(|r| r.run_dir.is_none() && r.summary.transport.is_some()), "{records:?}");
+        assert_eq!(std::fs::read_dir(dir.path().join("runs")).unwrap().count(), 0);
     }
 }

@@ -153,6 +153,10 @@ impl TempFolder {
     /// aside (to a temporary name, removed after), so that `to` is missing only between two
     /// renames, and never while [`remove_temporaries`] runs.
     pub(crate) fn replace(self, to: &Path) -> io::Result<()> {
+        // Nothing in the way (a scene's first folder): one rename.
+        if fs::symlink_metadata(to).is_err_and(|e| e.kind() == io::ErrorKind::NotFound) {
+            return self.place(|dir, path| fs::rename(path, to).map(|()| drop(dir.keep())));
+        }
         let parent = to.parent().unwrap_or(Path::new("."));
         let aside = folder(parent)?;
         let aside_path = aside.path().to_path_buf();

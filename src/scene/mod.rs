@@ -216,6 +216,14 @@ impl Default for TimeSpec {
     }
 }
 
+impl OutputSpec {
+    /// Whether a run's tables are asked for: profiles, centroids or transport. A sweep writes a
+    /// folder for a scene only then; otherwise its record is all there is of it.
+    pub fn tables(&self) -> bool {
+        self.profiles != ProfileOutput::None || self.centroids || self.transport
+    }
+}
+
 impl Default for OutputSpec {
     fn default() -> Self {
         OutputSpec { profiles: ProfileOutput::All, centroids: true, plots: false, transport: true }

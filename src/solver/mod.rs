@@ -156,6 +156,14 @@ pub struct Options {
     /// [`DEFAULT_JACOBIAN_STEPS`].
     #[serde(skip_serializing_if = "Option::is_none")]
     pub jacobian_steps: Option<u64>,
+    /// Whether forward sensitivities take part in the local error test (CVODES'
+    /// `CVodeSetSensErrCon`), which then holds them to the tolerances as it holds the state.
+    /// Default false, CVODES' own default: the sensitivities take about the state's steps, each
+    /// solved to the corrector's convergence. At rtol 1e-6 the derivatives of the times to
+    /// progress then stay within rtol (5e-8–1.3e-7 relative against an rtol 1e-10 run at 15°,
+    /// 6e-9–5e-8 with the error test) and those of the profiles within 1.5e-4 of their largest
+    /// value (2e-5 with it), for 0.76× the time (docs/benchmarks/sensitivity.md).
+    pub sensitivity_error_control: bool,
     /// Wall-clock budget in seconds; the run stops with a [`FailureKind::WallBudget`]
     /// failure when it is used up. Any positive value works (a budget beyond
     /// [`Duration::MAX`] is that). `None`: no budget.
@@ -176,6 +184,7 @@ impl Default for Options {
             stability_limit_detection: false,
             norm: Norm::Rms,
             jacobian_steps: None,
+            sensitivity_error_control: false,
             max_seconds: None,
         }
     }

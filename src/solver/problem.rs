@@ -48,7 +48,8 @@ pub trait Quadrature {
 }
 
 /// Parameters θ_j whose forward sensitivities s_j = ∂y/∂θ_j CVODE's methods integrate with y
-/// (CVODES' staggered corrector, the s_j in the error test); read them with
+/// (CVODES' staggered corrector; the s_j in the error test with
+/// [`super::Options::sensitivity_error_control`]); read them with
 /// [`super::Integrator::sensitivity`].
 pub trait Sensitivity {
     /// Number of parameters.

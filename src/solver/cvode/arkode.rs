@@ -222,6 +222,7 @@ impl Engine for Erk {
         _: &[Vector],
         _: SensRhsFn,
         _: &mut [f64],
+        _: bool,
     ) -> Result<bool, FailureKind> {
         Ok(false)
     }

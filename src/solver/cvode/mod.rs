@@ -387,8 +387,8 @@ trait Engine: Sized {
 
     /// Integrates the forward sensitivities from `s0` with `fs` (CVODES' `CVodeSensInit`,
     /// staggered corrector), with error weights scaled by `scales` (`CVodeSetSensParams`'
-    /// `pbar`, `CVodeSensEEtolerances`) and in the error test. `y` is the template of vectors
-    /// a solver needs. `Ok(false)`: the engine has none.
+    /// `pbar`, `CVodeSensEEtolerances`), in the error test when `error_control`. `y` is the
+    /// template of vectors a solver needs. `Ok(false)`: the engine has none.
     ///
     /// # Safety
     /// See the trait's.
@@ -399,6 +399,7 @@ trait Engine: Sized {
         s0: &[Vector],
         fs: SensRhsFn,
         scales: &mut [f64],
+        error_control: bool,
     ) -> Result<bool, FailureKind>;
     /// The sensitivities at the time the last [`Engine::evolve`] returned, into `s`; only
     /// called when [`Engine::sensitivity_init`] returned true.
@@ -547,7 +548,9 @@ impl<'a, En: Engine, S: System, E: Events> Driver<'a, En, S, E> {
             let mut scales: Vec<f64> = (0..self.sens.len()).map(scale).collect();
             let fs = sensitivity_trampoline::<S, E>;
             // SAFETY: the trampoline for P, E, as above.
-            if !unsafe { e.sensitivity_init(&self.ctx, &self.y, &self.sens, fs, &mut scales)? } {
+            if !unsafe {
+                e.sensitivity_init(&self.ctx, &self.y, &self.sens, fs, &mut scales, options.sensitivity_error_control)?
+            } {
                 self.sens.clear();
             }
         }

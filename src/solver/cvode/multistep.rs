@@ -336,6 +336,7 @@ impl Engine for Cvode {
         s0: &[Vector],
         fs: SensRhsFn,
         scales: &mut [f64],
+        error_control: bool,
     ) -> Result<bool, FailureKind> {
         let mem = self.mem();
         let count = c_int::try_from(s0.len()).map_err(|_| cvode_setup("CVodeSensInit", sys::CV_ILL_INPUT))?;
@@ -353,7 +354,7 @@ impl Engine for Cvode {
         // SAFETY: live memory with sensitivities.
         check("CVodeSensEEtolerances", unsafe { sys::CVodeSensEEtolerances(mem) })?;
         // SAFETY: live memory with sensitivities.
-        check("CVodeSetSensErrCon", unsafe { sys::CVodeSetSensErrCon(mem, 1) })?;
+        check("CVodeSetSensErrCon", unsafe { sys::CVodeSetSensErrCon(mem, error_control.into()) })?;
         if self.linear.is_none() {
             // Adams iterates without a linear solver: the sensitivities get a fixed point too.
             // SAFETY: a live context and template vector, which outlive the solver.
