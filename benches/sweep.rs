@@ -51,7 +51,7 @@ fn peak_mb(pid: u32) -> Option<f64> {
 }
 
 /// Seconds from the start of `binary sweep file` to its first scene's folder, and its peak RSS then (MB).
-fn first_record(binary: &Path, file: &Path, dir: &Path, jobs: usize) -> (f64, f64) {
+fn first_folder(binary: &Path, file: &Path, dir: &Path, jobs: usize) -> (f64, f64) {
     let out = dir.join("first");
     let _ = std::fs::remove_dir_all(&out);
     let start = Instant::now();
@@ -87,7 +87,7 @@ fn first_record(binary: &Path, file: &Path, dir: &Path, jobs: usize) -> (f64, f6
 }
 
 /// The time to the first scene of a 10⁵-scene sweep: the library's plan and first scene, and
-/// `grainsort sweep`'s first record and peak RSS, three times, interleaved with `before`'s.
+/// `grainsort sweep`'s first scene folder and peak RSS, three times, interleaved with `before`'s.
 fn first_scene(dir: &Path, jobs: usize) {
     let text =
         "[base]\ngrid.cells = 20\ntime.end = 50.0\n[axes]\nslope_deg = { from = 20.0, to = 30.0, count = 1000 }\n\
@@ -111,7 +111,7 @@ fn first_scene(dir: &Path, jobs: usize) {
     for round in 1..=3 {
         for (name, binary) in [("this build", Some(now)), ("SWEEP_BENCH_BEFORE", before.as_deref())] {
             if let Some(binary) = binary {
-                let (seconds, peak) = first_record(binary, &file, dir, jobs);
+                let (seconds, peak) = first_folder(binary, &file, dir, jobs);
                 println!("10^5 scenes, grainsort sweep ({name}), round {round}: first scene's folder at {seconds:.2} s, peak RSS {peak:.0} MB");
             }
         }

@@ -345,10 +345,11 @@ fn run_files(out: &mut OutDir, solution: &Solution, summary: run::Summary) {
     out.write("summary.json", |w| write_json(w, &SummaryFile::new(solution, summary)));
 }
 
-/// Writes the files of a sweep's scene ([`write_run`]'s, with its record's `summary`) into a temporary folder beside `dir`
-/// (whose parent exists), which then takes the place of `dir` whole by one rename: a scene's
-/// folder holds the files of one run of it, or none. Nothing is synced here: [`Results`] syncs
-/// the file system before it writes the records that point at these folders, a batch at a time.
+/// Writes the files of a sweep's scene ([`write_run`]'s, with its record's `summary`) into a
+/// temporary folder beside `dir` (whose parent exists), which then takes the place of `dir` whole
+/// by one rename: a scene's folder holds the files of one run of it, or none. Nothing is synced
+/// here: [`Results`] syncs the file system before it writes the records that point at these
+/// folders, a batch at a time.
 pub(crate) fn write_scene_folder(dir: &Path, outcome: &Outcome, summary: run::Summary) -> io::Result<()> {
     let parent = dir.parent().unwrap_or(Path::new("."));
     let temp = temporary::folder(parent).map_err(context(parent))?;

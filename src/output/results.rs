@@ -33,10 +33,12 @@ pub const RESULTS: &str = "results.jsonl";
 /// The name of a sweep directory's lock file.
 pub const LOCK: &str = "grainsort.lock";
 /// How long a record waits at most before it is written with the others of its batch: a sweep
-/// killed outright loses at most this much of its work. Each batch costs one sync of the file
-/// system, which for scenes of a few milliseconds cost more than the scenes when every scene
-/// had its own (docs/benchmarks/sweep.md).
+/// killed outright loses at most this much of its work. A batch costs one sync of the file
+/// system; a sync for every scene cost a quarter of a 2 ms scene (docs/benchmarks/sweep.md).
 pub const COMMIT_INTERVAL: Duration = Duration::from_secs(1);
+/// The most bytes of records held while their batches cannot be written (about 40 000 records):
+/// beyond, [`Results::append`] refuses more, and the scenes are reported not written.
+const MAX_PENDING: usize = 64 << 20;
 
 /// Why a sweep directory cannot be used.
 #[derive(Debug, thiserror::Error)]
@@ -208,8 +210,8 @@ struct State {
     pending: Vec<u8>,
     /// Whether records were written since the last sync of [`Results::commit`].
     unsynced: bool,
-    /// Whether the last batch could not be written (it is tried again with the next).
-    failing: bool,
+    /// Why the last batch could not be written, if it could not (it is tried again with the next).
+    failing: Option<String>,
     /// Whether the committer is to end.
     ending: bool,
     /// Folder names in use, with the key of their scene.
@@ -262,11 +264,14 @@ impl Shared {
             drop(state);
             let committed = self.commit();
             state = self.state();
-            // Said once, not every second; the error itself comes from the last commit.
-            if committed.is_err() != state.failing {
-                state.failing = committed.is_err();
-                if let Err(e) = committed {
-                    log::warn!("{e}; the records are kept and written with the next batch");
+            match committed {
+                Ok(()) => state.failing = None,
+                Err(e) => {
+                    // Said once, not every second.
+                    if state.failing.is_none() {
+                        log::warn!("{e}; the records are kept and written with the next batch");
+                    }
+                    state.failing = Some(e.to_string());
                 }
             }
         }
@@ -311,7 +316,7 @@ impl Results {
             len,
             pending: Vec::new(),
             unsynced: false,
-            failing: false,
+            failing: None,
             ending: false,
             names,
             keys,
@@ -355,11 +360,18 @@ impl Results {
     }
 
     /// Appends one record as a line, to be written with the next batch ([`COMMIT_INTERVAL`]):
-    /// the files it points at must be written by then.
+    /// the files it points at must be written by then. Refused while batches cannot be written
+    /// and 64 MiB of records wait.
     pub fn append(&self, record: &Record) -> io::Result<()> {
         let mut line = serde_json::to_vec(record)?;
         line.push(b'\n');
         let mut state = self.state();
+        if let Some(why) = state.failing.as_ref().filter(|_| state.pending.len() > MAX_PENDING) {
+            let held = state.pending.len() >> 20;
+            return Err(io::Error::other(format!(
+                "{why}; {held} MiB of records wait to be written, and no more are taken"
+            )));
+        }
         state.pending.extend_from_slice(&line);
         if !state.keys.insert(record.key.clone()) {
             state.doubled = true;
@@ -381,8 +393,8 @@ impl Results {
     }
 
     /// Commits, and leaves one record per scene: a scene that was run again has two, of which
-    /// the newer is kept, and the file is rewritten. Call it when no more records come; dropping the
-    /// `Results` releases the lock.
+    /// the newer is kept, and the file is rewritten. Call it when no more records come;
+    /// dropping the `Results` releases the lock.
     pub fn compact(&self) -> io::Result<()> {
         self.commit()?;
         let mut state = self.state();
@@ -586,4 +598,70 @@ fn copy_run(from: &Path, to: &Path) -> io::Result<()> {
         }
     }
     temp.replace(to).map_err(context(to))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sweep::Sweep;
+
+    /// Two records of small scenes.
+    fn records() -> Vec<Record> {
+        let sweep =
+            Sweep::from_toml("[base]\ngrid.cells = 20\ntime.end = 50.0\n[axes]\nslope_deg = [24.0, 26.0]").unwrap();
+        (0..2)
+            .map(|k| {
+                let point = sweep.point(k).unwrap();
+                Record::new(&point, &crate::Run::new(&point.scene).execute())
+            })
+            .collect()
+    }
+
+    /// `dir` opened, its committer ended: batches go only by [`Results::commit`].
+    fn without_committer(dir: &Path) -> Results {
+        let (mut results, _) = Results::open(dir, "test").unwrap();
+        results.state().ending = true;
+        results.shared.wake.notify_all();
+        results.committer.take().unwrap().join().unwrap();
+        results
+    }
+
+    /// A batch the file refuses is written whole, in order, with the next; none is cut or lost.
+    #[test]
+    fn a_batch_that_cannot_be_written_goes_with_the_next() {
+        let [first, second] = <[Record; 2]>::try_from(records()).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join(RESULTS);
+        let results = without_committer(dir.path());
+        results.append(&first).unwrap();
+        // A descriptor open for reading only, in place of the file's: its writes fail.
+        let writable = std::mem::replace(&mut results.state().file, File::open(&path).unwrap());
+        let e = results.commit().unwrap_err();
+        assert!(e.to_string().starts_with(&path.display().to_string()), "{e}");
+        assert_eq!(fs::read_to_string(&path).unwrap(), "");
+        results.append(&second).unwrap();
+        results.state().file = writable;
+        results.commit().unwrap();
+        let lines: Vec<String> = fs::read_to_string(&path).unwrap().lines().map(String::from).collect();
+        let expected: Vec<String> = [&first, &second].iter().map(|r| serde_json::to_string(r).unwrap()).collect();
+        assert_eq!(lines, expected);
+    }
+
+    /// While batches fail, the records held are bounded: past [`MAX_PENDING`] a record is
+    /// refused, saying why.
+    #[test]
+    fn records_held_while_batches_fail_are_bounded() {
+        let record = records().remove(0);
+        let dir = tempfile::tempdir().unwrap();
+        let results = without_committer(dir.path());
+        results.state().pending = vec![b' '; MAX_PENDING];
+        results.append(&record).unwrap();
+        results.state().failing = Some("results.jsonl: No space left on device".into());
+        let e = results.append(&record).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "results.jsonl: No space left on device; 64 MiB of records wait to be written, and no more are taken"
+        );
+        results.state().pending.clear();
+    }
 }

@@ -4,7 +4,7 @@
 
 use super::{csv_io, run_files, write_json, Contents, OutDir};
 use crate::model::Evolution;
-use crate::sensitivity::{Derivatives, Sensitivities};
+use crate::sensitivity::Sensitivities;
 use crate::{run, Outcome};
 use serde_json::{json, Map, Value};
 use std::io;
@@ -65,7 +65,7 @@ fn sensitivity_files(out: &mut OutDir, sens: &Sensitivities, solution: &crate::S
     #[cfg(feature = "plots")]
     {
         // A parameter whose elasticity is undefined (θ = 0) is named in the caption instead.
-        let panel = |title: &str, q: Option<&Derivatives>| {
+        let panel = |title: &str, q: Option<&crate::sensitivity::Derivatives>| {
             let (mut bars, mut undefined) = (Vec::new(), Vec::new());
             for (j, p) in sens.params.iter().enumerate() {
                 match q.and_then(|q| q.elasticity[j]) {
