@@ -150,7 +150,7 @@ fn grainsort(op: &FiniteVolume, options: &Options, outputs: &[f64]) -> Result<Ou
         let (start, cpu) = (Instant::now(), ProcessTime::now());
         let mut keep = Keep::default();
         let mut integ = integrator(Problem::new(op).with_projection(op), &(), options).map_err(|e| e.to_string())?;
-        integrate(integ.as_mut(), outputs, &[], &[], &mut keep).map_err(|e| e.to_string())?;
+        integrate(integ.as_mut(), outputs.iter().copied(), &[], &[], &mut keep).map_err(|e| e.to_string())?;
         let (wall, cpu) = (start.elapsed().as_secs_f64(), cpu.elapsed().as_secs_f64());
         let stats = integ.stats();
         if best.as_ref().is_none_or(|b| wall < b.wall) {

@@ -15,9 +15,9 @@ use std::time::Instant;
 
 /// φ, N, spacing, rounds of `--verify`.
 const VERIFY: [(f64, usize, CellSpacing, usize); 3] = [
-    (25.0, 200, CellSpacing::Uniform, 20),
-    (20.0, 1000, CellSpacing::Uniform, 6),
-    (15.0, 400, CellSpacing::Clustered, 6),
+    (25.0, 200, CellSpacing::Uniform, 60),
+    (20.0, 1000, CellSpacing::Uniform, 12),
+    (15.0, 400, CellSpacing::Clustered, 12),
 ];
 
 /// φ, the starting N, the accuracy targets, rounds.

@@ -665,7 +665,7 @@ fn c_overhead(scenes: &[(f64, usize, f64)]) -> Vec<Overhead> {
         let run_rust_with = |options: &Options| {
             let start = std::time::Instant::now();
             let mut integ = integrator(Problem::new(&op).with_projection(&op), &(), options).expect("CVODE set up");
-            integrate(integ.as_mut(), &outputs, &[], &[], &mut ()).expect("run");
+            integrate(integ.as_mut(), outputs.iter().copied(), &[], &[], &mut ()).expect("run");
             (integ.stats().steps, start.elapsed().as_secs_f64(), integ.state().to_vec())
         };
         let run_rust = || run_rust_with(&options);

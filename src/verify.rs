@@ -15,7 +15,7 @@
 //!   global error is near proportional to the tolerance (the order measured from three
 //!   tolerances was 0.9–1.2 at rtol 1e-6).
 //! - **Spatial**: runs on N/2 and, when N/2 resolves the interface, N/4 cells at the base's
-//!   tolerances, side by side with the temporal run on a second thread. Where N/4, N/2 and N
+//!   tolerances. Where N/4, N/2 and N
 //!   show the scheme's formal order (measured within [`FORMAL_ORDER_WINDOW`] in every quantity
 //!   whose differences stand above three times its temporal error), the error of Q_N is
 //!   (Q_N/2 − Q_N)/(2² − 1). Where they do not (an interface N/2 does not resolve, a wall
@@ -37,7 +37,12 @@
 //!
 //! Every comparison run ends at the base's τ_end, with the base's output times and no stop
 //! event (the base may stop at the steady state or at a progress level), so that final
-//! profiles and centroids compare like with like. The progress times come from the levels
+//! profiles and centroids compare like with like. The temporal run and the N/2, N/4 pair do not
+//! wait for the base to end: they start beside it, on two more threads, and trail it, each
+//! taking its next output time once the base has passed it (src/run/pace.rs), so that
+//! they are the runs that would be made after it, step for step, at little more than the base's
+//! wall time on two cores. In a refinement, a round on at most [`FINE_BESIDE_REACH`] times the
+//! cells of a round that needed 2N runs its own 2N beside it too. The progress times come from the levels
 //! every run watches ([`crate::PROGRESS_LEVELS`]); a level a comparison run does not reach by
 //! τ_end (the level the base stopped at, say) is extrapolated from that run's progress at τ_end
 //! and its rate of progress there. Profiles on different grids are compared at the coarser
@@ -47,14 +52,17 @@
 //!
 //! docs/stability.md ("Error estimates") checks these estimates against converged runs.
 
-use crate::run::{integrate, Context, Outcome, Prepared};
+use crate::run::pace::{Pace, Pacer};
+use crate::run::{integrate, integrate_through, Context, Outcome, Prepared};
 use crate::scene::{ProfileOutput, Scene, SceneError, MAX_CELLS};
 use crate::solver::Failure;
 use crate::solver::Observer;
 use crate::warning::MIN_INTERFACE_CELLS;
 use crate::{Solution, StopReason};
 use serde::{Deserialize, Serialize};
+use std::cell::Cell;
 use std::sync::atomic::AtomicBool;
+use std::time::Duration;
 
 /// The temporal comparison run is at the base's tolerances × this (rtol and atol alike), or ÷
 /// this where that would pass [`LOOSEST_COMPARISON_RTOL`].
@@ -129,7 +137,8 @@ pub struct RunCost {
     pub atol: f64,
     /// Integrator steps.
     pub steps: u64,
-    /// Wall time of the integration, seconds.
+    /// Wall time of the integration, seconds (of a run beside the base, without the time it
+    /// waited for the base).
     pub wall_seconds: f64,
 }
 
@@ -218,12 +227,60 @@ pub enum EstimateFailure {
     },
 }
 
-/// The estimated error of a completed run, from the comparison runs of the module's
-/// documentation (N cells at the looser tolerances and N/2 cells, side by side on two threads;
-/// 2N cells where N/2 does not resolve the interface), each stopped by `context`'s interrupt and
-/// all but the one on the second thread reported to its observer.
-pub(crate) fn estimate(base: &Solution, context: Context) -> Result<ErrorEstimate, EstimateFailure> {
-    let comparisons = Comparisons::run(base, context)?;
+/// The run `base` makes of `scene` (on this thread, reporting to `context`'s observer), with the
+/// estimated error of its results when it completes. The comparison runs that need nothing of
+/// the base but where it ends start beside it on two threads, the temporal run on one and N/2
+/// then N/4 on the other ([`pace`](crate::run::pace)), and 2N on a third when `fine_beside`
+/// (an earlier round of a refinement needed it); the others of the module's documentation
+/// follow it. Each is stopped by `context`'s interrupt; only those after the base report to its
+/// observer.
+pub(crate) fn verified(
+    scene: &Scene,
+    context: Context,
+    fine_beside: bool,
+    base: impl FnOnce(Context) -> Outcome,
+) -> Outcome {
+    let (pace, interrupt, cells) = (Pace::new(), context.interrupt, scene.grid.cells);
+    let ratio = temporal_ratio(scene.solver.rtol);
+    let (mut outcome, beside) = std::thread::scope(|threads| {
+        let temporal = threads.spawn(|| comparison(scene, &pace, cells, ratio, interrupt, &mut ()));
+        let coarser = threads.spawn(|| coarser_runs(scene, &pace, 1.0, interrupt, &mut ()));
+        let fine = fine_beside.then(|| threads.spawn(|| comparison(scene, &pace, 2 * cells, 1.0, interrupt, &mut ())));
+        let mut pacer = Pacer { pace: &pace, inner: &mut *context.observer };
+        let outcome = base(Context { observer: &mut pacer, interrupt });
+        pace.end(outcome.failure.is_none().then_some(outcome.solution.tau_end));
+        drop(pacer);
+        let beside = Beside { temporal: joined(temporal), coarser: joined(coarser), fine: fine.map(joined) };
+        (outcome, beside)
+    });
+    if outcome.failure.is_none() {
+        outcome.estimate = Some(estimate(&outcome.solution, beside, context));
+    }
+    outcome
+}
+
+/// A thread's result; its panic goes on up as it would have there.
+fn joined<T>(thread: std::thread::ScopedJoinHandle<T>) -> T {
+    thread.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+}
+
+/// A comparison run and what it cost, or why it could not be made.
+type Compared = Result<(Solution, RunCost), EstimateFailure>;
+
+/// The comparison runs made beside the base.
+struct Beside {
+    /// N cells at the looser tolerances.
+    temporal: Compared,
+    /// N/2 and N/4.
+    coarser: Result<Coarser, EstimateFailure>,
+    /// 2N at the base's tolerances, when asked for.
+    fine: Option<Compared>,
+}
+
+/// The estimated error of the completed run `base` from the comparison runs made `beside` it
+/// and those that follow it.
+fn estimate(base: &Solution, beside: Beside, context: Context) -> Result<ErrorEstimate, EstimateFailure> {
+    let comparisons = Comparisons::new(base, beside, context)?;
     let (t_progress, z_a, z_b) = comparisons.scalar_errors(base);
     let profile = comparisons.profile_error(base);
     Ok(ErrorEstimate { t_progress, z_a, z_b, profile, runs: comparisons.runs })
@@ -252,23 +309,16 @@ struct Comparisons {
 type Coarser = (Option<(Solution, RunCost)>, Option<(Solution, RunCost)>);
 
 impl Comparisons {
-    /// Makes the runs: the temporal one beside N/2 and N/4; those two again at tight
-    /// tolerances where the temporal error pollutes them; then 2N if they do not show the
-    /// formal order.
-    fn run(base: &Solution, context: Context) -> Result<Self, EstimateFailure> {
-        let n = base.scene.grid.cells;
-        let ratio = temporal_ratio(base.scene.solver.rtol);
-        let interrupt = context.interrupt;
-        let (temporal, coarser) = std::thread::scope(|threads| {
-            let coarser = threads.spawn(move || coarser_runs(base, 1.0, interrupt, &mut ()));
-            let temporal = comparison(base, n, ratio, interrupt, context.observer);
-            // A panic on the second thread is the run's: it goes on up as it would have there.
-            (temporal, coarser.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)))
-        });
+    /// Takes the runs made `beside` the base (the temporal one, N/2 and N/4), makes those two
+    /// again at tight tolerances where the temporal error pollutes them, then 2N if they do not
+    /// show the formal order.
+    fn new(base: &Solution, beside: Beside, context: Context) -> Result<Self, EstimateFailure> {
+        let (scene, pace, interrupt) = (&base.scene, Pace::ended(base.tau_end), context.interrupt);
+        let Beside { temporal, coarser, fine } = beside;
         let (temporal, cost) = temporal?;
         let mut c = Comparisons {
             temporal,
-            ratio,
+            ratio: temporal_ratio(scene.solver.rtol),
             spatial_ratio: 1.0,
             coarse: None,
             coarsest: None,
@@ -278,11 +328,25 @@ impl Comparisons {
         c.set_coarser(coarser?);
         if c.temporal_pollutes(base) {
             c.spatial_ratio = 1.0 / SPATIAL_TOLERANCE_FACTOR;
-            c.set_coarser(coarser_runs(base, c.spatial_ratio, interrupt, context.observer)?);
+            c.set_coarser(coarser_runs(scene, &pace, c.spatial_ratio, interrupt, context.observer)?);
         }
+        // 2N made beside the base is of use at the base's tolerances only; made, it is listed.
+        let fine = match fine {
+            Some(Ok((_, cost))) if c.spatial_ratio != 1.0 => {
+                c.runs.push(cost);
+                None
+            }
+            fine => fine.filter(|_| c.spatial_ratio == 1.0),
+        };
         if !c.formal_order_holds(base) {
-            let (fine, cost) = comparison(base, 2 * n, c.spatial_ratio, interrupt, context.observer)?;
+            let cells = 2 * scene.grid.cells;
+            let (fine, cost) = match fine {
+                Some(fine) => fine?,
+                None => comparison(scene, &pace, cells, c.spatial_ratio, interrupt, context.observer)?,
+            };
             c.fine = Some(fine);
+            c.runs.push(cost);
+        } else if let Some(Ok((_, cost))) = fine {
             c.runs.push(cost);
         }
         Ok(c)
@@ -434,33 +498,47 @@ fn pollutes(d: f64, t: f64, floor: f64) -> bool {
     d > floor && 10.0 * t > d && d > 3.0 * t
 }
 
-/// The N/2 run for `base` at its tolerances × `ratio` and, when N/2 resolves the interface,
-/// the N/4 run (each where it has at least 2 cells).
+/// The N/2 run for a base of `scene` at its tolerances × `ratio` and, when N/2 resolves the
+/// interface, the N/4 run (each where it has at least 2 cells), ending where `pace` says.
 fn coarser_runs(
-    base: &Solution,
+    scene: &Scene,
+    pace: &Pace,
     ratio: f64,
     interrupt: Option<&AtomicBool>,
     observer: &mut dyn Observer,
 ) -> Result<Coarser, EstimateFailure> {
-    let n = base.scene.grid.cells;
-    let coarse = (n / 2 >= 2).then(|| comparison(base, n / 2, ratio, interrupt, &mut *observer)).transpose()?;
+    let n = scene.grid.cells;
+    let run = |cells, observer: &mut dyn Observer| comparison(scene, pace, cells, ratio, interrupt, observer);
+    let coarse = (n / 2 >= 2).then(|| run(n / 2, &mut *observer)).transpose()?;
     let resolved = coarse.as_ref().is_some_and(|c| resolves_interface(&c.0));
-    let coarsest = (resolved && n / 4 >= 2).then(|| comparison(base, n / 4, ratio, interrupt, observer)).transpose()?;
+    let coarsest = (resolved && n / 4 >= 2).then(|| run(n / 4, observer)).transpose()?;
     Ok((coarse, coarsest))
 }
 
-/// One comparison run for `base` ([`comparison_scene`]) and what it cost.
+/// One comparison run for a base of `scene` ([`comparison_scene`]) and what it cost, ending where
+/// the base ends: it trails the base, by `pace`, while that still runs.
 fn comparison(
-    base: &Solution,
+    scene: &Scene,
+    pace: &Pace,
     cells: usize,
     ratio: f64,
     interrupt: Option<&AtomicBool>,
     observer: &mut dyn Observer,
 ) -> Result<(Solution, RunCost), EstimateFailure> {
-    let scene = comparison_scene(base, cells, 1.0 / ratio);
-    let rtol = scene.solver.rtol;
-    let prepared = Prepared::new(&scene).map_err(|error| EstimateFailure::Refused { cells, rtol, error })?;
-    let (s, failure) = integrate(&prepared, None, Context { observer, interrupt });
+    let divisor = 1.0 / ratio;
+    let run = comparison_scene(scene, scene.horizon(), cells, divisor);
+    let rtol = run.solver.rtol;
+    let mut prepared = Prepared::new(&run).map_err(|error| EstimateFailure::Refused { cells, rtol, error })?;
+    // Ticks, which return from the integrator between outputs, move where root finding brackets
+    // the progress levels (by rounding); a run beside the base cannot place them as one made
+    // after it would, so that no comparison run has them.
+    prepared.ticks.clear();
+    let waited = Cell::new(Duration::ZERO);
+    let context = Context { observer, interrupt };
+    let (mut s, failure) = integrate_through(&prepared, None, context, pace.trail(&prepared.outputs, &waited));
+    // It ends where the base ended, and its scene says so, as the scene of a run made after it.
+    s.scene = comparison_scene(&s.scene, s.tau_end, cells, 1.0);
+    s.wall_seconds -= waited.get().as_secs_f64();
     if let Some(failure) = failure {
         return Err(EstimateFailure::Failed { cells, rtol, failure, partial: Box::new(s) });
     }
@@ -485,16 +563,15 @@ fn resolves_interface(s: &Solution) -> bool {
     crate::run::across_interface(s.final_state.as_slice().unwrap_or(&[])) >= MIN_INTERFACE_CELLS
 }
 
-/// The scene of a comparison run for `base`: `cells` cells, the tolerances divided by
-/// `divisor`, ending at the base's τ_end with its output times and no stop event, keeping
-/// only the final profile and the centroids.
-pub fn comparison_scene(base: &Solution, cells: usize, divisor: f64) -> Scene {
-    let mut s = base.scene.clone();
+/// The scene of a comparison run for a base of `scene`: `cells` cells, the tolerances divided
+/// by `divisor`, ending at `end` (the base's τ_end) with the base's output times and no stop
+/// event, keeping only the final profile and the centroids.
+fn comparison_scene(scene: &Scene, end: f64, cells: usize, divisor: f64) -> Scene {
+    let mut s = scene.clone();
     s.grid.cells = cells;
     s.solver.rtol /= divisor;
     s.solver.atol /= divisor;
-    let end = base.tau_end;
-    s.run_until(end, base.scene.output_times().into_iter().filter(|&t| t > 0.0 && t < end).collect());
+    s.run_until(end, scene.output_times().into_iter().filter(|&t| t > 0.0 && t < end).collect());
     s.output.profiles = ProfileOutput::Final;
     s.output.transport = false;
     s.output.plots = false;
@@ -778,23 +855,27 @@ pub(crate) fn refine(prepared: Prepared, target: f64, mut context: Context) -> R
     prepared.scene.accuracy = None;
     let mut steps: Vec<RefinementStep> = Vec::new();
     // The last run whose estimate completed, which a failure later in the refinement returns.
-    let mut verified: Option<(Outcome, Relative)> = None;
+    let mut last_verified: Option<(Outcome, Relative)> = None;
+    let mut fine_beside = false;
     loop {
-        let (solution, failure) = integrate(&prepared, None, context.reborrow());
-        let estimate = failure.is_none().then(|| estimate(&solution, context.reborrow()));
-        let relative = match &estimate {
-            Some(Ok(e)) => e.worst_relative(&solution),
+        let outcome = verified(&prepared.scene, context.reborrow(), fine_beside, |context| {
+            let (solution, failure) = integrate(&prepared, None, context);
+            Outcome::new(solution, failure)
+        });
+        let relative = match &outcome.estimate {
+            Some(Ok(e)) => e.worst_relative(&outcome.solution),
             _ => Relative { total: f64::NAN, spatial: f64::NAN, temporal: f64::NAN },
         };
-        let s = &solution.scene;
+        let n = outcome.solution.scene.grid.cells;
+        let needed_fine = matches!(&outcome.estimate, Some(Ok(e)) if e.runs.iter().any(|r| r.cells > n));
+        let s = &outcome.solution.scene;
         steps.push(RefinementStep { cells: s.grid.cells, rtol: s.solver.rtol, relative, refined: None });
-        let stop = match (&failure, &estimate) {
+        let stop = match (&outcome.failure, &outcome.estimate) {
             (Some(f), _) => Some(format!("the run on N = {} failed: {f}", s.grid.cells)),
             (_, Some(Err(e))) => Some(format!("the estimate failed: {e}")),
             _ if relative.total <= target => Some(String::new()),
             _ => None,
         };
-        let outcome = Outcome { estimate, ..Outcome::new(solution, failure) };
         let limit = match stop {
             Some(limit) => limit,
             None => match refined(
@@ -808,15 +889,16 @@ pub(crate) fn refine(prepared: Prepared, target: f64, mut context: Context) -> R
                     if let Some(step) = steps.last_mut() {
                         step.refined = Some(if grid { Refined::Grid } else { Refined::Tolerance });
                     }
+                    fine_beside = needed_fine && scene.grid.cells <= FINE_BESIDE_REACH * n;
                     prepared = Prepared::new(&scene)?;
-                    verified = Some((outcome, relative));
+                    last_verified = Some((outcome, relative));
                     continue;
                 }
                 Err(limit) => limit,
             },
         };
         let failed = outcome.failure.is_some() || matches!(outcome.estimate, Some(Err(_)));
-        let (mut outcome, relative) = match verified {
+        let (mut outcome, relative) = match last_verified {
             Some((mut last, relative)) if failed => {
                 last.failed_round = Some(Box::new(outcome));
                 (last, relative)
@@ -860,6 +942,11 @@ fn cells_factor(outcome: &Outcome, aim: f64) -> f64 {
 /// (1e-12 asked of an error of 1e-4) would otherwise jump to millions of cells in one run, hours
 /// long, before a second estimate could correct the prediction.
 pub const MAX_GRID_FACTOR: f64 = 16.0;
+
+/// A round of the refinement on at most this many times the cells of one that needed 2N makes
+/// its own 2N beside its run rather than after it: such a grid, like the one before, is likely
+/// short of the formal order (at 15°, N = 400 needed 2N and so did 1219; 4945 did not).
+pub const FINE_BESIDE_REACH: usize = 4;
 
 /// A refinement aims at this fraction of the target, so that an error that shrinks a little
 /// less than predicted does not cost another round.
@@ -930,6 +1017,7 @@ impl AccuracyReport {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::simulate;
 
     #[test]
     fn richardson_recovers_a_known_order() {
@@ -970,6 +1058,59 @@ mod tests {
         // A target the cells could not reach is said at once.
         let limit = refined(&scene, relative(1e-3, 0.0), 1e9, 1e-300, 0).unwrap_err();
         assert!(limit.starts_with("it needs about 2.0e11 cells by the estimate's orders, past 5000000"), "{limit}");
+    }
+
+    /// An estimate without its runs' wall times, which differ from run to run.
+    fn without_times(mut e: ErrorEstimate) -> ErrorEstimate {
+        e.runs.iter_mut().for_each(|r| r.wall_seconds = 0.0);
+        e
+    }
+
+    #[test]
+    fn comparison_runs_beside_the_base_are_those_made_after_it() {
+        // Stopped at an event between output times (a progress level, the steady state) and at
+        // the end; at the steady state of a steep slope, N/2 resolves and N/4 is run too.
+        let mut scenes = Vec::new();
+        for (slope, stop_at_progress, stop_at_steady) in [(25.0, Some(0.95), None), (35.0, None, Some(1e-4))] {
+            let mut s = Scene::default();
+            (s.physics.slope_deg, s.grid.cells) = (slope, 120);
+            (s.time.stop_at_progress, s.time.stop_at_steady) = (stop_at_progress, stop_at_steady);
+            scenes.push(s);
+        }
+        let mut at_end = scenes[0].clone();
+        (at_end.time.end, at_end.time.stop_at_progress) = (Some(2.0 * simulate(&at_end).unwrap().tau_end), None);
+        scenes.push(at_end);
+        for scene in &scenes {
+            let verified = crate::Run::new(scene).verify().execute().unwrap();
+            let base = &verified.solution;
+            let beside = without_times(verified.estimate.clone().unwrap().unwrap());
+            // Each run made after the base, on a scene that ends where the base did.
+            let after = |cells: usize, ratio: f64| {
+                let run = comparison_scene(&base.scene, base.tau_end, cells, 1.0 / ratio);
+                let context = Context { observer: &mut (), interrupt: None };
+                let prepared = Prepared { ticks: Vec::new(), ..Prepared::new(&run).unwrap() };
+                let (s, failure) = integrate(&prepared, None, context);
+                assert!(failure.is_none(), "{failure:?}");
+                assert_eq!((s.tau_end, &s.scene), (base.tau_end, &run));
+                let cost = RunCost {
+                    cells,
+                    rtol: run.solver.rtol,
+                    atol: run.solver.atol,
+                    steps: s.stats.steps,
+                    wall_seconds: 0.0,
+                };
+                (s, cost)
+            };
+            let n = scene.grid.cells;
+            let coarse = after(n / 2, 1.0);
+            let coarsest = resolves_interface(&coarse.0).then(|| after(n / 4, 1.0));
+            let temporal = Ok(after(n, temporal_ratio(scene.solver.rtol)));
+            let after = Beside { temporal, coarser: Ok((Some(coarse), coarsest)), fine: None };
+            let context = Context { observer: &mut (), interrupt: None };
+            let after = without_times(estimate(base, after, context).unwrap());
+            assert_eq!(beside, after, "{:?}", base.stop);
+            assert!(after.runs.len() >= 3, "{:?}", after.runs);
+        }
     }
 
     #[test]

@@ -65,7 +65,7 @@ impl System for Decay {
 fn solve(problem: &Decay) -> Vec<f64> {
     let options = Options { rtol: 1e-8, atol: 1e-12, ..Options::default() };
     let mut integ = solver::integrator(Problem::new(problem), &(), &options).unwrap();
-    solver::integrate(integ.as_mut(), &[1.0], &[], &[], &mut ()).unwrap();
+    solver::integrate(integ.as_mut(), [1.0], &[], &[], &mut ()).unwrap();
     integ.state().to_vec()
 }
 

@@ -83,7 +83,7 @@ fn quadratures_match_the_closed_form_at_outputs_and_events() {
         let options = Options { rtol: 1e-9, atol: 1e-12, ..Options::default() }.with_configuration(method);
         let mut integ = integrator(Problem::new(&Linear).with_quadrature(&Linear), &Linear, &options).unwrap();
         let mut seen = Seen::default();
-        integrate(integ.as_mut(), &outputs, &[], &[], &mut seen).unwrap();
+        integrate(integ.as_mut(), outputs.iter().copied(), &[], &[], &mut seen).unwrap();
         // The event at y₁ = 0.1, t = ln(10)/2, is reported between the outputs 1 and 2.
         let times: Vec<f64> = seen.0.iter().map(|(t, _)| *t).collect();
         assert_eq!(times.len(), 6, "{method}: {times:?}");
@@ -114,7 +114,7 @@ fn a_stopping_event_is_reached_once() {
     let options = Options { rtol: 1e-9, atol: 1e-12, ..Options::default() };
     let mut integ = integrator(Problem::new(&Linear).with_quadrature(&Linear), &Linear, &options).unwrap();
     let mut seen = Seen::default();
-    integrate(integ.as_mut(), &[0.0, 0.5, 1.0, 2.0, 5.0], &[], &[0], &mut seen).unwrap();
+    integrate(integ.as_mut(), [0.0, 0.5, 1.0, 2.0, 5.0], &[], &[0], &mut seen).unwrap();
     let times: Vec<f64> = seen.0.iter().map(|(t, _)| *t).collect();
     assert_eq!(times.len(), 4, "{times:?}");
     assert!((times[3] - 10f64.ln() / 2.0).abs() < 1e-7, "{times:?}");
@@ -170,7 +170,7 @@ fn a_velocity_quadrature_on_the_default_scene_matches_the_trapezoid_rule() {
     let projected = Problem::new(op).with_projection(op);
     let mut with = integrator(projected.with_quadrature(&travelled), &(), &scene.solver).unwrap();
     let mut rec = Recorder(&travelled, Vec::new());
-    integrate(with.as_mut(), &outputs, &[], &[], &mut rec).unwrap();
+    integrate(with.as_mut(), outputs.iter().copied(), &[], &[], &mut rec).unwrap();
     let rows = rec.1;
     let trapezoid: f64 = rows.windows(2).map(|w| 0.5 * (w[1].0 - w[0].0) * (w[0].1 + w[1].1)).sum();
     let quadrature = rows.last().unwrap().2;
@@ -180,7 +180,7 @@ fn a_velocity_quadrature_on_the_default_scene_matches_the_trapezoid_rule() {
 
     // The quadrature's error control costs at most a few steps (docs/stability.md, "Quadratures").
     let mut plain = integrator(projected, &(), &scene.solver).unwrap();
-    integrate(plain.as_mut(), &outputs, &[], &[], &mut ()).unwrap();
+    integrate(plain.as_mut(), outputs.iter().copied(), &[], &[], &mut ()).unwrap();
     let (a, b) = (with.stats().steps, plain.stats().steps);
     println!("steps with the quadrature {a}, without {b}");
     assert!(a as f64 <= 1.05 * b as f64, "steps with the quadrature {a}, without {b}");

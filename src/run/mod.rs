@@ -20,6 +20,7 @@
 
 mod events;
 mod layer;
+pub(crate) mod pace;
 mod prepared;
 mod recorder;
 mod solution;
@@ -170,15 +171,12 @@ impl<'a> Run<'a> {
         sensitivity::check(&prepared, &sensitivities)?;
         let mut ignore = ();
         let observer = observer.unwrap_or(&mut ignore);
-        let mut context = Context { observer, interrupt: interrupt.as_deref() };
+        let context = Context { observer, interrupt: interrupt.as_deref() };
         match mode {
             Mode::Plain => Ok(plain(prepared, &sensitivities, context)),
             Mode::Verify => {
-                let mut outcome = plain(prepared, &sensitivities, context.reborrow());
-                if outcome.failure.is_none() {
-                    outcome.estimate = Some(verify::estimate(&outcome.solution, context));
-                }
-                Ok(outcome)
+                let scene = prepared.scene.clone();
+                Ok(verify::verified(&scene, context, false, |context| plain(prepared, &sensitivities, context)))
             }
             Mode::Accuracy(target) => {
                 if !sensitivities.is_empty() {
@@ -230,6 +228,17 @@ pub(crate) fn integrate(
     sensitivity: Option<&dyn Sensitivity>,
     context: Context,
 ) -> (Solution, Option<Failure>) {
+    integrate_through(prepared, sensitivity, context, prepared.outputs.iter().copied())
+}
+
+/// [`integrate`] through `outputs`, the scene's output times as another source hands them out
+/// (a comparison run trailing its base, [`pace`]).
+pub(crate) fn integrate_through(
+    prepared: &Prepared,
+    sensitivity: Option<&dyn Sensitivity>,
+    context: Context,
+    outputs: impl Iterator<Item = f64>,
+) -> (Solution, Option<Failure>) {
     let layer = &prepared.layer;
     let mut problem = Problem::new(&layer.op).with_projection(&layer.op).with_interrupt(context.interrupt);
     match sensitivity {
@@ -241,7 +250,7 @@ pub(crate) fn integrate(
     }
     let mut recorder = Recorder::new(prepared, context.observer);
     let start = Instant::now();
-    let (result, stats) = step(prepared, problem, &mut recorder);
+    let (result, stats) = step(prepared, problem, outputs, &mut recorder);
     let ending = Ending { stop: result.as_ref().ok().copied(), stats, wall_seconds: start.elapsed().as_secs_f64() };
     let (scene, warnings) = (prepared.scene.clone(), prepared.warnings.clone());
     let solution = recorder.into_solution(scene, prepared.coefficients, ending, warnings, prepared.interface_warning);
@@ -260,6 +269,7 @@ pub(crate) fn integrate(
 fn step(
     prepared: &Prepared,
     problem: Problem<'_, crate::discretise::FiniteVolume>,
+    outputs: impl Iterator<Item = f64>,
     recorder: &mut Recorder,
 ) -> (Result<StopReason, Failure>, Stats) {
     let layer = &prepared.layer;
@@ -278,7 +288,7 @@ fn step(
         Err(f) => return (Err(f), Stats::default()),
     };
     let stops: Vec<usize> = prepared.events.iter().enumerate().filter(|(_, w)| w.stops).map(|(k, _)| k).collect();
-    let r = solver::integrate(integ.as_mut(), &prepared.outputs, &prepared.ticks, &stops, recorder);
+    let r = solver::integrate(integ.as_mut(), outputs, &prepared.ticks, &stops, recorder);
     if r.is_err() {
         // Keep the state the integrator had reached.
         recorder.last = (integ.time(), integ.state().to_vec());

@@ -38,18 +38,20 @@ pub trait Observer {
 impl Observer for () {}
 
 /// Advances `integ` through the sorted `outputs`, reporting to `observer`, until the last
-/// output or until one of the events listed in `stops` fires. `ticks` are extra times at
+/// output or until one of the events listed in `stops` fires. `outputs` is taken one time at a
+/// time, when the integrator is to go there: a run trailing another learns its next output only
+/// when the other has passed it. `ticks` are extra times at
 /// which only [`Observer::advanced`] is called, e.g. to move a progress bar; the
 /// integrator interpolates there, so they do not change its steps.
 pub fn integrate(
     integ: &mut dyn Integrator,
-    outputs: &[f64],
+    outputs: impl IntoIterator<Item = f64>,
     ticks: &[f64],
     stops: &[usize],
     observer: &mut dyn Observer,
 ) -> Result<Halt, Failure> {
     let mut ticks = ticks.iter().copied().peekable();
-    for &tout in outputs {
+    for tout in outputs {
         if tout <= integ.time() {
             if tout == integ.time() {
                 observer.output(tout, integ.state());

@@ -752,7 +752,7 @@ mod tests {
         }
         let mut integ = integrator(problem(decay), decay, &options(method))?;
         let mut seen = Seen(Vec::new());
-        integrate(integ.as_mut(), &[0.5, 2.0], &[], &[], &mut seen)?;
+        integrate(integ.as_mut(), [0.5, 2.0], &[], &[], &mut seen)?;
         Ok((integ.state().to_vec(), seen.0, integ.stats()))
     }
 
