@@ -183,7 +183,7 @@ fn main() {
         python(&["install"]);
     }
     let scenes = [
-        ("default scene (dry 25°, N = 200, τ ≤ 6000)", json!({})),
+        ("default scene (dry 25°, N = 200, τ ≤ 6000)", json!({"time.end": 6000.0})),
         ("dry 15°, N = 1000, τ ≤ 1.5e4", json!({"slope_deg": 15.0, "grid.cells": 1000, "time.end": 1.5e4})),
     ];
     let dir = root().join("target/python-bench");
