@@ -342,12 +342,15 @@ fn plot(path: &Path, labels: &[String], all_points: &[Point]) -> Result<(), Box<
         }
         let (x0, x1) = all.iter().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.0), b.max(p.0)));
         let (y0, y1) = all.iter().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.1), b.max(p.1)));
+        // Headroom above the slowest point for the legend (a third of the panel's height), so
+        // that it covers none of them.
+        let top = y1 * 2.0 * 10f64.powf(0.55 * ((y1 / y0).log10() + 0.6));
         let mut chart = ChartBuilder::on(panel)
             .caption(label, ("sans-serif", 18))
             .margin(10)
             .x_label_area_size(40)
             .y_label_area_size(60)
-            .build_cartesian_2d((x0 / 3.0..x1 * 3.0).log_scale(), (y0 / 2.0..y1 * 2.0).log_scale())?;
+            .build_cartesian_2d((x0 / 3.0..x1 * 3.0).log_scale(), (y0 / 2.0..top).log_scale())?;
         chart
             .configure_mesh()
             .x_desc("max-norm error at final τ")
@@ -367,7 +370,7 @@ fn plot(path: &Path, labels: &[String], all_points: &[Point]) -> Result<(), Box<
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2)));
             chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, color.filled())))?;
         }
-        // Upper right: slow and inaccurate, where a work-precision diagram has the fewest points.
+        // Upper right, in the headroom.
         chart
             .configure_series_labels()
             .position(SeriesLabelPosition::UpperRight)
