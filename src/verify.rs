@@ -330,23 +330,23 @@ impl Comparisons {
             c.spatial_ratio = 1.0 / SPATIAL_TOLERANCE_FACTOR;
             c.set_coarser(coarser_runs(scene, &pace, c.spatial_ratio, interrupt, context.observer)?);
         }
-        // 2N made beside the base is of use at the base's tolerances only; made, it is listed.
-        let fine = match fine {
-            Some(Ok((_, cost))) if c.spatial_ratio != 1.0 => {
-                c.runs.push(cost);
-                None
-            }
-            fine => fine.filter(|_| c.spatial_ratio == 1.0),
+        // 2N made beside the base serves where it is needed and the spatial runs are at the
+        // base's tolerances; made and not used, it is listed all the same.
+        let needs_fine = !c.formal_order_holds(base);
+        let (used, unused) = match fine {
+            Some(fine) if needs_fine && c.spatial_ratio == 1.0 => (Some(fine), None),
+            unused => (None, unused),
         };
-        if !c.formal_order_holds(base) {
+        if let Some(Ok((_, cost))) = unused {
+            c.runs.push(cost);
+        }
+        if needs_fine {
             let cells = 2 * scene.grid.cells;
-            let (fine, cost) = match fine {
+            let (fine, cost) = match used {
                 Some(fine) => fine?,
                 None => comparison(scene, &pace, cells, c.spatial_ratio, interrupt, context.observer)?,
             };
             c.fine = Some(fine);
-            c.runs.push(cost);
-        } else if let Some(Ok((_, cost))) = fine {
             c.runs.push(cost);
         }
         Ok(c)
@@ -1110,6 +1110,36 @@ mod tests {
             let after = without_times(estimate(base, after, context).unwrap());
             assert_eq!(beside, after, "{:?}", base.stop);
             assert!(after.runs.len() >= 3, "{:?}", after.runs);
+        }
+    }
+
+    #[test]
+    fn a_fine_run_beside_the_base_changes_no_estimate() {
+        // Dry 15°, N = 100 needs 2N (docs/stability.md); 25°, N = 120 to p = 0.95 does not.
+        let mut needs = Scene::default();
+        (needs.physics.slope_deg, needs.grid.cells) = (15.0, 100);
+        let mut not = Scene::default();
+        (not.physics.slope_deg, not.grid.cells, not.time.stop_at_progress) = (25.0, 120, Some(0.95));
+        for (scene, needed) in [(needs, true), (not, false)] {
+            let run = |fine_beside| {
+                let prepared = Prepared::new(&scene).unwrap();
+                let context = Context { observer: &mut (), interrupt: None };
+                let outcome = verified(&prepared.scene, context, fine_beside, |context| {
+                    let (solution, failure) = integrate(&prepared, None, context);
+                    Outcome::new(solution, failure)
+                });
+                without_times(outcome.estimate.unwrap().unwrap())
+            };
+            let (after, beside) = (run(false), run(true));
+            let fine = beside.runs.last().copied().unwrap();
+            assert_eq!(fine.cells, 2 * scene.grid.cells);
+            // Needed, it is the 2N run that would follow the base; not needed, it is listed only.
+            let mut listed = after.clone();
+            if !needed {
+                listed.runs.push(fine);
+            }
+            assert_eq!(beside, listed, "needed: {needed}");
+            assert_eq!(after.runs.iter().any(|r| r.cells == fine.cells), needed);
         }
     }
 
